@@ -1,0 +1,1 @@
+"""Control: MPC rebalancing of idle shuttles and SFL IV idle-stop relocation."""

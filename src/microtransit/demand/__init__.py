@@ -1,0 +1,1 @@
+"""Demand: requests, synthetic histories, ridership scaling, driver response times."""

@@ -1,0 +1,1 @@
+"""Dispatch: route evaluation, RTDARS column generation (HiGHS), insertion baseline."""

@@ -1,0 +1,1 @@
+"""Experiments: scenario grids, executors and a resumable result store."""

@@ -1,0 +1,1 @@
+"""Metrics: event log to per-trip, per-vehicle and summary tables."""

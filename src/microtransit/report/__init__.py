@@ -1,0 +1,1 @@
+"""Report: paper-style tables, figures, maps and one HTML report."""

@@ -1,0 +1,1 @@
+"""Simulation engine: epochs, vehicles, events and the audit of a run."""
