@@ -1,0 +1,173 @@
+"""Which idle vehicle goes to which idle stop (paper Models 3 and 4, DESIGN 1.7 step 4).
+
+Each vehicle of ``V_idle_hat`` is assigned to one idle stop; stop ``s`` receives between
+``lower_s`` and ``upper_s`` vehicles (``lower = upper = zeta`` is Model 3; the bounds of an
+:class:`~microtransit.control.ratio.Allocation` are Model 4, the tie-breaking model);
+the total travel time ``sum rho[v, s]`` is minimized.
+
+This is an assignment problem: stop ``s`` becomes ``upper_s`` slots, the first
+``lower_s`` of them mandatory; ``sum(upper) - K`` dummy rows may fill only optional slots,
+so exactly ``K - sum(lower)`` optional slots get a vehicle.
+:func:`scipy.optimize.linear_sum_assignment` solves it exactly.
+
+Equal-cost optima are resolved deterministically, by a lexicographic objective:
+
+1. total travel time, compared at ``resolution_s`` (1 ms): times are rounded to integer
+   multiples of it, so that float noise cannot make two equally good plans differ;
+2. the number of vehicles whose target changes (``current``), fewest first;
+3. the assignment vector itself, smallest first in row order (stop indices ascending):
+   vehicle 0 takes the lowest-indexed stop it can in some optimum, then vehicle 1, ...
+
+Steps 1-2 are one assignment with integer costs ``time * (K + 1) + changed``, which
+float64 represents and sums exactly below 2**53; step 3 fixes one row at a time and
+re-solves, keeping a fix only when the optimal value is unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from microtransit.dispatch.types import FloatArray, IntArray
+from microtransit.errors import InputError
+
+__all__ = ["assignment_cost", "nearest", "relocate"]
+
+_EXACT = 2**53  # float64 holds every integer below this exactly
+
+
+def relocate(
+    rho: FloatArray,
+    lower: IntArray,
+    upper: IntArray,
+    *,
+    current: IntArray | None = None,
+    resolution_s: float = 1e-3,
+) -> IntArray:
+    """Assign vehicles to idle stops within per-stop bounds at least total travel time.
+
+    Parameters
+    ----------
+    rho
+        ``n_vehicles x n_idle`` travel seconds from each vehicle to each idle stop.
+    lower, upper
+        Per idle stop, fewest and most vehicles it receives
+        (``sum(lower) <= n_vehicles <= sum(upper)``).
+    current
+        Per vehicle, the idle-stop index of its current target, or -1 for none; among
+        equally fast assignments the one changing the fewest targets wins.
+    resolution_s
+        Travel times are compared after rounding to multiples of this.
+
+    Returns
+    -------
+    IntArray
+        Idle-stop index per vehicle (row of ``rho``).
+
+    Raises
+    ------
+    InputError
+        On bad shapes, negative or non-finite times, or infeasible bounds.
+    """
+    R = np.asarray(rho, dtype=np.float64)
+    if R.ndim != 2:
+        raise InputError("rho must be a 2-D array (vehicles x idle stops)", field="rho")
+    n_v, n_s = R.shape
+    lo = np.asarray(lower, dtype=np.int64)
+    up = np.asarray(upper, dtype=np.int64)
+    if lo.shape != (n_s,) or up.shape != (n_s,):
+        raise InputError("lower and upper need one entry per idle stop")
+    if np.any(lo < 0) or np.any(up < lo):
+        raise InputError("bounds must satisfy 0 <= lower <= upper")
+    if not int(lo.sum()) <= n_v <= int(up.sum()):
+        raise InputError(
+            f"{n_v} vehicles cannot meet stop counts between {int(lo.sum())} and {int(up.sum())}"
+        )
+    if not np.all(np.isfinite(R)) or np.any(R < 0):
+        raise InputError("travel times must be finite and non-negative", field="rho")
+    if n_v == 0:
+        return np.zeros(0, dtype=np.int64)
+
+    cost = _lexicographic_costs(R, current, resolution_s)
+    slot_stop = np.repeat(np.arange(n_s), up)
+    # A slot is mandatory when it is among the first lower_s slots of its stop.
+    rank = np.arange(len(slot_stop)) - np.repeat(np.cumsum(up) - up, up)
+    mandatory = rank < lo[slot_stop]
+    n_dummy = len(slot_stop) - n_v
+    full = np.empty((n_v + n_dummy, len(slot_stop)), dtype=np.float64)
+    full[:n_v] = cost[:, slot_stop]
+    full[n_v:] = np.where(mandatory, np.inf, 0.0)
+
+    assign = _solve(full, slot_stop, n_v)
+    best = _value(cost, assign)
+    for i in range(n_v):  # step 3: lexicographically smallest optimum
+        for j in range(int(assign[i])):
+            if up[j] == 0:
+                continue
+            trial = full.copy()
+            trial[i, slot_stop != j] = np.inf
+            try:
+                candidate = _solve(trial, slot_stop, n_v)
+            except ValueError:  # no assignment with vehicle i at stop j
+                continue
+            if _value(cost, candidate) == best:
+                assign = candidate
+                break
+        full[i, slot_stop != assign[i]] = np.inf  # fix row i for the rows after it
+    return assign
+
+
+def nearest(
+    rho: FloatArray, *, current: IntArray | None = None, resolution_s: float = 1e-3
+) -> IntArray:
+    """Each vehicle's nearest idle stop (no count constraints), with :func:`relocate`'s
+    tie rules: equal times (at ``resolution_s``) prefer the current target, then the
+    lowest index."""
+    R = np.asarray(rho, dtype=np.float64)
+    if R.ndim != 2 or R.shape[1] == 0:
+        raise InputError("rho must be a 2-D array (vehicles x idle stops)", field="rho")
+    if not np.all(np.isfinite(R)) or np.any(R < 0):
+        raise InputError("travel times must be finite and non-negative", field="rho")
+    if R.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.argmin(_lexicographic_costs(R, current, resolution_s), axis=1).astype(np.int64)
+
+
+def assignment_cost(rho: FloatArray, assign: IntArray) -> float:
+    """Total travel seconds of an assignment (``assign[v]`` = idle-stop index)."""
+    R = np.asarray(rho, dtype=np.float64)
+    a = np.asarray(assign, dtype=np.int64)
+    return float(R[np.arange(len(a)), a].sum())
+
+
+def _lexicographic_costs(
+    R: FloatArray, current: IntArray | None, resolution_s: float
+) -> IntArray:
+    """Integer costs ``round(rho / resolution) * (n + 1) + changed`` (steps 1-2)."""
+    if not resolution_s > 0:
+        raise InputError("resolution_s must be positive", field="resolution_s")
+    n_v, n_s = R.shape
+    changed = np.ones((n_v, n_s), dtype=np.int64)
+    if current is not None:
+        cur = np.asarray(current, dtype=np.int64)
+        if cur.shape != (n_v,) or np.any(cur < -1) or np.any(cur >= n_s):
+            raise InputError("current must give, per vehicle, an idle-stop index or -1")
+        rows = np.flatnonzero(cur >= 0)
+        changed[rows, cur[rows]] = 0
+    ticks = np.rint(R / resolution_s)
+    weight = n_v + 1  # more than the largest possible total of `changed`
+    if float(ticks.max()) * weight * n_v + n_v >= _EXACT:
+        raise InputError("travel times too large for exact comparison at this resolution")
+    return ticks.astype(np.int64) * weight + changed
+
+
+def _solve(matrix: FloatArray, slot_stop: IntArray, n_v: int) -> IntArray:
+    rows, cols = linear_sum_assignment(matrix)
+    out = np.empty(n_v, dtype=np.int64)
+    real = rows < n_v
+    out[rows[real]] = slot_stop[cols[real]]
+    return out
+
+
+def _value(cost: IntArray, assign: IntArray) -> int:
+    return int(cost[np.arange(len(assign)), assign].sum())
