@@ -1,0 +1,102 @@
+"""Per-trip, per-vehicle and scenario summaries from a run's tables (DESIGN 1.10)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+#: Hourly shuttle costs of the paper's cost tables (6-9 and the appendix), $/h.
+HOURLY_COSTS = tuple(range(20, 105, 5))
+
+
+def cost_per_user(hourly_cost: float, *, fleet: int, users: int, hours: float = 13.0) -> float:
+    """Cost per user: hourly cost x hours of service x fleet size / users (paper, Sec. 4.8)."""
+    if users <= 0:
+        raise ValueError("users must be positive")
+    return hourly_cost * hours * fleet / users
+
+
+def trip_metrics(trips: pd.DataFrame) -> pd.DataFrame:
+    """Waiting, travel and detour per trip."""
+    out = trips.copy()
+    out["wait_s"] = out["t_pickup"] - out["t_request"]
+    out["travel_s"] = out["t_dropoff"] - out["t_pickup"]
+    out["detour_s"] = out["travel_s"] - out["direct_time_s"]
+    return out
+
+
+def vehicle_metrics(legs: pd.DataFrame, fleet: int) -> pd.DataFrame:
+    """Km driven, empty km, shared km and relocation km per vehicle (all vehicles listed)."""
+    km = legs["distance_m"] / 1000.0
+    frame = pd.DataFrame({
+        "vehicle_id": legs["vehicle_id"],
+        "km": km,
+        "empty_km": km.where(legs["onboard_passengers"] == 0, 0.0),
+        "shared_km": km.where(legs["onboard_requests"] > 1, 0.0),
+        "relocation_km": km.where(legs["kind"] == "relocate", 0.0),
+    })
+    per = frame.groupby("vehicle_id").sum()
+    per = per.reindex(range(fleet), fill_value=0.0)
+    per.index.name = "vehicle_id"
+    return per.reset_index()
+
+
+def _stats(values: np.ndarray) -> tuple[float, float, float, float]:
+    if len(values) == 0:
+        return (float("nan"),) * 4
+    sd = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+    return float(np.mean(values)), sd, float(np.percentile(values, 95)), float(np.max(values))
+
+
+def summarize(
+    trips: pd.DataFrame,
+    legs: pd.DataFrame,
+    epochs: pd.DataFrame,
+    *,
+    fleet: int,
+    service_hours: float = 13.0,
+) -> dict[str, Any]:
+    """The scenario summary written to ``summary.json`` (timing fields excluded)."""
+    t = trip_metrics(trips)
+    per_vehicle = vehicle_metrics(legs, fleet)
+    wait = t["wait_s"].to_numpy(dtype=float)
+    travel = t["travel_s"].to_numpy(dtype=float)
+    km_total = float(per_vehicle["km"].sum())
+    users = int(trips["passengers"].sum())
+    solve = epochs.loc[epochs["status"] != "empty", "solve_s"].to_numpy(dtype=float)
+    w_mean, w_sd, w_p95, w_max = _stats(wait)
+    tr_mean, tr_sd, tr_p95, tr_max = _stats(travel)
+    shared_km = float(per_vehicle["shared_km"].sum())
+    return {
+        "requests": len(trips),
+        "users": users,
+        "wait_mean_s": w_mean,
+        "wait_sd_s": w_sd,
+        "wait_p95_s": w_p95,
+        "wait_max_s": w_max,
+        "travel_mean_s": tr_mean,
+        "travel_sd_s": tr_sd,
+        "travel_p95_s": tr_p95,
+        "travel_max_s": tr_max,
+        "direct_mean_s": float(t["direct_time_s"].mean()) if len(t) else float("nan"),
+        "km_total": km_total,
+        "km_per_vehicle": [float(x) for x in per_vehicle["km"]],
+        "empty_km": float(per_vehicle["empty_km"].sum()),
+        "shared_km": shared_km,
+        "ridesharing_rate": shared_km / km_total if km_total > 0 else 0.0,
+        "relocation_km": float(per_vehicle["relocation_km"].sum()),
+        "cost_per_user": {
+            str(c): cost_per_user(c, fleet=fleet, users=users, hours=service_hours)
+            for c in HOURLY_COSTS
+        } if users else {},
+        "dispatch_s_mean": float(solve.mean()) if len(solve) else 0.0,
+        "dispatch_s_p95": float(np.percentile(solve, 95)) if len(solve) else 0.0,
+        "dispatch_s_max": float(solve.max()) if len(solve) else 0.0,
+        "epochs": len(epochs),
+        "dispatch_epochs": len(solve),
+        "fallbacks": int((epochs["status"] == "fallback").sum()),
+        "penalty_capped_epochs": int((epochs["penalty_capped"] > 0).sum()),
+        "day_end_s": float(trips["t_dropoff"].max()) if len(trips) else float("nan"),
+    }

@@ -1,0 +1,406 @@
+"""The epoch-based simulation of one service day (DESIGN 1.1, 1.4-1.8).
+
+Every epoch ``tau`` (length ``l``) the engine
+
+1. moves every vehicle along its plan to ``t_{tau+1}`` (what it does during the epoch,
+   while the dispatcher thinks, does not depend on the decision being made);
+2. shows the dispatcher every request that arrived before ``t_tau`` and is not yet
+   assigned, with each vehicle as it will be at ``t_{tau+1}``;
+3. applies the new plans at ``t_{tau+1}``: human drivers keep the stop they are
+   driving to and, when idle, respond after a sampled delay (SFL I); SAVs may be
+   re-routed from their position on the road (SFL III, IV);
+4. rebalances idle vehicles to idle stops (MPC, DESIGN 1.7).
+
+The day runs on past the end of service until every request has been dropped off and
+every vehicle is parked at an idle stop.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import numpy as np
+
+from microtransit.config import Scenario
+from microtransit.control import IdleVehicle, MPCRebalancer, Rebalancer, shift_idle_stops
+from microtransit.control import shift_windows
+from microtransit.demand.model import Demand
+from microtransit.dispatch.types import (
+    DispatchStats,
+    Dispatcher,
+    RequestTable,
+    VehicleState,
+    Visit,
+)
+from microtransit.errors import MicrotransitError
+from microtransit.sim.log import EventLog
+from microtransit.sim.vehicle import Drive, Vehicle
+from microtransit.zone.model import FloatArray, IntArray, Zone
+
+logger = logging.getLogger("microtransit")
+
+#: The day must be over this long after the end of service, or the run fails loudly.
+MAX_OVERTIME_S = 12 * 3600.0
+
+
+@dataclass
+class DayLog:
+    """Everything a simulated day produced, before it is turned into tables."""
+
+    log: EventLog
+    requests: RequestTable
+    idle_schedule: list[tuple[float, tuple[int, ...]]]
+    wall_s: float
+    responses: list[tuple[int, float, float]] = field(default_factory=list)
+
+
+def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTable:
+    """The day's requests as arrays, with direct times and ride-time limits."""
+    p = np.asarray(demand.pickup, dtype=np.int64)
+    d = np.asarray(demand.dropoff, dtype=np.int64)
+    direct = zone.time_s[p, d]
+    params = scenario.dispatch
+    max_ride = np.maximum(params.ride_factor * direct, direct + params.ride_slack_s)
+    return RequestTable(
+        pickup=p,
+        dropoff=d,
+        passengers=np.asarray(demand.passengers, dtype=np.int64),
+        t_request=np.asarray(demand.t_request, dtype=np.float64),
+        direct_s=direct,
+        max_ride_s=max_ride,
+    )
+
+
+class Engine:
+    """One simulated day; build it, then call :meth:`run`."""
+
+    def __init__(
+        self,
+        zone: Zone,
+        demand: Demand,
+        scenario: Scenario,
+        *,
+        dispatcher: Dispatcher,
+        rebalancer: Rebalancer | None = None,
+        response_times: FloatArray | None = None,
+        progress: Callable[[float], None] | None = None,
+    ) -> None:
+        self.zone = zone
+        self.scenario = scenario
+        self.params = scenario.dispatch
+        self.dispatcher = dispatcher
+        self.rebalancer = rebalancer or MPCRebalancer(scenario.rebalance)
+        self.progress = progress
+        self.requests = request_table(zone, demand, scenario)
+        self.times = zone.time_s
+        self.n = len(self.requests)
+        order = np.lexsort((np.arange(self.n), self.requests.t_request))
+        self.arrival_order = [int(i) for i in order]
+        self.next_arrival = 0
+        self.unassigned: list[int] = []
+        self.dropped = 0
+        self.log = EventLog(zone, self.n)
+        self.idle_stops: IntArray = np.asarray(zone.idle_stops, dtype=np.int64)
+        self.idle_schedule: list[tuple[float, tuple[int, ...]]] = []
+        self.shifts = shift_windows(scenario.service_start_s, scenario.service_end_s)
+        self.shift_applied = -1
+        seeds = np.random.SeedSequence(scenario.seed).spawn(2)
+        self.delay_rng = np.random.default_rng(seeds[1])
+        if scenario.response_delay:
+            if response_times is None or len(response_times) == 0:
+                raise MicrotransitError("SFL I needs a set of driver response times")
+            self.response_times = np.asarray(response_times, dtype=np.float64)
+        else:
+            self.response_times = np.zeros(0)
+        start = scenario.service_start_s
+        n_idle = len(self.idle_stops)
+        self.vehicles = [
+            Vehicle(vid=v, stop=int(self.idle_stops[v % n_idle]), free_at=start,
+                    target=int(self.idle_stops[v % n_idle]))
+            for v in range(scenario.fleet)
+        ]
+        self.reroute = scenario.reroute
+        self._pickup_idle_key: tuple[int, ...] = ()
+        self._pickup_idle_cache: IntArray = np.zeros(0, dtype=np.int64)
+        self.dwell = self.params.dwell_s
+
+    # ----- the day ----------------------------------------------------------------------
+    def run(self) -> DayLog:
+        wall0 = time.perf_counter()
+        sc = self.scenario
+        l = self.params.epoch_s
+        t_limit = sc.service_end_s + MAX_OVERTIME_S
+        epoch = 0
+        self._apply_idle_stops(sc.service_start_s)
+        while True:
+            t_tau = sc.service_start_s + epoch * l
+            t_next = t_tau + l
+            if t_tau > t_limit:
+                raise MicrotransitError(
+                    f"day did not finish by {t_limit / 3600:.1f} h: {self.n - self.dropped} "
+                    "requests not dropped off (fleet too small or a dispatch error)")
+            self._apply_idle_stops(t_tau)
+            for v in self.vehicles:
+                self._advance(v, t_next)
+            self._reveal(t_tau)
+            stats = self._dispatch(t_tau, t_next)
+            moving, relocations = self._rebalance(t_tau, t_next)
+            self.log.epoch(epoch, t_tau, len(self.unassigned), stats, idle_moving=moving,
+                           relocations=relocations)
+            if self.progress is not None:
+                self.progress(t_tau)
+            epoch += 1
+            if self._finished():
+                break
+        return DayLog(self.log, self.requests, self.idle_schedule,
+                      time.perf_counter() - wall0, self.log.responses)
+
+    def _finished(self) -> bool:
+        if self.next_arrival < self.n or self.unassigned or self.dropped < self.n:
+            return False
+        idle = set(self.idle_stops.tolist())
+        return all(
+            v.drive is None and v.is_idle and v.stop in idle and v.target in (None, v.stop)
+            for v in self.vehicles
+        )
+
+    def _reveal(self, t_tau: float) -> None:
+        """Requests that arrived before ``t_tau`` become visible to the dispatcher."""
+        tr = self.requests.t_request
+        while self.next_arrival < self.n and tr[self.arrival_order[self.next_arrival]] < t_tau:
+            self.unassigned.append(self.arrival_order[self.next_arrival])
+            self.next_arrival += 1
+
+    # ----- SFL IV idle stops --------------------------------------------------------------
+    def _apply_idle_stops(self, t: float) -> None:
+        if not self.scenario.moving_idle_stops:
+            if not self.idle_schedule:
+                self.idle_schedule.append((t, tuple(int(s) for s in self.idle_stops)))
+            return
+        for k, (start, end) in enumerate(self.shifts):
+            if k > self.shift_applied and t >= start:
+                tr = self.requests.t_request
+                in_shift = (tr >= start) & (tr < end)
+                self.idle_stops = shift_idle_stops(
+                    self.requests.pickup[in_shift], len(self.zone.idle_stops),
+                    fallback=np.asarray(self.zone.idle_stops, dtype=np.int64))
+                self.shift_applied = k
+                self.idle_schedule.append((t, tuple(int(s) for s in self.idle_stops)))
+                logger.debug("shift %d: idle stops %s", k, self.idle_stops.tolist())
+
+    # ----- moving vehicles --------------------------------------------------------------
+    def _advance(self, v: Vehicle, t_end: float) -> None:
+        """Carry out ``v``'s plan up to ``t_end``: arrivals at or before, departures before."""
+        while True:
+            if v.drive is not None:
+                drive = v.drive
+                if drive.t_arrive > t_end:
+                    return
+                self._log_leg(v, drive, drive.t_arrive)
+                v.drive = None
+                v.stop = drive.leg.end_stop
+                v.free_at = drive.t_arrive
+                self._visit(v, drive.t_arrive)
+                continue
+            t_dep = v.free_at if v.respond_at is None else max(v.free_at, v.respond_at)
+            if t_dep >= t_end:
+                return
+            if v.plan:
+                nxt = self.requests.stop_of(v.plan[0])
+                v.respond_at = None
+                if nxt == v.stop:
+                    self._visit(v, t_dep)
+                    continue
+                v.drive = Drive(self.zone.leg(v.stop, nxt), t_dep, "service", v.stop)
+            elif v.target is not None and v.target != v.stop:
+                v.respond_at = None
+                v.drive = Drive(self.zone.leg(v.stop, v.target), t_dep, "relocate", v.stop)
+            else:
+                return
+
+    def _visit(self, v: Vehicle, t: float) -> None:
+        """Board and alight every leading visit of the plan at ``v.stop``, then dwell."""
+        served = False
+        req = self.requests
+        while v.plan and req.stop_of(v.plan[0]) == v.stop:
+            visit = v.plan.pop(0)
+            n = visit.request
+            if visit.pickup:
+                t_pick = max(t, float(req.t_request[n]))
+                v.onboard[n] = t_pick
+                v.load += int(req.passengers[n])
+                self.log.t_pickup[n] = t_pick
+            else:
+                del v.onboard[n]
+                v.load -= int(req.passengers[n])
+                self.log.t_dropoff[n] = t
+                self.dropped += 1
+            served = True
+        if served:
+            v.free_at = t + self.dwell
+            if v.is_idle:
+                v.target = None
+
+    def _log_leg(self, v: Vehicle, drive: Drive, t_end: float, *, cut: bool = False) -> None:
+        self.log.leg(v.vid, drive, t_end, onboard_passengers=v.load,
+                     onboard_requests=len(v.onboard), cut=cut)
+
+    def _reroute(self, v: Vehicle, stop: int, t: float, kind: str) -> None:
+        """Cut an SAV's leg at its position at ``t`` and drive from there to ``stop``."""
+        assert v.drive is not None
+        pos = v.drive.position(t)
+        self._log_leg(v, v.drive, t, cut=True)
+        v.drive = Drive(self.zone.leg_from(pos, stop), t, kind, -1)
+
+    def _draw_delay(self, vid: int, t: float) -> float:
+        d = float(self.response_times[self.delay_rng.integers(len(self.response_times))])
+        self.log.responses.append((vid, t, d))
+        return d
+
+    # ----- dispatch ----------------------------------------------------------------------
+    def _planning_state(self, v: Vehicle, t_next: float) -> tuple[VehicleState, int]:
+        """``v`` as the planner sees it at ``t_next``, and how many plan visits are committed."""
+        req = self.requests
+        if v.drive is not None and self.reroute:
+            pos = v.drive.position(t_next)
+            return VehicleState(v.vid, -1, t_next, tuple(sorted(v.onboard.items())),
+                                tuple(v.plan), origin_times=self.zone.times_from(pos)), 0
+        if v.drive is not None:
+            # A human driver keeps the stop it is driving to: its visits there are committed.
+            s, t_arr = v.drive.leg.end_stop, v.drive.t_arrive
+            onboard = dict(v.onboard)
+            k = 0
+            while k < len(v.plan) and req.stop_of(v.plan[k]) == s:
+                n = v.plan[k].request
+                if v.plan[k].pickup:
+                    onboard[n] = max(t_arr, float(req.t_request[n]))
+                else:
+                    onboard.pop(n, None)
+                k += 1
+            t_ready = t_arr + self.dwell if k else t_arr
+            return VehicleState(v.vid, s, t_ready, tuple(sorted(onboard.items())),
+                                tuple(v.plan[k:])), k
+        return VehicleState(v.vid, v.stop, max(v.free_at, t_next),
+                            tuple(sorted(v.onboard.items())), tuple(v.plan)), 0
+
+    def _dispatch(self, t_tau: float, t_next: float) -> DispatchStats:
+        if not self.unassigned:
+            return DispatchStats()
+        states, committed = [], []
+        for v in self.vehicles:
+            st, k = self._planning_state(v, t_next)
+            states.append(st)
+            committed.append(k)
+        pending = list(self.unassigned)
+        wall0 = time.perf_counter()
+        result = self.dispatcher.dispatch(t_epoch=t_tau, vehicles=states, pending=pending,
+                                          requests=self.requests, times=self.times)
+        stats = result.stats
+        stats.solve_s = time.perf_counter() - wall0
+        for v, k in zip(self.vehicles, committed, strict=True):
+            new_plan = list(result.plans.get(v.vid, tuple(v.plan[k:])))
+            self._apply_plan(v, v.plan[:k] + new_plan, t_next)
+        for n, vid in sorted(result.assigned.items()):
+            self.log.t_assigned[n] = t_next
+            self.log.vehicle[n] = vid
+        assigned = set(result.assigned)
+        self.unassigned = [n for n in self.unassigned if n not in assigned]
+        return stats
+
+    def _apply_plan(self, v: Vehicle, plan: list[Visit], t: float) -> None:
+        was_idle = v.is_idle and not v.plan
+        changed = plan != v.plan
+        v.plan = plan
+        if not changed:
+            return
+        if plan:
+            v.target = None
+        if v.drive is not None:
+            if self.reroute and plan:
+                first = self.requests.stop_of(plan[0])
+                if first != v.drive.leg.end_stop:
+                    self._reroute(v, first, t, "service")
+                else:
+                    v.drive.kind = "service"
+            return
+        v.free_at = max(v.free_at, t)
+        if was_idle and plan and self.scenario.response_delay and v.respond_at is None:
+            v.respond_at = t + self._draw_delay(v.vid, t)
+
+    # ----- rebalancing -------------------------------------------------------------------
+    def _pickup_idle(self) -> IntArray:
+        """``p_n^idle`` of every request as a position in the current idle-stop list."""
+        key = tuple(int(s) for s in self.idle_stops)
+        if self._pickup_idle_key != key:
+            t = self.times[np.ix_(self.requests.pickup, self.idle_stops)]
+            self._pickup_idle_cache = np.asarray(np.argmin(t, axis=1), dtype=np.int64) \
+                if self.n else np.zeros(0, dtype=np.int64)
+            self._pickup_idle_key = key
+        return self._pickup_idle_cache
+
+    def _rebalance(self, t_tau: float, t_next: float) -> tuple[int, int]:
+        idle = self.idle_stops
+        idle_pos = {int(s): k for k, s in enumerate(idle)}
+        parked = np.zeros(len(idle), dtype=np.int64)
+        moving: list[IdleVehicle] = []
+        by_vid: dict[int, Vehicle] = {}
+        for v in self.vehicles:
+            if not v.is_idle:
+                continue
+            if v.drive is not None:
+                if self.reroute:
+                    times = self.zone.times_from(v.drive.position(t_next))[idle]
+                else:
+                    end = v.drive.leg.end_stop
+                    times = (v.drive.t_arrive - t_next) + self.times[end, idle]
+            elif v.stop in idle_pos and v.target in (None, v.stop):
+                parked[idle_pos[v.stop]] += 1
+                continue
+            else:
+                times = self.times[v.stop, idle]
+            moving.append(IdleVehicle(vid=v.vid, times_to_idle=np.asarray(times, dtype=np.float64),
+                                      target=v.target))
+            by_vid[v.vid] = v
+        if not moving:
+            return 0, 0
+        seen = np.asarray(self.arrival_order[: self.next_arrival], dtype=np.int64)
+        t_req = self.requests.t_request[seen]
+        pickup_idle = self._pickup_idle()[seen]
+        targets = self.rebalancer.rebalance(t_now=t_tau, idle_stops=idle, moving=moving,
+                                            parked=parked, t_request=t_req,
+                                            pickup_idle=pickup_idle)
+        relocations = 0
+        for vid in sorted(targets):
+            target = int(targets[vid])
+            v = by_vid[vid]
+            if target == v.target:
+                continue
+            relocations += 1
+            v.target = target
+            if v.drive is not None:
+                if self.reroute and target != v.drive.leg.end_stop:
+                    self._reroute(v, target, t_next, "relocate")
+                continue
+            v.free_at = max(v.free_at, t_next)
+            if self.scenario.response_delay and target != v.stop:
+                v.respond_at = t_next + self._draw_delay(v.vid, t_next)
+        return len(moving), relocations
+
+
+def simulate_day(
+    zone: Zone,
+    demand: Demand,
+    scenario: Scenario,
+    *,
+    dispatcher: Dispatcher,
+    rebalancer: Rebalancer | None = None,
+    response_times: FloatArray | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> DayLog:
+    """Simulate one day and return its event log (see :func:`microtransit.sim.simulate`)."""
+    engine = Engine(zone, demand, scenario, dispatcher=dispatcher, rebalancer=rebalancer,
+                    response_times=response_times, progress=progress)
+    return engine.run()
+

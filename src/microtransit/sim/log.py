@@ -1,0 +1,111 @@
+"""The event log of a run, turned into the ``trips``, ``legs`` and ``epochs`` tables."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from microtransit.dispatch.types import DispatchStats, RequestTable
+from microtransit.sim.vehicle import Drive
+from microtransit.zone.model import Zone
+
+LEG_COLUMNS = [
+    "vehicle_id", "t_depart", "t_arrive", "from_stop", "to_stop", "from_lat", "from_lon",
+    "to_lat", "to_lon", "distance_m", "onboard_passengers", "onboard_requests", "kind",
+    "target_stop",
+]
+TRIP_COLUMNS = [
+    "request_id", "user_id", "passengers", "pickup_stop", "dropoff_stop", "t_request",
+    "t_assigned", "t_pickup", "t_dropoff", "vehicle_id", "direct_time_s",
+]
+EPOCH_COLUMNS = [
+    "epoch", "t", "pending", "columns", "lp_iterations", "cg_iterations", "solve_s",
+    "objective", "status", "fallback_reason", "penalty_capped", "idle_moving", "relocations",
+]
+
+
+@dataclass
+class EventLog:
+    """Collects legs, stop visits and epoch statistics while a day is simulated."""
+
+    zone: Zone
+    n_requests: int
+    legs: list[tuple[Any, ...]] = field(default_factory=list)
+    epochs: list[tuple[Any, ...]] = field(default_factory=list)
+    responses: list[tuple[int, float, float]] = field(default_factory=list)  # vid, t, delay
+
+    def __post_init__(self) -> None:
+        n = self.n_requests
+        self.t_assigned = np.full(n, np.nan)
+        self.t_pickup = np.full(n, np.nan)
+        self.t_dropoff = np.full(n, np.nan)
+        self.vehicle = np.full(n, -1, dtype=np.int64)
+
+    def leg(
+        self,
+        vid: int,
+        drive: Drive,
+        t_end: float,
+        *,
+        onboard_passengers: int,
+        onboard_requests: int,
+        cut: bool = False,
+    ) -> None:
+        """Record a driven leg; ``cut`` legs end at the vehicle's position at ``t_end``."""
+        leg = drive.leg
+        z = self.zone
+        if drive.from_stop >= 0:
+            from_stop = z.stop_id[drive.from_stop]
+        else:
+            from_stop = ""
+        from_lat, from_lon = float(leg.lat[0]), float(leg.lon[0])
+        if cut:
+            pos = drive.position(t_end)
+            to_stop, to_lat, to_lon, dist = "", pos.lat, pos.lon, pos.dist_done_m
+        else:
+            end = leg.end_stop
+            to_stop, to_lat, to_lon, dist = (z.stop_id[end], float(leg.lat[-1]),
+                                             float(leg.lon[-1]), leg.distance_m)
+        self.legs.append((vid, drive.t0, t_end, from_stop, to_stop, from_lat, from_lon, to_lat,
+                          to_lon, dist, onboard_passengers, onboard_requests, drive.kind,
+                          z.stop_id[leg.end_stop]))
+
+    def epoch(self, epoch: int, t: float, pending: int, stats: DispatchStats, *,
+              idle_moving: int, relocations: int) -> None:
+        self.epochs.append((epoch, t, pending, stats.columns, stats.lp_iterations,
+                            stats.cg_iterations, stats.solve_s, stats.objective, stats.status,
+                            stats.fallback_reason, stats.penalty_capped, idle_moving, relocations))
+
+    # ----- tables ------------------------------------------------------------------------
+    def legs_frame(self) -> pd.DataFrame:
+        df = pd.DataFrame(self.legs, columns=LEG_COLUMNS)
+        return df.astype({"vehicle_id": "int64", "onboard_passengers": "int64",
+                          "onboard_requests": "int64", "t_depart": "float64",
+                          "t_arrive": "float64", "distance_m": "float64"})
+
+    def epochs_frame(self) -> pd.DataFrame:
+        df = pd.DataFrame(self.epochs, columns=EPOCH_COLUMNS)
+        return df.astype({"epoch": "int64", "pending": "int64", "columns": "int64",
+                          "lp_iterations": "int64", "cg_iterations": "int64",
+                          "penalty_capped": "int64", "idle_moving": "int64",
+                          "relocations": "int64", "objective": "float64", "solve_s": "float64"})
+
+    def trips_frame(self, requests: RequestTable, request_id: tuple[str, ...],
+                    user_id: tuple[str, ...]) -> pd.DataFrame:
+        z = self.zone
+        return pd.DataFrame({
+            "request_id": list(request_id),
+            "user_id": list(user_id),
+            "passengers": requests.passengers.astype(np.int64),
+            "pickup_stop": [z.stop_id[s] for s in requests.pickup],
+            "dropoff_stop": [z.stop_id[s] for s in requests.dropoff],
+            "t_request": requests.t_request.astype(np.float64),
+            "t_assigned": self.t_assigned,
+            "t_pickup": self.t_pickup,
+            "t_dropoff": self.t_dropoff,
+            "vehicle_id": self.vehicle,
+            "direct_time_s": requests.direct_s.astype(np.float64),
+        })

@@ -1,0 +1,177 @@
+"""Run a scenario end to end: zone + demand + scenario -> audited tables -> run directory."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+import microtransit
+from microtransit.config import Scenario
+from microtransit.control import MPCRebalancer, Rebalancer
+from microtransit.demand.model import Demand
+from microtransit.dispatch.types import Dispatcher
+from microtransit.metrics import summarize
+from microtransit.sim.audit import AuditLimits, assert_valid_run
+from microtransit.sim.engine import simulate_day
+from microtransit.zone import Zone
+from microtransit.zone.model import FloatArray
+
+
+@dataclass
+class RunResult:
+    """A simulated day: its tables, its summary and the scenario that produced it."""
+
+    scenario: Scenario
+    trips: pd.DataFrame
+    legs: pd.DataFrame
+    epochs: pd.DataFrame
+    summary: dict[str, Any]
+    responses: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+    def write(self, out_dir: str | Path) -> Path:
+        """Write the run directory atomically (a temporary sibling renamed when complete)."""
+        return write_run(self, out_dir)
+
+
+def make_dispatcher(scenario: Scenario) -> Dispatcher:
+    """The scenario's dispatcher: RTDARS column generation or greedy insertion."""
+    from microtransit.dispatch import ColumnGenerationDispatcher, InsertionDispatcher
+
+    if scenario.dispatcher == "insertion":
+        return InsertionDispatcher(scenario.dispatch)
+    return ColumnGenerationDispatcher(scenario.dispatch)
+
+
+def scenario_response_times(scenario: Scenario) -> FloatArray | None:
+    """The driver response-time set ``D`` for SFL I (the shipped default or a user's file)."""
+    if not scenario.response_delay:
+        return None
+    from microtransit.demand import default_response_times, read_response_times
+
+    if scenario.driver.response_times_file:
+        return read_response_times(scenario.driver.response_times_file)
+    return default_response_times()
+
+
+def simulate(
+    zone: Zone,
+    demand: Demand,
+    scenario: Scenario,
+    *,
+    dispatcher: Dispatcher | None = None,
+    rebalancer: Rebalancer | None = None,
+    response_times: FloatArray | None = None,
+    progress: Callable[[float], None] | None = None,
+    audit: bool = True,
+) -> RunResult:
+    """Simulate one service day and return its audited tables and summary.
+
+    Parameters
+    ----------
+    zone, demand, scenario
+        The problem: where, who asks for what when, and how the fleet works.
+    dispatcher, rebalancer, response_times
+        Override the scenario's defaults (e.g. to plug in another dispatcher).
+    progress
+        Called with the epoch start time after every epoch.
+    audit
+        Check the output tables (:mod:`microtransit.sim.audit`); a violation raises.
+    """
+    dispatcher = dispatcher or make_dispatcher(scenario)
+    rebalancer = rebalancer or MPCRebalancer(scenario.rebalance)
+    if response_times is None:
+        response_times = scenario_response_times(scenario)
+    day = simulate_day(zone, demand, scenario, dispatcher=dispatcher, rebalancer=rebalancer,
+                       response_times=response_times, progress=progress)
+    trips = day.log.trips_frame(day.requests, demand.request_id, demand.user_id)
+    legs = day.log.legs_frame()
+    epochs = day.log.epochs_frame()
+    if audit:
+        limits = AuditLimits(capacity=scenario.dispatch.capacity, dwell_s=scenario.dispatch.dwell_s,
+                             epoch_s=scenario.dispatch.epoch_s,
+                             max_response_s=float(max(response_times, default=0.0))
+                             if response_times is not None else 0.0)
+        assert_valid_run(zone, trips, legs, limits=limits, idle_schedule=day.idle_schedule)
+    hours = (scenario.service_end_s - scenario.service_start_s) / 3600.0
+    summary: dict[str, Any] = {"scenario": scenario.to_dict()}
+    summary.update(summarize(trips, legs, epochs, fleet=scenario.fleet, service_hours=hours))
+    responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"])
+    summary.update({
+        "response_delays": len(responses),
+        "response_delay_mean_s": float(responses["delay_s"].mean()) if len(responses) else 0.0,
+        "idle_schedule": [[t, list(stops)] for t, stops in day.idle_schedule],
+        "audit": "passed" if audit else "skipped",
+        "microtransit_version": microtransit.__version__,
+        "wall_s": day.wall_s,
+    })
+    return RunResult(scenario, trips, legs, epochs, summary, responses)
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    data_dir: str | Path | None = None,
+    out_dir: str | Path | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Load the scenario's zone and day of requests, simulate, and optionally write the run."""
+    from microtransit.demand import load_demand, read_requests
+    from microtransit.zone import load_zone
+
+    zone = load_zone(scenario.zone, data_dir=data_dir)
+    if scenario.requests_file:
+        demand = read_requests(scenario.requests_file, zone, capacity=scenario.dispatch.capacity,
+                               service=(scenario.service_start_s, scenario.service_end_s))
+    else:
+        demand = load_demand(zone, ridership=scenario.ridership, day=scenario.day,
+                             data_dir=data_dir)
+    result = simulate(zone, demand, scenario, progress=progress)
+    if out_dir is not None:
+        write_run(result, out_dir)
+    return result
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_run(result: RunResult, out_dir: str | Path) -> Path:
+    """Write trips/legs/epochs parquet, summary.json and config.toml, all or nothing."""
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        result.trips.to_parquet(tmp / "trips.parquet", index=False)
+        result.legs.to_parquet(tmp / "legs.parquet", index=False)
+        result.epochs.to_parquet(tmp / "epochs.parquet", index=False)
+        if len(result.responses):
+            result.responses.to_parquet(tmp / "responses.parquet", index=False)
+        (tmp / "summary.json").write_text(
+            json.dumps(_json_safe(result.summary), indent=2, sort_keys=True) + "\n")
+        (tmp / "config.toml").write_text(result.scenario.to_toml())
+        if out.exists():
+            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.replace(out, trash / out.name)
+            os.replace(tmp, out)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
