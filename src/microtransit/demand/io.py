@@ -1,0 +1,350 @@
+"""Request files (CSV or Parquet): validated reading, atomic deterministic writing.
+
+Schema (DESIGN 1.3): ``request_id, user_id, passengers, pickup_stop, dropoff_stop,
+t_request`` (seconds since midnight), and optionally ``day`` (ISO date), ``kind``
+(``station`` | ``direct`` | empty) and ``source_day`` (the history day a scaled request
+came from). Validation checks every row before anything is built and raises one
+:class:`~microtransit.errors.InputError` for the first bad row (1-based over data rows),
+naming the file, the row and the field.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from microtransit.demand.model import (
+    OPTIONAL_COLUMNS,
+    REQUEST_KINDS,
+    REQUIRED_COLUMNS,
+    Demand,
+)
+from microtransit.errors import InputError
+
+if TYPE_CHECKING:
+    from microtransit.zone.model import Zone
+
+DEFAULT_SERVICE = (6 * 3600.0, 19 * 3600.0)
+
+
+class _CellError(Exception):
+    """A cell that does not parse; carries the reason."""
+
+
+def _missing(v: Any) -> bool:
+    if v is None:
+        return True
+    if isinstance(v, str):
+        return v.strip() == ""
+    try:
+        return bool(pd.isna(v))
+    except (TypeError, ValueError):
+        return False
+
+
+def _as_text(v: Any) -> str:
+    if isinstance(v, str):
+        return v.strip()
+    if isinstance(v, bool | np.bool_):
+        raise _CellError("expected text or an integer id, got a boolean")
+    if isinstance(v, int | np.integer):
+        return str(int(v))
+    raise _CellError(f"expected text or an integer id, got {type(v).__name__} {v!r}")
+
+
+def _as_int(v: Any) -> int:
+    if isinstance(v, bool | np.bool_):
+        raise _CellError("expected an integer, got a boolean")
+    if isinstance(v, int | np.integer):
+        return int(v)
+    if isinstance(v, str):
+        s = v.strip()
+        try:
+            return int(s)
+        except ValueError:
+            try:
+                f = float(s)
+            except ValueError:
+                raise _CellError(f"expected an integer, got {s!r}") from None
+            v = f
+    if isinstance(v, float | np.floating) and math.isfinite(v) and float(v).is_integer():
+        return int(v)
+    raise _CellError(f"expected an integer, got {v!r}")
+
+
+def _as_float(v: Any) -> float:
+    if isinstance(v, bool | np.bool_):
+        raise _CellError("expected a number of seconds, got a boolean")
+    if isinstance(v, str):
+        try:
+            f = float(v.strip())
+        except ValueError:
+            raise _CellError(f"expected a number of seconds, got {v.strip()!r}") from None
+    elif isinstance(v, int | float | np.integer | np.floating):
+        f = float(v)
+    else:
+        raise _CellError(f"expected a number of seconds, got {type(v).__name__}")
+    if not math.isfinite(f):
+        raise _CellError(f"expected a finite number of seconds, got {f}")
+    return f
+
+
+def _as_day(v: Any) -> str:
+    s = _as_text(v) if not isinstance(v, dt.date | pd.Timestamp) else v.isoformat()[:10]
+    try:
+        dt.date.fromisoformat(s)
+    except ValueError:
+        raise _CellError(f"expected an ISO date YYYY-MM-DD, got {s!r}") from None
+    return s
+
+
+def _as_kind(v: Any) -> str:
+    s = _as_text(v)
+    if s not in REQUEST_KINDS:
+        raise _CellError(f"kind must be 'station', 'direct' or empty, got {s!r}")
+    return s
+
+
+_PARSERS: dict[str, Callable[[Any], Any]] = {
+    "request_id": _as_text, "user_id": _as_text, "passengers": _as_int,
+    "pickup_stop": _as_text, "dropoff_stop": _as_text, "t_request": _as_float,
+    "day": _as_day, "kind": _as_kind, "source_day": _as_day,
+}
+_OPTIONAL_EMPTY = {"day": "", "kind": "", "source_day": ""}
+
+
+def validate_frame(
+    df: pd.DataFrame,
+    zone: Zone,
+    *,
+    file: str | Path | None = None,
+    capacity: int = 6,
+    service: tuple[float, float] = DEFAULT_SERVICE,
+    require_day: bool = False,
+) -> dict[str, Any]:
+    """Check a request table row by row; return its parsed columns.
+
+    Returns a dict of lists/arrays keyed by column, with ``pickup`` and ``dropoff`` as
+    zone stop indices. Rows are reported 1-based over data rows.
+
+    Raises
+    ------
+    InputError
+        For a missing column, or for the first row with a missing, mistyped or invalid
+        field (unknown stop, group outside 1..capacity, pickup equal to drop-off, time
+        outside the service day, duplicate request id).
+    """
+    required = (*REQUIRED_COLUMNS, "day") if require_day else REQUIRED_COLUMNS
+    for col in required:
+        if col not in df.columns:
+            raise InputError(f"missing column '{col}'", file=file, field=col)
+    problems: list[tuple[int, int, str, str]] = []  # (row, column order, field, message)
+    parsed: dict[str, list[Any]] = {}
+    columns = [c for c in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS) if c in df.columns]
+    for order, col in enumerate(columns):
+        parse = _PARSERS[col]
+        out: list[Any] = []
+        for i, v in enumerate(df[col].tolist()):
+            if _missing(v):
+                if col in _OPTIONAL_EMPTY and not (col == "day" and require_day):
+                    out.append(_OPTIONAL_EMPTY[col])
+                    continue
+                problems.append((i + 1, order, col, "missing value"))
+                out.append(None)
+                continue
+            try:
+                out.append(parse(v))
+            except _CellError as exc:
+                problems.append((i + 1, order, col, str(exc)))
+                out.append(None)
+        parsed[col] = out
+    n = len(df)
+    index = zone.stop_index
+    pick = np.full(n, -1, dtype=np.int64)
+    drop = np.full(n, -1, dtype=np.int64)
+    seen: dict[Any, int] = {}
+    start, end = service
+    pos = {c: k for k, c in enumerate(columns)}
+    for i in range(n):
+        rid = parsed["request_id"][i]
+        if rid is not None and rid in seen:
+            problems.append((i + 1, pos["request_id"], "request_id",
+                             f"duplicate request id {rid!r} (first at row {seen[rid]})"))
+        elif rid is not None:
+            seen[rid] = i + 1
+        for col, arr in (("pickup_stop", pick), ("dropoff_stop", drop)):
+            sid = parsed[col][i]
+            if sid is None:
+                continue
+            if sid not in index:
+                problems.append((i + 1, pos[col], col, f"unknown stop id {sid!r} in zone "
+                                 f"{zone.name!r}"))
+            else:
+                arr[i] = index[sid]
+        if pick[i] >= 0 and pick[i] == drop[i]:
+            problems.append((i + 1, pos["dropoff_stop"], "dropoff_stop",
+                             "drop-off stop equals pickup stop"))
+        p = parsed["passengers"][i]
+        if p is not None and not 1 <= p <= capacity:
+            problems.append((i + 1, pos["passengers"], "passengers",
+                             f"group of {p} outside 1..{capacity} (vehicle capacity)"))
+        t = parsed["t_request"][i]
+        if t is not None and not start <= t <= end:
+            problems.append((i + 1, pos["t_request"], "t_request",
+                             f"request time {t:g} s outside the service day "
+                             f"[{start:g}, {end:g}] s"))
+    if problems:
+        row, _, col, msg = min(problems)
+        extra = f" ({len(problems) - 1} more problems)" if len(problems) > 1 else ""
+        raise InputError(msg + extra, file=file, row=row, field=col)
+    parsed["pickup"] = list(pick)
+    parsed["dropoff"] = list(drop)
+    for col in OPTIONAL_COLUMNS:
+        parsed.setdefault(col, [""] * n)
+    return parsed
+
+
+def demand_from_frame(
+    df: pd.DataFrame,
+    zone: Zone,
+    *,
+    file: str | Path | None = None,
+    capacity: int = 6,
+    service: tuple[float, float] = DEFAULT_SERVICE,
+) -> Demand:
+    """Validate one day's request table and build its :class:`Demand`."""
+    p = validate_frame(df, zone, file=file, capacity=capacity, service=service)
+    days = p["day"]
+    first = next((d for d in days if d), "")
+    for i, d in enumerate(days):
+        if d and d != first:
+            raise InputError(f"a request file holds one service day; found {first} and {d} "
+                             "(read a history with read_history)", file=file, row=i + 1,
+                             field="day")
+    return Demand(zone.name, tuple(p["request_id"]), tuple(p["user_id"]),
+                  np.asarray(p["passengers"], dtype=np.int64),
+                  np.asarray(p["pickup"], dtype=np.int64),
+                  np.asarray(p["dropoff"], dtype=np.int64),
+                  np.asarray(p["t_request"], dtype=np.float64), tuple(p["kind"]),
+                  first or None, tuple(p["source_day"]))
+
+
+def _read_table(path: str | Path) -> pd.DataFrame:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("file not found", file=path)
+    suffix = path.suffix.lower()
+    try:
+        if suffix in (".parquet", ".pq"):
+            import pyarrow.parquet as pq
+
+            return pq.read_table(path).to_pandas()
+        # Everything as text: the validator parses each cell and names the bad one.
+        return pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False)
+    except InputError:
+        raise
+    except Exception as exc:  # a malformed file: one clear line, not a traceback
+        raise InputError(f"cannot read table: {exc}", file=path) from None
+
+
+def read_requests(
+    path: str | Path,
+    zone: Zone,
+    *,
+    capacity: int = 6,
+    service: tuple[float, float] = DEFAULT_SERVICE,
+) -> Demand:
+    """Read and validate one day's request file (CSV, or Parquet by suffix).
+
+    Raises
+    ------
+    InputError
+        Naming the file, the first bad row and its field; nothing is returned half-way.
+    """
+    df = _read_table(path)
+    return demand_from_frame(df, zone, file=str(path), capacity=capacity, service=service)
+
+
+def history_from_frame(
+    df: pd.DataFrame,
+    zone: Zone,
+    *,
+    file: str | Path | None = None,
+    capacity: int = 6,
+    service: tuple[float, float] = DEFAULT_SERVICE,
+) -> pd.DataFrame:
+    """Validate a multi-day history (the request schema plus a ``day`` column).
+
+    Request ids must be unique over the whole history. Returns a normalized frame sorted by
+    ``(day, t_request, request_id)``.
+    """
+    p = validate_frame(df, zone, file=file, capacity=capacity, service=service,
+                       require_day=True)
+    out = pd.DataFrame({
+        "request_id": p["request_id"], "user_id": p["user_id"],
+        "passengers": np.asarray(p["passengers"], dtype=np.int64),
+        "pickup_stop": p["pickup_stop"], "dropoff_stop": p["dropoff_stop"],
+        "t_request": np.asarray(p["t_request"], dtype=np.float64),
+        "day": p["day"], "kind": p["kind"],
+    })
+    return out.sort_values(["day", "t_request", "request_id"], kind="stable",
+                           ignore_index=True)
+
+
+def read_history(
+    path: str | Path,
+    zone: Zone,
+    *,
+    capacity: int = 6,
+    service: tuple[float, float] = DEFAULT_SERVICE,
+) -> pd.DataFrame:
+    """Read and validate a trip history (CSV or Parquet) for :func:`scale_ridership`."""
+    return history_from_frame(_read_table(path), zone, file=str(path), capacity=capacity,
+                              service=service)
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_table(df: pd.DataFrame, path: str | Path) -> Path:
+    """Write a request or history table atomically; same table => same bytes."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in (".parquet", ".pq"):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.Table.from_pandas(df, preserve_index=False)
+        # No pandas metadata: the bytes then depend on the data only.
+        table = table.replace_schema_metadata(None)
+        _atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+    elif suffix == ".csv":
+        _atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, lineterminator="\n"))
+    else:
+        raise InputError("unknown request file type (use .csv or .parquet)", file=path)
+    return path
+
+
+def write_requests(demand: Demand, zone: Zone, path: str | Path) -> Path:
+    """Write ``demand`` in the file schema (CSV or Parquet by suffix), atomically.
+
+    The same demand always gives byte-identical files.
+    """
+    return write_table(demand.to_frame(zone), path)

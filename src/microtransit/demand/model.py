@@ -1,0 +1,195 @@
+"""The day's requests: one :class:`Request`, and :class:`Demand`, the day as arrays.
+
+A request (DESIGN 1.3) has an id, a user id, a group size (persons), a pickup and a
+drop-off stop (zone stop indices) and a request time ``e_n`` in seconds since midnight.
+:class:`Demand` is immutable problem data: it is sorted by ``(t_request, request_id)`` when
+built and never changes during a run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from microtransit.zone.model import Zone
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+REQUEST_KINDS = ("station", "direct", "")
+# File schema (DESIGN 1.3): required columns, then the optional ones this package writes.
+REQUIRED_COLUMNS = ("request_id", "user_id", "passengers", "pickup_stop", "dropoff_stop",
+                    "t_request")
+OPTIONAL_COLUMNS = ("day", "kind", "source_day")
+
+
+@dataclass(frozen=True)
+class Request:
+    """One trip request; ``pickup`` and ``dropoff`` are zone stop indices."""
+
+    request_id: str
+    user_id: str
+    passengers: int
+    pickup: int
+    dropoff: int
+    t_request: float
+    kind: str = ""
+    source_day: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class Demand:
+    """The requests of one service day, as parallel arrays sorted by (t_request, request_id).
+
+    ``kind`` is ``"station"`` (a trip to or from a rail station), ``"direct"`` or ``""``
+    (unknown). ``day`` is the scenario's day; ``source_day`` (optional, per request) is
+    the history day a request was taken from when ridership was scaled (DESIGN 1.9).
+    """
+
+    zone: str
+    request_id: tuple[str, ...]
+    user_id: tuple[str, ...]
+    passengers: IntArray
+    pickup: IntArray
+    dropoff: IntArray
+    t_request: FloatArray
+    kind: tuple[str, ...]
+    day: str | None = None
+    source_day: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        n = len(self.request_id)
+        set_ = object.__setattr__
+        set_(self, "passengers", np.asarray(self.passengers, dtype=np.int64))
+        set_(self, "pickup", np.asarray(self.pickup, dtype=np.int64))
+        set_(self, "dropoff", np.asarray(self.dropoff, dtype=np.int64))
+        set_(self, "t_request", np.asarray(self.t_request, dtype=np.float64))
+        set_(self, "request_id", tuple(str(r) for r in self.request_id))
+        set_(self, "user_id", tuple(str(u) for u in self.user_id))
+        set_(self, "kind", tuple(self.kind) if len(self.kind) else ("",) * n)
+        set_(self, "source_day", tuple(self.source_day) if len(self.source_day) else ("",) * n)
+        arrays = (self.user_id, self.passengers, self.pickup, self.dropoff, self.t_request,
+                  self.kind, self.source_day)
+        if any(len(a) != n for a in arrays):
+            raise ValueError("every Demand field must have one entry per request")
+        if len(set(self.request_id)) != n:
+            raise ValueError("request ids must be unique")
+        if n and (self.passengers.min() < 1 or np.any(self.pickup == self.dropoff)):
+            raise ValueError("a request needs at least one passenger and two distinct stops")
+        if any(k not in REQUEST_KINDS for k in self.kind):
+            raise ValueError(f"request kind must be one of {REQUEST_KINDS}")
+        # Sort once, here, so every Demand honours the documented order.
+        order = sorted(range(n), key=lambda i: (self.t_request[i], self.request_id[i]))
+        if order != list(range(n)):
+            idx = np.asarray(order, dtype=np.int64)
+            for name in ("request_id", "user_id", "kind", "source_day"):
+                seq = getattr(self, name)
+                set_(self, name, tuple(seq[i] for i in order))
+            for name in ("passengers", "pickup", "dropoff", "t_request"):
+                set_(self, name, getattr(self, name)[idx])
+        for name in ("passengers", "pickup", "dropoff", "t_request"):
+            getattr(self, name).setflags(write=False)
+
+    # ----- counts -------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.request_id)
+
+    @property
+    def n_requests(self) -> int:
+        """Trips (requests)."""
+        return len(self.request_id)
+
+    @property
+    def n_users(self) -> int:
+        """Persons: the paper's "users" (39 trips carry 43 users)."""
+        return int(self.passengers.sum())
+
+    def __getitem__(self, i: int) -> Request:
+        return Request(self.request_id[i], self.user_id[i], int(self.passengers[i]),
+                       int(self.pickup[i]), int(self.dropoff[i]), float(self.t_request[i]),
+                       self.kind[i], self.source_day[i])
+
+    def __iter__(self) -> Iterator[Request]:
+        return (self[i] for i in range(len(self)))
+
+    # ----- derived -------------------------------------------------------------------
+    def direct_time_s(self, zone: Zone) -> FloatArray:
+        """Congested direct travel time of every request, seconds."""
+        return np.asarray(zone.time_s[self.pickup, self.dropoff], dtype=np.float64)
+
+    def pickup_idle(self, zone: Zone) -> IntArray:
+        """``p_n^idle``: the idle stop nearest (by travel time) to each pickup."""
+        return np.asarray(zone.nearest_idle[self.pickup], dtype=np.int64)
+
+    def trips_per_hour(self, *, start_h: int = 0, end_h: int = 24) -> IntArray:
+        """Requests per clock hour ``start_h..end_h-1`` (by request time)."""
+        hours = np.floor(self.t_request / 3600.0).astype(np.int64)
+        return np.asarray([int(np.sum(hours == h)) for h in range(start_h, end_h)],
+                          dtype=np.int64)
+
+    def select(self, index: Sequence[int] | IntArray) -> Demand:
+        """The requests at ``index`` (any order; the result is sorted again)."""
+        idx = np.asarray(index, dtype=np.int64)
+        return Demand(self.zone, tuple(self.request_id[i] for i in idx),
+                      tuple(self.user_id[i] for i in idx), self.passengers[idx],
+                      self.pickup[idx], self.dropoff[idx], self.t_request[idx],
+                      tuple(self.kind[i] for i in idx), self.day,
+                      tuple(self.source_day[i] for i in idx))
+
+    @classmethod
+    def from_requests(cls, zone: str, requests: Sequence[Request], *,
+                      day: str | None = None) -> Demand:
+        return cls(zone, tuple(r.request_id for r in requests),
+                   tuple(r.user_id for r in requests),
+                   np.asarray([r.passengers for r in requests], dtype=np.int64),
+                   np.asarray([r.pickup for r in requests], dtype=np.int64),
+                   np.asarray([r.dropoff for r in requests], dtype=np.int64),
+                   np.asarray([r.t_request for r in requests], dtype=np.float64),
+                   tuple(r.kind for r in requests), day,
+                   tuple(r.source_day for r in requests))
+
+    # ----- tables ------------------------------------------------------------------
+    def to_frame(self, zone: Zone) -> pd.DataFrame:
+        """The requests in the file schema (stop ids, not indices)."""
+        import pandas as pd
+
+        ids = np.asarray(zone.stop_id, dtype=object)
+        return pd.DataFrame({
+            "request_id": list(self.request_id),
+            "user_id": list(self.user_id),
+            "passengers": self.passengers.astype(np.int64),
+            "pickup_stop": list(ids[self.pickup]),
+            "dropoff_stop": list(ids[self.dropoff]),
+            "t_request": self.t_request.astype(np.float64),
+            "day": [self.day or ""] * len(self),
+            "kind": list(self.kind),
+            "source_day": list(self.source_day),
+        })
+
+    @classmethod
+    def from_frame(
+        cls,
+        df: pd.DataFrame,
+        zone: Zone,
+        *,
+        file: str | None = None,
+        capacity: int = 6,
+        service: tuple[float, float] = (6 * 3600.0, 19 * 3600.0),
+    ) -> Demand:
+        """Validate a table in the file schema and build the day's demand.
+
+        Raises
+        ------
+        InputError
+            Naming the file, the first bad row (1-based) and its field.
+        """
+        from microtransit.demand.io import demand_from_frame
+
+        return demand_from_frame(df, zone, file=file, capacity=capacity, service=service)
