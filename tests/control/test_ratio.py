@@ -61,7 +61,7 @@ def test_greedy_equals_brute_force(instance):
         expected = alloc.k if gamma[s] == 0 else 1
         assert alloc.upper[s] - alloc.base[s] == expected
     if len(alloc.tied):
-        assert 0 < alloc.k
+        assert alloc.k > 0
         if any(gamma[s] > 0 for s in alloc.tied):
             assert alloc.k < len(alloc.tied)
             assert all(gamma[s] > 0 for s in alloc.tied)  # zero-gain never ties with gain > 0
