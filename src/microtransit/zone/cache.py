@@ -1,0 +1,199 @@
+"""Zone bundles on disk: save, load, and the cache :func:`load_zone` keeps.
+
+A bundle is one uncompressed ``.npz`` file: every array of the zone (stops, matrices,
+road graph, stop tables, array-valued meta) plus one JSON document for the rest (ids,
+names, kinds, congestion, polygon as WKT, meta). No pickles.
+
+Cache key: SHA-256 of the zone name, the bundle format, the parameters, the size and
+modification time of every input file, and the source code of ``microtransit.zone``
+(so a changed builder rebuilds). Writes go to a temporary file in the cache directory
+and are moved into place with :func:`os.replace`, so a reader never sees half a bundle.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from microtransit.errors import InputError
+from microtransit.paths import cache_dir
+from microtransit.zone.catalog import build_zone, check_zone_name, input_files
+from microtransit.zone.model import Zone
+from microtransit.zone.network import RoadGraph, StopTables
+from microtransit.zone.params import ZoneParams
+
+log = logging.getLogger("microtransit")
+
+FORMAT = 1
+_GRAPH_FIELDS = ("node_lat", "node_lon", "tail", "head", "length_m", "time_s")
+_TABLE_FIELDS = ("ff_to_stop", "dist_to_stop", "next_hop")
+
+
+def save_zone(zone: Zone, path: str | Path) -> Path:
+    """Write ``zone`` to ``path`` (``.npz``) atomically."""
+    import shapely
+
+    path = Path(path)
+    arrays: dict[str, np.ndarray] = {
+        "stop_lat": zone.stop_lat, "stop_lon": zone.stop_lon,
+        "idle_stops": zone.idle_stops, "ff_s": zone.ff_s, "dist_m": zone.dist_m,
+    }
+    if zone.graph is not None:
+        for f in _GRAPH_FIELDS:
+            arrays[f"graph.{f}"] = getattr(zone.graph, f)
+    if zone.tables is not None:
+        for f in _TABLE_FIELDS:
+            arrays[f"tables.{f}"] = getattr(zone.tables, f)
+    if zone.stop_node is not None:
+        arrays["stop_node"] = zone.stop_node
+    if zone.access_m is not None:
+        arrays["access_m"] = zone.access_m
+    meta: dict[str, Any] = {}
+    for key, value in zone.meta.items():
+        if isinstance(value, np.ndarray):
+            arrays[f"meta.{key}"] = value
+        else:
+            meta[key] = value
+    doc = {
+        "format": FORMAT,
+        "name": zone.name,
+        "stop_id": list(zone.stop_id),
+        "stop_name": list(zone.stop_name),
+        "stop_kind": list(zone.stop_kind),
+        "congestion_a_s": zone.congestion_a_s,
+        "congestion_b": zone.congestion_b,
+        "polygon_wkt": None if zone.polygon is None else
+        shapely.to_wkt(zone.polygon, rounding_precision=-1),
+        "meta": meta,
+    }
+    arrays["doc"] = np.array(json.dumps(doc))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)  # type: ignore[arg-type]
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_zone(path: str | Path) -> Zone:
+    """Read a bundle written by :func:`save_zone`."""
+    import shapely
+
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(f"not a zone bundle: {exc}", file=path) from None
+    try:
+        doc = json.loads(str(arrays.pop("doc")))
+    except (KeyError, json.JSONDecodeError):
+        raise InputError("not a zone bundle (no document)", file=path) from None
+    if doc.get("format") != FORMAT:
+        raise InputError(f"zone bundle format {doc.get('format')} is not {FORMAT}", file=path)
+    graph = None
+    if "graph.tail" in arrays:
+        graph = RoadGraph(**{f: arrays[f"graph.{f}"] for f in _GRAPH_FIELDS})
+    tables = None
+    if "tables.next_hop" in arrays:
+        tables = StopTables(**{f: arrays[f"tables.{f}"] for f in _TABLE_FIELDS})
+    meta = dict(doc["meta"])
+    for key in list(arrays):
+        if key.startswith("meta."):
+            meta[key[5:]] = arrays[key]
+    wkt = doc.get("polygon_wkt")
+    return Zone(
+        name=doc["name"],
+        stop_id=tuple(doc["stop_id"]),
+        stop_name=tuple(doc["stop_name"]),
+        stop_lat=arrays["stop_lat"],
+        stop_lon=arrays["stop_lon"],
+        stop_kind=tuple(doc["stop_kind"]),
+        idle_stops=arrays["idle_stops"],
+        ff_s=arrays["ff_s"],
+        dist_m=arrays["dist_m"],
+        congestion_a_s=float(doc["congestion_a_s"]),
+        congestion_b=float(doc["congestion_b"]),
+        graph=graph,
+        tables=tables,
+        stop_node=arrays.get("stop_node"),
+        access_m=arrays.get("access_m"),
+        polygon=None if wkt is None else shapely.from_wkt(wkt),
+        meta=meta,
+    )
+
+
+def _code_digest() -> str:
+    h = hashlib.sha256()
+    for p in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def cache_key(name: str, files: list[Path], params: ZoneParams) -> str:
+    """The cache key of zone ``name`` built from ``files`` with ``params``."""
+    stamp = []
+    for f in files:
+        try:
+            st = f.stat()
+        except FileNotFoundError:
+            raise InputError("file not found", file=f) from None
+        stamp.append([str(f.resolve()), st.st_size, st.st_mtime_ns])
+    payload = json.dumps({"format": FORMAT, "zone": name, "params": params.to_dict(),
+                          "files": stamp, "code": _code_digest()}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def cache_path(name: str, *, data_dir: str | Path | None = None,
+               params: ZoneParams | None = None) -> Path:
+    """Where :func:`load_zone` keeps zone ``name`` for these inputs and parameters."""
+    check_zone_name(name)
+    key = cache_key(name, input_files(name, data_dir), params or ZoneParams())
+    return cache_dir() / f"zone-{name}-{key[:20]}.npz"
+
+
+def load_zone(name: str, *, data_dir: str | Path | None = None,
+              params: ZoneParams | None = None, rebuild: bool = False) -> Zone:
+    """The built zone ``name``, from the on-disk cache when its inputs are unchanged.
+
+    Parameters
+    ----------
+    name
+        One of ``"belvedere"``, ``"west-atlanta"``, ``"nyc-midtown"``.
+    data_dir
+        The shared data directory (default: ``$MICROTRANSIT_DATA``, else ``../shared/data``).
+    params
+        Zone-building parameters; a change rebuilds.
+    rebuild
+        Build even if a cached bundle exists.
+
+    Raises
+    ------
+    InputError
+        Unknown zone, missing or malformed input, polygon without stops.
+    """
+    params = params or ZoneParams()
+    path = cache_path(name, data_dir=data_dir, params=params)
+    if path.exists() and not rebuild:
+        try:
+            return read_zone(path)
+        except (InputError, KeyError, ValueError) as exc:
+            log.warning("cached zone %s unreadable (%s); rebuilding", path, exc)
+    zone = build_zone(name, data_dir=data_dir, params=params)
+    save_zone(zone, path)
+    log.info("cached zone %s at %s", name, path)
+    return zone

@@ -1,0 +1,125 @@
+"""Parameters of zone building: speeds by road class, congestion, snapping and joining.
+
+Road classes follow the GDOT functional classification (``F_SYSTEM``): 1 interstate,
+2 other freeway / expressway, 3 principal arterial, 4 minor arterial, 5 major collector,
+6 minor collector, 7 local. Class 0 is an access link from an off-network stop to the road.
+
+Default free-flow speeds are the usual posted limits of those classes in metro Atlanta
+(interstates 60 mph, freeways 55, principal arterials 40, minor arterials 35, collectors 30,
+local streets 25), in km/h. They are a stand-in for the routing engine the paper used
+(Graphhopper on OpenStreetMap).
+
+Congestion (DESIGN 1.2): a free-flow time ``f`` becomes ``a + b * f``. The paper fitted
+``a`` and ``b`` by linear regression to pilot GPS traces that are not public. The defaults
+``a = 0 s`` and ``b = 1.3`` say "congested trips take 30 % longer than free flow at posted
+speeds", which absorbs signals, turns and stops that a posted-speed model ignores; a zero
+intercept keeps a zero-length trip at zero time. Change them when local GPS data exists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from microtransit.config import read_toml
+from microtransit.errors import InputError
+
+ACCESS_CLASS = 0
+LOCAL_CLASS = 7
+CLASS_NAMES = {
+    0: "access link",
+    1: "interstate",
+    2: "freeway/expressway",
+    3: "principal arterial",
+    4: "minor arterial",
+    5: "major collector",
+    6: "minor collector",
+    7: "local",
+}
+
+
+@dataclass(frozen=True)
+class ZoneParams:
+    """How a zone is built from road and stop data (defaults documented in the module)."""
+
+    speed_interstate_kmh: float = 96.6  # F_SYSTEM 1, 60 mph
+    speed_freeway_kmh: float = 88.5  # F_SYSTEM 2, 55 mph
+    speed_principal_arterial_kmh: float = 64.4  # F_SYSTEM 3, 40 mph
+    speed_minor_arterial_kmh: float = 56.3  # F_SYSTEM 4, 35 mph
+    speed_major_collector_kmh: float = 48.3  # F_SYSTEM 5, 30 mph
+    speed_minor_collector_kmh: float = 48.3  # F_SYSTEM 6, 30 mph
+    speed_local_kmh: float = 40.2  # F_SYSTEM 7 and unmatched OSM edges, 25 mph
+    access_circuity: float = 1.3  # access link length = straight line x this
+    # Access links are driven at local-street speed (speed_local_kmh).
+    congestion_a_s: float = 0.0  # t = a + b * t_freeflow (road-network zones)
+    congestion_b: float = 1.3
+    matrix_congestion_a_s: float = 0.0  # matrix zones: the matrix is used as given
+    matrix_congestion_b: float = 1.0
+    snap_tolerance_m: float = 25.0  # a stop farther from every road gets an access link
+    class_match_m: float = 20.0  # OSM edge midpoint to GDOT line, for the road class
+    class_match_angle_deg: float = 30.0  # and their directions must agree this well
+    # An arterial/collector GDOT line end this close to another one meets it (a T-junction
+    # drawn a little short); crossings without a shared vertex never meet.
+    gdot_endpoint_join_m: float = 25.0
+    network_join_m: float = 20.0  # GDOT vertex to OSM node, when two networks are joined
+    crop_buffer_m: float = 2000.0  # road network kept around the zone polygon
+    matrix_idle_stops: int = 4  # idle stops of a zone without hints (k-centre on times)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name.startswith("speed_") and not value > 0:
+                raise ValueError(f"{f.name} must be positive")
+        if self.access_circuity < 1.0:
+            raise ValueError("access_circuity must be at least 1")
+        if self.congestion_b <= 0 or self.matrix_congestion_b <= 0:
+            raise ValueError("congestion b must be positive")
+        if self.congestion_a_s < 0 or self.matrix_congestion_a_s < 0:
+            raise ValueError("congestion a must be non-negative")
+        for name in ("snap_tolerance_m", "class_match_m", "gdot_endpoint_join_m",
+                     "network_join_m", "crop_buffer_m"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be non-negative")
+        if not 0 <= self.class_match_angle_deg <= 90:
+            raise ValueError("class_match_angle_deg must be between 0 and 90")
+        if self.matrix_idle_stops < 1:
+            raise ValueError("matrix_idle_stops must be at least 1")
+
+    def speed_mps(self, road_class: np.ndarray) -> np.ndarray:
+        """Free-flow speed in m/s of each edge from its road class (0..7)."""
+        table = np.array([
+            self.speed_local_kmh,  # 0: access links at local-street speed
+            self.speed_interstate_kmh,
+            self.speed_freeway_kmh,
+            self.speed_principal_arterial_kmh,
+            self.speed_minor_arterial_kmh,
+            self.speed_major_collector_kmh,
+            self.speed_minor_collector_kmh,
+            self.speed_local_kmh,
+        ]) / 3.6
+        return np.asarray(table[np.asarray(road_class, dtype=np.int64)], dtype=np.float64)
+
+    def replace(self, **changes: Any) -> ZoneParams:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, file: str | Path | None = None) -> ZoneParams:
+        known = {f.name for f in dataclasses.fields(cls)}
+        for key in data:
+            if key not in known:
+                raise InputError("unknown zone parameter", file=file, field=key)
+        try:
+            return cls(**data)
+        except (TypeError, ValueError) as exc:
+            raise InputError(str(exc), file=file) from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> ZoneParams:
+        return cls.from_dict(read_toml(path), file=path)
