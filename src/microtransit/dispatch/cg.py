@@ -1,0 +1,262 @@
+"""RTDARS dispatch by column generation (DESIGN 1.5, paper Model 1).
+
+Per epoch: build the master with, per vehicle, the "keep the plan" route and its cheapest
+orderings of the mandatory visits; loop LP -> pricing until no route of negative reduced
+cost is found, or ``max_cg_iterations`` / the time budget is reached; then solve the
+master as a MIP over the generated columns, started from the best known integer solution.
+Nothing here raises into the simulation: any failure falls back to the best known integer
+solution, at worst "keep every plan, leave the new requests unserved".
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from microtransit.config import DispatchParams
+from microtransit.dispatch.master import (
+    Column,
+    HighsSolver,
+    LPSolver,
+    MasterProblem,
+    Selection,
+    penalty,
+)
+from microtransit.dispatch.pricing import PricingOptions, price_vehicle
+from microtransit.dispatch.routes import (
+    Codes,
+    RequestLists,
+    RouteContext,
+    decode_all,
+    evaluate_route,
+)
+from microtransit.dispatch.types import (
+    DispatchResult,
+    DispatchStats,
+    FloatArray,
+    RequestTable,
+    VehicleState,
+    Visit,
+)
+
+log = logging.getLogger("microtransit")
+
+
+class _ListsCache:
+    """The day's request lists, rebuilt only when another table comes in."""
+
+    def __init__(self) -> None:
+        self._table: RequestTable | None = None
+        self._lists: RequestLists | None = None
+        self._times: FloatArray | None = None
+        self._rows: list[list[float]] = []
+
+    def lists(self, requests: RequestTable) -> RequestLists:
+        if self._table is not requests or self._lists is None:
+            self._table, self._lists = requests, RequestLists(requests)
+        return self._lists
+
+    def rows(self, times: FloatArray) -> list[list[float]]:
+        if self._times is not times:
+            self._times, self._rows = times, times.tolist()
+        return self._rows
+
+
+def context(cache: _ListsCache, requests: RequestTable, times: FloatArray,
+            params: DispatchParams, vehicles: Sequence[VehicleState]) -> RouteContext:
+    return RouteContext(requests, cache.rows(times), params, vehicles,
+                        lists=cache.lists(requests))
+
+
+def clean_pending(pending: Sequence[int], vehicles: Sequence[VehicleState]) -> list[int]:
+    """Pending requests sorted, without duplicates or requests some vehicle already has."""
+    held = {v.request for veh in vehicles for v in veh.plan}
+    held |= {int(n) for veh in vehicles for n, _ in veh.onboard}
+    out = sorted({int(n) for n in pending})
+    dropped = [n for n in out if n in held]
+    if dropped:
+        log.warning("dispatch: ignoring pending requests already planned: %s", dropped[:5])
+    return [n for n in out if n not in held]
+
+
+def keep_plans(vehicles: Sequence[VehicleState], stats: DispatchStats) -> DispatchResult:
+    """Every vehicle keeps its plan; no request is assigned."""
+    return DispatchResult({v.vid: tuple(v.plan) for v in vehicles}, {}, stats)
+
+
+@dataclass
+class _Progress:
+    """What an epoch has built so far, for the fallback."""
+
+    master: MasterProblem | None = None
+    keep: dict[int, Column] = field(default_factory=dict)
+    best: Selection | None = None
+    stats: DispatchStats = field(default_factory=DispatchStats)
+
+
+class ColumnGenerationDispatcher:
+    """RTDARS column-generation dispatcher (implements :class:`Dispatcher`).
+
+    Parameters
+    ----------
+    params
+        The epoch's limits and model parameters.
+    pricing
+        Search limits of the pricing heuristic.
+    solver_factory
+        Makes the :class:`LPSolver` of each epoch (HiGHS by default; tests inject failing
+        solvers to exercise the fallback).
+    clock
+        Wall clock in seconds, for the time budget.
+    """
+
+    def __init__(
+        self,
+        params: DispatchParams | None = None,
+        *,
+        pricing: PricingOptions | None = None,
+        solver_factory: Callable[[], LPSolver] = HighsSolver,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.params = params if params is not None else DispatchParams()
+        self.pricing = pricing if pricing is not None else PricingOptions()
+        self.solver_factory = solver_factory
+        self.clock = clock
+        self._cache = _ListsCache()
+        self.last_duals: tuple[dict[int, float], dict[int, float]] | None = None
+        self.last_columns: list[Column] = []
+
+    def dispatch(
+        self,
+        *,
+        t_epoch: float,
+        vehicles: Sequence[VehicleState],
+        pending: Sequence[int],
+        requests: RequestTable,
+        times: FloatArray,
+    ) -> DispatchResult:
+        t0 = self.clock()
+        progress = _Progress()
+        try:
+            pend = clean_pending(pending, vehicles)
+            if not pend:
+                return keep_plans(vehicles, DispatchStats(status="empty",
+                                                          solve_s=self.clock() - t0))
+            result = self._solve(t_epoch, list(vehicles), pend, requests, times, t0, progress)
+        except Exception as exc:  # the simulation must go on (DESIGN 1.5)
+            log.warning("dispatch at t=%.0f fell back: %s", t_epoch, exc)
+            result = self._fallback(vehicles, progress, f"{type(exc).__name__}: {exc}")
+        result.stats.solve_s = self.clock() - t0
+        return result
+
+    # ------------------------------------------------------------------------------------
+    def _solve(self, t_epoch: float, vehicles: list[VehicleState], pend: list[int],
+               requests: RequestTable, times: FloatArray, t0: float,
+               progress: _Progress) -> DispatchResult:
+        P, opts = self.params, self.pricing
+        stats = progress.stats
+        ctx = context(self._cache, requests, times, P, vehicles)
+        pens = []
+        for n in pend:
+            g, capped = penalty(t_epoch, float(requests.t_request[n]), P)
+            pens.append(g)
+            stats.penalty_capped += capped
+        master = MasterProblem(pend, [v.vid for v in vehicles], pens, self.solver_factory())
+        progress.master = master
+        vcs = [ctx.vehicle(v) for v in vehicles]
+
+        # initial columns: keep the plan, and the cheapest orderings of the mandatory visits
+        bases: dict[int, list[tuple[float, Codes]]] = {}
+        for v, vc in zip(vehicles, vcs, strict=True):
+            keep_cost = vc.run(vc.keep)
+            if keep_cost is None:  # inconsistent state: keep it anyway, priced as it is
+                ev = evaluate_route(v, v.plan, requests, times, P)
+                log.warning("vehicle %d: current plan infeasible (%s)", v.vid, ev.reason)
+                keep_cost = ev.cost
+            progress.keep[v.vid] = Column(v.vid, vc.keep, keep_cost, ())
+            orders, complete = vc.orderings(opts.ordering_node_limit)
+            if not complete and vc.run(vc.keep) is not None:
+                better = vc.improve(vc.keep)
+                if better is not None:
+                    orders = sorted({*orders, better})
+            vb = [(keep_cost, vc.keep)]
+            vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
+            bases[v.vid] = vb
+            master.add([Column(v.vid, codes, cost, ()) for cost, codes in vb])
+        progress.best = master.selection(progress.keep)
+
+        budget = P.time_limit_s
+        cg_deadline = t0 + max(budget - P.mip_time_limit_s, 0.5 * budget)
+        converged = False
+        pi: dict[int, float] = {}
+        mu: dict[int, float] = {}
+        while True:
+            now = self.clock()
+            if stats.cg_iterations >= P.max_cg_iterations or now >= cg_deadline:
+                break
+            _obj, pi, mu, values = master.solve_lp(cg_deadline - now)
+            stats.cg_iterations += 1
+            new: list[Column] = []
+            for v, vc in zip(vehicles, vcs, strict=True):
+                used = [(c.cost, c.codes) for c, y in zip(master.columns, values, strict=True)
+                        if c.vid == v.vid and y > 1e-6]
+                vbases = bases[v.vid] + sorted(used)
+                known = {c.codes for c in master.columns if c.vid == v.vid}
+                new += price_vehicle(vc, vbases, pend, pi, mu[v.vid], P, opts, known)
+                if self.clock() >= cg_deadline:
+                    break
+            if not new:
+                converged = True
+                break
+            master.add(new)
+        stats.lp_iterations = master.lp_iterations
+        stats.columns = len(master.columns)
+        self.last_duals = (pi, mu)
+        self.last_columns = list(master.columns)
+
+        start = master.greedy(progress.keep)
+        progress.best = start
+        remaining = t0 + budget - self.clock()
+        mip_limit = max(min(P.mip_time_limit_s, remaining), 0.05)
+        status, sel = master.solve_mip(mip_limit, start)
+        if sel.objective > start.objective + 1e-6:  # a time-out incumbent worse than greedy
+            sel, status = start, "time_limit"
+        progress.best = sel
+        stats.objective = sel.objective
+        stats.status = "optimal" if converged and status == "optimal" else "time_limit"
+        return self._result(vehicles, sel, stats)
+
+    def _result(self, vehicles: Sequence[VehicleState], sel: Selection,
+                stats: DispatchStats) -> DispatchResult:
+        plans: dict[int, tuple[Visit, ...]] = {}
+        assigned: dict[int, int] = {}
+        for v in vehicles:
+            col = sel.chosen[v.vid]
+            plans[v.vid] = decode_all(col.codes)
+            for n in col.requests:
+                assigned[n] = v.vid
+        return DispatchResult(plans, dict(sorted(assigned.items())), stats)
+
+    def _fallback(self, vehicles: Sequence[VehicleState], progress: _Progress,
+                  reason: str) -> DispatchResult:
+        stats = progress.stats
+        stats.status = "fallback"
+        stats.fallback_reason = reason
+        master = progress.master
+        if master is not None:
+            stats.columns = len(master.columns)
+            stats.lp_iterations = master.lp_iterations
+            try:
+                sel = progress.best
+                if len(progress.keep) == len(vehicles):
+                    greedy = master.greedy(progress.keep)
+                    if sel is None or greedy.objective < sel.objective:
+                        sel = greedy
+                if sel is not None:
+                    stats.objective = sel.objective
+                    return self._result(vehicles, sel, stats)
+            except Exception as exc:  # even the fallback's own search must not stop a run
+                log.warning("dispatch fallback: no integer solution from columns: %s", exc)
+        return keep_plans(vehicles, stats)

@@ -1,0 +1,306 @@
+"""The RTDARS master problem (paper Model 1) on HiGHS, behind a small solver interface.
+
+Rows: one per pending request ``n`` (``sum_r a_nr y_r + x_n = 1``), then one per vehicle
+(``sum_{r in R_v} y_r = 1``). Columns: the ``x_n`` first, then the routes in the order
+they were generated. Objective ``sum c_r y_r + sum g_n x_n``.
+
+The LP is re-solved after each pricing round on the *same* HiGHS model, so the simplex
+starts from the last basis (new columns enter non-basic at zero). The final MIP is solved
+on a copy of that model, started from the best known integer solution, so a time-out
+still returns an incumbent.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from microtransit.config import DispatchParams
+from microtransit.errors import SolverError
+
+log = logging.getLogger("microtransit")
+
+
+def penalty(t_epoch: float, t_request: float, params: DispatchParams) -> tuple[float, bool]:
+    """``g_n = min(penalty_cap, delta * 2^((t_epoch - e_n) / (10 l)))`` and whether capped.
+
+    Computed in log space so that very old requests cannot overflow.
+    """
+    exponent = (t_epoch - t_request) / (10.0 * params.epoch_s)
+    if exponent >= math.log2(params.penalty_cap / params.delta_s):
+        return float(params.penalty_cap), True
+    return float(params.delta_s * 2.0 ** exponent), False
+
+
+@dataclass(frozen=True)
+class Column:
+    """A route column: vehicle ``vid`` visits ``codes``; covers the pending ``requests``."""
+
+    vid: int
+    codes: tuple[int, ...]
+    cost: float
+    requests: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class LPOutcome:
+    ok: bool
+    objective: float
+    col_value: list[float]
+    row_dual: list[float]
+    iterations: int
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class MIPOutcome:
+    status: str  # "optimal" | "time_limit" | "failed"
+    objective: float
+    col_value: list[float] | None
+    message: str = ""
+
+
+class LPSolver(Protocol):
+    """What the master problem needs from an LP/MIP solver (HiGHS by default).
+
+    Rows and columns are only ever appended; every column has bounds ``[0, inf)``.
+    """
+
+    def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None: ...
+
+    def add_columns(self, cost: Sequence[float], starts: Sequence[int], index: Sequence[int],
+                    value: Sequence[float]) -> None: ...
+
+    def solve_lp(self, time_limit_s: float) -> LPOutcome: ...
+
+    def solve_mip(self, time_limit_s: float, start: Sequence[float] | None) -> MIPOutcome: ...
+
+
+def _new_highs() -> object:
+    # The core class: same array API as highspy.Highs, without its callback machinery
+    # and without the banner highspy.Highs prints on stdout when first constructed.
+    try:
+        from highspy._core import _Highs
+    except ImportError:  # pragma: no cover - other highspy layouts
+        from highspy import Highs as _Highs
+    h = _Highs()
+    for name, value in (("output_flag", False), ("log_to_console", False), ("threads", 1),
+                        ("random_seed", 0), ("presolve", "on")):
+        h.setOptionValue(name, value)
+    return h
+
+
+class HighsSolver:
+    """:class:`LPSolver` on highspy's array API (addRows/addCols/passModel)."""
+
+    def __init__(self, *, mip_rel_gap: float = 1e-6, mip_abs_gap: float = 1e-6) -> None:
+        import highspy
+
+        self._hs = highspy
+        self._h: object = _new_highs()
+        self.mip_rel_gap = mip_rel_gap
+        self.mip_abs_gap = mip_abs_gap
+        self.n_cols = 0
+
+    def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None:
+        n = len(lower)
+        st = self._h.addRows(n, np.asarray(lower, dtype=np.float64),  # type: ignore[attr-defined]
+                             np.asarray(upper, dtype=np.float64), 0, np.zeros(n, dtype=np.int32),
+                             np.zeros(0, dtype=np.int32), np.zeros(0))
+        self._check(st, "addRows")
+
+    def add_columns(self, cost: Sequence[float], starts: Sequence[int], index: Sequence[int],
+                    value: Sequence[float]) -> None:
+        n = len(cost)
+        st = self._h.addCols(  # type: ignore[attr-defined]
+            n, np.asarray(cost, dtype=np.float64), np.zeros(n), np.full(n, self._hs.kHighsInf),
+            len(index), np.asarray(starts, dtype=np.int32), np.asarray(index, dtype=np.int32),
+            np.asarray(value, dtype=np.float64))
+        self._check(st, "addCols")
+        self.n_cols += n
+
+    def _check(self, status: object, what: str) -> None:
+        if status == self._hs.HighsStatus.kError:
+            raise SolverError(f"HiGHS {what} failed")
+
+    def solve_lp(self, time_limit_s: float) -> LPOutcome:
+        h = self._h
+        # HiGHS's run clock accumulates over runs of one object: the limit is absolute
+        h.setOptionValue("time_limit", float(h.getRunTime() + max(time_limit_s, 1e-3)))  # type: ignore[attr-defined]
+        h.run()  # type: ignore[attr-defined]
+        status = h.getModelStatus()  # type: ignore[attr-defined]
+        info = h.getInfo()  # type: ignore[attr-defined]
+        if status != self._hs.HighsModelStatus.kOptimal:
+            return LPOutcome(False, math.nan, [], [], int(info.simplex_iteration_count),
+                             h.modelStatusToString(status))  # type: ignore[attr-defined]
+        sol = h.getSolution()  # type: ignore[attr-defined]
+        return LPOutcome(True, float(info.objective_function_value), list(sol.col_value),
+                         list(sol.row_dual), int(info.simplex_iteration_count))
+
+    def solve_mip(self, time_limit_s: float, start: Sequence[float] | None) -> MIPOutcome:
+        hs = self._hs
+        m = _new_highs()
+        m.passModel(self._h.getLp())  # type: ignore[attr-defined]
+        n = self.n_cols
+        m.changeColsIntegrality(  # type: ignore[attr-defined]
+            n, np.arange(n, dtype=np.int32),
+            np.full(n, int(hs.HighsVarType.kInteger), dtype=np.uint8))
+        for name, value in (("time_limit", max(float(time_limit_s), 1e-3)),
+                            ("mip_rel_gap", self.mip_rel_gap), ("mip_abs_gap", self.mip_abs_gap)):
+            m.setOptionValue(name, value)  # type: ignore[attr-defined]
+        if start is not None:
+            m.setSolution(n, np.arange(n, dtype=np.int32), np.asarray(start, dtype=np.float64))  # type: ignore[attr-defined]
+        m.run()  # type: ignore[attr-defined]
+        status = m.getModelStatus()  # type: ignore[attr-defined]
+        info = m.getInfo()  # type: ignore[attr-defined]
+        text = m.modelStatusToString(status)  # type: ignore[attr-defined]
+        has_sol = int(info.primal_solution_status) == int(hs.SolutionStatus.kSolutionStatusFeasible)
+        if status == hs.HighsModelStatus.kOptimal:
+            kind = "optimal"
+        elif has_sol and status in (hs.HighsModelStatus.kTimeLimit,
+                                    hs.HighsModelStatus.kIterationLimit,
+                                    hs.HighsModelStatus.kSolutionLimit,
+                                    hs.HighsModelStatus.kInterrupt):
+            kind = "time_limit"
+        else:
+            return MIPOutcome("failed", math.nan, None, text)
+        return MIPOutcome(kind, float(info.objective_function_value),
+                          list(m.getSolution().col_value), text)  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True)
+class Selection:
+    """An integer solution of the master: one column per vehicle."""
+
+    chosen: dict[int, Column]  # vid -> column
+    objective: float
+    unserved: tuple[int, ...]
+
+
+class MasterProblem:
+    """Model 1 for one epoch: rows for ``pending`` and ``vids``, columns added over time."""
+
+    def __init__(self, pending: Sequence[int], vids: Sequence[int], penalties: Sequence[float],
+                 solver: LPSolver) -> None:
+        self.pending = [int(n) for n in pending]
+        self.vids = [int(v) for v in vids]
+        self.penalty = {n: float(g) for n, g in zip(self.pending, penalties, strict=True)}
+        self.req_row = {n: k for k, n in enumerate(self.pending)}
+        self.veh_row = {v: len(self.pending) + k for k, v in enumerate(self.vids)}
+        self.solver = solver
+        self.columns: list[Column] = []
+        self.keys: set[tuple[int, tuple[int, ...]]] = set()
+        self.lp_iterations = 0
+        n_rows = len(self.pending) + len(self.vids)
+        solver.add_rows([1.0] * n_rows, [1.0] * n_rows)
+        P = len(self.pending)
+        solver.add_columns([self.penalty[n] for n in self.pending], list(range(P)),
+                           list(range(P)), [1.0] * P)
+
+    @property
+    def n_x(self) -> int:
+        return len(self.pending)
+
+    def has(self, vid: int, codes: tuple[int, ...]) -> bool:
+        return (vid, codes) in self.keys
+
+    def add(self, columns: Sequence[Column]) -> int:
+        """Append the columns not already in the model; returns how many were new."""
+        new = [c for c in columns if (c.vid, c.codes) not in self.keys]
+        if not new:
+            return 0
+        cost: list[float] = []
+        starts: list[int] = []
+        index: list[int] = []
+        for c in new:
+            self.keys.add((c.vid, c.codes))
+            cost.append(c.cost)
+            starts.append(len(index))
+            index.extend(self.req_row[n] for n in c.requests)
+            index.append(self.veh_row[c.vid])
+        self.solver.add_columns(cost, starts, index, [1.0] * len(index))
+        self.columns.extend(new)
+        return len(new)
+
+    def solve_lp(self, time_limit_s: float) -> tuple[float, dict[int, float], dict[int, float],
+                                                     list[float]]:
+        """Solve the LP relaxation: objective, ``pi_n``, ``mu_v`` and the route values."""
+        out = self.solver.solve_lp(time_limit_s)
+        self.lp_iterations += out.iterations
+        n_cols = self.n_x + len(self.columns)
+        n_rows = len(self.pending) + len(self.vids)
+        if not out.ok:
+            raise SolverError(f"LP not solved: {out.message}")
+        if len(out.col_value) != n_cols or len(out.row_dual) != n_rows or not all(
+                math.isfinite(x) for x in out.row_dual):
+            raise SolverError("LP solution has the wrong shape or non-finite duals")
+        pi = {n: out.row_dual[k] for n, k in self.req_row.items()}
+        mu = {v: out.row_dual[k] for v, k in self.veh_row.items()}
+        return out.objective, pi, mu, out.col_value[self.n_x:]
+
+    def start_vector(self, sel: Selection) -> list[float]:
+        chosen = {(c.vid, c.codes) for c in sel.chosen.values()}
+        x = [1.0 if n in sel.unserved else 0.0 for n in self.pending]
+        return x + [1.0 if (c.vid, c.codes) in chosen else 0.0 for c in self.columns]
+
+    def solve_mip(self, time_limit_s: float, start: Selection | None) -> tuple[str, Selection]:
+        """Solve the master over the generated columns as a MIP; raises SolverError when no
+        valid integer solution comes back."""
+        vec = None if start is None else self.start_vector(start)
+        out = self.solver.solve_mip(time_limit_s, vec)
+        if out.col_value is None or out.status == "failed":
+            raise SolverError(f"MIP not solved: {out.message}")
+        if len(out.col_value) != self.n_x + len(self.columns):
+            raise SolverError("MIP solution has the wrong shape")
+        values = out.col_value[self.n_x:]
+        chosen: dict[int, Column] = {}
+        for c, y in zip(self.columns, values, strict=True):
+            if y > 0.5:
+                if c.vid in chosen:
+                    raise SolverError(f"MIP chose two routes for vehicle {c.vid}")
+                chosen[c.vid] = c
+        return out.status, self.selection(chosen)
+
+    def selection(self, chosen: dict[int, Column]) -> Selection:
+        """Check that ``chosen`` is an integer solution and price it."""
+        missing = [v for v in self.vids if v not in chosen]
+        if missing:
+            raise SolverError(f"no route chosen for vehicle {missing[0]}")
+        covered: set[int] = set()
+        for v in self.vids:
+            for n in chosen[v].requests:
+                if n in covered:
+                    raise SolverError(f"request {n} served twice")
+                covered.add(n)
+        unserved = tuple(n for n in self.pending if n not in covered)
+        obj = sum(chosen[v].cost for v in self.vids) + sum(self.penalty[n] for n in unserved)
+        return Selection({v: chosen[v] for v in self.vids}, obj, unserved)
+
+    def greedy(self, base: dict[int, Column]) -> Selection:
+        """A quick integer solution from the columns: starting from ``base`` (one column per
+        vehicle), take routes by decreasing saving while they stay disjoint."""
+        best = self.selection(base)
+        by_vid = {v: [c for c in self.columns if c.vid == v] for v in self.vids}
+        chosen = dict(base)
+        taken: set[int] = set()
+        scored = []
+        for v in self.vids:
+            for c in by_vid[v]:
+                saving = sum(self.penalty[n] for n in c.requests) - (c.cost - base[v].cost)
+                if saving > 1e-9:
+                    scored.append((-saving, v, c.codes, c))
+        scored.sort(key=lambda s: (s[0], s[1], s[2]))
+        done: set[int] = set()
+        for _, v, _, c in scored:
+            if v in done or any(n in taken for n in c.requests):
+                continue
+            chosen[v] = c
+            done.add(v)
+            taken.update(c.requests)
+        sel = self.selection(chosen)
+        return sel if sel.objective < best.objective - 1e-9 else best

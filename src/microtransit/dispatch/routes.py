@@ -1,0 +1,398 @@
+"""Route evaluation: schedule, feasibility and cost ``c_r`` of a vehicle's visit sequence.
+
+The timing rules (the contract with the simulator, DESIGN 1.4-1.5):
+
+- The route starts at ``origin_stop`` at ``t_ready``; when ``origin_stop == -1`` (a
+  re-routable SAV mid-leg) the first hop to stop ``s`` takes ``origin_times[s]``.
+- Arriving at a stop starts a dwell of ``dwell_s``; consecutive visits at the same stop
+  share that dwell, and every one of them happens at the arrival time (pickup time =
+  drop-off time = start of the dwell). A visit at the origin stop itself costs a dwell
+  but no travel. The vehicle leaves a stop when its dwell ends.
+- A pickup never happens before its request time: if the vehicle is there earlier it
+  waits, and the dwell restarts at ``t_request`` (never the case for the simulator's
+  pending requests, which arrived before the epoch).
+- Feasible iff the load (persons, starting from the on-board passengers) never exceeds
+  the capacity, each pickup precedes its drop-off, every mandatory visit (the current
+  plan: on-board drop-offs, assigned pickups and drop-offs) is present, and every ride
+  time (drop-off minus pickup, including on-board requests) is within its limit:
+  ``ride_allow[n]`` if given, else ``max_ride_s[n]``.
+- ``c_r`` = sum over requests picked up on the route of ``pickup time - t_request``.
+
+Internally a visit is an integer *code*: ``2 n`` is the pickup of request ``n``, ``2 n + 1``
+its drop-off; the hot loops work on tuples of codes and plain Python lists, because numpy
+scalar arithmetic is an order of magnitude slower in such loops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from microtransit.config import DispatchParams
+from microtransit.dispatch.types import FloatArray, RequestTable, VehicleState, Visit
+
+RIDE_TOL_S = 1e-6  # ride-time limits are checked with this slack against float round-off
+
+Codes = tuple[int, ...]
+# (stop, arrival = start of the current dwell, free = end of the dwell, load, cost,
+#  pickup times of the requests picked up or on board)
+State = tuple[int, float, float, int, float, dict[int, float]]
+
+
+def encode(visit: Visit) -> int:
+    return 2 * visit.request + (0 if visit.pickup else 1)
+
+
+def decode(code: int) -> Visit:
+    return Visit(code >> 1, not (code & 1))
+
+
+def encode_all(visits: Iterable[Visit]) -> Codes:
+    return tuple(2 * v.request + (0 if v.pickup else 1) for v in visits)
+
+
+def decode_all(codes: Iterable[int]) -> tuple[Visit, ...]:
+    return tuple(Visit(c >> 1, not (c & 1)) for c in codes)
+
+
+@dataclass(frozen=True)
+class RouteEval:
+    """The schedule of a visit sequence and whether it is feasible.
+
+    ``times[k]`` is when visit ``k`` happens (pickup or drop-off time); ``end_s`` when the
+    vehicle is free after its last visit (``t_ready`` for an empty route). ``cost`` and
+    the times are computed for the whole sequence even when it is infeasible; ``reason``
+    names the first violation ("" when feasible).
+    """
+
+    feasible: bool
+    cost: float
+    times: tuple[float, ...]
+    end_s: float
+    max_load: int
+    reason: str = ""
+
+
+def evaluate_route(
+    vehicle: VehicleState,
+    visits: Sequence[Visit],
+    requests: RequestTable,
+    times: FloatArray,
+    params: DispatchParams,
+) -> RouteEval:
+    """Simulate ``visits`` from the vehicle's origin and check every feasibility rule.
+
+    This is the readable reference implementation (with a reason for each violation); the
+    search uses :class:`RouteContext`, which follows the same rules on integer codes.
+    """
+    dwell = float(params.dwell_s)
+    onboard = {int(n): float(t) for n, t in vehicle.onboard}
+    load = int(sum(int(requests.passengers[n]) for n in onboard))
+    reasons: list[str] = []
+    if load > params.capacity:
+        reasons.append(f"on-board load {load} above capacity {params.capacity}")
+
+    seen: set[tuple[int, bool]] = set()
+    for v in visits:
+        key = (v.request, v.pickup)
+        if key in seen:
+            reasons.append(f"visit {v} appears twice")
+        seen.add(key)
+    missing = [v for v in vehicle.plan if (v.request, v.pickup) not in seen]
+    missing += [Visit(n, False) for n in onboard if (n, False) not in seen]
+    if missing:
+        reasons.append(f"mandatory visit {missing[0]} missing")
+    for v in visits:
+        if v.pickup and v.request in onboard:
+            reasons.append(f"pickup of on-board request {v.request}")
+        if v.pickup and (v.request, False) not in seen:
+            reasons.append(f"request {v.request} picked up but not dropped off")
+
+    stop = int(vehicle.origin_stop)
+    arr = free = float(vehicle.t_ready)
+    origin_row = None if vehicle.origin_times is None else np.asarray(vehicle.origin_times)
+    if stop < 0 and origin_row is None:
+        raise ValueError(f"vehicle {vehicle.vid} is mid-leg but has no origin_times")
+    ptime = dict(onboard)
+    cost = 0.0
+    max_load = load
+    out: list[float] = []
+    for v in visits:
+        n = v.request
+        s = requests.stop_of(v)
+        if s != stop:
+            hop = times[stop, s] if stop >= 0 else origin_row[s]  # type: ignore[index]
+            arr = free + float(hop)
+            stop = s
+        if v.pickup:
+            tr = float(requests.t_request[n])
+            arr = max(arr, tr)
+            load += int(requests.passengers[n])
+            max_load = max(max_load, load)
+            if load > params.capacity:
+                reasons.append(f"load {load} above capacity {params.capacity} at {v}")
+            if n not in ptime:
+                ptime[n] = arr
+                cost += arr - tr
+        else:
+            load -= int(requests.passengers[n])
+            if n not in ptime:
+                reasons.append(f"drop-off of request {n} before its pickup")
+            else:
+                limit = vehicle.ride_allow.get(n, float(requests.max_ride_s[n]))
+                ride = arr - ptime[n]
+                if ride > limit + RIDE_TOL_S:
+                    reasons.append(f"ride time {ride:.1f} s of request {n} above {limit:.1f} s")
+        free = arr + dwell
+        out.append(arr)
+    return RouteEval(not reasons, cost, tuple(out), free, max_load, reasons[0] if reasons else "")
+
+
+# ----- fast evaluation on codes ---------------------------------------------------------
+
+
+class RouteContext:
+    """Per-epoch data of the fast evaluator: matrix rows and request data as Python lists.
+
+    Built once per epoch (the day's :class:`RequestLists` can be passed in, cached);
+    ``limit`` already includes every vehicle's ``ride_allow`` and the tolerance.
+    """
+
+    def __init__(
+        self,
+        requests: RequestTable,
+        times: FloatArray | list[list[float]],
+        params: DispatchParams,
+        vehicles: Sequence[VehicleState] = (),
+        *,
+        lists: RequestLists | None = None,
+    ) -> None:
+        self.requests = requests
+        self.params = params
+        self.T: list[list[float]] = times if isinstance(times, list) else np.asarray(
+            times, dtype=np.float64).tolist()
+        rl = lists if lists is not None else RequestLists(requests)
+        self.stop_of = rl.stop_of
+        self.pax = rl.pax
+        self.treq = rl.treq
+        self.limit = list(rl.limit)  # a copy: this epoch's ride_allow overrides entries
+        for v in vehicles:
+            for n, lim in v.ride_allow.items():
+                self.limit[int(n)] = float(lim) + RIDE_TOL_S
+        self.cap = int(params.capacity)
+        self.dwell = float(params.dwell_s)
+
+    def vehicle(self, v: VehicleState) -> VehicleContext:
+        return VehicleContext(self, v)
+
+
+class RequestLists:
+    """A request table as Python lists (built once per day)."""
+
+    def __init__(self, requests: RequestTable) -> None:
+        codes = np.empty(2 * len(requests), dtype=np.int64)
+        codes[0::2] = requests.pickup
+        codes[1::2] = requests.dropoff
+        self.stop_of: list[int] = codes.tolist()
+        self.pax: list[int] = np.asarray(requests.passengers, dtype=np.int64).tolist()
+        self.treq: list[float] = np.asarray(requests.t_request, dtype=np.float64).tolist()
+        self.limit: list[float] = (np.asarray(requests.max_ride_s, dtype=np.float64)
+                                   + RIDE_TOL_S).tolist()
+
+
+class VehicleContext:
+    """One vehicle's start state for the fast evaluator."""
+
+    def __init__(self, ctx: RouteContext, v: VehicleState) -> None:
+        self.ctx = ctx
+        self.vid = v.vid
+        self.origin = int(v.origin_stop)
+        if self.origin < 0 and v.origin_times is None:
+            raise ValueError(f"vehicle {v.vid} is mid-leg but has no origin_times")
+        self.origin_row: list[float] = (
+            [] if v.origin_times is None else np.asarray(v.origin_times, dtype=np.float64).tolist())
+        self.t_ready = float(v.t_ready)
+        self.onboard: dict[int, float] = {int(n): float(t) for n, t in v.onboard}
+        self.load0 = sum(ctx.pax[n] for n in self.onboard)
+        self.keep: Codes = encode_all(v.plan)
+        for n in self.onboard:  # an on-board drop-off missing from the plan is still mandatory
+            if 2 * n + 1 not in self.keep:
+                self.keep = (*self.keep, 2 * n + 1)
+        self.mandatory = frozenset(self.keep)
+        self.start: State = (self.origin, self.t_ready, self.t_ready, self.load0, 0.0,
+                             self.onboard)
+
+    def hop(self, stop: int, s: int) -> float:
+        return self.ctx.T[stop][s] if stop >= 0 else self.origin_row[s]
+
+    def run(self, codes: Sequence[int], state: State | None = None, i0: int = 0) -> float | None:
+        """Cost of ``codes[i0:]`` continued from ``state`` (default: the origin), None if
+        infeasible. Precedence and load are checked; completeness is the caller's job."""
+        ctx = self.ctx
+        T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
+        cap, dwell, orow = ctx.cap, ctx.dwell, self.origin_row
+        stop, arr, free, load, cost, pt0 = state if state is not None else self.start
+        pt = dict(pt0)
+        for k in range(i0, len(codes)):
+            c = codes[k]
+            s = stop_of[c]
+            if s != stop:
+                arr = free + (T[stop][s] if stop >= 0 else orow[s])
+                stop = s
+            n = c >> 1
+            if c & 1:
+                load -= pax[n]
+                p = pt.get(n)
+                if p is None or arr - p > limit[n]:
+                    return None
+            else:
+                tr = treq[n]
+                if tr > arr:
+                    arr = tr
+                load += pax[n]
+                if load > cap or n in pt:
+                    return None
+                pt[n] = arr
+                cost += arr - tr
+            free = arr + dwell
+        return cost
+
+    def step(self, state: State, c: int) -> State | None:
+        """The state after one more visit, None if that visit is infeasible."""
+        ctx = self.ctx
+        stop, arr, free, load, cost, pt = state
+        s = ctx.stop_of[c]
+        if s != stop:
+            arr = free + (ctx.T[stop][s] if stop >= 0 else self.origin_row[s])
+            stop = s
+        n = c >> 1
+        if c & 1:
+            p = pt.get(n)
+            if p is None or arr - p > ctx.limit[n]:
+                return None
+            load -= ctx.pax[n]
+        else:
+            tr = ctx.treq[n]
+            if tr > arr:
+                arr = tr
+            load += ctx.pax[n]
+            if load > ctx.cap or n in pt:
+                return None
+            pt = dict(pt)
+            pt[n] = arr
+            cost += arr - tr
+        return (stop, arr, arr + ctx.dwell, load, cost, pt)
+
+    def prefix_states(self, codes: Sequence[int]) -> list[State]:
+        """``out[i]`` = state before visit ``i`` (``len(codes) + 1`` states, fewer if the
+        route becomes infeasible)."""
+        out = [self.start]
+        st: State | None = self.start
+        for c in codes:
+            st = self.step(st, c)  # type: ignore[arg-type]
+            if st is None:
+                break
+            out.append(st)
+        return out
+
+    def insertions(
+        self, codes: Codes, n: int, states: list[State] | None = None,
+    ) -> list[tuple[float, int, int]]:
+        """Every feasible insertion of request ``n`` into the feasible route ``codes``.
+
+        Returns ``(cost, i, j)`` sorted by cost then position: the new route is
+        ``codes[:i] + (pickup,) + codes[i:j] + (drop-off,) + codes[j:]``.
+        """
+        p, d = 2 * n, 2 * n + 1
+        L = len(codes)
+        if states is None:
+            states = self.prefix_states(codes)
+        if len(states) < L + 1:
+            return []  # the base route itself is infeasible
+        limit_n = self.ctx.limit[n]
+        out: list[tuple[float, int, int]] = []
+        step, run = self.step, self.run
+        for i in range(L + 1):
+            st = step(states[i], p)
+            if st is None:
+                continue
+            t_pick = st[1]
+            for j in range(i, L + 1):
+                # drop-off right here, then the rest of the base route
+                after = step(st, d)
+                if after is not None:
+                    c = run(codes, after, j)
+                    if c is not None:
+                        out.append((c, i, j))
+                if j == L:
+                    break
+                nxt = step(st, codes[j])
+                # later drop-offs stay infeasible: the load, a base ride time or this
+                # request's own ride time is already violated
+                if nxt is None or nxt[1] - t_pick > limit_n:
+                    break
+                st = nxt
+        out.sort()
+        return out
+
+    def orderings(self, node_limit: int) -> tuple[list[tuple[float, Codes]], bool]:
+        """Feasible precedence-respecting orderings of the mandatory visits, cheapest first.
+
+        Depth-first with feasibility pruning; stops after ``node_limit`` partial
+        sequences (then ``complete`` is False and the list holds what was found).
+        """
+        visits = sorted(self.mandatory)
+        found: list[tuple[float, Codes]] = []
+        budget = [node_limit]
+        picks = {c for c in visits if not c & 1}
+
+        def dfs(state: State, seq: list[int], rest: list[int]) -> None:
+            if not rest:
+                found.append((state[4], tuple(seq)))
+                return
+            for k, c in enumerate(rest):
+                if c & 1 and (c - 1) in picks and (c - 1) not in state[5]:
+                    continue  # drop-off before its pickup
+                if budget[0] <= 0:
+                    return
+                budget[0] -= 1
+                nxt = self.step(state, c)
+                if nxt is None:
+                    continue
+                seq.append(c)
+                dfs(nxt, seq, rest[:k] + rest[k + 1:])
+                seq.pop()
+
+        dfs(self.start, [], visits)
+        found.sort()
+        return found, budget[0] > 0
+
+    def improve(self, codes: Codes) -> tuple[float, Codes] | None:
+        """Relocate-move local search on an ordering (for plans too long to enumerate)."""
+        best = self.run(codes)
+        if best is None:
+            return None
+        cur = codes
+        improved = True
+        while improved:
+            improved = False
+            for a in range(len(cur)):
+                rest = cur[:a] + cur[a + 1:]
+                for b in range(len(rest) + 1):
+                    if b == a:
+                        continue
+                    cand = (*rest[:b], cur[a], *rest[b:])
+                    c = self.run(cand)
+                    if c is not None and c < best - 1e-9:
+                        best, cur, improved = c, cand, True
+                        break
+                if improved:
+                    break
+        return best, cur
+
+
+def pending_in(codes: Iterable[int], pending: frozenset[int] | set[int]) -> tuple[int, ...]:
+    """The pending requests a route picks up, sorted."""
+    return tuple(sorted({c >> 1 for c in codes if not c & 1 and (c >> 1) in pending}))
