@@ -156,7 +156,8 @@ def _from_dict(cls: type[T], data: dict[str, Any], *, file: str | Path | None) -
         if key not in known:
             raise InputError(f"unknown parameter for {cls.__name__}", file=file, field=key)
         sub = _NESTED.get(key)
-        kwargs[key] = _from_dict(sub, value, file=file) if sub and isinstance(value, dict) else value
+        nested = sub is not None and isinstance(value, dict)
+        kwargs[key] = _from_dict(sub, value, file=file) if nested else value  # type: ignore[arg-type]
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as exc:

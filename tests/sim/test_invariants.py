@@ -31,7 +31,8 @@ def test_every_request_served_once_and_audit_holds(sfl, seed, demand_of, append_
     res = simulate(zone, demand, sc, dispatcher=append_dispatcher(front=True),
                    response_times=np.array([5.0, 18.0, 60.0, 290.0]))
     trips = res.trips
-    assert trips.t_pickup.notna().all() and trips.t_dropoff.notna().all()
+    assert trips.t_pickup.notna().all()
+    assert trips.t_dropoff.notna().all()
     assert (trips.t_pickup >= trips.t_request).all()
     assert (trips.t_dropoff > trips.t_pickup).all()
     assert res.summary["audit"] == "passed"

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -70,7 +72,8 @@ def assert_valid_run(zone: Zone, trips: pd.DataFrame, legs: pd.DataFrame, *,
 
 def _check_trips(trips: pd.DataFrame) -> list[str]:
     out = []
-    for row in trips.itertuples(index=False):
+    rows: list[Any] = list(trips.itertuples(index=False))
+    for row in rows:
         rid = row.request_id
         if not np.isfinite(row.t_pickup) or not np.isfinite(row.t_dropoff):
             out.append(f"request {rid}: not picked up and dropped off")
@@ -90,7 +93,8 @@ def _check_legs(zone: Zone, vid: int, g: pd.DataFrame) -> list[str]:
     out = []
     prev = None
     prev_pos: Position | None = None
-    for row in g.itertuples(index=False):
+    legs: list[Any] = list(g.itertuples(index=False))
+    for row in legs:
         where = f"vehicle {vid} leg at {row.t_depart:.1f}"
         if row.t_arrive < row.t_depart - TOL:
             out.append(f"{where}: arrives before it departs")
@@ -138,9 +142,9 @@ def _check_legs(zone: Zone, vid: int, g: pd.DataFrame) -> list[str]:
 
 def _stand_intervals(g: pd.DataFrame) -> list[tuple[str, float, float]]:
     """(stop, from, to) for each time the vehicle stood at a stop between two legs."""
-    rows = list(g.itertuples(index=False))
+    rows: list[Any] = list(g.itertuples(index=False))
     out = []
-    for a, b in zip(rows, rows[1:], strict=False):
+    for a, b in pairwise(rows):
         if a.to_stop != "":
             out.append((a.to_stop, a.t_arrive, b.t_depart))
     if rows and rows[-1].to_stop != "":
@@ -157,18 +161,21 @@ def _check_stops_and_loads(trips: pd.DataFrame, by_vehicle: dict[int, pd.DataFra
         stands = _stand_intervals(g) if g is not None else []
         first_stop = g.iloc[0]["from_stop"] if g is not None and len(g) else None
         first_t = g.iloc[0]["t_depart"] if g is not None and len(g) else np.inf
-        for row in tv.itertuples(index=False):
+        trip_rows: list[Any] = list(tv.itertuples(index=False))
+        for row in trip_rows:
             for stop, t in ((row.pickup_stop, row.t_pickup), (row.dropoff_stop, row.t_dropoff)):
                 there = any(s == stop and a - TOL <= t <= b + TOL for s, a, b in stands) or (
                     stop == first_stop and t <= first_t + TOL)
                 if not there:
-                    out.append(f"request {row.request_id}: vehicle {vid} was not at {stop} at {t:.1f}")
+                    out.append(
+                        f"request {row.request_id}: vehicle {vid} was not at {stop} at {t:.1f}")
         if g is None:
             continue
         pick = tv["t_pickup"].to_numpy()
         drop = tv["t_dropoff"].to_numpy()
         pax = tv["passengers"].to_numpy()
-        for leg in g.itertuples(index=False):
+        leg_rows: list[Any] = list(g.itertuples(index=False))
+        for leg in leg_rows:
             on = (pick <= leg.t_depart + TOL) & (drop >= leg.t_arrive - TOL)
             load = int(pax[on].sum())
             if load > limits.capacity:
@@ -176,10 +183,10 @@ def _check_stops_and_loads(trips: pd.DataFrame, by_vehicle: dict[int, pd.DataFra
             if load != leg.onboard_passengers or int(on.sum()) != leg.onboard_requests:
                 out.append(f"vehicle {vid} leg at {leg.t_depart:.1f}: reports "
                            f"{leg.onboard_passengers} on board, trips say {load}")
+    serving = set(trips["vehicle_id"].tolist())
     for vid, g in by_vehicle.items():
-        if vid not in set(trips["vehicle_id"].tolist()):
-            if (g["onboard_passengers"] > 0).any():
-                out.append(f"vehicle {vid} carries passengers no trip names")
+        if vid not in serving and (g["onboard_passengers"] > 0).any():
+            out.append(f"vehicle {vid} carries passengers no trip names")
     return out
 
 

@@ -20,16 +20,23 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+
 import numpy as np
 
 from microtransit.config import Scenario
-from microtransit.control import IdleVehicle, MPCRebalancer, Rebalancer, shift_idle_stops
-from microtransit.control import shift_windows
+from microtransit.control import (
+    IdleVehicle,
+    MPCRebalancer,
+    Rebalancer,
+    shift_idle_stops,
+    shift_windows,
+)
 from microtransit.demand.model import Demand
+from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import (
-    DispatchStats,
     Dispatcher,
+    DispatchStats,
     RequestTable,
     VehicleState,
     Visit,
@@ -130,13 +137,13 @@ class Engine:
     def run(self) -> DayLog:
         wall0 = time.perf_counter()
         sc = self.scenario
-        l = self.params.epoch_s
+        epoch_s = self.params.epoch_s
         t_limit = sc.service_end_s + MAX_OVERTIME_S
         epoch = 0
         self._apply_idle_stops(sc.service_start_s)
         while True:
-            t_tau = sc.service_start_s + epoch * l
-            t_next = t_tau + l
+            t_tau = sc.service_start_s + epoch * epoch_s
+            t_next = t_tau + epoch_s
             if t_tau > t_limit:
                 raise MicrotransitError(
                     f"day did not finish by {t_limit / 3600:.1f} h: {self.n - self.dropped} "
@@ -285,13 +292,32 @@ class Engine:
         return VehicleState(v.vid, v.stop, max(v.free_at, t_next),
                             tuple(sorted(v.onboard.items())), tuple(v.plan)), 0
 
+    def _with_ride_allowance(self, st: VehicleState) -> VehicleState:
+        """Allow each planned request at least its ride time in the current plan.
+
+        A response delay or a re-route can stretch a ride past its limit; keeping the
+        current plan must stay feasible (DESIGN 1.5: the empty route always exists).
+        """
+        if not st.plan:
+            return st
+        ev = evaluate_route(st, st.plan, self.requests, self.times, self.params)
+        picked = dict(st.onboard)
+        allow: dict[int, float] = {}
+        for visit, t in zip(st.plan, ev.times, strict=True):
+            n = visit.request
+            if visit.pickup:
+                picked[n] = t
+            elif n in picked:
+                allow[n] = max(float(self.requests.max_ride_s[n]), t - picked[n])
+        return replace(st, ride_allow=allow)
+
     def _dispatch(self, t_tau: float, t_next: float) -> DispatchStats:
         if not self.unassigned:
             return DispatchStats()
         states, committed = [], []
         for v in self.vehicles:
             st, k = self._planning_state(v, t_next)
-            states.append(st)
+            states.append(self._with_ride_allowance(st))
             committed.append(k)
         pending = list(self.unassigned)
         wall0 = time.perf_counter()

@@ -57,10 +57,7 @@ class EventLog:
         """Record a driven leg; ``cut`` legs end at the vehicle's position at ``t_end``."""
         leg = drive.leg
         z = self.zone
-        if drive.from_stop >= 0:
-            from_stop = z.stop_id[drive.from_stop]
-        else:
-            from_stop = ""
+        from_stop = z.stop_id[drive.from_stop] if drive.from_stop >= 0 else ""
         from_lat, from_lon = float(leg.lat[0]), float(leg.lon[0])
         if cut:
             pos = drive.position(t_end)

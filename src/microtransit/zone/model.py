@@ -191,7 +191,8 @@ class Zone:
                    m_left[0] - m_left, nodes, stops)
 
     def _node_path(self, start: int, j: int) -> IntArray:
-        assert self.tables is not None and self.stop_node is not None
+        assert self.tables is not None
+        assert self.stop_node is not None
         hop = self.tables.next_hop[j]
         target = int(self.stop_node[j])
         path = [start]

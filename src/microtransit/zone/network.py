@@ -158,7 +158,9 @@ def _tree_distances(graph: RoadGraph, next_hop: NDArray[np.int32]) -> FloatArray
     return step
 
 
-def haversine_m(lat1: FloatArray, lon1: FloatArray, lat2: FloatArray, lon2: FloatArray) -> FloatArray:
+def haversine_m(
+    lat1: FloatArray, lon1: FloatArray, lat2: FloatArray, lon2: FloatArray
+) -> FloatArray:
     """Great-circle distance in metres (vectorised)."""
     r = 6_371_008.8
     p1, p2 = np.radians(lat1), np.radians(lat2)
