@@ -35,7 +35,9 @@ def test_compositions_helper():
 
 instances = st.integers(1, 4).flatmap(
     lambda n: st.tuples(
-        st.lists(st.integers(0, 6), min_size=n, max_size=n),
+        # values from {0, 2, 4} make equal gains (ties) and the zero-gain case frequent
+        st.lists(st.integers(0, 6), min_size=n, max_size=n)
+        | st.lists(st.sampled_from([0, 2, 4]), min_size=n, max_size=n),
         st.integers(0, 7),
         st.none() | st.lists(st.integers(0, 3), min_size=n, max_size=n),
     )
