@@ -134,6 +134,25 @@ class Demand:
         return np.asarray([int(np.sum(hours == h)) for h in range(start_h, end_h)],
                           dtype=np.int64)
 
+    def summary(self) -> dict[str, object]:
+        """Counts as ``microtransit demand`` prints them."""
+        kinds = np.asarray(self.kind, dtype=object)
+        first = int(np.floor(self.t_request.min() / 3600.0)) if len(self) else 6
+        last = int(np.floor(self.t_request.max() / 3600.0)) + 1 if len(self) else 19
+        per_hour = self.trips_per_hour(start_h=first, end_h=last)
+        return {
+            "zone": self.zone,
+            "day": self.day,
+            "trips": self.n_requests,
+            "users": self.n_users,
+            "station_trips": int(np.sum(kinds == "station")),
+            "direct_trips": int(np.sum(kinds == "direct")),
+            "unknown_kind_trips": int(np.sum(kinds == "")),
+            "distinct_riders": len(set(self.user_id)),
+            "trips_per_hour": {f"{h:02d}:00": int(c)
+                               for h, c in zip(range(first, last), per_hour, strict=True)},
+        }
+
     def select(self, index: Sequence[int] | IntArray) -> Demand:
         """The requests at ``index`` (any order; the result is sorted again)."""
         idx = np.asarray(index, dtype=np.int64)

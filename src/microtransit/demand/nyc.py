@@ -137,11 +137,10 @@ def nyc_requests(
     day = ptime.iloc[0].date().isoformat() if len(df) else ""
     midnight = pd.Timestamp(day) if day else pd.Timestamp("1970-01-01")
     t = ((ptime - midnight).dt.total_seconds()).to_numpy(dtype=np.float64)
-    ids = df["id"].astype(str).str.strip().tolist()
-    dup = pd.Series(ids).duplicated().to_numpy()
-    if dup.any():
-        k = int(np.flatnonzero(dup)[0])
-        raise InputError(f"duplicate trip id {ids[k]!r}", file=path, row=k + 1, field="id")
+    # The file's ``id`` repeats (it names the taxi, which makes several trips a morning),
+    # so a request is named by its morning and its 1-based row in the file.
+    stamp = day.replace("-", "")
+    ids = [f"{stamp}-{k + 1:04d}" for k in range(len(df))]
     p, pw = nearest_stops(zone, coords["plat"], coords["plong"])
     d, dw = nearest_stops(zone, coords["dlat"], coords["dlong"])
     inside = (t >= service[0]) & (t <= service[1])
@@ -157,8 +156,8 @@ def nyc_requests(
     kept = np.flatnonzero(keep)
     demand = Demand(
         zone.name, tuple(ids[i] for i in kept), tuple(ids[i] for i in kept),
-        np.ones(len(kept), dtype=np.int64), p[kept], d[kept], t[kept], ("",) * len(kept),
-        day or None)
+        np.ones(len(kept), dtype=np.int64), p[kept], d[kept],
+        np.asarray(t[kept], dtype=np.float64), ("",) * len(kept), day or None)
     stats = NycStats(
         file=path.name, day=day, trips=len(df), kept=len(kept),
         dropped_same_stop=int((inside & same).sum()),

@@ -1,0 +1,59 @@
+"""``microtransit demand``: write a scenario day's requests and print what it holds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from microtransit.zone.model import Zone
+
+
+def _load_zone(name: str, data: Path | None) -> Zone:
+    from microtransit.zone import load_zone
+
+    return load_zone(name, data_dir=data)
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def demand(
+        zone: str = typer.Argument(..., help="belvedere | west-atlanta | nyc-midtown"),
+        ridership: int = typer.Option(1, min=1, max=3, help="Base day x 1, 2 or 3."),
+        day: str | None = typer.Option(
+            None, help="A day of the history (YYYY-MM-DD; nyc-midtown: a morning's date)."),
+        seed: int = typer.Option(0, help="Seed of the synthetic history and of sampling."),
+        history: Path | None = typer.Option(
+            None, help="A real trip history (CSV/Parquet, request schema + day) to scale."),
+        data: Path | None = typer.Option(None, help="Shared data directory."),
+        out: Path = typer.Option(..., help="Request file to write (.csv or .parquet)."),
+    ) -> None:
+        """Write the requests of a scenario's day and print a summary."""
+        from microtransit.demand import load_demand, read_history, write_requests
+
+        z = _load_zone(zone, data)
+        hist = read_history(history, z) if history is not None else None
+        d = load_demand(z, ridership=ridership, day=day, data_dir=data, seed=seed,
+                        history=hist)
+        write_requests(d, z, out)
+        s = d.summary()
+        console = Console()
+        table = Table(title=f"{zone} {s['day'] or ''} x{ridership}", show_header=False)
+        table.add_row("trips", str(s["trips"]))
+        table.add_row("users (persons)", str(s["users"]))
+        table.add_row("station / direct trips",
+                      f"{s['station_trips']} / {s['direct_trips']}"
+                      + (f" (+{s['unknown_kind_trips']} untyped)" if s["unknown_kind_trips"]
+                         else ""))
+        table.add_row("distinct riders", str(s["distinct_riders"]))
+        console.print(table)
+        hours = Table(title="trips per hour")
+        per_hour = s["trips_per_hour"]
+        assert isinstance(per_hour, dict)
+        for h in per_hour:
+            hours.add_column(h[:2], justify="right")
+        hours.add_row(*(str(c) for c in per_hour.values()))
+        console.print(hours)
+        console.print(f"wrote {out}")
