@@ -257,3 +257,19 @@ def build_matrix_zone(name: str, data: MatrixInput, params: ZoneParams, *,
                             stop_names=stop_names, stop_kinds=("new",) * len(data.node_id),
                             congestion_a_s=params.matrix_congestion_a_s,
                             congestion_b=params.matrix_congestion_b, meta=info)
+
+
+def zone_counts(zone: Zone) -> dict[str, Any]:
+    """:meth:`Zone.summary` plus what ``zone show`` adds: street km counted once, idle names."""
+    out = zone.summary()
+    out["idle_stop_names"] = [zone.stop_name[int(i)] for i in zone.idle_stops]
+    g = zone.graph
+    if g is not None:
+        lo = np.minimum(g.tail, g.head)
+        hi = np.maximum(g.tail, g.head)
+        key = lo * g.n_nodes + hi
+        order = np.lexsort((g.length_m, key))
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = key[order][1:] != key[order][:-1]
+        out["street_km"] = float(g.length_m[order[first]].sum() / 1000.0)
+    return out

@@ -1,0 +1,84 @@
+"""``microtransit zone build|show``: build a zone (cached) and print what it holds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from microtransit.zone.params import ZoneParams
+
+
+def _params(path: Path | None) -> ZoneParams:
+    return ZoneParams.from_toml(path) if path is not None else ZoneParams()
+
+
+def _print_counts(zone_name: str, counts: dict[str, object]) -> None:
+    table = Table(title=f"zone {zone_name}", show_header=False)
+
+    def row(label: str, key: str, fmt: str = "{}") -> None:
+        if key in counts:
+            table.add_row(label, fmt.format(counts[key]))
+
+    row("stops (total)", "stops")
+    row("existing stops (MARTA bus stops + stations)", "existing_stops")
+    row("  of which rail stations", "stations")
+    row("new virtual stops", "new_stops")
+    row("idle stops", "idle_stops")
+    names = counts.get("idle_stop_names")
+    if isinstance(names, list):
+        table.add_row("  idle stop names", "; ".join(str(n) for n in names))
+    row("stops with an access link", "access_links")
+    row("network nodes", "network_nodes")
+    row("network edges (directed)", "network_edges")
+    row("network km (directed edges)", "network_km", "{:.1f}")
+    row("street km (each street once)", "street_km", "{:.1f}")
+    mean = counts.get("mean_stop_time_s")
+    if isinstance(mean, float):
+        table.add_row("mean stop-to-stop time", f"{mean:.0f} s ({mean / 60:.1f} min)")
+    mx = counts.get("max_stop_time_s")
+    if isinstance(mx, float):
+        table.add_row("max stop-to-stop time", f"{mx:.0f} s ({mx / 60:.1f} min)")
+    Console().print(table)
+
+
+def register(app: typer.Typer) -> None:
+    zone_app = typer.Typer(help="Build and inspect service zones.", no_args_is_help=True)
+
+    @zone_app.command("build")
+    def build(
+        zone: str = typer.Argument(..., help="belvedere | west-atlanta | nyc-midtown"),
+        data: Path | None = typer.Option(None, help="Shared data directory."),
+        rebuild: bool = typer.Option(False, help="Rebuild even if a cached zone exists."),
+        params: Path | None = typer.Option(None, help="ZoneParams TOML file."),
+    ) -> None:
+        """Build a zone (or load it from the cache) and say where it is cached."""
+        from microtransit.zone import cache_path, load_zone
+        from microtransit.zone.build import zone_counts
+
+        p = _params(params)
+        z = load_zone(zone, data_dir=data, params=p, rebuild=rebuild)
+        _print_counts(zone, zone_counts(z))
+        Console().print(f"cached at {cache_path(zone, data_dir=data, params=p)}")
+
+    @zone_app.command("show")
+    def show(
+        zone: str = typer.Argument(..., help="belvedere | west-atlanta | nyc-midtown"),
+        data: Path | None = typer.Option(None, help="Shared data directory."),
+        map_file: Path | None = typer.Option(None, "--map", help="Write a folium HTML map."),
+        params: Path | None = typer.Option(None, help="ZoneParams TOML file."),
+    ) -> None:
+        """Print a zone's counts and travel times; optionally write its map."""
+        from microtransit.zone import load_zone
+        from microtransit.zone.build import zone_counts
+        from microtransit.zone.maps import write_zone_map
+
+        z = load_zone(zone, data_dir=data, params=_params(params))
+        _print_counts(zone, zone_counts(z))
+        if map_file is not None:
+            write_zone_map(z, map_file)
+            Console().print(f"wrote {map_file}")
+
+    app.add_typer(zone_app, name="zone")
