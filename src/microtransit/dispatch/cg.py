@@ -16,6 +16,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from microtransit.config import DispatchParams
+from microtransit.dispatch._common import ListsCache, clean_pending, context, keep_plans
+from microtransit.dispatch.insertion import greedy_insertion
 from microtransit.dispatch.master import (
     Column,
     HighsSolver,
@@ -27,8 +29,6 @@ from microtransit.dispatch.master import (
 from microtransit.dispatch.pricing import PricingOptions, price_vehicle
 from microtransit.dispatch.routes import (
     Codes,
-    RequestLists,
-    RouteContext,
     decode_all,
     evaluate_route,
 )
@@ -42,48 +42,6 @@ from microtransit.dispatch.types import (
 )
 
 log = logging.getLogger("microtransit")
-
-
-class _ListsCache:
-    """The day's request lists, rebuilt only when another table comes in."""
-
-    def __init__(self) -> None:
-        self._table: RequestTable | None = None
-        self._lists: RequestLists | None = None
-        self._times: FloatArray | None = None
-        self._rows: list[list[float]] = []
-
-    def lists(self, requests: RequestTable) -> RequestLists:
-        if self._table is not requests or self._lists is None:
-            self._table, self._lists = requests, RequestLists(requests)
-        return self._lists
-
-    def rows(self, times: FloatArray) -> list[list[float]]:
-        if self._times is not times:
-            self._times, self._rows = times, times.tolist()
-        return self._rows
-
-
-def context(cache: _ListsCache, requests: RequestTable, times: FloatArray,
-            params: DispatchParams, vehicles: Sequence[VehicleState]) -> RouteContext:
-    return RouteContext(requests, cache.rows(times), params, vehicles,
-                        lists=cache.lists(requests))
-
-
-def clean_pending(pending: Sequence[int], vehicles: Sequence[VehicleState]) -> list[int]:
-    """Pending requests sorted, without duplicates or requests some vehicle already has."""
-    held = {v.request for veh in vehicles for v in veh.plan}
-    held |= {int(n) for veh in vehicles for n, _ in veh.onboard}
-    out = sorted({int(n) for n in pending})
-    dropped = [n for n in out if n in held]
-    if dropped:
-        log.warning("dispatch: ignoring pending requests already planned: %s", dropped[:5])
-    return [n for n in out if n not in held]
-
-
-def keep_plans(vehicles: Sequence[VehicleState], stats: DispatchStats) -> DispatchResult:
-    """Every vehicle keeps its plan; no request is assigned."""
-    return DispatchResult({v.vid: tuple(v.plan) for v in vehicles}, {}, stats)
 
 
 @dataclass
@@ -124,7 +82,7 @@ class ColumnGenerationDispatcher:
         self.pricing = pricing if pricing is not None else PricingOptions()
         self.solver_factory = solver_factory
         self.clock = clock
-        self._cache = _ListsCache()
+        self._cache = ListsCache()
         self.last_duals: tuple[dict[int, float], dict[int, float]] | None = None
         self.last_columns: list[Column] = []
 
@@ -185,7 +143,21 @@ class ColumnGenerationDispatcher:
             vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
             bases[v.vid] = vb
             master.add([Column(v.vid, codes, cost, ()) for cost, codes in vb])
-        progress.best = master.selection(progress.keep)
+        best = master.selection(progress.keep)
+        progress.best = best
+        # the greedy insertion solution: good first columns, and an integer solution the
+        # final answer is never worse than
+        ins_plans, ins_costs, ins_assigned = greedy_insertion(vcs, pend)
+        ins_sel = dict(progress.keep)
+        for k, (v, codes, cost) in enumerate(zip(vehicles, ins_plans, ins_costs, strict=True)):
+            if cost is not None and codes != vcs[k].keep:
+                col = Column(v.vid, codes, cost,
+                             tuple(sorted(n for n, kk in ins_assigned.items() if kk == k)))
+                master.add([col])
+                ins_sel[v.vid] = col
+        insertion_best = master.selection(ins_sel)
+        if insertion_best.objective < best.objective:
+            best = progress.best = insertion_best
 
         budget = P.time_limit_s
         cg_deadline = t0 + max(budget - P.mip_time_limit_s, 0.5 * budget)
@@ -217,6 +189,8 @@ class ColumnGenerationDispatcher:
         self.last_columns = list(master.columns)
 
         start = master.greedy(progress.keep)
+        if best.objective < start.objective:
+            start = best
         progress.best = start
         remaining = t0 + budget - self.clock()
         mip_limit = max(min(P.mip_time_limit_s, remaining), 0.05)

@@ -13,9 +13,9 @@ import time
 from collections.abc import Callable, Sequence
 
 from microtransit.config import DispatchParams
-from microtransit.dispatch.cg import _ListsCache, clean_pending, context, keep_plans
+from microtransit.dispatch._common import ListsCache, clean_pending, context, keep_plans
 from microtransit.dispatch.master import penalty
-from microtransit.dispatch.routes import Codes, decode_all
+from microtransit.dispatch.routes import Codes, VehicleContext, decode_all
 from microtransit.dispatch.types import (
     DispatchResult,
     DispatchStats,
@@ -38,7 +38,7 @@ class InsertionDispatcher:
                  clock: Callable[[], float] = time.perf_counter) -> None:
         self.params = params if params is not None else DispatchParams()
         self.clock = clock
-        self._cache = _ListsCache()
+        self._cache = ListsCache()
 
     def dispatch(
         self,
@@ -68,37 +68,53 @@ class InsertionDispatcher:
         P = self.params
         ctx = context(self._cache, requests, times, P, vehicles)
         vcs = [ctx.vehicle(v) for v in vehicles]
-        plans: list[Codes] = [vc.keep for vc in vcs]
-        costs: list[float | None] = [vc.run(vc.keep) for vc in vcs]
-        for v, c in zip(vehicles, costs, strict=True):
-            if c is None:
-                log.warning("vehicle %d: current plan infeasible; no insertion into it", v.vid)
-        assigned: dict[int, int] = {}
+        plans, costs, assigned = greedy_insertion(vcs, pend)
         stats = DispatchStats(status="optimal")
         unserved = 0.0
-        order = sorted(pend, key=lambda n: (ctx.treq[n], n))
-        for n in order:
-            best: tuple[float, int, int, int] | None = None
-            for k, vc in enumerate(vcs):
-                base = costs[k]
-                if base is None:
-                    continue
-                ins = vc.insertions(plans[k], n)
-                if ins:
-                    c, i, j = ins[0]
-                    cand = (c - base, k, i, j)
-                    if best is None or cand < best:
-                        best = cand
-            if best is None:
+        for n in pend:
+            if n not in assigned:
                 g, capped = penalty(t_epoch, ctx.treq[n], P)
                 unserved += g
                 stats.penalty_capped += capped
-                continue
-            _, k, i, j = best
-            codes = plans[k]
-            plans[k] = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
-            costs[k] = vcs[k].run(plans[k])
-            assigned[n] = vehicles[k].vid
         stats.objective = sum(c for c in costs if c is not None) + unserved
         out = {v.vid: decode_all(p) for v, p in zip(vehicles, plans, strict=True)}
-        return DispatchResult(out, dict(sorted(assigned.items())), stats)
+        vid_of = {n: vehicles[k].vid for n, k in assigned.items()}
+        return DispatchResult(out, dict(sorted(vid_of.items())), stats)
+
+
+def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
+                     ) -> tuple[list[Codes], list[float | None], dict[int, int]]:
+    """Insert each pending request (by request time, then index) where it adds least cost.
+
+    Returns the routes, their costs (None for a vehicle whose current plan is infeasible:
+    nothing is inserted into it) and ``request -> vehicle position in vcs``.
+    """
+    plans: list[Codes] = [vc.keep for vc in vcs]
+    costs: list[float | None] = [vc.run(vc.keep) for vc in vcs]
+    for vc, c in zip(vcs, costs, strict=True):
+        if c is None:
+            log.warning("vehicle %d: current plan infeasible; no insertion into it", vc.vid)
+    assigned: dict[int, int] = {}
+    if not vcs:
+        return plans, costs, assigned
+    treq = vcs[0].ctx.treq
+    for n in sorted(pend, key=lambda m: (treq[m], m)):
+        best: tuple[float, int, int, int] | None = None
+        for k, vc in enumerate(vcs):
+            base = costs[k]
+            if base is None:
+                continue
+            ins = vc.insertions(plans[k], n)
+            if ins:
+                c, i, j = ins[0]
+                cand = (c - base, k, i, j)
+                if best is None or cand < best:
+                    best = cand
+        if best is None:
+            continue
+        _, k, i, j = best
+        codes = plans[k]
+        plans[k] = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
+        costs[k] = vcs[k].run(plans[k])
+        assigned[n] = k
+    return plans, costs, assigned

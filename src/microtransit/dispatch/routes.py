@@ -353,7 +353,7 @@ class VehicleContext:
                 found.append((state[4], tuple(seq)))
                 return
             for k, c in enumerate(rest):
-                if c & 1 and (c - 1) in picks and (c - 1) not in state[5]:
+                if c & 1 and (c - 1) in picks and (c >> 1) not in state[5]:
                     continue  # drop-off before its pickup
                 if budget[0] <= 0:
                     return
