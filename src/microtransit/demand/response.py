@@ -66,7 +66,8 @@ def _trunc_median(mu: float, sigma: float, upper: float) -> float:
 
 def _trunc_mean(mu: float, sigma: float, upper: float) -> float:
     zu = (math.log(upper) - mu) / sigma
-    return math.exp(mu + 0.5 * sigma**2) * norm.cdf(zu - sigma) / norm.cdf(zu)
+    # In logs: exp(mu + sigma^2 / 2) alone overflows for large sigma.
+    return math.exp(mu + 0.5 * sigma**2 + norm.logcdf(zu - sigma) - norm.logcdf(zu))
 
 
 def fit_truncated_lognormal(
@@ -96,7 +97,7 @@ def fit_truncated_lognormal(
     lo, hi = 1e-3, 1.0
     while gap(hi) < 0:
         hi *= 2
-        if hi > 64:
+        if hi > 32:
             raise ValueError(f"no truncated lognormal has mean {mean_s} and median {median_s}")
     sigma = float(brentq(gap, lo, hi, xtol=1e-14))
     return mu_for(sigma), sigma
