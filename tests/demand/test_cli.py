@@ -27,9 +27,11 @@ def test_demand_command(fake_zones: None, tmp_path: Path) -> None:
     out = tmp_path / "req.csv"
     res = CliRunner().invoke(app, ["demand", "belvedere", "--ridership", "2", "--out", str(out)])
     assert res.exit_code == 0, res.output
-    assert "78" in res.output and "trips per hour" in res.output
+    assert "78" in res.output
+    assert "trips per hour" in res.output
     d = read_requests(out, station_grid("belvedere"))
-    assert d.n_requests == 78 and d.day == "2022-08-31"
+    assert d.n_requests == 78
+    assert d.day == "2022-08-31"
 
 
 def test_demand_command_rejects_bad_level(fake_zones: None, tmp_path: Path) -> None:

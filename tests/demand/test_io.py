@@ -33,11 +33,13 @@ def test_round_trip_is_exact_and_bytes_repeat(grid: Zone, requests_frame: pd.Dat
     write_requests(Demand.from_frame(requests_frame, grid), grid, b)
     assert a.read_bytes() == b.read_bytes()
     back = read_requests(a, grid)
-    assert back.request_id == d.request_id and back.user_id == d.user_id
+    assert back.request_id == d.request_id
+    assert back.user_id == d.user_id
     np.testing.assert_array_equal(back.t_request, d.t_request)
     np.testing.assert_array_equal(back.pickup, d.pickup)
     np.testing.assert_array_equal(back.passengers, d.passengers)
-    assert back.kind == d.kind and back.day == d.day
+    assert back.kind == d.kind
+    assert back.day == d.day
     assert not list(tmp_path.glob(".*.tmp"))  # atomic write left nothing behind
 
 
@@ -96,11 +98,12 @@ def test_first_bad_row_is_reported_with_the_count_of_others(
 def test_missing_column(grid: Zone, requests_frame: pd.DataFrame) -> None:
     with pytest.raises(InputError, match="missing column 'dropoff_stop'") as info:
         Demand.from_frame(requests_frame.drop(columns="dropoff_stop"), grid)
-    assert info.value.field == "dropoff_stop" and info.value.row is None
+    assert info.value.field == "dropoff_stop"
+    assert info.value.row is None
 
 
 def test_capacity_and_service_are_parameters(grid: Zone, requests_frame: pd.DataFrame) -> None:
-    with pytest.raises(InputError, match="outside 1..3"):
+    with pytest.raises(InputError, match=r"outside 1\.\.3"):
         Demand.from_frame(requests_frame, grid, capacity=3)
     with pytest.raises(InputError, match="service day"):
         Demand.from_frame(requests_frame, grid, service=(6 * 3600.0, 9 * 3600.0))
@@ -126,7 +129,7 @@ def test_missing_and_unknown_files(grid: Zone, tmp_path) -> None:
     with pytest.raises(InputError, match="file not found"):
         read_requests(tmp_path / "nope.csv", grid)
     (tmp_path / "x.txt").write_text("request_id\n")
-    with pytest.raises(InputError, match="use .csv or .parquet"):
+    with pytest.raises(InputError, match=r"use \.csv or \.parquet"):
         write_requests(Demand("grid", (), (), np.zeros(0), np.zeros(0), np.zeros(0),
                               np.zeros(0), ()), grid, tmp_path / "x.txt")
 

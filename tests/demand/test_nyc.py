@@ -43,13 +43,16 @@ def test_mapping_times_and_drops(three_stops: Zone, tmp_path: Path) -> None:
     d, stats = nyc_requests(three_stops, data)
     assert d.request_id == ("20130102-0001", "20130102-0002")
     assert d.user_id == d.request_id
-    assert list(d.pickup) == [0, 1] and list(d.dropoff) == [2, 0]
+    assert list(d.pickup) == [0, 1]
+    assert list(d.dropoff) == [2, 0]
     assert list(d.t_request) == [6 * 3600 + 30, 7 * 3600 + 900]
-    assert list(d.passengers) == [1, 1] and d.day == "2013-01-02"
+    assert list(d.passengers) == [1, 1]
+    assert d.day == "2013-01-02"
     assert (stats.trips, stats.kept, stats.dropped_same_stop,
             stats.dropped_outside_service) == (4, 2, 1, 1)
     assert stats.same_as_source_node == 0.75  # 3 of the 4 kept ends
-    assert 5 < stats.walk_median_m < 30 and stats.walk_max_m < 30
+    assert 5 < stats.walk_median_m < 30
+    assert stats.walk_max_m < 30
 
 
 def test_day_selection_and_errors(three_stops: Zone, tmp_path: Path) -> None:
@@ -80,5 +83,6 @@ def test_real_mornings(shared_data: Path) -> None:
         d, s = nyc_requests(zone, shared_data, day_file=day)
         assert s.kept + s.dropped_same_stop + s.dropped_outside_service == s.trips
         assert d.n_requests == s.kept > 2500
-        assert d.t_request.min() >= 6 * 3600 and d.t_request.max() <= 9 * 3600
+        assert d.t_request.min() >= 6 * 3600
+        assert d.t_request.max() <= 9 * 3600
         assert s.walk_p95_m < 300  # the stops cover Midtown densely

@@ -20,7 +20,8 @@ def test_default_set_matches_the_published_statistics() -> None:
     assert len(d) == 1619
     assert abs(d.mean() - 43.14) < 0.01
     assert np.median(d) == 18.0
-    assert d.max() <= 300.0 and d.min() >= 1.0
+    assert d.max() <= 300.0
+    assert d.min() >= 1.0
     assert np.all(d == np.rint(d))  # whole seconds
     assert np.mean(d <= 60) > 0.7  # "the majority ... within a minute"
     assert np.mean(d) > 2 * np.median(d)  # right-skewed
@@ -34,7 +35,8 @@ def test_fit_solves_both_equations() -> None:
     assert _trunc_median(mu, sigma, 300.0) == pytest.approx(18.0, abs=1e-8)
     fit = default_response_fit()
     assert (fit.mu, fit.sigma) == (mu, sigma)
-    assert abs(fit.raw_median_s - 18.0) < 3 and abs(fit.raw_mean_s - 43.14) < 4
+    assert abs(fit.raw_median_s - 18.0) < 3
+    assert abs(fit.raw_mean_s - 43.14) < 4
     # a mean no truncated lognormal reaches
     with pytest.raises(ValueError, match="no truncated lognormal"):
         fit_truncated_lognormal(140.0, 18.0, 300.0)

@@ -26,7 +26,8 @@ from .conftest import station_grid
 
 def test_phase2_has_the_78_weekdays() -> None:
     days = phase2_days()
-    assert days[0] == "2022-05-16" and days[-1] == "2022-08-31"
+    assert days[0] == "2022-05-16"
+    assert days[-1] == "2022-08-31"
     assert len(days) == 78  # 15 weeks and Mon-Wed
     assert "2022-07-04" in days  # the pilot ran on federal holidays
     assert "2022-05-21" not in days  # a Saturday
@@ -60,7 +61,8 @@ def test_history_is_valid_and_shaped_like_the_pilot(grid: Zone) -> None:
     assert per_day.iloc[-20:].mean() > 1.3 * per_day.iloc[:20].mean()
     # morning and afternoon peaks stand above midday
     h = np.floor(hist["t_request"] / 3600).astype(int).value_counts()
-    assert h.get(7, 0) > 2 * h.get(13, 0) and h.get(16, 0) + h.get(17, 0) > 2 * h.get(13, 0)
+    assert h.get(7, 0) > 2 * h.get(13, 0)
+    assert h.get(16, 0) + h.get(17, 0) > 2 * h.get(13, 0)
     # riders repeat across days; no rider's trips of one day overlap
     assert hist["user_id"].nunique() < len(hist) / 5
     for (_, _), g in hist.groupby(["day", "user_id"]):
