@@ -375,12 +375,16 @@ class Engine:
         for v in self.vehicles:
             if not v.is_idle:
                 continue
-            if v.drive is not None:
-                if self.reroute:
-                    times = self.zone.times_from(v.drive.position(t_next))[idle]
-                else:
-                    end = v.drive.leg.end_stop
-                    times = (v.drive.t_arrive - t_next) + self.times[end, idle]
+            if v.drive is not None and not self.reroute:
+                # A human driver keeps the idle stop it is driving to, and once there it is
+                # parked (DESIGN 1.6): count it as parked at its target.
+                if v.target in idle_pos:
+                    parked[idle_pos[v.target]] += 1
+                    continue
+                end = v.drive.leg.end_stop
+                times = (v.drive.t_arrive - t_next) + self.times[end, idle]
+            elif v.drive is not None:
+                times = self.zone.times_from(v.drive.position(t_next))[idle]
             elif v.stop in idle_pos and v.target in (None, v.stop):
                 parked[idle_pos[v.stop]] += 1
                 continue
