@@ -85,7 +85,7 @@ def select_stops(stops: StopTable, polygon: Any, *, file: str | Path | None = No
     kinds: list[str] = []
     for sid in station_ids:
         k = index[sid]
-        ids.append(sid)
+        ids.append(str(sid))
         names.append(stops.stop_name[k])
         lats.append(float(lat[k]))
         lons.append(float(lon[k]))
