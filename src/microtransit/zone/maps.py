@@ -91,7 +91,7 @@ def zone_map(zone: Zone) -> Any:
         for c, label in ((COLORS["bus"], "existing MARTA stop"), (COLORS["station"], "station"),
                          (COLORS["new"], "new virtual stop"), (COLORS["idle"], "idle stop (ring)"),
                          ("#000000", "zone polygon")))
-    fmap.get_root().html.add_child(folium.Element(
+    fmap.get_root().html.add_child(folium.Element(  # type: ignore[attr-defined]
         '<div style="position:fixed;bottom:24px;left:24px;z-index:9999;background:white;'
         f'padding:8px;border:1px solid #888;font:13px sans-serif"><b>{zone.name}</b>'
         f'{legend}</div>'))
