@@ -1,0 +1,177 @@
+"""Executors: run a function over many items, serially, in a process pool, or on Dask.
+
+Every executor has one method, :meth:`Executor.imap_unordered`, which yields
+``(item, result, error)`` as each item finishes, in completion order, in the calling
+process; exactly one of ``result`` and ``error`` is None. The function and items must be
+picklable for the process and Dask executors (a module-level function; the process pool
+uses the ``spawn`` start method through its own context, and nothing here runs at
+import time).
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, Literal, Protocol, TypeVar
+
+from microtransit.errors import InputError
+
+log = logging.getLogger("microtransit")
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+ExecutorName = Literal["serial", "process", "dask"]
+EXECUTORS: tuple[ExecutorName, ...] = ("serial", "process", "dask")
+
+
+class Executor(Protocol):
+    """Runs ``fn`` over ``items`` and yields each ``(item, result, error)`` when done."""
+
+    name: str
+    workers: int
+
+    def imap_unordered(
+        self, fn: Callable[[T], R], items: Iterable[T]
+    ) -> Iterator[tuple[T, R | None, BaseException | None]]: ...
+
+
+class SerialExecutor:
+    """In the calling process, one item after the other (debugging, tiny grids)."""
+
+    name = "serial"
+    workers = 1
+
+    def imap_unordered(
+        self, fn: Callable[[T], R], items: Iterable[T]
+    ) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        for item in items:
+            try:
+                result = fn(item)
+            except Exception as exc:
+                yield item, None, exc
+            else:
+                yield item, result, None
+
+
+class ProcessExecutor:
+    """A local ``concurrent.futures`` process pool (spawned workers).
+
+    At most ``2 * workers`` items are submitted ahead, so a killed sweep has few items in
+    flight and memory stays flat on long grids.
+    """
+
+    name = "process"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = workers or os.cpu_count() or 1
+        if self.workers < 1:
+            raise ValueError("workers must be at least 1")
+
+    def imap_unordered(
+        self, fn: Callable[[T], R], items: Iterable[T]
+    ) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        ctx = multiprocessing.get_context("spawn")
+        pending: dict[Future[R], T] = {}
+        it = iter(items)
+        with ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx) as pool:
+            exhausted = False
+            while True:
+                while not exhausted and len(pending) < 2 * self.workers:
+                    try:
+                        item = next(it)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    pending[pool.submit(fn, item)] = item
+                if not pending:
+                    return
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    item = pending.pop(fut)
+                    exc = fut.exception()
+                    yield (item, None, exc) if exc is not None else (item, fut.result(), None)
+
+
+class DaskExecutor:
+    """Dask distributed: a ``LocalCluster`` of processes by default, or an existing
+    cluster at ``scheduler`` (``tcp://host:8786``).
+
+    With an existing cluster, the workers must see the sweep directory at the same path
+    (a shared file system): they write each run's results there themselves.
+    """
+
+    name = "dask"
+
+    def __init__(
+        self,
+        workers: int | None = None,
+        *,
+        scheduler: str | None = None,
+        threads_per_worker: int = 1,
+    ) -> None:
+        self.scheduler = scheduler
+        self.workers = workers or os.cpu_count() or 1
+        self.threads_per_worker = threads_per_worker
+
+    def imap_unordered(
+        self, fn: Callable[[T], R], items: Iterable[T]
+    ) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        from distributed import Client, LocalCluster, as_completed
+
+        cluster: Any = None
+        if self.scheduler is None:
+            cluster = LocalCluster(
+                n_workers=self.workers,
+                threads_per_worker=self.threads_per_worker,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(self.scheduler, timeout=30)
+            except OSError as exc:
+                raise InputError(
+                    f"cannot reach the Dask scheduler: {exc}", field="scheduler"
+                ) from None
+        try:
+            items = list(items)
+            futures = [client.submit(fn, item, pure=False) for item in items]
+            index = {f.key: i for i, f in enumerate(futures)}
+            for fut in as_completed(futures):
+                item = items[index[fut.key]]
+                if fut.status == "error":
+                    yield item, None, fut.exception()
+                else:
+                    yield item, fut.result(), None
+                fut.release()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def make_executor(
+    name: str = "process", *, workers: int | None = None, scheduler: str | None = None
+) -> Executor:
+    """The executor called ``name`` (``serial``, ``process`` or ``dask``).
+
+    Raises
+    ------
+    InputError
+        For an unknown name, or ``scheduler`` with an executor other than ``dask``.
+    """
+    if scheduler is not None and name != "dask":
+        raise InputError("--scheduler needs --executor dask", field="scheduler")
+    if name == "serial":
+        return SerialExecutor()
+    if name == "process":
+        return ProcessExecutor(workers)
+    if name == "dask":
+        return DaskExecutor(workers, scheduler=scheduler)
+    raise InputError(f"unknown executor {name!r} (choose {', '.join(EXECUTORS)})", field="executor")

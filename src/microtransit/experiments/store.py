@@ -1,0 +1,302 @@
+"""A resumable results store: one directory per finished run, written atomically.
+
+Layout of a sweep directory::
+
+    DIR/
+      sweep.json          the last grid run here (scenario dicts and their keys)
+      runs/<key>/         a finished run: summary.json, config.toml (+ the run's tables)
+      failed/<key>.json   a failed run: its scenario, the error and the traceback
+      .tmp/               runs in flight (removed when a sweep starts)
+      .lock               held (flock) by the sweep using the directory
+
+``<key>`` is a readable prefix plus a stable hash of the scenario dict (sha256 of its
+canonical JSON): the same scenario always maps to the same directory. A run is written
+into ``.tmp/`` and renamed to ``runs/<key>`` only when complete, so a killed sweep loses
+at most its runs in flight and never leaves a half-written run in ``runs/``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import json
+import logging
+import math
+import os
+import re
+import shutil
+import time
+import tomllib
+import traceback
+import uuid
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from microtransit.config import Scenario
+from microtransit.errors import InputError, MicrotransitError
+
+log = logging.getLogger("microtransit")
+
+#: A run function: simulate ``scenario``, optionally writing tables into ``out_dir`` (a
+#: directory that does not exist yet; the function may create and fill it), and return
+#: the summary dict (DESIGN 4, summary.json).
+RunFunction = Callable[[Scenario, Path], Mapping[str, Any]]
+
+SUMMARY = "summary.json"
+CONFIG = "config.toml"
+TIMING_KEYS = frozenset({"wall_s"})
+
+
+def scenario_hash(scenario: Scenario | Mapping[str, Any]) -> str:
+    """Stable hash of a scenario: sha256 of its canonical JSON dict, 16 hex digits."""
+    d = scenario.to_dict() if isinstance(scenario, Scenario) else dict(scenario)
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_key(scenario: Scenario) -> str:
+    """Directory name of a run: ``<zone>-f<fleet>-<sfl>-r<ridership>-s<seed>-<hash>``."""
+    zone = re.sub(r"[^A-Za-z0-9_-]+", "_", scenario.zone)
+    prefix = f"{zone}-f{scenario.fleet}-{scenario.sfl}-r{scenario.ridership}-s{scenario.seed}"
+    return f"{prefix}-{scenario_hash(scenario)}"
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run to do: picklable, so it can travel to a worker process or a Dask worker."""
+
+    key: str
+    scenario: dict[str, Any]
+    root: str
+    run_fn: RunFunction
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a worker reports back for one task."""
+
+    key: str
+    ok: bool
+    wall_s: float
+    error: str | None = None
+    skipped: bool = False
+
+
+def execute(task: Task) -> Outcome:
+    """Run one task in the calling process and commit its result to the store.
+
+    Never raises for a failing run function: the failure is recorded in
+    ``failed/<key>.json`` and reported in the outcome.
+    """
+    root = Path(task.root)
+    final = root / "runs" / task.key
+    if (final / SUMMARY).is_file():
+        return Outcome(task.key, ok=True, wall_s=0.0, skipped=True)
+    tmp = root / ".tmp" / f"{task.key}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    out_dir = tmp / "run"
+    t0 = time.perf_counter()
+    scenario = Scenario.from_dict(task.scenario)
+    try:
+        summary = dict(task.run_fn(scenario, out_dir))
+        out_dir.mkdir(parents=True, exist_ok=True)
+        if not (out_dir / SUMMARY).is_file():
+            _write_json(out_dir / SUMMARY, summary)
+        if not (out_dir / CONFIG).is_file():
+            (out_dir / CONFIG).write_text(scenario.to_toml())
+        _fsync_dir(out_dir)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.rename(out_dir, final)  # atomic: the run appears complete or not at all
+        except OSError:
+            if not (final / SUMMARY).is_file():
+                raise
+            log.info("run %s was finished by another worker", task.key)
+        with contextlib.suppress(FileNotFoundError):
+            (root / "failed" / f"{task.key}.json").unlink()
+        return Outcome(task.key, ok=True, wall_s=time.perf_counter() - t0)
+    except Exception as exc:
+        wall = time.perf_counter() - t0
+        message = f"{type(exc).__name__}: {exc}"
+        record_failure(root, task.key, task.scenario, message, traceback.format_exc(), wall)
+        log.warning("run %s failed: %s", task.key, message)
+        return Outcome(task.key, ok=False, wall_s=wall, error=message)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def record_failure(
+    root: Path, key: str, scenario: Mapping[str, Any], error: str, tb: str, wall_s: float
+) -> None:
+    """Write ``failed/<key>.json`` atomically."""
+    (root / "failed").mkdir(parents=True, exist_ok=True)
+    _write_json(
+        root / "failed" / f"{key}.json",
+        {"key": key, "scenario": dict(scenario), "error": error, "traceback": tb, "wall_s": wall_s},
+    )
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    with open(tmp, "w") as fh:
+        json.dump(_jsonable(obj), fh, indent=1, sort_keys=True)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _jsonable(obj: Any) -> Any:
+    """Plain JSON types (numpy scalars and arrays become numbers and lists; NaN -> null)."""
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if hasattr(obj, "tolist"):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _fsync_dir(path: Path) -> None:
+    for p in path.iterdir():
+        if p.is_file():
+            with open(p, "rb") as fh:
+                os.fsync(fh.fileno())
+
+
+class ResultStore:
+    """A sweep directory (layout in the module docstring)."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+
+    # --- paths -----------------------------------------------------------------------------
+    @property
+    def runs_dir(self) -> Path:
+        return self.root / "runs"
+
+    @property
+    def failed_dir(self) -> Path:
+        return self.root / "failed"
+
+    def run_dir(self, scenario: Scenario) -> Path:
+        return self.runs_dir / run_key(scenario)
+
+    # --- state -----------------------------------------------------------------------------
+    def is_done(self, scenario: Scenario) -> bool:
+        return (self.run_dir(scenario) / SUMMARY).is_file()
+
+    def finished_keys(self) -> list[str]:
+        if not self.runs_dir.is_dir():
+            return []
+        return sorted(p.name for p in self.runs_dir.iterdir() if (p / SUMMARY).is_file())
+
+    def failures(self) -> list[dict[str, Any]]:
+        """The failed-run records (``failed/*.json``), sorted by key."""
+        if not self.failed_dir.is_dir():
+            return []
+        out = []
+        for p in sorted(self.failed_dir.glob("*.json")):
+            with open(p) as fh:
+                out.append(json.load(fh))
+        return out
+
+    def summary(self, key: str) -> dict[str, Any]:
+        with open(self.runs_dir / key / SUMMARY) as fh:
+            return dict(json.load(fh))
+
+    def summaries(self) -> Iterator[tuple[str, dict[str, Any]]]:
+        for key in self.finished_keys():
+            yield key, self.summary(key)
+
+    def load_summaries(self) -> pd.DataFrame:
+        """One row per finished run: scenario fields flattened (``zone``, ``fleet``, ``sfl``,
+        ``ridership``, ``seed``, ``rebalance_mode``, ...) beside the summary metrics.
+
+        Raises
+        ------
+        InputError
+            If the directory holds no finished run.
+        """
+        rows = []
+        for key, s in self.summaries():
+            scenario = s.get("scenario")
+            if not isinstance(scenario, dict):
+                with open(self.runs_dir / key / CONFIG, "rb") as fh:
+                    scenario = tomllib.load(fh)
+            row: dict[str, Any] = {"key": key}
+            for k, v in scenario.items():
+                if isinstance(v, dict):
+                    row.update({f"{k}_{kk}": vv for kk, vv in v.items()})
+                else:
+                    row[k] = v
+            row.update({k: v for k, v in s.items() if k != "scenario"})
+            rows.append(row)
+        if not rows:
+            raise InputError("no finished run in this sweep directory", file=self.runs_dir)
+        return pd.DataFrame(rows)
+
+    # --- the sweep's own files -------------------------------------------------------------
+    def write_grid(self, scenarios: Sequence[Scenario]) -> None:
+        self.root.mkdir(parents=True, exist_ok=True)
+        _write_json(
+            self.root / "sweep.json",
+            {"runs": [{"key": run_key(s), "scenario": s.to_dict()} for s in scenarios]},
+        )
+
+    def read_grid(self) -> list[Scenario]:
+        """The last grid written by :meth:`write_grid` (empty if none)."""
+        path = self.root / "sweep.json"
+        if not path.is_file():
+            return []
+        with open(path) as fh:
+            data = json.load(fh)
+        return [Scenario.from_dict(r["scenario"], file=path) for r in data["runs"]]
+
+    def clean_tmp(self) -> int:
+        """Remove runs left in flight by a killed sweep; return how many."""
+        tmp = self.root / ".tmp"
+        if not tmp.is_dir():
+            return 0
+        n = 0
+        for p in tmp.iterdir():
+            shutil.rmtree(p, ignore_errors=True)
+            n += 1
+        return n
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the directory's lock for one sweep; released even on SIGKILL (flock).
+
+        Raises
+        ------
+        MicrotransitError
+            If another sweep holds it.
+        """
+        self.root.mkdir(parents=True, exist_ok=True)
+        with open(self.root / ".lock", "w") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise MicrotransitError(
+                    f"{self.root}: another sweep is using this directory"
+                ) from None
+            try:
+                yield
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def comparable(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """A summary without its timing fields (``wall_s``, dispatch times): equal for equal runs."""
+    return {
+        k: v
+        for k, v in summary.items()
+        if k not in TIMING_KEYS and not k.startswith("dispatch_s_")
+    }

@@ -1,0 +1,113 @@
+from __future__ import annotations
+
+import functools
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from microtransit.errors import InputError
+from microtransit.experiments import (
+    DaskExecutor,
+    ProcessExecutor,
+    ResultStore,
+    SerialExecutor,
+    make_executor,
+    run_sweep,
+)
+
+from .helpers import small_grid, snapshot
+from .standin import fake_run
+
+TESTS_DIR = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
+    root = tmp_path_factory.mktemp("serial")
+    res = run_sweep(small_grid(), root, run_fn=fake_run, executor=SerialExecutor())
+    assert (res.done, res.failed) == (len(small_grid()), 0)
+    return snapshot(root)
+
+
+def test_process_pool_gives_identical_results(tmp_path: Path, reference: dict) -> None:
+    seen = []
+    res = run_sweep(small_grid(), tmp_path, run_fn=fake_run, executor=ProcessExecutor(2),
+                    progress=lambda p: seen.append((p.done, p.failed, p.total)))
+    assert res.done == len(small_grid())
+    assert snapshot(tmp_path) == reference
+    assert seen[0] == (0, 0, 8) and seen[-1] == (8, 0, 8)
+
+
+def test_dask_local_cluster_gives_identical_results(tmp_path: Path, reference: dict) -> None:
+    res = run_sweep(small_grid(), tmp_path, run_fn=fake_run, executor=DaskExecutor(2))
+    assert res.done == len(small_grid())
+    assert snapshot(tmp_path) == reference
+
+
+def test_executor_errors_are_reported_per_item() -> None:
+    for ex in (SerialExecutor(), ProcessExecutor(1)):
+        got = sorted((item, r, type(e).__name__ if e else None)
+                     for item, r, e in ex.imap_unordered(_inverse, [1, 0, 4]))
+        assert got == [(0, None, "ZeroDivisionError"), (1, 1.0, None), (4, 0.25, None)]
+
+
+def _inverse(x: int) -> float:
+    return 1 / x
+
+
+def test_make_executor_validates() -> None:
+    assert make_executor("serial").name == "serial"
+    assert make_executor("process", workers=3).workers == 3
+    with pytest.raises(InputError, match="unknown executor"):
+        make_executor("threads")
+    with pytest.raises(InputError, match="scheduler"):
+        make_executor("process", scheduler="tcp://x:8786")
+
+
+SCRIPT = textwrap.dedent(
+    """
+    import functools, sys
+    sys.path.insert(0, {tests!r})
+    from experiments.helpers import small_grid
+    from experiments.standin import fake_run
+    from microtransit.experiments import ProcessExecutor, run_sweep
+
+    if __name__ == "__main__":
+        run_sweep(small_grid(), sys.argv[1], executor=ProcessExecutor(2),
+                  run_fn=functools.partial(fake_run, sleep_s=0.4))
+    """
+)
+
+
+def test_sigkill_midway_then_resume_gives_identical_results(
+    tmp_path: Path, reference: dict
+) -> None:
+    script = tmp_path / "sweep.py"
+    script.write_text(SCRIPT.format(tests=str(TESTS_DIR)))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, str(script), str(out)], start_new_session=True)
+    store = ResultStore(out)
+    deadline = time.monotonic() + 60
+    try:
+        while len(store.finished_keys()) < 3 and time.monotonic() < deadline:
+            assert proc.poll() is None, "the sweep ended before it could be killed"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its worker processes
+        proc.wait()
+    finished = len(store.finished_keys())
+    assert 3 <= finished < len(small_grid())
+    # every run in runs/ is complete; in-flight runs left only temp dirs
+    for key in store.finished_keys():
+        assert {p.name for p in (store.runs_dir / key).iterdir()} >= {
+            "summary.json", "config.toml", "trips.parquet", "legs.parquet"}
+    res = run_sweep(small_grid(), out, run_fn=functools.partial(fake_run, sleep_s=0.0))
+    assert res.skipped == finished and res.done == len(small_grid()) - finished
+    assert list((out / ".tmp").iterdir()) == []
+    assert snapshot(out) == reference
