@@ -216,6 +216,7 @@ class VehicleContext:
         self.t_ready = float(v.t_ready)
         self.onboard: dict[int, float] = {int(n): float(t) for n, t in v.onboard}
         self.load0 = sum(ctx.pax[n] for n in self.onboard)
+        self.overloaded = self.load0 > ctx.cap  # an impossible state: no route is feasible
         self.keep: Codes = encode_all(v.plan)
         for n in self.onboard:  # an on-board drop-off missing from the plan is still mandatory
             if 2 * n + 1 not in self.keep:
@@ -230,6 +231,8 @@ class VehicleContext:
     def run(self, codes: Sequence[int], state: State | None = None, i0: int = 0) -> float | None:
         """Cost of ``codes[i0:]`` continued from ``state`` (default: the origin), None if
         infeasible. Precedence and load are checked; completeness is the caller's job."""
+        if self.overloaded:
+            return None
         ctx = self.ctx
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
         cap, dwell, orow = ctx.cap, ctx.dwell, self.origin_row
@@ -261,6 +264,8 @@ class VehicleContext:
 
     def step(self, state: State, c: int) -> State | None:
         """The state after one more visit, None if that visit is infeasible."""
+        if self.overloaded:
+            return None
         ctx = self.ctx
         stop, arr, free, load, cost, pt = state
         s = ctx.stop_of[c]
