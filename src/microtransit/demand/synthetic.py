@@ -145,9 +145,14 @@ def _attractors(zone: Zone, rng: np.random.Generator) -> tuple[np.ndarray, np.nd
     return stops.astype(np.int64), w / w.sum()
 
 
-def _clip_time(t_h: float, cal: Calibration) -> float:
+def _peak_time(peak: tuple[float, float], cal: Calibration, rng: np.random.Generator) -> float:
+    """A whole-second time from a normal peak truncated to the service day (redrawn, so no
+    requests pile up at 06:00 or 19:00)."""
     lo, hi = cal.service
-    return float(min(max(round(t_h * HOUR), lo), hi))
+    while True:
+        t = float(round(rng.normal(*peak) * HOUR))
+        if lo <= t <= hi:
+            return t
 
 
 def _tour(
@@ -158,8 +163,8 @@ def _tour(
     home = int(pool.home[r])
     if pool.station[r] >= 0:
         dest, kind = int(pool.station[r]), "station"
-        t_out = _clip_time(rng.normal(*cal.am_peak_h), cal)
-        t_back_h = rng.normal(*cal.pm_peak_h)
+        t_out = _peak_time(cal.am_peak_h, cal, rng)
+        t_back = _peak_time(cal.pm_peak_h, cal, rng)
     else:
         stops, w = attr
         choices = stops[stops != home]
@@ -170,13 +175,13 @@ def _tour(
             p = w[stops != home] / w[stops != home].sum()
         dest, kind = int(rng.choice(choices, p=p)), "direct"
         peak = cal.am_peak_h if rng.random() < cal.direct_am_share else cal.midday_h
-        t_out = _clip_time(rng.normal(*peak), cal)
-        t_back_h = (t_out + rng.uniform(cal.activity_min_s, cal.activity_max_s)) / HOUR
+        t_out = _peak_time(peak, cal, rng)
+        t_back = float(round(t_out + rng.uniform(cal.activity_min_s, cal.activity_max_s)))
     trips = [(t_out, home, dest, kind)]
     if rng.random() < cal.return_share:
-        t_back = _clip_time(t_back_h, cal)
+        # No return the same day if it would fall after service or overlap the outbound.
         earliest = t_out + float(zone.time_s[home, dest]) + cal.min_gap_s
-        if t_back >= earliest:
+        if earliest <= t_back <= cal.service[1]:
             trips.append((t_back, dest, home, kind))
     return trips
 
