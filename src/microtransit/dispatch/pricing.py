@@ -90,11 +90,13 @@ def price_vehicle(
         for _ in range(params.pricing_max_insertions):
             children = []
             for _rc, codes, _cost, reqs in frontier:
-                states = vc.prefix_states(codes)
+                states = None
                 for n in cands:
                     if n in reqs:
                         continue
                     p, d = 2 * n, 2 * n + 1
+                    if states is None and not vc.has_insertions(codes, n):
+                        states = vc.prefix_states(codes)
                     for c2, i, j in vc.insertions(codes, n, states)[:opts.positions_per_insertion]:
                         new = (*codes[:i], p, *codes[i:j], d, *codes[j:])
                         if new in seen:

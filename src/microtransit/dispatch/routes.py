@@ -224,6 +224,9 @@ class VehicleContext:
         self.mandatory = frozenset(self.keep)
         self.start: State = (self.origin, self.t_ready, self.t_ready, self.load0, 0.0,
                              self.onboard)
+        # insertions depend on the route and the request only, not on the duals: pricing
+        # rounds of one epoch reuse them
+        self._insertions: dict[tuple[Codes, int], list[tuple[float, int, int]]] = {}
 
     def hop(self, stop: int, s: int) -> float:
         return self.ctx.T[stop][s] if stop >= 0 else self.origin_row[s]
@@ -302,19 +305,27 @@ class VehicleContext:
             out.append(st)
         return out
 
+    def has_insertions(self, codes: Codes, n: int) -> bool:
+        return (codes, n) in self._insertions
+
     def insertions(
         self, codes: Codes, n: int, states: list[State] | None = None,
     ) -> list[tuple[float, int, int]]:
         """Every feasible insertion of request ``n`` into the feasible route ``codes``.
 
         Returns ``(cost, i, j)`` sorted by cost then position: the new route is
-        ``codes[:i] + (pickup,) + codes[i:j] + (drop-off,) + codes[j:]``.
+        ``codes[:i] + (pickup,) + codes[i:j] + (drop-off,) + codes[j:]``. Memoized.
         """
+        key = (codes, n)
+        hit = self._insertions.get(key)
+        if hit is not None:
+            return hit
         p, d = 2 * n, 2 * n + 1
         L = len(codes)
         if states is None:
             states = self.prefix_states(codes)
         if len(states) < L + 1:
+            self._insertions[key] = []
             return []  # the base route itself is infeasible
         limit_n = self.ctx.limit[n]
         out: list[tuple[float, int, int]] = []
@@ -340,6 +351,7 @@ class VehicleContext:
                     break
                 st = nxt
         out.sort()
+        self._insertions[key] = out
         return out
 
     def orderings(self, node_limit: int) -> tuple[list[tuple[float, Codes]], bool]:
