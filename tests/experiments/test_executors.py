@@ -41,7 +41,8 @@ def test_process_pool_gives_identical_results(tmp_path: Path, reference: dict) -
                     progress=lambda p: seen.append((p.done, p.failed, p.total)))
     assert res.done == len(small_grid())
     assert snapshot(tmp_path) == reference
-    assert seen[0] == (0, 0, 8) and seen[-1] == (8, 0, 8)
+    assert seen[0] == (0, 0, 8)
+    assert seen[-1] == (8, 0, 8)
 
 
 def test_dask_local_cluster_gives_identical_results(tmp_path: Path, reference: dict) -> None:
@@ -108,6 +109,7 @@ def test_sigkill_midway_then_resume_gives_identical_results(
         assert {p.name for p in (store.runs_dir / key).iterdir()} >= {
             "summary.json", "config.toml", "trips.parquet", "legs.parquet"}
     res = run_sweep(small_grid(), out, run_fn=functools.partial(fake_run, sleep_s=0.0))
-    assert res.skipped == finished and res.done == len(small_grid()) - finished
+    assert res.skipped == finished
+    assert res.done == len(small_grid()) - finished
     assert list((out / ".tmp").iterdir()) == []
     assert snapshot(out) == reference

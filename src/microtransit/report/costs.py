@@ -1,0 +1,83 @@
+"""Cost per user (DESIGN 1.10; the paper's tables 6-9).
+
+cost per user = hourly cost x service hours x fleet size / users, with 13 service hours
+(06:00-19:00). Rounding to the cent is exact (rational arithmetic, halves rounded up), so
+a table cell never depends on binary floating point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from decimal import ROUND_HALF_UP, Decimal
+from fractions import Fraction
+
+import pandas as pd
+
+SERVICE_HOURS = 13
+HOURLY_COSTS: tuple[int, ...] = tuple(range(20, 101, 5))  # $/h, tables 6-9
+
+#: The paper's user counts per ridership level (Section 4.3).
+PAPER_USERS: dict[str, dict[int, int]] = {
+    "belvedere": {1: 43, 2: 82, 3: 122},
+    "west-atlanta": {1: 89, 2: 182, 3: 270},
+}
+#: The paper's trip counts per ridership level (the tables' column headers).
+PAPER_TRIPS: dict[str, dict[int, int]] = {
+    "belvedere": {1: 39, 2: 78, 3: 117},
+    "west-atlanta": {1: 82, 2: 164, 3: 246},
+}
+
+
+def cost_per_user(
+    hourly: float, fleet: int, users: float, *, hours: float = SERVICE_HOURS
+) -> float:
+    """Daily fleet cost divided by the day's users, in dollars.
+
+    Raises
+    ------
+    ValueError
+        If ``users`` is not positive.
+    """
+    if not users > 0:
+        raise ValueError("users must be positive")
+    return hourly * hours * fleet / users
+
+
+def cost_per_user_cents(
+    hourly: int | str, fleet: int, users: int, *, hours: int = SERVICE_HOURS
+) -> Decimal:
+    """:func:`cost_per_user` rounded to the cent, exactly (half a cent rounds up)."""
+    if users <= 0:
+        raise ValueError("users must be positive")
+    exact = Fraction(Decimal(str(hourly))) * hours * fleet / users
+    return (Decimal(exact.numerator) / Decimal(exact.denominator)).quantize(
+        Decimal("0.01"), rounding=ROUND_HALF_UP
+    )
+
+
+def cost_table(
+    users: Mapping[int, float],
+    fleets: Sequence[int],
+    *,
+    hourly: Sequence[int] = HOURLY_COSTS,
+    hours: float = SERVICE_HOURS,
+) -> pd.DataFrame:
+    """Cost per user in the paper's layout: one row per hourly cost, columns
+    ``(ridership, fleet)``; cells in dollars rounded to the cent.
+
+    ``users`` maps each ridership level to its user count (the paper's, or a sweep's).
+    """
+    cols = pd.MultiIndex.from_tuples(
+        [(r, f) for r in sorted(users) for f in fleets], names=["ridership", "fleet"]
+    )
+    rows = []
+    for h in hourly:
+        row = []
+        for r, f in cols:
+            u = users[r]
+            if float(u).is_integer() and float(hours).is_integer():
+                row.append(float(cost_per_user_cents(h, f, int(u), hours=int(hours))))
+            else:
+                row.append(round(cost_per_user(h, f, u, hours=hours), 2))
+        rows.append(row)
+    return pd.DataFrame(rows, index=pd.Index(list(hourly), name="hourly_cost"), columns=cols)
