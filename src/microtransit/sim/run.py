@@ -155,6 +155,9 @@ def write_run(result: RunResult, out_dir: str | Path) -> Path:
     out = Path(out_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a run directory is not
     try:
         result.trips.to_parquet(tmp / "trips.parquet", index=False)
         result.legs.to_parquet(tmp / "legs.parquet", index=False)
