@@ -79,7 +79,7 @@ CALIBRATIONS = {
     "belvedere": Calibration(base_trips=39, base_users=43),
     "west-atlanta": Calibration(base_trips=82, base_users=89),
 }
-# Other zones: 0.126 base trips per stop, the mean of the two pilot zones
+# Other zones: 0.127 base trips per stop, the pooled rate of the two pilot zones
 # (39 / 465 and 82 / 485), at least 5; users = trips x 1.09 (the pilot zones' 132 / 121).
 TRIPS_PER_STOP = 121.0 / 950.0
 USERS_PER_TRIP = 132.0 / 121.0
