@@ -122,6 +122,9 @@ class Engine:
         else:
             self.response_times = np.zeros(0)
         start = scenario.service_start_s
+        # Vehicles start spread round-robin over the idle stops in force at the start of
+        # service (for SFL IV, those of the first shift).
+        self._apply_idle_stops(start)
         n_idle = len(self.idle_stops)
         self.vehicles = [
             Vehicle(vid=v, stop=int(self.idle_stops[v % n_idle]), free_at=start,
@@ -140,7 +143,6 @@ class Engine:
         epoch_s = self.params.epoch_s
         t_limit = sc.service_end_s + MAX_OVERTIME_S
         epoch = 0
-        self._apply_idle_stops(sc.service_start_s)
         while True:
             t_tau = sc.service_start_s + epoch * epoch_s
             t_next = t_tau + epoch_s
