@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from microtransit.config import DispatchParams, RebalanceParams, Scenario
+from microtransit.config import RebalanceParams, Scenario
 from microtransit.errors import InputError
 
 
@@ -46,16 +46,22 @@ def print_summary(console: Console, summary: dict[str, Any]) -> None:
 def register(app: typer.Typer) -> None:
     @app.command()
     def run(
-        zone: str = typer.Option("belvedere", help="belvedere | west-atlanta | nyc-midtown"),
-        fleet: int = typer.Option(4, min=1, help="Number of shuttles."),
-        sfl: str = typer.Option("I", help="Shuttle functionality level: I, II, III or IV."),
-        ridership: int = typer.Option(1, min=1, max=3, help="Base day x 1, 2 or 3."),
-        seed: int = typer.Option(0, help="Seed of the scenario's random generator."),
-        dispatcher: str = typer.Option("cg", help="cg (RTDARS column generation) | insertion"),
-        rebalance: str = typer.Option("paper", help="paper | parked-aware | off"),
+        zone: str | None = typer.Option(
+            None, help="belvedere (default) | west-atlanta | nyc-midtown"),
+        fleet: int | None = typer.Option(None, min=1, help="Number of shuttles [default: 4]."),
+        sfl: str | None = typer.Option(
+            None, help="Shuttle functionality level I, II, III, IV [default: I]."),
+        ridership: int | None = typer.Option(
+            None, min=1, max=3, help="Base day x 1, 2 or 3 [default: 1]."),
+        seed: int | None = typer.Option(
+            None, help="Seed of the scenario's random generator [default: 0]."),
+        dispatcher: str | None = typer.Option(
+            None, help="cg (RTDARS column generation, default) | insertion"),
+        rebalance: str | None = typer.Option(None, help="paper (default) | parked-aware | off"),
         day: str | None = typer.Option(None, help="A day of the zone's history (YYYY-MM-DD)."),
         requests: Path | None = typer.Option(None, help="A request file (CSV or Parquet)."),
-        config: Path | None = typer.Option(None, help="A scenario TOML (other options override)."),
+        config: Path | None = typer.Option(None, help="A scenario TOML, e.g. a run's config.toml; "
+                                           "options given here override it."),
         out: Path = typer.Option(Path("runs/run"), help="Run directory to write."),
         data: Path | None = typer.Option(None, help="Shared data directory."),
         quiet: bool = typer.Option(False, help="No progress bar."),
@@ -65,29 +71,35 @@ def register(app: typer.Typer) -> None:
         from microtransit.sim import run_scenario
 
         base = Scenario.from_toml(config) if config else Scenario()
-        if rebalance not in ("paper", "parked-aware", "off"):
-            raise InputError("must be paper, parked-aware or off", field="--rebalance")
-        reb = RebalanceParams(enabled=rebalance != "off",
-                              mode="paper" if rebalance == "off" else rebalance,  # type: ignore[arg-type]
-                              window_s=base.rebalance.window_s)
+        changes: dict[str, Any] = {}
+        for key, value in (("zone", zone), ("fleet", fleet), ("ridership", ridership),
+                           ("seed", seed), ("dispatcher", dispatcher), ("day", day)):
+            if value is not None:
+                changes[key] = value
+        if sfl is not None:
+            changes["sfl"] = sfl.upper()
+        if requests is not None:
+            changes["requests_file"] = str(requests)
+        if rebalance is not None:
+            if rebalance not in ("paper", "parked-aware", "off"):
+                raise InputError("must be paper, parked-aware or off", field="--rebalance")
+            changes["rebalance"] = RebalanceParams(
+                enabled=rebalance != "off", window_s=base.rebalance.window_s,
+                mode=base.rebalance.mode if rebalance == "off" else rebalance)  # type: ignore[arg-type]
+        if changes.get("zone") == "nyc-midtown" and not config:
+            changes["service_end_s"] = 9 * 3600.0  # the taxi mornings are 06:00-09:00
         try:
-            scenario = base.replace(
-                zone=zone, fleet=fleet, sfl=sfl.upper(), ridership=ridership, seed=seed,
-                dispatcher=dispatcher, day=day,
-                requests_file=str(requests) if requests else None, rebalance=reb,
-                dispatch=base.dispatch if config else DispatchParams())
+            scenario = base.replace(**changes)
         except (TypeError, ValueError) as exc:
             raise InputError(str(exc)) from None
-        if zone == "nyc-midtown" and not config:
-            scenario = scenario.replace(service_end_s=9 * 3600.0)
         data_path = data_dir(data)
         console = Console(stderr=True)
         start, end = scenario.service_start_s, scenario.service_end_s
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                       TextColumn("{task.fields[clock]}"), TimeElapsedColumn(),
                       console=console, disable=quiet, transient=True) as bar:
-            task = bar.add_task(f"{zone} x{ridership} fleet {fleet} SFL {scenario.sfl}",
-                                total=end - start, clock="")
+            task = bar.add_task(f"{scenario.zone} x{scenario.ridership} fleet {scenario.fleet} "
+                                f"SFL {scenario.sfl}", total=end - start, clock="")
 
             def progress(t: float) -> None:
                 bar.update(task, completed=min(t, end) - start, clock=_clock(t))
