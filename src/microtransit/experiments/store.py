@@ -230,7 +230,7 @@ class ResultStore:
             if not isinstance(scenario, dict):
                 with open(self.runs_dir / key / CONFIG, "rb") as fh:
                     scenario = tomllib.load(fh)
-            row: dict[str, Any] = {"key": key}
+            row: dict[str, Any] = {"key": key, "scenario": scenario}
             for k, v in scenario.items():
                 if isinstance(v, dict):
                     row.update({f"{k}_{kk}": vv for kk, vv in v.items()})

@@ -1,0 +1,296 @@
+"""Build the report of a sweep directory: tables (CSV), figures (PNG), a map and one
+self-contained ``report.html`` (figures embedded; the map is a relative link)."""
+
+from __future__ import annotations
+
+import base64
+import datetime as dt
+import html
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from microtransit.experiments.store import ResultStore, run_key
+from microtransit.report import plots
+from microtransit.report.findings import Finding, check_findings
+from microtransit.report.maps import write_tracks_map
+from microtransit.report.tables import (
+    add_variant,
+    empty_km_table,
+    km_per_vehicle,
+    paper_cost_table,
+    paper_empty_km_table,
+    primary_variant,
+    scenario_stats,
+    sweep_cost_table,
+    waits_table,
+)
+
+log = logging.getLogger("microtransit")
+
+ZONE_ORDER = ("belvedere", "west-atlanta")
+
+
+@dataclass
+class Report:
+    """What :func:`build_report` wrote."""
+
+    html: Path
+    figures: list[Path] = field(default_factory=list)
+    tables: list[Path] = field(default_factory=list)
+    map: Path | None = None
+    findings: list[Finding] = field(default_factory=list)
+
+
+def _zones(stats: pd.DataFrame) -> list[str]:
+    present = set(stats["zone"])
+    return [z for z in ZONE_ORDER if z in present] + sorted(present - set(ZONE_ORDER))
+
+
+def pooled_wait_p95(store: ResultStore, runs: pd.DataFrame) -> dict[tuple[str, int], float]:
+    """95th percentile wait (min) over all trips of every SFL and fleet, per zone and
+    ridership, using seed 0 of each scenario (so SFL I is not weighted by its seeds);
+    a (zone, ridership) whose runs lack trips tables is left out."""
+    out: dict[tuple[str, int], float] = {}
+    for (zone, rid), g in runs[runs["seed"] == 0].groupby(["zone", "ridership"]):
+        waits = []
+        for key in g["key"]:
+            path = store.runs_dir / key / "trips.parquet"
+            if not path.is_file():
+                break
+            t = pd.read_parquet(path, columns=["t_request", "t_pickup"])
+            waits.append((t["t_pickup"] - t["t_request"]).to_numpy(dtype=float))
+        else:
+            if waits:
+                out[(str(zone), int(rid))] = float(np.percentile(np.concatenate(waits), 95) / 60)
+    return out
+
+
+def choose_map_run(runs: pd.DataFrame, store: ResultStore) -> str | None:
+    """The run to map: Belvedere, 4 shuttles, SFL III, base ridership, seed 0 when present
+    (the pilot's fleet, automated), else the first run with a legs table."""
+    prefs = runs[(runs["zone"] == "belvedere") & (runs["fleet"] == 4) & (runs["sfl"] == "III")
+                 & (runs["ridership"] == 1) & (runs["seed"] == 0)]
+    for key in [*prefs["key"], *runs["key"]]:
+        if (store.runs_dir / key / "legs.parquet").is_file():
+            return str(key)
+    return None
+
+
+def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
+                 map_run: str | None = None) -> Report:
+    """Tables, figures, map and ``report.html`` for the sweep in ``sweep_dir``.
+
+    Parameters
+    ----------
+    sweep_dir
+        A directory written by :func:`microtransit.experiments.run_sweep`.
+    out_dir
+        Where to write (default ``sweep_dir/report``).
+    map_run
+        The run key (directory name under ``runs/``) to map; default
+        :func:`choose_map_run`.
+
+    Raises
+    ------
+    InputError
+        If the sweep has no finished run, or ``map_run`` is not one of them.
+    """
+    store = ResultStore(sweep_dir)
+    out = Path(out_dir) if out_dir is not None else store.root / "report"
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    (out / "tables").mkdir(parents=True, exist_ok=True)
+    runs = add_variant(store.load_summaries())
+    variant = primary_variant(runs)
+    main = runs[runs["variant"] == variant]
+    stats = scenario_stats(main)
+    km = km_per_vehicle(main)
+    zones = _zones(stats)
+    report = Report(html=out / "report.html")
+    sections: list[str] = []
+
+    # --- findings ------------------------------------------------------------------------
+    report.findings = check_findings(stats, km, pooled_p95_min=pooled_wait_p95(store, main))
+    sections.append(_findings_html(report.findings))
+
+    # --- figures -------------------------------------------------------------------------
+    figs: list[tuple[str, Path]] = []
+    for zone in zones:
+        t = plots.zone_title(zone)
+        for metric in ("wait", "travel"):
+            fig = plots.new_figure()
+            plots.plot_by_sfl(stats, zone, metric=metric, ridership=1, ax=fig.add_subplot())
+            figs.append((f"{t}: average {metric} time per trip across SFLs, base ridership",
+                         plots.save(fig, out / "figures" / f"{metric}_by_sfl_{zone}.png")))
+        for sfl in ("I", "III"):
+            fig = plots.new_figure()
+            plots.plot_wait_by_ridership(stats, zone, sfl, ax=fig.add_subplot())
+            name = f"wait_by_ridership_{zone}_{sfl}.png"
+            figs.append((f"{t}: average waiting time across ridership levels, SFL {sfl}",
+                         plots.save(fig, out / "figures" / name)))
+        figs.append((f"{t}: distance traveled by each shuttle",
+                     plots.save(plots.plot_km_per_shuttle(km, zone),
+                                out / "figures" / f"km_per_shuttle_{zone}.png")))
+        figs.append((f"{t}: ridesharing rates",
+                     plots.save(plots.plot_ridesharing(stats, zone),
+                                out / "figures" / f"ridesharing_{zone}.png")))
+    report.figures = [p for _, p in figs]
+    sections.append(_figures_html(figs, out))
+
+    # --- tables --------------------------------------------------------------------------
+    parts = ['<h2 id="tables">Tables</h2>']
+    for zone in zones:
+        t = plots.zone_title(zone)
+        ours = empty_km_table(stats, zone, with_ci=True)
+        report.tables.append(
+            _csv(empty_km_table(stats, zone), out / "tables" / f"empty_km_{zone}.csv"))
+        number = 4 if zone == "belvedere" else 5
+        parts.append(f"<h3>{t}: total empty km (paper table {number})</h3>")
+        parts.append("<p>Ours (SFL I: mean ± 95% CI over seeds):</p>" + _table_html(ours))
+        if zone in ("belvedere", "west-atlanta"):
+            parts.append("<p>Paper:</p>" + _table_html(paper_empty_km_table(zone)))
+        cost = sweep_cost_table(stats, zone)
+        report.tables.append(_csv(cost, out / "tables" / f"cost_per_user_{zone}.csv"))
+        users = ", ".join(f"{r}x: {u:g}" for r, u in
+                          stats[stats["zone"] == zone].groupby("ridership")["users"].mean().items())
+        nums = "6 and 8" if zone == "belvedere" else "7 and 9"
+        parts.append(f"<h3>{t}: cost per user ($), hourly cost x 13 h x fleet / users "
+                     f"(paper tables {nums})</h3><p>Ours, with our users ({users}):</p>"
+                     + _table_html(cost))
+        if zone in ("belvedere", "west-atlanta"):
+            parts.append("<p>From the paper's user counts (corrected where the paper is wrong, "
+                         "see docs/experiments.md):</p>" + _table_html(paper_cost_table(zone)))
+    waits = waits_table(stats)
+    report.tables.append(_csv(waits, out / "tables" / "waits.csv"))
+    parts.append("<h3>Waiting time per zone x fleet x SFL x ridership (minutes)</h3>"
+                 "<p>Mean, standard deviation and 95th percentile of the wait per trip (each the "
+                 "mean over seeds); <code>wait_mean_ci_min</code> is the 95% CI of the mean over "
+                 "seeds; <code>n</code> the number of seeds.</p>"
+                 + _table_html(waits.set_index(["zone", "fleet", "sfl", "ridership"])))
+    if runs["variant"].nunique() > 1:
+        by_variant = add_variant(runs).groupby("variant")[
+            ["wait_mean_s", "wait_p95_s", "km_total", "empty_km", "ridesharing_rate"]].mean()
+        parts.append("<h3>Variants in this sweep (mean over all their runs)</h3>"
+                     f"<p>Tables and figures above use <b>{html.escape(variant)}</b>.</p>"
+                     + _table_html(by_variant.round(3)))
+    sections.append("\n".join(parts))
+
+    # --- map -----------------------------------------------------------------------------
+    key = map_run or choose_map_run(main, store)
+    if key is not None:
+        if not (store.runs_dir / key).is_dir():
+            from microtransit.errors import InputError
+
+            raise InputError("no such run in the sweep", file=store.runs_dir, field=key)
+        report.map = write_tracks_map(store.runs_dir / key, out / "map.html",
+                                      title=f"vehicle tracks: {key}")
+        sections.append(f'<h2 id="map">Vehicle tracks</h2><p>Run <code>{html.escape(key)}</code>'
+                        ' (straight segments between stops, dashed for relocations; use the time '
+                        'slider). <a href="map.html">Open the map full screen</a>.</p>'
+                        '<iframe src="map.html" style="width:100%;height:600px;border:1px solid '
+                        '#ccc"></iframe>')
+
+    # --- runs ----------------------------------------------------------------------------
+    sections.insert(0, _overview_html(store, runs, variant))
+    page = _page("microtransit sweep report", sections)
+    tmp = report.html.with_name(".report.html.tmp")
+    tmp.write_text(page, encoding="utf-8")
+    tmp.replace(report.html)
+    log.info("report written to %s", report.html)
+    return report
+
+
+# --- HTML pieces -----------------------------------------------------------------------------
+
+CSS = """
+body{font-family:system-ui,sans-serif;max-width:1300px;margin:1em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;font-size:12px;margin:.5em 0 1em}
+th,td{border:1px solid #ccc;padding:2px 6px;text-align:right}
+th{background:#f2f2f2}
+.findings td{text-align:left;vertical-align:top}
+.v-reproduced,.v-close{background:#dff0d8}.v-mostly{background:#fcf8e3}
+.v-not-reproduced,.v-differs{background:#f2dede}.v-not-checked{background:#eee}
+figure{display:inline-block;margin:.5em;vertical-align:top;max-width:48%}
+figure img{max-width:100%;border:1px solid #ddd}
+figcaption{font-size:13px}
+"""
+
+
+def _page(title: str, sections: list[str]) -> str:
+    body = "\n".join(f"<section>{s}</section>" for s in sections)
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title>"
+            f"<style>{CSS}</style></head><body><h1>{title}</h1>{body}</body></html>")
+
+
+def _overview_html(store: ResultStore, runs: pd.DataFrame, variant: str) -> str:
+    grid = store.read_grid()
+    finished = set(runs["key"])
+    missing = [s for s in grid if run_key(s) not in finished]
+    failures = store.failures()
+    walls = runs["wall_s"].dropna() if "wall_s" in runs else pd.Series(dtype=float)
+    lines = [
+        '<h2 id="overview">Sweep</h2><ul>',
+        f"<li>directory: <code>{html.escape(str(store.root))}</code></li>",
+        f"<li>{len(runs)} finished runs over "
+        f"{runs.groupby(['zone', 'fleet', 'sfl', 'ridership']).ngroups} scenarios; "
+        f"{len(failures)} failed; {len(missing)} of the last grid's "
+        f"{len(grid)} runs not finished</li>",
+        f"<li>variant reported: <b>{html.escape(variant)}</b></li>",
+    ]
+    if len(walls):
+        lines.append(f"<li>simulation wall time per run: mean {walls.mean():.1f} s, "
+                     f"max {walls.max():.1f} s, total {walls.sum() / 60:.1f} min</li>")
+    lines.append(f"<li>report built {dt.datetime.now().isoformat(timespec='seconds')}</li></ul>")
+    lines.append("<p>Contents: <a href='#findings'>findings</a> · <a href='#figures'>figures</a> · "
+                 "<a href='#tables'>tables</a> · <a href='#map'>map</a></p>")
+    if failures:
+        lines.append("<h3>Failed runs</h3><ul>" + "".join(
+            f"<li><code>{html.escape(f['key'])}</code>: {html.escape(f['error'])}</li>"
+            for f in failures) + "</ul>")
+    return "\n".join(lines)
+
+
+def _findings_html(findings: list[Finding]) -> str:
+    rows = "".join(
+        f"<tr><td>{html.escape(f.topic)}</td><td>{html.escape(f.paper)}</td>"
+        f"<td>{html.escape(f.ours)}</td>"
+        f"<td class='v-{f.verdict.replace(' ', '-')}'>{html.escape(f.verdict)}</td></tr>"
+        for f in findings
+    )
+    n_dir = sum(f.kind == "direction" and f.verdict != "not checked" for f in findings)
+    n_ok = sum(f.kind == "direction" and f.verdict == "reproduced" for f in findings)
+    return ('<h2 id="findings">The paper\'s findings beside ours</h2>'
+            f"<p>{n_ok} of {n_dir} checked directions reproduced in every comparable cell. "
+            "Directions are checked on every comparable cell of the grid (<i>mostly</i>: in more "
+            "than half); levels are <i>close</i> within 25% of the paper's value. Our demand "
+            "and networks are stand-ins for the pilot's, so levels are expected to differ.</p>"
+            "<table class='findings'><tr><th>finding</th><th>paper</th><th>ours</th>"
+            f"<th>verdict</th></tr>{rows}</table>")
+
+
+def _figures_html(figs: list[tuple[str, Path]], out: Path) -> str:
+    items = []
+    for caption, path in figs:
+        data = base64.b64encode(path.read_bytes()).decode()
+        rel = path.relative_to(out).as_posix()
+        items.append(f"<figure><img alt='{html.escape(caption)}' "
+                     f"src='data:image/png;base64,{data}'>"
+                     f"<figcaption>{html.escape(caption)} (<a href='{rel}'>{rel}</a>)</figcaption>"
+                     "</figure>")
+    return '<h2 id="figures">Figures</h2>' + "".join(items)
+
+
+def _table_html(df: pd.DataFrame) -> str:
+    if df.empty:
+        return "<p>(empty)</p>"
+    return df.to_html(na_rep="", float_format=lambda v: f"{v:.2f}", border=0, escape=True)
+
+
+def _csv(df: pd.DataFrame, path: Path) -> Path:
+    tmp = path.with_name(f".{path.name}.tmp")
+    df.to_csv(tmp)
+    tmp.replace(path)
+    return path
