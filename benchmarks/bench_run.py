@@ -2,8 +2,8 @@
 
 Usage::
 
-    python benchmarks/bench_run.py                 # issue 4 set: belvedere x4 SFL I/II, west-atlanta x6
-    python benchmarks/bench_run.py --sfl-all       # issue 5 set: all SFLs, paper vs parked-aware
+    python benchmarks/bench_run.py             # belvedere x4 and west-atlanta x6, SFL I/II
+    python benchmarks/bench_run.py --sfl-all   # issue 5 set: all SFLs, paper vs parked-aware
     python benchmarks/bench_run.py --json out.json
 
 Targets (issue 4): a belvedere base day under 15 s wall; per-epoch dispatch p95 under 0.2 s.
