@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from microtransit.errors import InputError
 from microtransit.experiments.store import ResultStore, run_key
 from microtransit.report import plots
 from microtransit.report.findings import Finding, check_findings
@@ -100,6 +101,8 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
         If the sweep has no finished run, or ``map_run`` is not one of them.
     """
     store = ResultStore(sweep_dir)
+    if map_run is not None and not (store.runs_dir / map_run).is_dir():
+        raise InputError("no such run in the sweep", file=store.runs_dir, field=map_run)
     out = Path(out_dir) if out_dir is not None else store.root / "report"
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / "tables").mkdir(parents=True, exist_ok=True)
@@ -181,10 +184,6 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
     # --- map -----------------------------------------------------------------------------
     key = map_run or choose_map_run(main, store)
     if key is not None:
-        if not (store.runs_dir / key).is_dir():
-            from microtransit.errors import InputError
-
-            raise InputError("no such run in the sweep", file=store.runs_dir, field=key)
         report.map = write_tracks_map(store.runs_dir / key, out / "map.html",
                                       title=f"vehicle tracks: {key}")
         sections.append(f'<h2 id="map">Vehicle tracks</h2><p>Run <code>{html.escape(key)}</code>'
@@ -210,10 +209,11 @@ body{font-family:system-ui,sans-serif;max-width:1300px;margin:1em auto;padding:0
 table{border-collapse:collapse;font-size:12px;margin:.5em 0 1em}
 th,td{border:1px solid #ccc;padding:2px 6px;text-align:right}
 th{background:#f2f2f2}
-.findings td{text-align:left;vertical-align:top}
+.findings td,.findings th{text-align:left;vertical-align:top}
 .v-reproduced,.v-close{background:#dff0d8}.v-mostly{background:#fcf8e3}
 .v-not-reproduced,.v-differs{background:#f2dede}.v-not-checked{background:#eee}
 figure{display:inline-block;margin:.5em;vertical-align:top;max-width:48%}
+figure.wide{display:block;max-width:100%}
 figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:13px}
 """
@@ -276,7 +276,8 @@ def _figures_html(figs: list[tuple[str, Path]], out: Path) -> str:
     for caption, path in figs:
         data = base64.b64encode(path.read_bytes()).decode()
         rel = path.relative_to(out).as_posix()
-        items.append(f"<figure><img alt='{html.escape(caption)}' "
+        wide = " class='wide'" if path.name.startswith(("km_per_shuttle", "ridesharing")) else ""
+        items.append(f"<figure{wide}><img alt='{html.escape(caption)}' "
                      f"src='data:image/png;base64,{data}'>"
                      f"<figcaption>{html.escape(caption)} (<a href='{rel}'>{rel}</a>)</figcaption>"
                      "</figure>")
