@@ -20,13 +20,23 @@ def small_grid(seeds: int = 2) -> list[Scenario]:
     return expand_seeds(base, seeds)
 
 
+# timing columns of the run tables: compute time, not results
+TIMING_COLUMNS = {"solve_s"}
+
+
+def _plain(df: pd.DataFrame) -> dict[str, list[Any]]:
+    """Columns as lists, NaN as None (NaN != NaN would make equal tables differ)."""
+    df = df.drop(columns=[c for c in df.columns if c in TIMING_COLUMNS])
+    return {c: [None if pd.isna(v) else v for v in df[c].tolist()] for c in df.columns}
+
+
 def snapshot(root: Path) -> dict[str, Any]:
     """Everything a sweep produced that must not depend on how it was run."""
     store = ResultStore(root)
     out: dict[str, Any] = {}
     for key, summary in store.summaries():
         tables = {
-            p.name: pd.read_parquet(p).to_dict("list")
+            p.name: _plain(pd.read_parquet(p))
             for p in sorted((store.runs_dir / key).glob("*.parquet"))
         }
         config = (store.runs_dir / key / "config.toml").read_text()
