@@ -89,7 +89,10 @@ def _new_highs() -> object:
     except ImportError:  # pragma: no cover - other highspy layouts
         from highspy import Highs as _Highs
     h = _Highs()
-    for name, value in (("output_flag", False), ("log_to_console", False), ("threads", 1),
+    # No "threads" option: HiGHS's thread pool is global to the process, and a run whose
+    # threads setting differs from the pool's fails (status "Not Set"), e.g. after a user's
+    # own highspy.Highs() with default threads. HiGHS is deterministic either way.
+    for name, value in (("output_flag", False), ("log_to_console", False),
                         ("random_seed", 0), ("presolve", "on")):
         h.setOptionValue(name, value)
     return h
