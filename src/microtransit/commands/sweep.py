@@ -32,7 +32,8 @@ def register(app: typer.Typer) -> None:
         grid: str = typer.Argument(..., help="'paper' (the 72 scenarios) or a grid TOML file."),
         out: Path = typer.Option(..., "--out", help="Sweep directory (created; reruns resume)."),
         executor: str = typer.Option("process", help="serial | process | dask"),
-        workers: int | None = typer.Option(None, min=1, help="Worker processes (default: CPU count)."),
+        workers: int | None = typer.Option(
+            None, min=1, help="Worker processes (default: CPU count)."),
         seeds: int | None = typer.Option(
             None, min=1, help=f"Seeds for SFL I (paper: {DEFAULT_SEEDS}; TOML: its own)."),
         scheduler: str | None = typer.Option(
