@@ -45,10 +45,23 @@ def test_process_pool_gives_identical_results(tmp_path: Path, reference: dict) -
     assert seen[-1] == (8, 0, 8)
 
 
-def test_dask_local_cluster_gives_identical_results(tmp_path: Path, reference: dict) -> None:
-    res = run_sweep(small_grid(), tmp_path, run_fn=fake_run, executor=DaskExecutor(2))
+def test_dask_existing_cluster_gives_identical_results(tmp_path: Path, reference: dict) -> None:
+    # an existing cluster reached by its address (the default LocalCluster is exercised in
+    # test_real_sweep.py)
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as cluster:
+        ex = DaskExecutor(scheduler=cluster.scheduler_address)
+        res = run_sweep(small_grid(), tmp_path, run_fn=fake_run, executor=ex)
     assert res.done == len(small_grid())
     assert snapshot(tmp_path) == reference
+
+
+def test_dask_unreachable_scheduler_is_an_input_error(tmp_path: Path) -> None:
+    ex = DaskExecutor(scheduler="tcp://127.0.0.1:9", connect_timeout_s=1.0)
+    with pytest.raises(InputError, match="Dask scheduler"):
+        list(ex.imap_unordered(_inverse, [1]))
 
 
 def test_executor_errors_are_reported_per_item() -> None:

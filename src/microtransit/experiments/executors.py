@@ -112,8 +112,10 @@ class DaskExecutor:
         *,
         scheduler: str | None = None,
         threads_per_worker: int = 1,
+        connect_timeout_s: float = 30.0,
     ) -> None:
         self.scheduler = scheduler
+        self.connect_timeout_s = connect_timeout_s
         self.workers = workers or os.cpu_count() or 1
         self.threads_per_worker = threads_per_worker
 
@@ -128,13 +130,14 @@ class DaskExecutor:
                 n_workers=self.workers,
                 threads_per_worker=self.threads_per_worker,
                 processes=True,
-                dashboard_address=None,
+                # the scheduler always serves HTTP: a free port, so clusters never clash
+                dashboard_address=":0",
                 silence_logs=logging.ERROR,
             )
             client = Client(cluster)
         else:
             try:
-                client = Client(self.scheduler, timeout=30)
+                client = Client(self.scheduler, timeout=self.connect_timeout_s)
             except OSError as exc:
                 raise InputError(
                     f"cannot reach the Dask scheduler: {exc}", field="scheduler"
