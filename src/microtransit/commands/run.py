@@ -47,7 +47,7 @@ def register(app: typer.Typer) -> None:
     @app.command()
     def run(
         zone: str | None = typer.Option(
-            None, help="belvedere (default) | west-atlanta | nyc-midtown"),
+            None, help="belvedere (default) | west-atlanta | nyc-midtown | SPEC.toml"),
         fleet: int | None = typer.Option(None, min=1, help="Number of shuttles [default: 4]."),
         sfl: str | None = typer.Option(
             None, help="Shuttle functionality level I, II, III, IV [default: I]."),
@@ -69,6 +69,7 @@ def register(app: typer.Typer) -> None:
         """Simulate one service day and write trips, legs, epochs, summary and config."""
         from microtransit.paths import data_dir
         from microtransit.sim import run_scenario
+        from microtransit.zone.custom import is_spec_path
 
         base = Scenario.from_toml(config) if config else Scenario()
         changes: dict[str, Any] = {}
@@ -92,7 +93,8 @@ def register(app: typer.Typer) -> None:
             scenario = base.replace(**changes)
         except (TypeError, ValueError) as exc:
             raise InputError(str(exc)) from None
-        data_path = data_dir(data)
+        # a zone spec (.toml) brings its own files: the shared data is not needed
+        data_path = data if is_spec_path(scenario.zone) else data_dir(data)
         console = Console(stderr=True)
         start, end = scenario.service_start_s, scenario.service_end_s
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(),

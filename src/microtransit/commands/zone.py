@@ -10,6 +10,8 @@ from rich.table import Table
 
 from microtransit.zone.params import ZoneParams
 
+ZONE_HELP = "belvedere | west-atlanta | nyc-midtown | a zone spec file SPEC.toml"
+
 
 def _params(path: Path | None) -> ZoneParams:
     return ZoneParams.from_toml(path) if path is not None else ZoneParams()
@@ -49,7 +51,7 @@ def register(app: typer.Typer) -> None:
 
     @zone_app.command("build")
     def build(
-        zone: str = typer.Argument(..., help="belvedere | west-atlanta | nyc-midtown"),
+        zone: str = typer.Argument(..., help=ZONE_HELP),
         data: Path | None = typer.Option(None, help="Shared data directory."),
         rebuild: bool = typer.Option(False, help="Rebuild even if a cached zone exists."),
         params: Path | None = typer.Option(None, help="ZoneParams TOML file."),
@@ -60,12 +62,12 @@ def register(app: typer.Typer) -> None:
 
         p = _params(params)
         z = load_zone(zone, data_dir=data, params=p, rebuild=rebuild)
-        _print_counts(zone, zone_counts(z))
+        _print_counts(z.name, zone_counts(z))
         Console().print(f"cached at {cache_path(zone, data_dir=data, params=p)}")
 
     @zone_app.command("show")
     def show(
-        zone: str = typer.Argument(..., help="belvedere | west-atlanta | nyc-midtown"),
+        zone: str = typer.Argument(..., help=ZONE_HELP),
         data: Path | None = typer.Option(None, help="Shared data directory."),
         map_file: Path | None = typer.Option(None, "--map", help="Write a folium HTML map."),
         params: Path | None = typer.Option(None, help="ZoneParams TOML file."),
@@ -76,7 +78,7 @@ def register(app: typer.Typer) -> None:
         from microtransit.zone.maps import write_zone_map
 
         z = load_zone(zone, data_dir=data, params=_params(params))
-        _print_counts(zone, zone_counts(z))
+        _print_counts(z.name, zone_counts(z))
         if map_file is not None:
             write_zone_map(z, map_file)
             Console().print(f"wrote {map_file}")

@@ -189,8 +189,9 @@ def build_network_zone(
         "merged_station_rows": existing.merged_bays,
         "new_stops": len(new_nodes),
         "idle_hints": [h[0] for h in hints],
-        "snap_m_median": float(np.median(snapped.snap_m)),
-        "snap_m_p95": float(np.percentile(snapped.snap_m, 95)),
+        # a zone may have no existing stops (an agency's spec without stops.txt)
+        "snap_m_median": float(np.median(snapped.snap_m)) if n_existing else 0.0,
+        "snap_m_p95": float(np.percentile(snapped.snap_m, 95)) if n_existing else 0.0,
         "access_links": int(np.sum(access_m > 0)),
         "edge_class": edge_class,
         "coverage_gap_m": _coverage_gap(x[inside], y[inside], proj, stop_lat, stop_lon),

@@ -6,8 +6,10 @@ names, kinds, congestion, polygon as WKT, meta). No pickles.
 
 Cache key: SHA-256 of the zone name, the bundle format, the parameters, the size and
 modification time of every input file, and the source code of ``microtransit.zone``
-(so a changed builder rebuilds). Writes go to a temporary file in the cache directory
-and are moved into place with :func:`os.replace`, so a reader never sees half a bundle.
+(so a changed builder rebuilds); a zone spec file (``.toml``) counts by its content, the
+files it references by size and modification time. Writes go to a temporary file in the
+cache directory and are moved into place with :func:`os.replace`, so a reader never sees
+half a bundle.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import numpy as np
 from microtransit.errors import InputError
 from microtransit.paths import cache_dir
 from microtransit.zone.catalog import build_zone, check_zone_name, input_files
+from microtransit.zone.custom import is_spec_path, read_custom_spec
 from microtransit.zone.model import Zone
 from microtransit.zone.network import RoadGraph, StopTables
 from microtransit.zone.params import ZoneParams
@@ -144,8 +147,11 @@ def _code_digest() -> str:
     return h.hexdigest()
 
 
-def cache_key(name: str, files: list[Path], params: ZoneParams) -> str:
-    """The cache key of zone ``name`` built from ``files`` with ``params``."""
+def cache_key(name: str, files: list[Path], params: ZoneParams, *, content: str = "") -> str:
+    """The cache key of zone ``name`` built from ``files`` with ``params``.
+
+    ``content`` is a digest of an input keyed by its content (a zone spec file).
+    """
     stamp = []
     for f in files:
         try:
@@ -153,8 +159,11 @@ def cache_key(name: str, files: list[Path], params: ZoneParams) -> str:
         except FileNotFoundError:
             raise InputError("file not found", file=f) from None
         stamp.append([str(f.resolve()), st.st_size, st.st_mtime_ns])
-    payload = json.dumps({"format": FORMAT, "zone": name, "params": params.to_dict(),
-                          "files": stamp, "code": _code_digest()}, sort_keys=True)
+    doc: dict[str, Any] = {"format": FORMAT, "zone": name, "params": params.to_dict(),
+                           "files": stamp, "code": _code_digest()}
+    if content:
+        doc["content"] = content
+    payload = json.dumps(doc, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
@@ -162,6 +171,11 @@ def cache_path(name: str, *, data_dir: str | Path | None = None,
                params: ZoneParams | None = None) -> Path:
     """Where :func:`load_zone` keeps zone ``name`` for these inputs and parameters."""
     check_zone_name(name)
+    if is_spec_path(name):  # keyed by the spec's content, its files and the parameters
+        spec = read_custom_spec(name)
+        key = cache_key(f"spec:{spec.name}", spec.files, spec.zone_params(params),
+                        content=spec.digest)
+        return cache_dir() / f"zone-{spec.name}-{key[:20]}.npz"
     key = cache_key(name, input_files(name, data_dir), params or ZoneParams())
     return cache_dir() / f"zone-{name}-{key[:20]}.npz"
 
@@ -173,7 +187,8 @@ def load_zone(name: str, *, data_dir: str | Path | None = None,
     Parameters
     ----------
     name
-        One of ``"belvedere"``, ``"west-atlanta"``, ``"nyc-midtown"``.
+        One of ``"belvedere"``, ``"west-atlanta"``, ``"nyc-midtown"``, or a zone spec
+        file ending in ``.toml`` (docs/zones.md, "Your own zone").
     data_dir
         The shared data directory (default: ``$MICROTRANSIT_DATA``, else ``../shared/data``).
     params

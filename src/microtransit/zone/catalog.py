@@ -20,6 +20,7 @@ from microtransit.zone.build import (
     build_network_zone,
     select_stops,
 )
+from microtransit.zone.custom import build_custom_zone, is_spec_path, read_custom_spec
 from microtransit.zone.io import (
     read_csv_checked,
     read_gdot_lines,
@@ -61,14 +62,16 @@ INPUTS: dict[str, tuple[str, ...]] = {
 
 
 def check_zone_name(name: str) -> None:
-    if name not in ZONE_NAMES:
-        raise InputError(f"unknown zone {name!r}; choose one of {', '.join(ZONE_NAMES)}",
-                         field="zone")
+    if name not in ZONE_NAMES and not is_spec_path(name):
+        raise InputError(f"unknown zone {name!r}; choose one of {', '.join(ZONE_NAMES)} "
+                         "or a zone spec file (.toml)", field="zone")
 
 
 def input_files(name: str, data_dir: str | Path | None = None) -> list[Path]:
-    """The data files zone ``name`` is built from."""
+    """The data files zone ``name`` is built from (a spec: the files it references)."""
     check_zone_name(name)
+    if is_spec_path(name):
+        return read_custom_spec(name).files
     root = resolve_data_dir(data_dir)
     return [root / rel for rel in INPUTS[name]]
 
@@ -80,7 +83,8 @@ def build_zone(name: str, *, data_dir: str | Path | None = None,
     Parameters
     ----------
     name
-        One of :data:`ZONE_NAMES`.
+        One of :data:`ZONE_NAMES`, or a zone spec file ending in ``.toml``
+        (:mod:`microtransit.zone.custom`; it needs no ``data_dir``).
     data_dir
         The shared data directory (default: ``$MICROTRANSIT_DATA``, else ``../shared/data``).
     params
@@ -92,6 +96,8 @@ def build_zone(name: str, *, data_dir: str | Path | None = None,
         Unknown zone, missing or malformed input file, polygon without stops.
     """
     check_zone_name(name)
+    if is_spec_path(name):
+        return build_custom_zone(name, params=params)
     root = resolve_data_dir(data_dir)
     params = params or ZoneParams()
     return _BUILDERS[name](root, params)
