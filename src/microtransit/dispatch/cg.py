@@ -26,7 +26,7 @@ from microtransit.dispatch.master import (
     Selection,
     penalty,
 )
-from microtransit.dispatch.pricing import PricingOptions, price_vehicle
+from microtransit.dispatch.pricing import PricingMemo, PricingOptions, price_vehicle
 from microtransit.dispatch.routes import (
     Codes,
     decode_all,
@@ -162,6 +162,10 @@ class ColumnGenerationDispatcher:
         budget = P.time_limit_s
         cg_deadline = t0 + max(budget - P.mip_time_limit_s, 0.5 * budget)
         converged = False
+        known: dict[int, set[Codes]] = {v.vid: set() for v in vehicles}
+        for c in master.columns:
+            known[c.vid].add(c.codes)
+        memo: PricingMemo = {}
         pi: dict[int, float] = {}
         mu: dict[int, float] = {}
         while True:
@@ -171,18 +175,22 @@ class ColumnGenerationDispatcher:
             _obj, pi, mu, values = master.solve_lp(cg_deadline - now)
             stats.cg_iterations += 1
             new: list[Column] = []
+            used: dict[int, list[tuple[float, Codes]]] = {v.vid: [] for v in vehicles}
+            for c, y in zip(master.columns, values, strict=True):
+                if y > 1e-6:
+                    used[c.vid].append((c.cost, c.codes))
             for v, vc in zip(vehicles, vcs, strict=True):
-                used = [(c.cost, c.codes) for c, y in zip(master.columns, values, strict=True)
-                        if c.vid == v.vid and y > 1e-6]
-                vbases = bases[v.vid] + sorted(used)
-                known = {c.codes for c in master.columns if c.vid == v.vid}
-                new += price_vehicle(vc, vbases, pend, pi, mu[v.vid], P, opts, known)
+                vbases = bases[v.vid] + sorted(used[v.vid])
+                new += price_vehicle(vc, vbases, pend, pi, mu[v.vid], P, opts,
+                                     known[v.vid], memo)
                 if self.clock() >= cg_deadline:
                     break
             if not new:
                 converged = True
                 break
             master.add(new)
+            for c in new:
+                known[c.vid].add(c.codes)
         stats.lp_iterations = master.lp_iterations
         stats.columns = len(master.columns)
         self.last_duals = (pi, mu)

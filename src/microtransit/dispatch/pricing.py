@@ -34,16 +34,31 @@ class PricingOptions:
             raise ValueError("pricing limits must be at least 1")
 
 
+def reach_bound(vc: VehicleContext, n: int) -> float:
+    """A lower bound on the wait cost of request ``n`` in any route of the vehicle:
+    it cannot be picked up before ``t_ready`` plus the direct hop from the origin (the
+    triangle inequality), nor before its request time."""
+    p = vc.ctx.stop_of[2 * n]
+    hop = 0.0 if p == vc.origin else vc.hop(vc.origin, p)
+    return max(0.0, vc.t_ready + hop - vc.ctx.treq[n])
+
+
 def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Mapping[int, float],
                k: int, eps: float) -> list[int]:
     """Pending requests worth inserting, best first: dual value minus the travel time from
-    the nearest stop of the route (or the origin) to the pickup; only positive duals, since
-    an insertion never lowers ``c_r`` (times obey the triangle inequality)."""
+    the nearest stop of the route (or the origin) to the pickup.
+
+    Only requests with ``pi_n > reach_bound + eps`` are kept. Any route that picks up
+    ``n`` costs at least ``reach_bound`` more than the same route without ``n`` (which is
+    feasible: removing a request delays no one, by the triangle inequality), so when
+    ``pi_n`` does not exceed that bound, the route without ``n`` has a reduced cost at
+    least as low: dropping ``n`` loses no negative column (``pi_n <= 0`` is the special
+    case of a request the vehicle reaches at once)."""
     T, stop_of = vc.ctx.T, vc.ctx.stop_of
     stops = sorted({stop_of[c] for c in route})
     scored = []
     for n in pending:
-        if pi[n] <= eps:
+        if pi[n] <= eps or pi[n] - reach_bound(vc, n) <= eps:
             continue
         p = stop_of[2 * n]
         near = vc.hop(vc.origin, p)
@@ -55,6 +70,10 @@ def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Map
     return [n for _, n in scored[:k]]
 
 
+# the last search of a vehicle: its inputs, and every negative route it found, best first
+PricingMemo = dict[int, tuple[tuple[object, ...], list[tuple[float, Codes, float, tuple[int, ...]]]]]
+
+
 def price_vehicle(
     vc: VehicleContext,
     bases: Sequence[tuple[float, Codes]],
@@ -64,20 +83,25 @@ def price_vehicle(
     params: DispatchParams,
     opts: PricingOptions,
     known: set[Codes],
+    memo: PricingMemo | None = None,
 ) -> list[Column]:
     """Up to ``columns_per_vehicle`` new routes of negative reduced cost, most negative first.
 
     ``bases`` are feasible routes ``(cost, codes)``; ``known`` the vehicle's routes already
-    in the master (skipped).
+    in the master (skipped). With ``memo`` (one per epoch), a search whose inputs (bases,
+    candidates, their duals and ``mu``) equal the vehicle's previous search is not run
+    again: its negative routes are reused, minus those now in the master. The result is
+    the same as searching again, because ``known`` only filters the output.
     """
+    cands = candidates(vc, bases[0][1] if bases else (), pending, pi,
+                       params.pricing_candidates, opts.eps)
+    if not cands:  # only base routes, and every base is in the master already
+        return []
     pend = frozenset(pending)
 
     def covered(codes: Codes) -> tuple[int, ...]:
         return tuple(sorted(c >> 1 for c in codes if not c & 1 and (c >> 1) in pend))
 
-    cands = candidates(vc, bases[0][1] if bases else (), pending, pi,
-                       params.pricing_candidates, opts.eps)
-    found: dict[Codes, tuple[float, float, tuple[int, ...]]] = {}
     frontier = []
     seen: set[Codes] = set()
     for cost, codes in bases:
@@ -86,30 +110,55 @@ def price_vehicle(
         seen.add(codes)
         reqs = covered(codes)
         frontier.append((cost - sum(pi[n] for n in reqs) - mu, codes, cost, reqs))
-    if cands:
-        for _ in range(params.pricing_max_insertions):
-            children = []
-            for _rc, codes, _cost, reqs in frontier:
-                states = None
-                for n in cands:
-                    if n in reqs:
-                        continue
-                    p, d = 2 * n, 2 * n + 1
-                    if states is None and not vc.has_insertions(codes, n):
-                        states = vc.prefix_states(codes)
-                    for c2, i, j in vc.insertions(codes, n, states)[:opts.positions_per_insertion]:
-                        new = (*codes[:i], p, *codes[i:j], d, *codes[j:])
-                        if new in seen:
-                            continue
-                        seen.add(new)
-                        reqs2 = tuple(sorted((*reqs, n)))
-                        rc = c2 - sum(pi[m] for m in reqs2) - mu
-                        children.append((rc, new, c2, reqs2))
-                        if rc < -opts.eps and new not in known:
-                            found[new] = (rc, c2, reqs2)
-            if not children:
+    key = (mu, tuple(cands), tuple(pi[n] for n in cands), tuple(frontier))
+    hit = memo.get(vc.vid) if memo is not None else None
+    if hit is not None and hit[0] == key:
+        negative = hit[1]
+    else:
+        negative = _search(vc, frontier, seen, cands, pi, mu, params, opts)
+        if memo is not None:
+            memo[vc.vid] = (key, negative)
+    out: list[Column] = []
+    for _rc, codes, cost, reqs in negative:
+        if codes not in known:
+            out.append(Column(vc.vid, codes, cost, reqs))
+            if len(out) == params.columns_per_vehicle:
                 break
-            children.sort(key=lambda ch: (ch[0], ch[1]))
-            frontier = children[:opts.beam_width]
-    best = sorted(found.items(), key=lambda kv: (kv[1][0], kv[0]))[:params.columns_per_vehicle]
-    return [Column(vc.vid, codes, cost, reqs) for codes, (_rc, cost, reqs) in best]
+    return out
+
+
+def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[int, ...]]],
+            seen: set[Codes], cands: list[int], pi: Mapping[int, float], mu: float,
+            params: DispatchParams, opts: PricingOptions,
+            ) -> list[tuple[float, Codes, float, tuple[int, ...]]]:
+    """The beam search: every route of reduced cost below ``-eps`` it meets, best first
+    (ties by visit sequence)."""
+    found: list[tuple[float, Codes, float, tuple[int, ...]]] = []
+    keep = opts.positions_per_insertion
+    for _ in range(params.pricing_max_insertions):
+        children = []
+        for _rc, codes, _cost, reqs in frontier:
+            states = None
+            for n in cands:
+                if n in reqs:
+                    continue
+                p, d = 2 * n, 2 * n + 1
+                if states is None and not vc.has_insertions(codes, n):
+                    states = vc.prefix_states(codes)
+                for c2, i, j in vc.insertions(codes, n, states)[:keep]:
+                    new = (*codes[:i], p, *codes[i:j], d, *codes[j:])
+                    if new in seen:
+                        continue
+                    seen.add(new)
+                    reqs2 = tuple(sorted((*reqs, n)))
+                    rc = c2 - sum(pi[m] for m in reqs2) - mu
+                    child = (rc, new, c2, reqs2)
+                    children.append(child)
+                    if rc < -opts.eps:
+                        found.append(child)
+        if not children:
+            break
+        children.sort(key=lambda ch: (ch[0], ch[1]))
+        frontier = children[:opts.beam_width]
+    found.sort(key=lambda f: (f[0], f[1]))
+    return found

@@ -227,6 +227,7 @@ class VehicleContext:
         # insertions depend on the route and the request only, not on the duals: pricing
         # rounds of one epoch reuse them
         self._insertions: dict[tuple[Codes, int], list[tuple[float, int, int]]] = {}
+        self._tails: dict[Codes, tuple[list[bool], list[list[tuple[float, int]]], list[int]]] = {}
 
     def hop(self, stop: int, s: int) -> float:
         return self.ctx.T[stop][s] if stop >= 0 else self.origin_row[s]
@@ -327,31 +328,118 @@ class VehicleContext:
         if len(states) < L + 1:
             self._insertions[key] = []
             return []  # the base route itself is infeasible
-        limit_n = self.ctx.limit[n]
+        # the base route's suffixes, for the shifted-suffix shortcut (not when the route
+        # already visits n: then the full run rejects the duplicate)
+        tail = None if (p in codes or d in codes) else self._tail(codes, states)
+        ctx = self.ctx
+        T, stop_of, limit, pax, treq = ctx.T, ctx.stop_of, ctx.limit, ctx.pax, ctx.treq
+        cap, dwell = ctx.cap, ctx.dwell
+        limit_n, sd = limit[n], stop_of[d]
+        base_cost = states[L][4]
         out: list[tuple[float, int, int]] = []
         step, run = self.step, self.run
         for i in range(L + 1):
             st = step(states[i], p)
             if st is None:
                 continue
-            t_pick = st[1]
+            # walk the middle segment codes[i:j] by hand (step() inlined, one dict per i:
+            # this is the hottest loop of the dispatcher)
+            stop, arr, free, load, cost, pt = st
+            t_pick = arr
             for j in range(i, L + 1):
                 # drop-off right here, then the rest of the base route
-                after = step(st, d)
-                if after is not None:
-                    c = run(codes, after, j)
-                    if c is not None:
-                        out.append((c, i, j))
+                a_d = arr if sd == stop else free + T[stop][sd]
+                if a_d - t_pick <= limit_n:
+                    if j == L:
+                        out.append((cost, i, j))
+                    elif tail is not None and tail[0][j]:
+                        # no pickup of the suffix waits for its request time: the suffix
+                        # runs as in the base route, shifted by delta >= 0; the loads are
+                        # unchanged, so only the ride times of requests picked up before
+                        # j can break (same rules as run(), without re-walking it)
+                        s_j = stop_of[codes[j]]
+                        a_new = a_d if sd == s_j else a_d + dwell + T[sd][s_j]
+                        delta = a_new - states[j + 1][1]
+                        if delta >= 0.0:
+                            for a_k, m in tail[1][j]:
+                                if a_k + delta - pt[m] > limit[m]:
+                                    break
+                            else:
+                                out.append((cost + base_cost - states[j][4]
+                                            + delta * tail[2][j], i, j))
+                        else:  # only without the triangle inequality
+                            c = run(codes, (sd, a_d, a_d + dwell, load - pax[n], cost, pt), j)
+                            if c is not None:
+                                out.append((c, i, j))
+                    else:
+                        c = run(codes, (sd, a_d, a_d + dwell, load - pax[n], cost, pt), j)
+                        if c is not None:
+                            out.append((c, i, j))
                 if j == L:
                     break
-                nxt = step(st, codes[j])
-                # later drop-offs stay infeasible: the load, a base ride time or this
-                # request's own ride time is already violated
-                if nxt is None or nxt[1] - t_pick > limit_n:
+                # then visit codes[j]; later drop-offs stay infeasible once the load, a
+                # base ride time or this request's own ride time is violated
+                c = codes[j]
+                s_c = stop_of[c]
+                if s_c != stop:
+                    arr = free + T[stop][s_c]
+                    stop = s_c
+                m = c >> 1
+                if c & 1:
+                    q = pt.get(m)
+                    if q is None or arr - q > limit[m]:
+                        break
+                    load -= pax[m]
+                else:
+                    tr = treq[m]
+                    if tr > arr:
+                        arr = tr
+                    load += pax[m]
+                    if load > cap or m in pt:
+                        break
+                    pt[m] = arr
+                    cost += arr - tr
+                free = arr + dwell
+                if arr - t_pick > limit_n:
                     break
-                st = nxt
         out.sort()
         self._insertions[key] = out
+        return out
+
+    def _tail(self, codes: Codes, states: list[State],
+              ) -> tuple[list[bool], list[list[tuple[float, int]]], list[int]]:
+        """Per suffix start ``j`` of a feasible route: whether no pickup from ``j`` on waits
+        for its request time, the (arrival, request) of its drop-offs whose pickup comes
+        before ``j`` (or is on board), and its number of pickups. Memoized per route."""
+        hit = self._tails.get(codes)
+        if hit is not None:
+            return hit
+        ctx = self.ctx
+        T, stop_of, treq = ctx.T, ctx.stop_of, ctx.treq
+        L = len(codes)
+        nowait = [True] * (L + 1)
+        npick = [0] * (L + 1)
+        drops: list[list[tuple[float, int]]] = [[] for _ in range(L + 1)]
+        picked_at = {m: -1 for m in self.onboard}
+        for k, c in enumerate(codes):
+            if not c & 1:
+                picked_at[c >> 1] = k
+        for k in range(L - 1, -1, -1):
+            c = codes[k]
+            stop, _arr, free = states[k][0], states[k][1], states[k][2]
+            s = stop_of[c]
+            travel = states[k][1] if s == stop else free + (
+                T[stop][s] if stop >= 0 else self.origin_row[s])
+            waits = not c & 1 and treq[c >> 1] > travel
+            nowait[k] = nowait[k + 1] and not waits
+            npick[k] = npick[k + 1] + (0 if c & 1 else 1)
+            if c & 1:
+                m = c >> 1
+                a_k = states[k + 1][1]
+                for j in range(picked_at.get(m, -1) + 1, k + 1):
+                    drops[j].append((a_k, m))
+        out = (nowait, drops, npick)
+        self._tails[codes] = out
         return out
 
     def orderings(self, node_limit: int) -> tuple[list[tuple[float, Codes]], bool]:
