@@ -265,30 +265,34 @@ def test_is_spec_path_keeps_builtin_names() -> None:
         load_zone("mars")
 
 
-def test_cli_zone_show_spec_and_bad_spec(town: Path, cache_tmp: Path, tmp_path: Path) -> None:
+def test_cli_zone_show_spec_and_bad_spec(town: Path, cache_tmp: Path, tmp_path: Path,
+                                         monkeypatch: pytest.MonkeyPatch,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
     load_zone(town)  # the subprocess loads it from the shared cache directory
+    html = tmp_path / "m.html"
+    proc = subprocess.Popen([sys.executable, "-m", "microtransit.cli", "zone", "show",
+                             str(town), "--map", str(html)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ})
+    # meanwhile, a bad spec through the same entry point, in this process
+    from microtransit.cli import main
+
     bad = write_town(tmp_path / "bad")
     bad.write_text(bad.read_text().replace("target_total_stops = 10\n", ""))
-    html = tmp_path / "m.html"
-    cmd = [sys.executable, "-m", "microtransit.cli", "zone", "show"]
-    env = {**os.environ}
-    # both at once: each subprocess spends most of its time importing
-    procs = [subprocess.Popen([*cmd, str(town), "--map", str(html)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, env=env),
-             subprocess.Popen([*cmd, str(bad)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, env=env)]
-    (out, err), (_out2, err2) = (p.communicate(timeout=120) for p in procs)
-    assert procs[0].returncode == 0, err
-    assert "my-town" in out
+    monkeypatch.setattr(sys, "argv", ["microtransit", "zone", "show", str(bad)])
+    with pytest.raises(SystemExit) as info:
+        main()
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1
+    assert "Traceback" not in err
+    assert str(bad) in lines[0]
+    assert "field 'target_total_stops': missing field" in lines[0]
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert "zone my-town" in out
     assert "new virtual stops" in out
     assert "Rail Station" in html.read_text()
-    assert procs[1].returncode == 2
-    lines = err2.strip().splitlines()
-    assert len(lines) == 1
-    assert "Traceback" not in err2
-    assert "target_total_stops" in lines[0]
-    assert "missing field" in lines[0]
-    assert str(bad) in lines[0].replace("\n", "")
 
 
 def test_one_day_on_the_custom_zone(town: Path, cache_tmp: Path) -> None:
@@ -318,3 +322,19 @@ def test_one_day_on_the_custom_zone(town: Path, cache_tmp: Path) -> None:
     ride = (trips.loc[["r1", "r2", "r3", "r4"], "t_dropoff"]
             - trips.loc[["r1", "r2", "r3", "r4"], "t_pickup"]).to_numpy()
     assert np.all(ride >= direct - 1e-6)
+
+
+def test_example_spec_builds_and_runs(cache_tmp: Path) -> None:
+    from microtransit.sim import run_scenario
+
+    root = Path(__file__).resolve().parents[2] / "examples" / "my-zone"
+    z = load_zone(root / "my-zone.toml")
+    kinds = list(z.stop_kind)
+    assert (z.n_stops, kinds.count("bus"), kinds.count("station"), kinds.count("new")) == \
+        (24, 8, 1, 15)
+    assert z.stop_name[int(z.idle_stops[0])] == "Central Station"
+    result = run_scenario(Scenario(zone=str(root / "my-zone.toml"), fleet=3, sfl="III",
+                                   requests_file=str(root / "my-day.csv")))
+    assert result.summary["audit"] == "passed"
+    assert result.summary["requests"] == 12
+    assert result.trips["t_dropoff"].notna().all()
