@@ -15,6 +15,8 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from microtransit.config import DispatchParams
 from microtransit.dispatch._common import ListsCache, clean_pending, context, keep_plans
 from microtransit.dispatch.insertion import greedy_insertion
@@ -54,6 +56,14 @@ class _Progress:
     stats: DispatchStats = field(default_factory=DispatchStats)
 
 
+def _state_key(v: VehicleState) -> tuple[object, ...]:
+    """Everything of a vehicle's state that its route evaluation depends on."""
+    otimes = None if v.origin_times is None else np.asarray(v.origin_times,
+                                                            dtype=np.float64).tobytes()
+    return (v.origin_stop, v.t_ready, v.onboard, v.plan, otimes,
+            tuple(sorted(v.ride_allow.items())))
+
+
 class ColumnGenerationDispatcher:
     """RTDARS column-generation dispatcher (implements :class:`Dispatcher`).
 
@@ -85,6 +95,10 @@ class ColumnGenerationDispatcher:
         self._cache = ListsCache()
         self.last_duals: tuple[dict[int, float], dict[int, float]] | None = None
         self.last_columns: list[Column] = []
+        # a vehicle's mandatory orderings depend only on its state (and the day's requests
+        # and times): a vehicle on a long leg keeps the same state for several epochs
+        self._orders: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
+        self._orders_for: tuple[object, object] | None = None
 
     def dispatch(
         self,
@@ -127,6 +141,10 @@ class ColumnGenerationDispatcher:
 
         # initial columns: keep the plan, and the cheapest orderings of the mandatory visits
         bases: dict[int, list[tuple[float, Codes]]] = {}
+        if (self._orders_for is None or self._orders_for[0] is not requests
+                or self._orders_for[1] is not times):
+            self._orders, self._orders_for = {}, (requests, times)
+        orders_next: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
         for v, vc in zip(vehicles, vcs, strict=True):
             keep_cost = vc.run(vc.keep)
             if keep_cost is None:  # inconsistent state: keep it anyway, priced as it is
@@ -134,15 +152,22 @@ class ColumnGenerationDispatcher:
                 log.warning("vehicle %d: current plan infeasible (%s)", v.vid, ev.reason)
                 keep_cost = ev.cost
             progress.keep[v.vid] = Column(v.vid, vc.keep, keep_cost, ())
-            orders, complete = vc.orderings(opts.ordering_node_limit)
-            if not complete and vc.run(vc.keep) is not None:
-                better = vc.improve(vc.keep)
-                if better is not None:
-                    orders = sorted({*orders, better})
+            okey = _state_key(v)
+            orders_hit = self._orders.get(okey)
+            if orders_hit is None:
+                orders, complete = vc.orderings(opts.ordering_node_limit)
+                if not complete and vc.run(vc.keep) is not None:
+                    better = vc.improve(vc.keep)
+                    if better is not None:
+                        orders = sorted({*orders, better})
+            else:
+                orders = orders_hit
+            orders_next[okey] = orders
             vb = [(keep_cost, vc.keep)]
             vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
             bases[v.vid] = vb
             master.add([Column(v.vid, codes, cost, ()) for cost, codes in vb])
+        self._orders = orders_next  # only states seen this epoch can come back
         best = master.selection(progress.keep)
         progress.best = best
         # the greedy insertion solution: good first columns, and an integer solution the

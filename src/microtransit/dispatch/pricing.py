@@ -71,7 +71,8 @@ def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Map
 
 
 # the last search of a vehicle: its inputs, and every negative route it found, best first
-PricingMemo = dict[int, tuple[tuple[object, ...], list[tuple[float, Codes, float, tuple[int, ...]]]]]
+Priced = tuple[float, Codes, float, tuple[int, ...]]  # (reduced cost, codes, cost, requests)
+PricingMemo = dict[int, tuple[tuple[object, ...], list[Priced]]]
 
 
 def price_vehicle(
