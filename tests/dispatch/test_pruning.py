@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from microtransit.config import DispatchParams
 from microtransit.dispatch import ColumnGenerationDispatcher, PricingOptions
 from microtransit.dispatch.master import penalty
-from microtransit.dispatch.pricing import candidates, price_vehicle, reach_bound
+from microtransit.dispatch.pricing import candidates, pools, price_vehicle, reach_bound
 from microtransit.dispatch.routes import RouteContext, encode_all, evaluate_route
 from microtransit.dispatch.types import VehicleState, Visit
 
@@ -175,3 +175,23 @@ def test_dispatcher_state_cache_changes_nothing():
         assert res.plans == first.plans
         assert res.assigned == first.assigned
         assert res.stats.objective == first.stats.objective
+
+
+def test_vehicles_per_request_pools():
+    """Each request goes to its ``k`` nearest vehicles by reach bound; no limit when ``k``
+    is None or covers the fleet (the small cases stay exact)."""
+    params = DispatchParams()
+    req = make_requests(T3, [(0, 8, 1, 0.0), (8, 0, 1, 0.0), (4, 2, 1, 0.0)], params)
+    vs = [VehicleState(k, s, 100.0) for k, s in enumerate((0, 8, 5))]
+    ctx = RouteContext(req, T3, params, vs)
+    vcs = [ctx.vehicle(v) for v in vs]
+    pending = [0, 1, 2]
+    assert pools(vcs, pending, None) == [pending] * 3
+    assert pools(vcs, pending, 3) == [pending] * 3
+    # request 0 at stop 0: vehicle 0 is there; request 1 at 8: vehicle 1; request 2 at
+    # stop 4: vehicles 0 and 1 are two blocks away, vehicle 2 (stop 5) one block
+    assert pools(vcs, pending, 1) == [[0], [1], [2]]
+    # k = 2: request 2 is a tie (two blocks) between vehicles 0 and 1: the first wins
+    assert pools(vcs, pending, 2) == [[0, 2], [1], [0, 1, 2]]
+    with pytest.raises(ValueError, match="vehicles_per_request"):
+        PricingOptions(vehicles_per_request=0)

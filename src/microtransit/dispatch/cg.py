@@ -28,7 +28,7 @@ from microtransit.dispatch.master import (
     Selection,
     penalty,
 )
-from microtransit.dispatch.pricing import PricingMemo, PricingOptions, price_vehicle
+from microtransit.dispatch.pricing import PricingMemo, PricingOptions, pools, price_vehicle
 from microtransit.dispatch.routes import (
     Codes,
     decode_all,
@@ -191,6 +191,7 @@ class ColumnGenerationDispatcher:
         for c in master.columns:
             known[c.vid].add(c.codes)
         memo: PricingMemo = {}
+        pool = pools(vcs, pend, opts.vehicles_per_request)
         pi: dict[int, float] = {}
         mu: dict[int, float] = {}
         while True:
@@ -204,10 +205,10 @@ class ColumnGenerationDispatcher:
             for c, y in zip(master.columns, values, strict=True):
                 if y > 1e-6:
                     used[c.vid].append((c.cost, c.codes))
-            for v, vc in zip(vehicles, vcs, strict=True):
+            for v, vc, vpool in zip(vehicles, vcs, pool, strict=True):
                 vbases = bases[v.vid] + sorted(used[v.vid])
                 new += price_vehicle(vc, vbases, pend, pi, mu[v.vid], P, opts,
-                                     known[v.vid], memo)
+                                     known[v.vid], memo, vpool)
                 if self.clock() >= cg_deadline:
                     break
             if not new:

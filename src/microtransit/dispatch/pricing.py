@@ -28,10 +28,16 @@ class PricingOptions:
     ordering_bases: int = 2  # cheapest mandatory orderings used as bases
     ordering_node_limit: int = 5000  # DFS budget when enumerating mandatory orderings
     eps: float = 1e-6  # a column enters when its reduced cost is below -eps
+    # a pending request is a pricing candidate only of the vehicles_per_request vehicles
+    # that can reach its pickup first (smallest reach_bound, ties by position); None: all.
+    # A heuristic limit for large fleets; the default never binds on fleets up to 12
+    vehicles_per_request: int | None = 12
 
     def __post_init__(self) -> None:
         if min(self.beam_width, self.positions_per_insertion, self.ordering_bases) < 1:
             raise ValueError("pricing limits must be at least 1")
+        if self.vehicles_per_request is not None and self.vehicles_per_request < 1:
+            raise ValueError("vehicles_per_request must be at least 1 (or None)")
 
 
 def reach_bound(vc: VehicleContext, n: int) -> float:
@@ -41,6 +47,21 @@ def reach_bound(vc: VehicleContext, n: int) -> float:
     p = vc.ctx.stop_of[2 * n]
     hop = 0.0 if p == vc.origin else vc.hop(vc.origin, p)
     return max(0.0, vc.t_ready + hop - vc.ctx.treq[n])
+
+
+def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,
+          ) -> list[list[int]]:
+    """Per vehicle, the pending requests it may add: each request goes to the ``k``
+    vehicles with the smallest :func:`reach_bound` (ties by position); all if ``k`` is
+    None or at least the fleet size."""
+    if k is None or k >= len(vcs):
+        return [list(pending) for _ in vcs]
+    out: list[list[int]] = [[] for _ in vcs]
+    for n in pending:
+        ranked = sorted((reach_bound(vc, n), pos) for pos, vc in enumerate(vcs))
+        for _lb, pos in ranked[:k]:
+            out[pos].append(n)
+    return out
 
 
 def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Mapping[int, float],
@@ -85,6 +106,7 @@ def price_vehicle(
     opts: PricingOptions,
     known: set[Codes],
     memo: PricingMemo | None = None,
+    pool: Sequence[int] | None = None,
 ) -> list[Column]:
     """Up to ``columns_per_vehicle`` new routes of negative reduced cost, most negative first.
 
@@ -92,10 +114,11 @@ def price_vehicle(
     in the master (skipped). With ``memo`` (one per epoch), a search whose inputs (bases,
     candidates, their duals and ``mu``) equal the vehicle's previous search is not run
     again: its negative routes are reused, minus those now in the master. The result is
-    the same as searching again, because ``known`` only filters the output.
+    the same as searching again, because ``known`` only filters the output. ``pool``
+    (default ``pending``) are the requests this vehicle may add.
     """
-    cands = candidates(vc, bases[0][1] if bases else (), pending, pi,
-                       params.pricing_candidates, opts.eps)
+    cands = candidates(vc, bases[0][1] if bases else (), pending if pool is None else pool,
+                       pi, params.pricing_candidates, opts.eps)
     if not cands:  # only base routes, and every base is in the master already
         return []
     pend = frozenset(pending)
