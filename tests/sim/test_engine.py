@@ -83,3 +83,34 @@ def test_human_driver_keeps_next_stop_sav_turns(demand_of, append_dispatcher):
     assert len(cut) == 1
     assert cut.iloc[0].distance_m == pytest.approx(600.0)
     assert human.legs[human.legs.to_stop == ""].empty
+
+
+class FlipFlopRebalancer:
+    """Sends every idle vehicle to a different idle stop each epoch."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def rebalance(self, *, t_now, idle_stops, moving, parked, t_request, pickup_idle):
+        self.calls += 1
+        return {v.vid: int(idle_stops[self.calls % len(idle_stops)]) for v in moving}
+
+
+def test_pending_response_takes_up_changes_without_second_delay(demand_of,
+                                                                append_dispatcher):
+    # After its drop-off at stop 4 the human driver (SFL I, response 200 s) is told a new
+    # idle stop every epoch; only the first instruction starts a response delay, and the
+    # vehicle leaves 200 s after it.
+    z = grid_zone(3, 3, idle_stops=(0, 8))
+    res = simulate(z, demand_of([(1, 4, T0 + 600)]), scenario(sfl="I"),
+                   dispatcher=append_dispatcher(), rebalancer=FlipFlopRebalancer(),
+                   response_times=np.array([200.0]))
+    legs = res.legs
+    drop = res.trips.iloc[0].t_dropoff
+    leave = legs[legs.t_depart > drop].iloc[0]
+    assert leave.from_stop == "s4"
+    # the instruction applies at the first epoch boundary after the drop-off (the driver
+    # may be told while passengers alight), then 200 s; a second delay would be later
+    assert drop + 200 <= leave.t_depart <= drop + 30 + 200
+    # one delay for the trip, one for the relocation, none for the changes meanwhile
+    assert len(res.responses) == 2

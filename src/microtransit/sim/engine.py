@@ -263,6 +263,14 @@ class Engine:
         self._log_leg(v, v.drive, t, cut=True)
         v.drive = Drive(self.zone.leg_from(pos, stop), t, kind, -1)
 
+    def _needs_response(self, v: Vehicle, t: float) -> bool:
+        """A standing human driver (SFL I) responds to a new instruction after a delay.
+
+        While a response is pending, further changes are taken up when the driver
+        responds, with no second delay (DESIGN 1.6).
+        """
+        return self.scenario.response_delay and (v.respond_at is None or v.respond_at <= t)
+
     def _draw_delay(self, vid: int, t: float) -> float:
         d = float(self.response_times[self.delay_rng.integers(len(self.response_times))])
         self.log.responses.append((vid, t, d))
@@ -354,7 +362,7 @@ class Engine:
                     v.drive.kind = "service"
             return
         v.free_at = max(v.free_at, t)
-        if was_idle and plan and self.scenario.response_delay and v.respond_at is None:
+        if was_idle and plan and self._needs_response(v, t):
             v.respond_at = t + self._draw_delay(v.vid, t)
 
     # ----- rebalancing -------------------------------------------------------------------
@@ -416,7 +424,9 @@ class Engine:
                     self._reroute(v, target, t_next, "relocate")
                 continue
             v.free_at = max(v.free_at, t_next)
-            if self.scenario.response_delay and target != v.stop:
+            if target == v.stop:
+                v.respond_at = None  # told to stay: nothing to respond to
+            elif self._needs_response(v, t_next):
                 v.respond_at = t_next + self._draw_delay(v.vid, t_next)
         return len(moving), relocations
 
