@@ -453,24 +453,50 @@ class VehicleContext:
         budget = [node_limit]
         picks = {c for c in visits if not c & 1}
 
-        def dfs(state: State, seq: list[int], rest: list[int]) -> None:
+        ctx = self.ctx
+        T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
+        cap, dwell, orow, dead = ctx.cap, ctx.dwell, self.origin_row, self.overloaded
+        pt = dict(self.onboard)  # pickup times so far; undone on backtracking
+
+        # step() inlined, with one shared pickup-time dict instead of a copy per node
+        def dfs(stop: int, arr: float, free: float, load: int, cost: float,
+                seq: list[int], rest: list[int]) -> None:
             if not rest:
-                found.append((state[4], tuple(seq)))
+                found.append((cost, tuple(seq)))
                 return
             for k, c in enumerate(rest):
-                if c & 1 and (c - 1) in picks and (c >> 1) not in state[5]:
+                n = c >> 1
+                if c & 1 and (c - 1) in picks and n not in pt:
                     continue  # drop-off before its pickup
                 if budget[0] <= 0:
                     return
                 budget[0] -= 1
-                nxt = self.step(state, c)
-                if nxt is None:
+                if dead:
                     continue
-                seq.append(c)
-                dfs(nxt, seq, rest[:k] + rest[k + 1:])
-                seq.pop()
+                s = stop_of[c]
+                a = arr if s == stop else free + (T[stop][s] if stop >= 0 else orow[s])
+                if c & 1:
+                    q = pt.get(n)
+                    if q is None or a - q > limit[n]:
+                        continue
+                    seq.append(c)
+                    dfs(s, a, a + dwell, load - pax[n], cost, seq, rest[:k] + rest[k + 1:])
+                    seq.pop()
+                else:
+                    tr = treq[n]
+                    if tr > a:
+                        a = tr
+                    if load + pax[n] > cap or n in pt:
+                        continue
+                    pt[n] = a
+                    seq.append(c)
+                    dfs(s, a, a + dwell, load + pax[n], cost + (a - tr), seq,
+                        rest[:k] + rest[k + 1:])
+                    seq.pop()
+                    del pt[n]
 
-        dfs(self.start, [], visits)
+        st0 = self.start
+        dfs(st0[0], st0[1], st0[2], st0[3], st0[4], [], visits)
         found.sort()
         return found, budget[0] > 0
 
