@@ -47,3 +47,17 @@ def test_shift_index_last_window_closed():
     w = shift_windows(6 * H, 19 * H)
     t = np.array([6 * H, 13 * H - 1, 13 * H, 19 * H, 19 * H + 1, 5 * H])
     assert shift_index(t, w).tolist() == [0, 0, 1, 1, -1, -1]
+
+
+def test_ties_go_to_the_stop_closest_to_the_shift_pickups():
+    # Stops 0..4 on a line, 60 s apart; pickups 0, 2, 4 once each and 3 twice. Stop 3 is
+    # the most frequent; among the tied 0, 2, 4 the central stop 2 is closest to all
+    # pickups (sum 360 s against 720 s for 0 and 480 s for 4).
+    pos = np.arange(5) * 60.0
+    times = np.abs(pos[:, None] - pos[None, :])
+    chosen = shift_idle_stops(np.array([0, 2, 4, 3, 3]), 2, fallback=np.array([1]),
+                              times=times)
+    assert chosen.tolist() == [3, 2]
+    # without travel times the tie goes to the smaller index
+    assert shift_idle_stops(np.array([0, 2, 4, 3, 3]), 2,
+                            fallback=np.array([1])).tolist() == [3, 0]

@@ -1,9 +1,10 @@
 """Golden KPIs of a fixed small scenario (a 4x4 grid, 14 requests, 2 shuttles).
 
 Recorded from the implementation of DESIGN 1.1-1.8 and checked for plausibility: waits
-fall from SFL I to II (no response delay) to III (re-routing) to IV; SAVs share more and
-drive less empty. A change here means the simulated behaviour changed: look before
-updating the numbers.
+fall from SFL I to II (no response delay) to III (re-routing); SAVs share more and drive
+less empty; SFL IV (idle stops 8 and 14, the morning's top pickup stops) drives the
+fewest km here but waits a little longer than III. A change here means the simulated
+behaviour changed: look before updating the numbers.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ GOLDEN = {
     "I": (200.357143, 171.428571, 41.6, 24.0, 1.6),
     "II": (143.214286, 171.428571, 38.4, 20.8, 1.6),
     "III": (117.5, 274.285714, 37.6, 14.0, 7.2),
-    "IV": (114.642857, 202.857143, 38.8, 20.0, 3.6),
+    "IV": (123.214286, 202.857143, 36.8, 18.0, 3.6),
 }
 
 

@@ -18,10 +18,19 @@ __all__ = ["SHIFT_SPLIT_S", "shift_idle_stops", "shift_index", "shift_windows"]
 SHIFT_SPLIT_S = 13 * HOUR  # the paper's shift change (shifts 06:00-13:00 and 13:00-19:00)
 
 
-def shift_idle_stops(pickup_stops: IntArray, n_idle: int, *, fallback: IntArray) -> IntArray:
+def shift_idle_stops(
+    pickup_stops: IntArray,
+    n_idle: int,
+    *,
+    fallback: IntArray,
+    times: FloatArray | None = None,
+) -> IntArray:
     """The ``n_idle`` most frequent pickup stops, most frequent first.
 
-    Ties in frequency go to the smaller stop index. With fewer distinct pickup stops
+    Ties in frequency are common (on a quiet shift most pickup stops are used once), so
+    with ``times`` (stop-to-stop seconds) they go to the stop closest to the shift's
+    pickups: the smallest total travel time from it to every pickup of the shift, the
+    same oracle knowledge; then, and without ``times``, to the smaller stop index. With fewer distinct pickup stops
     than ``n_idle`` (a quiet shift), the rest come from ``fallback`` (the zone's own
     idle stops) in its order, skipping stops already chosen.
 
@@ -33,6 +42,8 @@ def shift_idle_stops(pickup_stops: IntArray, n_idle: int, *, fallback: IntArray)
         How many idle stops to return (the zone's idle-stop count).
     fallback
         Stops to fill up with, in order of preference.
+    times
+        Stop-to-stop travel times for breaking ties; ``None`` breaks them by index.
 
     Raises
     ------
@@ -47,7 +58,13 @@ def shift_idle_stops(pickup_stops: IntArray, n_idle: int, *, fallback: IntArray)
     if (stops.size and stops.min() < 0) or (extra.size and extra.min() < 0):
         raise InputError("stop indices must be non-negative")
     values, counts = np.unique(stops, return_counts=True)  # values ascending
-    order = np.lexsort((values, -counts))  # by count descending, then stop ascending
+    if times is not None and stops.size:
+        T = np.asarray(times, dtype=np.float64)
+        closeness = np.round(T[np.ix_(values, stops)].sum(axis=1), 6)
+    else:
+        closeness = np.zeros(len(values))
+    # by count descending, then closeness to the shift's pickups, then stop ascending
+    order = np.lexsort((values, closeness, -counts))
     chosen = [int(s) for s in values[order[:n_idle]]]
     taken = set(chosen)
     for s in extra:

@@ -194,7 +194,8 @@ class Engine:
                 in_shift = (tr >= start) & (tr < end)
                 self.idle_stops = shift_idle_stops(
                     self.requests.pickup[in_shift], len(self.zone.idle_stops),
-                    fallback=np.asarray(self.zone.idle_stops, dtype=np.int64))
+                    fallback=np.asarray(self.zone.idle_stops, dtype=np.int64),
+                    times=self.times)
                 self.shift_applied = k
                 self.idle_schedule.append((t, tuple(int(s) for s in self.idle_stops)))
                 logger.debug("shift %d: idle stops %s", k, self.idle_stops.tolist())
