@@ -30,8 +30,9 @@ def shift_idle_stops(
     Ties in frequency are common (on a quiet shift most pickup stops are used once), so
     with ``times`` (stop-to-stop seconds) they go to the stop closest to the shift's
     pickups: the smallest total travel time from it to every pickup of the shift, the
-    same oracle knowledge; then, and without ``times``, to the smaller stop index. With fewer distinct pickup stops
-    than ``n_idle`` (a quiet shift), the rest come from ``fallback`` (the zone's own
+    same oracle knowledge; then, and without ``times``, to the smaller stop index.
+
+    With fewer distinct pickup stops than ``n_idle`` (a quiet shift), the rest come from ``fallback`` (the zone's own
     idle stops) in its order, skipping stops already chosen.
 
     Parameters
