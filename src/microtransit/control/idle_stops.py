@@ -32,8 +32,9 @@ def shift_idle_stops(
     pickups: the smallest total travel time from it to every pickup of the shift, the
     same oracle knowledge; then, and without ``times``, to the smaller stop index.
 
-    With fewer distinct pickup stops than ``n_idle`` (a quiet shift), the rest come from ``fallback`` (the zone's own
-    idle stops) in its order, skipping stops already chosen.
+    With fewer distinct pickup stops than ``n_idle`` (a quiet shift), the rest come
+    from ``fallback`` (the zone's own idle stops) in its order, skipping stops already
+    chosen.
 
     Parameters
     ----------
