@@ -7,8 +7,6 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from microtransit.report import build_report
-
 
 def register(app: typer.Typer) -> None:
     @app.command()
@@ -19,6 +17,8 @@ def register(app: typer.Typer) -> None:
             None, help="Run to map (its directory name under runs/)."),
     ) -> None:
         """Build the paper's tables and figures, a vehicle-track map and report.html."""
+        from microtransit.report import build_report  # matplotlib and scipy: import on use
+
         rep = build_report(sweep_dir, out_dir=out, map_run=map_run)
         console = Console()
         console.print(f"{len(rep.figures)} figures, {len(rep.tables)} tables"
