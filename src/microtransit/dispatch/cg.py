@@ -155,7 +155,7 @@ class ColumnGenerationDispatcher:
             okey = _state_key(v)
             orders_hit = self._orders.get(okey)
             if orders_hit is None:
-                orders, complete = vc.orderings(opts.ordering_node_limit)
+                orders, complete = vc.orderings(opts.ordering_node_limit, opts.ordering_bases)
                 if not complete and vc.run(vc.keep) is not None:
                     better = vc.improve(vc.keep)
                     if better is not None:

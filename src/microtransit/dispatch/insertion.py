@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from microtransit.config import DispatchParams
 from microtransit.dispatch._common import ListsCache, clean_pending, context, keep_plans
 from microtransit.dispatch.master import penalty
+from microtransit.dispatch.pricing import reach_bound
 from microtransit.dispatch.routes import Codes, VehicleContext, decode_all
 from microtransit.dispatch.types import (
     DispatchResult,
@@ -100,7 +101,13 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
     treq = vcs[0].ctx.treq
     for n in sorted(pend, key=lambda m: (treq[m], m)):
         best: tuple[float, int, int, int] | None = None
-        for k, vc in enumerate(vcs):
+        # a vehicle adds at least reach_bound to its cost (triangle inequality): the
+        # vehicles are tried nearest first, and those that cannot beat (or tie) the best
+        # insertion so far are skipped. The winner is the same as trying them all.
+        for lb, k in sorted((reach_bound(vc, n), k) for k, vc in enumerate(vcs)):
+            if best is not None and lb > best[0] + 1e-6:
+                break
+            vc = vcs[k]
             base = costs[k]
             if base is None:
                 continue

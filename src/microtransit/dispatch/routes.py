@@ -25,6 +25,8 @@ scalar arithmetic is an order of magnitude slower in such loops.
 
 from __future__ import annotations
 
+import bisect
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -442,16 +444,22 @@ class VehicleContext:
         self._tails[codes] = out
         return out
 
-    def orderings(self, node_limit: int) -> tuple[list[tuple[float, Codes]], bool]:
+    def orderings(self, node_limit: int, keep: int | None = None,
+                  ) -> tuple[list[tuple[float, Codes]], bool]:
         """Feasible precedence-respecting orderings of the mandatory visits, cheapest first.
 
         Depth-first with feasibility pruning; stops after ``node_limit`` partial
-        sequences (then ``complete`` is False and the list holds what was found).
+        sequences (then ``complete`` is False and the list holds what was found). With
+        ``keep``, only the ``keep`` cheapest are wanted: a partial sequence already
+        costlier than the ``keep``-th cheapest complete one found is cut (costs only grow
+        along a sequence), which leaves the ``keep`` cheapest unchanged when complete.
         """
         visits = sorted(self.mandatory)
         found: list[tuple[float, Codes]] = []
         budget = [node_limit]
         picks = {c for c in visits if not c & 1}
+        bound = [math.inf]  # the keep-th cheapest complete cost so far
+        best: list[float] = []  # the keep cheapest complete costs so far, sorted
 
         ctx = self.ctx
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
@@ -463,6 +471,12 @@ class VehicleContext:
                 seq: list[int], rest: list[int]) -> None:
             if not rest:
                 found.append((cost, tuple(seq)))
+                if keep is not None:
+                    bisect.insort(best, cost)
+                    if len(best) >= keep:
+                        bound[0] = best[keep - 1]
+                return
+            if cost > bound[0]:
                 return
             for k, c in enumerate(rest):
                 n = c >> 1
