@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import datetime as dt
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -21,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from microtransit._atomic import atomic_write
 from microtransit.demand.model import (
     OPTIONAL_COLUMNS,
     REQUEST_KINDS,
@@ -311,18 +310,6 @@ def read_history(
                               service=service)
 
 
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_table(df: pd.DataFrame, path: str | Path) -> Path:
     """Write a request or history table atomically; same table => same bytes."""
     path = Path(path)
@@ -334,9 +321,9 @@ def write_table(df: pd.DataFrame, path: str | Path) -> Path:
         table = pa.Table.from_pandas(df, preserve_index=False)
         # No pandas metadata: the bytes then depend on the data only.
         table = table.replace_schema_metadata(None)
-        _atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+        atomic_write(path, lambda tmp: pq.write_table(table, tmp))
     elif suffix == ".csv":
-        _atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, lineterminator="\n"))
+        atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, lineterminator="\n"))
     else:
         raise InputError("unknown request file type (use .csv or .parquet)", file=path)
     return path

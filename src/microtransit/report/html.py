@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from microtransit._atomic import atomic_write, atomic_write_text
 from microtransit.errors import InputError
 from microtransit.experiments.store import ResultStore, run_key
 from microtransit.report import plots
@@ -195,9 +196,7 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
     # --- runs ----------------------------------------------------------------------------
     sections.insert(0, _overview_html(store, runs, variant))
     page = _page("microtransit sweep report", sections)
-    tmp = report.html.with_name(".report.html.tmp")
-    tmp.write_text(page, encoding="utf-8")
-    tmp.replace(report.html)
+    atomic_write_text(report.html, page)
     log.info("report written to %s", report.html)
     return report
 
@@ -291,7 +290,4 @@ def _table_html(df: pd.DataFrame) -> str:
 
 
 def _csv(df: pd.DataFrame, path: Path) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp")
-    df.to_csv(tmp)
-    tmp.replace(path)
-    return path
+    return atomic_write(path, df.to_csv)

@@ -15,6 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from microtransit._atomic import atomic_write
 from microtransit.config import SFLS
 
 ZONE_TITLES = {"belvedere": "Belvedere", "west-atlanta": "West Atlanta"}
@@ -35,12 +36,7 @@ def new_figure(width: float = 6.4, height: float = 4.2) -> Figure:
 
 def save(fig: Figure, path: str | Path) -> Path:
     """Write ``fig`` as PNG atomically (temporary name, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, format="png")
-    tmp.replace(path)
-    return path
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
 
 
 def plot_by_sfl(

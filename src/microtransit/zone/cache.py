@@ -17,14 +17,13 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from microtransit._atomic import atomic_write
 from microtransit.errors import InputError
 from microtransit.paths import cache_dir
 from microtransit.zone.catalog import build_zone, check_zone_name, input_files
@@ -78,17 +77,12 @@ def save_zone(zone: Zone, path: str | Path) -> Path:
         "meta": meta,
     }
     arrays["doc"] = np.array(json.dumps(doc))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:  # a handle: np.savez would append ".npz" to a name
             np.savez(fh, **arrays)  # type: ignore[arg-type]
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+
+    return atomic_write(path, write)
 
 
 def read_zone(path: str | Path) -> Zone:

@@ -6,13 +6,12 @@ background (tiles come from the internet; offline they stay blank).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from microtransit._atomic import atomic_write_text
 from microtransit.zone.model import Zone
 from microtransit.zone.params import ACCESS_CLASS, CLASS_NAMES
 
@@ -104,16 +103,4 @@ def zone_map(zone: Zone) -> Any:
 
 def write_zone_map(zone: Zone, path: str | Path) -> Path:
     """Write the zone's HTML map to ``path`` atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    html = zone_map(zone).get_root().render()
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(html)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_text(path, zone_map(zone).get_root().render())
