@@ -14,7 +14,8 @@ import numpy as np
 import pandas as pd
 
 from microtransit._atomic import atomic_write, atomic_write_text
-from microtransit.errors import InputError
+from microtransit.config import Scenario
+from microtransit.errors import InputError, MicrotransitError
 from microtransit.experiments.store import ResultStore, run_key
 from microtransit.report import plots
 from microtransit.report.findings import Finding, check_findings
@@ -30,6 +31,7 @@ from microtransit.report.tables import (
     sweep_cost_table,
     waits_table,
 )
+from microtransit.zone import Zone, load_zone
 
 log = logging.getLogger("microtransit")
 
@@ -185,11 +187,14 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
     # --- map -----------------------------------------------------------------------------
     key = map_run or choose_map_run(main, store)
     if key is not None:
+        run_zone = _run_zone(store.runs_dir / key)
         report.map = write_tracks_map(store.runs_dir / key, out / "map.html",
-                                      title=f"vehicle tracks: {key}")
+                                      title=f"vehicle tracks: {key}", zone=run_zone)
+        drawn = ("along their road paths, over the zone's stops (red rings: idle stops)"
+                 if run_zone is not None else "as straight segments between stops (zone not found)")
         sections.append(f'<h2 id="map">Vehicle tracks</h2><p>Run <code>{html.escape(key)}</code>'
-                        ' (straight segments between stops, dashed for relocations; use the time '
-                        'slider). <a href="map.html">Open the map full screen</a>.</p>'
+                        f': legs drawn {drawn}, dashed for relocations; use the time '
+                        'slider. <a href="map.html">Open the map full screen</a>.</p>'
                         '<iframe src="map.html" style="width:100%;height:600px;border:1px solid '
                         '#ccc"></iframe>')
 
@@ -199,6 +204,16 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
     atomic_write_text(report.html, page)
     log.info("report written to %s", report.html)
     return report
+
+
+def _run_zone(run_dir: Path) -> Zone | None:
+    """The zone of a run (from its config.toml), or None when it cannot be loaded."""
+    try:
+        scenario = Scenario.from_toml(run_dir / "config.toml")
+        return load_zone(scenario.zone)
+    except MicrotransitError as exc:
+        log.warning("tracks map without road paths: %s", exc)
+        return None
 
 
 # --- HTML pieces -----------------------------------------------------------------------------
