@@ -35,6 +35,6 @@ def test_unknown_stops_fall_back_to_straight_segments(demand_of):
     z = grid_zone(3, 3, idle_stops=(0,))
     res = simulate(z, demand_of([(4, 8, T0 + 60)]), Scenario(zone="grid", fleet=1, sfl="II"))
     legs = res.legs.assign(target_stop="elsewhere")
-    (lat, lon, t), *_ = driven_paths(z, legs)
+    (lat, lon, _times), *_ = driven_paths(z, legs)
     assert len(lat) == 2
     assert (lat[-1], lon[-1]) == (legs.iloc[0].to_lat, legs.iloc[0].to_lon)
