@@ -129,3 +129,24 @@ def test_registry_with_ortools():
     assert solver_factory("ortools") is OrToolsSolver
     with pytest.raises(SolverError, match="SCIP or CBC"):
         OrToolsSolver(mip_solver="GUROBI")
+
+
+def test_bad_start_is_ignored(factory):
+    s = small_master(factory())
+    s.solve_lp(5.0)
+    # serves request 0 twice: violates row 0, so it cannot be the incumbent
+    mip = s.solve_mip(5.0, [0.0, 0.0, 1.0, 0.0, 1.0])
+    assert mip.status == "optimal"
+    assert mip.objective == pytest.approx(50.0)
+
+
+def test_backend_is_deterministic(factory):
+    params, req, vehicles, pending, t_epoch = random_case(3, 5, busy=True)
+    runs = []
+    for order in (pending, pending[::-1]):
+        d = ColumnGenerationDispatcher(params, solver_factory=factory)
+        res = d.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=order, requests=req,
+                         times=T3)
+        runs.append((res.plans, res.assigned, res.stats.objective, res.stats.columns,
+                     res.stats.cg_iterations, res.stats.lp_iterations, d.last_duals))
+    assert runs[0] == runs[1]
