@@ -39,6 +39,7 @@ class DispatchParams:
     pricing_max_insertions: int = 3  # new requests a priced route may add (search depth)
     pricing_candidates: int = 12  # requests tried per vehicle, ranked by dual and proximity
     columns_per_vehicle: int = 5  # negative columns added per vehicle per pricing round
+    solver: str = "highs"  # LP/MIP backend: "highs" or "ortools" (extra: microtransit[ortools])
 
     def __post_init__(self) -> None:
         _positive(self, "epoch_s", "delta_s", "penalty_cap", "ride_factor", "time_limit_s")

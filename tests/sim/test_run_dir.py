@@ -52,3 +52,27 @@ def test_failed_write_leaves_nothing(tmp_path, result, monkeypatch):
     with pytest.raises(OSError, match="disk full"):
         write_run(result, tmp_path / "run")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("solver", ["highs", "ortools"])
+def test_scenario_picks_the_solver_backend(solver, demand_of):
+    if solver == "ortools":
+        pytest.importorskip("ortools")
+    from microtransit.config import DispatchParams
+
+    zone = grid_zone(3, 3, idle_stops=(0,))
+    rows = [(4, 8, T0 + 600, 2), (2, 6, T0 + 700, 1)]
+    sc = Scenario(zone="grid", fleet=1, sfl="II", dispatch=DispatchParams(solver=solver))
+    res = simulate(zone, demand_of(rows), sc)
+    assert res.summary["fallbacks"] == 0
+    assert res.trips.t_dropoff.notna().all()
+
+
+def test_unknown_solver_is_an_input_error(demand_of):
+    from microtransit.config import DispatchParams
+    from microtransit.errors import InputError
+
+    zone = grid_zone(3, 3, idle_stops=(0,))
+    sc = Scenario(zone="grid", fleet=1, sfl="II", dispatch=DispatchParams(solver="cplex"))
+    with pytest.raises(InputError, match="unknown solver"):
+        simulate(zone, demand_of([(4, 8, T0 + 600)]), sc)

@@ -11,6 +11,7 @@ from microtransit.dispatch.master import (
     MIPOutcome,
     penalty,
 )
+from microtransit.dispatch.ortools_backend import SOLVERS, OrToolsSolver, solver_factory
 from microtransit.dispatch.pricing import PricingOptions
 from microtransit.dispatch.routes import RouteContext, RouteEval, evaluate_route
 from microtransit.dispatch.types import (
@@ -23,6 +24,7 @@ from microtransit.dispatch.types import (
 )
 
 __all__ = [
+    "SOLVERS",
     "Column",
     "ColumnGenerationDispatcher",
     "DispatchResult",
@@ -34,6 +36,7 @@ __all__ = [
     "LPSolver",
     "MIPOutcome",
     "MasterProblem",
+    "OrToolsSolver",
     "PricingOptions",
     "RequestTable",
     "RouteContext",
@@ -42,4 +45,5 @@ __all__ = [
     "Visit",
     "evaluate_route",
     "penalty",
+    "solver_factory",
 ]

@@ -45,10 +45,12 @@ class RunResult:
 def make_dispatcher(scenario: Scenario) -> Dispatcher:
     """The scenario's dispatcher: RTDARS column generation or greedy insertion."""
     from microtransit.dispatch import ColumnGenerationDispatcher, InsertionDispatcher
+    from microtransit.dispatch.ortools_backend import solver_factory
 
     if scenario.dispatcher == "insertion":
         return InsertionDispatcher(scenario.dispatch)
-    return ColumnGenerationDispatcher(scenario.dispatch)
+    return ColumnGenerationDispatcher(scenario.dispatch,
+                                      solver_factory=solver_factory(scenario.dispatch.solver))
 
 
 def scenario_response_times(scenario: Scenario) -> FloatArray | None:
