@@ -34,3 +34,27 @@ def make_requests(
         direct_s=direct,
         max_ride_s=np.maximum(p.ride_factor * direct, direct + p.ride_slack_s),
     )
+
+
+def check_insertions_against_reference(v, visits, new, req, times, params) -> None:
+    """The fast evaluator's insertions of request ``new`` into ``visits`` are exactly the
+    feasible position pairs of the reference evaluator, each with its exact cost."""
+    import pytest
+
+    from microtransit.dispatch.routes import RouteContext, encode_all, evaluate_route
+    from microtransit.dispatch.types import Visit
+
+    vc = RouteContext(req, times, params, [v]).vehicle(v)
+    codes = encode_all(visits)
+    if vc.run(codes) is None:
+        assert vc.insertions(codes, new) == []
+        return
+    got = {(i, j): c for c, i, j in vc.insertions(codes, new)}
+    n_visits = len(visits)
+    for i in range(n_visits + 1):
+        for j in range(i, n_visits + 1):
+            seq = [*visits[:i], Visit(new, True), *visits[i:j], Visit(new, False), *visits[j:]]
+            ev = evaluate_route(v, seq, req, times, params)
+            assert ((i, j) in got) == ev.feasible, (i, j, ev.reason)
+            if ev.feasible:
+                assert got[(i, j)] == pytest.approx(ev.cost)

@@ -12,11 +12,11 @@ from microtransit.config import DispatchParams
 from microtransit.dispatch import ColumnGenerationDispatcher, PricingOptions
 from microtransit.dispatch.master import penalty
 from microtransit.dispatch.pricing import candidates, pools, price_vehicle, reach_bound
-from microtransit.dispatch.routes import RouteContext, encode_all, evaluate_route
+from microtransit.dispatch.routes import RouteContext, encode_all
 from microtransit.dispatch.types import VehicleState, Visit
 
 from .bruteforce import all_routes
-from .helpers import grid_times, make_requests
+from .helpers import check_insertions_against_reference, grid_times, make_requests
 from .test_routes import route_cases
 
 T3 = grid_times(3, 3)
@@ -47,20 +47,7 @@ def test_insertions_exact_on_any_matrix(case, a, b, pax, seed, mid_leg):
     otimes = np.random.default_rng(seed + 1).uniform(1, 150, 9) if mid_leg else None
     v = VehicleState(0, -1 if mid_leg else origin, 100.0, onboard=onboard, plan=plan,
                      origin_times=otimes)
-    vc = RouteContext(req, times, params, [v]).vehicle(v)
-    codes = encode_all(visits)
-    if vc.run(codes) is None:
-        assert vc.insertions(codes, new) == []
-        return
-    got = {(i, j): c for c, i, j in vc.insertions(codes, new)}
-    L = len(visits)
-    for i in range(L + 1):
-        for j in range(i, L + 1):
-            seq = [*visits[:i], Visit(new, True), *visits[i:j], Visit(new, False), *visits[j:]]
-            ev = evaluate_route(v, seq, req, times, params)
-            assert ((i, j) in got) == ev.feasible, (i, j, ev.reason)
-            if ev.feasible:
-                assert got[(i, j)] == pytest.approx(ev.cost)
+    check_insertions_against_reference(v, visits, new, req, times, params)
 
 
 @settings(max_examples=150, deadline=None)

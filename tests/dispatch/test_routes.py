@@ -14,7 +14,7 @@ from microtransit.config import DispatchParams
 from microtransit.dispatch.routes import RouteContext, decode_all, encode_all, evaluate_route
 from microtransit.dispatch.types import VehicleState, Visit
 
-from .helpers import grid_times, make_requests
+from .helpers import check_insertions_against_reference, grid_times, make_requests
 
 P0, D0, P1, D1 = Visit(0, True), Visit(0, False), Visit(1, True), Visit(1, False)
 
@@ -179,20 +179,7 @@ def test_insertions_are_exactly_the_feasible_positions(case, a, b, pax):
     req = make_requests(TIMES, [*trips, (a, b, pax, 0.0)], params)
     plan = tuple(Visit(n, False) for n, _ in onboard)
     v = VehicleState(0, origin, 100.0, onboard=onboard, plan=plan)
-    vc = RouteContext(req, TIMES, params, [v]).vehicle(v)
-    codes = encode_all(visits)
-    if vc.run(codes) is None:
-        assert vc.insertions(codes, new) == []
-        return
-    got = {(i, j): c for c, i, j in vc.insertions(codes, new)}
-    L = len(visits)
-    for i in range(L + 1):
-        for j in range(i, L + 1):
-            seq = [*visits[:i], Visit(new, True), *visits[i:j], Visit(new, False), *visits[j:]]
-            ev = evaluate_route(v, seq, req, TIMES, params)
-            assert ((i, j) in got) == ev.feasible, (i, j, ev.reason)
-            if ev.feasible:
-                assert got[(i, j)] == pytest.approx(ev.cost)
+    check_insertions_against_reference(v, visits, new, req, TIMES, params)
 
 
 def test_mandatory_orderings_enumerated(times3, params):
