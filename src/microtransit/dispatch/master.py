@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -98,6 +99,14 @@ def _new_highs() -> object:
     return h
 
 
+def objective_mismatch(reported: float, recomputed: float) -> bool:
+    """Whether a solver's reported MIP objective differs from the one recomputed from its
+    solution (``cost . value``) by more than 1e-6 relative plus 1e-6 absolute."""
+    if not (math.isfinite(reported) and math.isfinite(recomputed)):
+        return True
+    return abs(reported - recomputed) > 1e-6 * max(abs(reported), abs(recomputed)) + 1e-6
+
+
 class HighsSolver:
     """:class:`LPSolver` on highspy's array API (addRows/addCols/passModel)."""
 
@@ -109,6 +118,7 @@ class HighsSolver:
         self.mip_rel_gap = mip_rel_gap
         self.mip_abs_gap = mip_abs_gap
         self.n_cols = 0
+        self.objective_mismatches = 0  # MIP runs whose reported objective was inconsistent
 
     def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None:
         n = len(lower)
@@ -146,15 +156,59 @@ class HighsSolver:
                          list(sol.row_dual), int(info.simplex_iteration_count))
 
     def solve_mip(self, time_limit_s: float, start: Sequence[float] | None) -> MIPOutcome:
+        """Solve the model as a MIP (every column integer) from ``start``.
+
+        HiGHS's reported objective is never trusted on its own: it is compared with
+        ``col_cost . col_value`` of the returned solution. With ``setSolution`` and presolve,
+        highspy 1.16 can misprice the start and stop at it, reporting "Optimal" with an
+        objective its own solution does not have. On such a mismatch the MIP is solved again
+        with presolve off (same start, the remaining time); if that is still inconsistent the
+        better solution comes back as "time_limit" (not proven optimal). The message then
+        says "objective mismatch" and :attr:`objective_mismatches` counts it. The objective
+        returned is always the recomputed one.
+        """
+        lp = self._h.getLp()  # type: ignore[attr-defined]
+        cost = np.asarray(lp.col_cost_, dtype=np.float64)
+        limit = max(float(time_limit_s), 1e-3)
+        t_begin = time.monotonic()
+        out, reported = self._run_mip(lp, cost, limit, start, presolve=True)
+        if out.col_value is None or not objective_mismatch(reported, out.objective):
+            return out
+        self.objective_mismatches += 1
+        note = (f"objective mismatch: HiGHS reported {reported:.10g} ({out.message}) but its "
+                f"solution costs {out.objective:.10g}")
+        log.warning("final MIP: %s; re-solving with presolve off", note)
+        remaining = max(limit - (time.monotonic() - t_begin), 1e-3)
+        retry, reported2 = self._run_mip(lp, cost, remaining, start, presolve=False)
+        if retry.col_value is not None and not objective_mismatch(reported2, retry.objective):
+            if retry.status == "optimal" or retry.objective <= out.objective:
+                return MIPOutcome(retry.status, retry.objective, retry.col_value,
+                                  f"{note}; re-solved with presolve off: {retry.message}")
+            return MIPOutcome("time_limit", out.objective, out.col_value,
+                              f"{note}; presolve off found no better solution "
+                              f"({retry.message}): not proven optimal")
+        better = retry.col_value is not None and retry.objective < out.objective
+        best = retry if better else out
+        log.warning("final MIP: objective still inconsistent with presolve off; "
+                    "returned as not proven optimal")
+        return MIPOutcome("time_limit", best.objective, best.col_value,
+                          f"{note}; still inconsistent with presolve off ({retry.message}): "
+                          "not proven optimal")
+
+    def _run_mip(self, lp: object, cost: np.ndarray, time_limit_s: float,
+                 start: Sequence[float] | None, *, presolve: bool) -> tuple[MIPOutcome, float]:
+        """One MIP run on a fresh copy of ``lp``: the outcome, with the objective recomputed
+        from the solution, and the objective HiGHS reported."""
         hs = self._hs
         m = _new_highs()
-        m.passModel(self._h.getLp())  # type: ignore[attr-defined]
+        m.passModel(lp)  # type: ignore[attr-defined]
         n = self.n_cols
         m.changeColsIntegrality(  # type: ignore[attr-defined]
             n, np.arange(n, dtype=np.int32),
             np.full(n, int(hs.HighsVarType.kInteger), dtype=np.uint8))
         for name, value in (("time_limit", max(float(time_limit_s), 1e-3)),
-                            ("mip_rel_gap", self.mip_rel_gap), ("mip_abs_gap", self.mip_abs_gap)):
+                            ("mip_rel_gap", self.mip_rel_gap), ("mip_abs_gap", self.mip_abs_gap),
+                            ("presolve", "on" if presolve else "off")):
             m.setOptionValue(name, value)  # type: ignore[attr-defined]
         if start is not None:
             m.setSolution(n, np.arange(n, dtype=np.int32), np.asarray(start, dtype=np.float64))  # type: ignore[attr-defined]
@@ -171,9 +225,12 @@ class HighsSolver:
                                     hs.HighsModelStatus.kInterrupt):
             kind = "time_limit"
         else:
-            return MIPOutcome("failed", math.nan, None, text)
-        return MIPOutcome(kind, float(info.objective_function_value),
-                          list(m.getSolution().col_value), text)  # type: ignore[attr-defined]
+            return MIPOutcome("failed", math.nan, None, text), math.nan
+        values = np.asarray(m.getSolution().col_value, dtype=np.float64)  # type: ignore[attr-defined]
+        if values.shape != cost.shape:
+            return MIPOutcome("failed", math.nan, None, f"{text}; wrong solution shape"), math.nan
+        return (MIPOutcome(kind, float(cost @ values), values.tolist(), text),
+                float(info.objective_function_value))
 
 
 @dataclass(frozen=True)
@@ -267,7 +324,16 @@ class MasterProblem:
                 if c.vid in chosen:
                     raise SolverError(f"MIP chose two routes for vehicle {c.vid}")
                 chosen[c.vid] = c
-        return out.status, self.selection(chosen)
+        sel = self.selection(chosen)
+        status = out.status
+        # whatever the backend: the objective it reports must be the chosen columns'
+        if objective_mismatch(out.objective, sel.objective):
+            log.warning("final MIP: the solver reports objective %.10g but the chosen routes "
+                        "and penalties cost %.10g; not proven optimal (%s)",
+                        out.objective, sel.objective, out.message)
+            if status == "optimal":
+                status = "time_limit"
+        return status, sel
 
     def selection(self, chosen: dict[int, Column]) -> Selection:
         """Check that ``chosen`` is an integer solution and price it."""

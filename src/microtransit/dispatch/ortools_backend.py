@@ -21,7 +21,13 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from microtransit.dispatch.master import HighsSolver, LPOutcome, LPSolver, MIPOutcome
+from microtransit.dispatch.master import (
+    HighsSolver,
+    LPOutcome,
+    LPSolver,
+    MIPOutcome,
+    objective_mismatch,
+)
 from microtransit.errors import InputError, SolverError
 
 log = logging.getLogger("microtransit")
@@ -147,14 +153,22 @@ class OrToolsSolver:
         prm.SetDoubleParam(prm.RELATIVE_MIP_GAP, self.mip_rel_gap)
         status = m.Solve(prm)
         text = _status_text(pw, status)
-        if status == pw.Solver.OPTIMAL:
-            return MIPOutcome("optimal", float(objective.Value()),
-                              [float(x.solution_value()) for x in xs], text)
-        if status == pw.Solver.FEASIBLE and (start_obj is None
-                                             or objective.Value() <= start_obj + 1e-9):
-            return MIPOutcome("time_limit", float(objective.Value()),
-                              [float(x.solution_value()) for x in xs], text)
-        if start_obj is not None and status in (pw.Solver.FEASIBLE, pw.Solver.NOT_SOLVED):
+        if status in (pw.Solver.OPTIMAL, pw.Solver.FEASIBLE):
+            values = [float(x.solution_value()) for x in xs]
+            # never trust the reported objective alone: recompute it from the solution
+            obj = math.fsum(c * x for c, x in zip(self._cost, values, strict=True))
+            reported = float(objective.Value())
+            mismatch = objective_mismatch(reported, obj)
+            if status == pw.Solver.OPTIMAL and not mismatch:
+                return MIPOutcome("optimal", obj, values, text)
+            if mismatch:
+                text = (f"objective mismatch: {self.mip_solver} reported {reported:.10g} "
+                        f"({text}) but its solution costs {obj:.10g}: not proven optimal")
+                log.warning("final MIP: %s", text)
+            if start_obj is None or obj <= start_obj + 1e-9:
+                return MIPOutcome("time_limit", obj, values, text)
+        if start_obj is not None and status in (pw.Solver.OPTIMAL, pw.Solver.FEASIBLE,
+                                                pw.Solver.NOT_SOLVED):
             # no (better) incumbent by the time limit: the start is one
             assert start is not None
             return MIPOutcome("time_limit", start_obj, [float(s) for s in start],
