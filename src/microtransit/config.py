@@ -7,6 +7,7 @@ DESIGN.md section 1; each field's comment says where a value comes from.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +41,26 @@ class DispatchParams:
     pricing_candidates: int = 12  # requests tried per vehicle, ranked by dual and proximity
     columns_per_vehicle: int = 5  # negative columns added per vehicle per pricing round
     solver: str = "highs"  # LP/MIP backend: "highs" or "ortools" (extra: microtransit[ortools])
+    # ----- beyond the paper (DESIGN 1.12, docs/dispatch.md "Objectives and presets") -----
+    preset: str = "paper"  # the named bundle these values started from: "paper" | "service"
+    # route cost c_r = wait_weight * waiting + ride_weight * in-vehicle time of every
+    # request + drive_weight * vehicle driving time (all in seconds; the paper: 1, 0, 0)
+    wait_weight: float = 1.0
+    ride_weight: float = 0.0
+    drive_weight: float = 0.0
+    # unserved penalty g_n: "paper" = delta * 2^(age / 10 l); "service" = what serving n
+    # next epoch costs at least, plus unserved_s seconds of waiting (never cheaper to defer)
+    penalty_rule: Literal["paper", "service"] = "paper"
+    unserved_s: float = 3600.0
+    # when a plan takes effect: "epoch" = at the next epoch start (the paper's l), "none" =
+    # at the decision time, the epoch start
+    latency: Literal["epoch", "none"] = "epoch"
+    # may a request assigned but not yet picked up move to another vehicle?
+    # "never" (the paper), "sav" (only at SFL III/IV), "always"
+    reassign: Literal["never", "sav", "always"] = "never"
+    # where the fleet starts: round-robin over the idle stops (the paper) or spread evenly
+    # over all stops
+    fleet_start: Literal["idle-stops", "spread"] = "idle-stops"
 
     def __post_init__(self) -> None:
         _positive(self, "epoch_s", "delta_s", "penalty_cap", "ride_factor", "time_limit_s")
@@ -47,6 +68,60 @@ class DispatchParams:
             raise ValueError("capacity must be at least 1")
         if self.dwell_s < 0 or self.ride_slack_s < 0:
             raise ValueError("dwell_s and ride_slack_s must be non-negative")
+        _choice(self, "preset", tuple(PRESETS))
+        _choice(self, "penalty_rule", ("paper", "service"))
+        _choice(self, "latency", ("epoch", "none"))
+        _choice(self, "reassign", ("never", "sav", "always"))
+        _choice(self, "fleet_start", ("idle-stops", "spread"))
+        for name in ("wait_weight", "ride_weight", "drive_weight", "unserved_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                    math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, not {value!r}")
+        if self.wait_weight + self.ride_weight + self.drive_weight <= 0:
+            raise ValueError("at least one of wait_weight, ride_weight, drive_weight must be > 0")
+
+    @classmethod
+    def from_preset(cls, name: str, **overrides: Any) -> DispatchParams:
+        """The preset's values (``"paper"`` or ``"service"``), then ``overrides``."""
+        if name not in PRESETS:
+            raise ValueError(f"preset must be one of {', '.join(PRESETS)}, not {name!r}")
+        return cls(**{**PRESETS[name], "preset": name, **overrides})
+
+    def with_preset(self, name: str) -> DispatchParams:
+        """These parameters with the preset's values (its other fields kept)."""
+        if name not in PRESETS:
+            raise ValueError(f"preset must be one of {', '.join(PRESETS)}, not {name!r}")
+        return dataclasses.replace(self, **PRESETS[name], preset=name)
+
+    def reassigns(self, sfl: str) -> bool:
+        """Whether requests assigned but not picked up may move, at this SFL."""
+        return self.reassign == "always" or (self.reassign == "sav" and sfl in ("III", "IV"))
+
+
+#: Named bundles of dispatch settings. ``paper`` is the paper's RTDARS (the case study
+#: and ``sweep paper`` use it); ``service`` bundles the options that serve riders best on
+#: the nyc-midtown mornings (measured in docs/dispatch.md).
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {
+        "wait_weight": 1.0,
+        "ride_weight": 0.0,
+        "drive_weight": 0.0,
+        "penalty_rule": "paper",
+        "latency": "epoch",
+        "reassign": "never",
+        "fleet_start": "idle-stops",
+    },
+    "service": {
+        "wait_weight": 1.0,
+        "ride_weight": 1.0,
+        "drive_weight": 1.0,
+        "penalty_rule": "service",
+        "latency": "none",
+        "reassign": "sav",
+        "fleet_start": "spread",
+    },
+}
 
 
 @dataclass(frozen=True)
@@ -56,11 +131,19 @@ class RebalanceParams:
     enabled: bool = True
     window_s: float = HOUR  # L
     mode: Literal["paper", "parked-aware"] = "paper"
+    # where an idle vehicle may wait: only at idle stops (the paper), or "anywhere" (it
+    # stays where it became idle: no repositioning at all, as FleetPy's runs without a
+    # repositioning module; only with enabled = false)
+    park: Literal["idle-stops", "anywhere"] = "idle-stops"
 
     def __post_init__(self) -> None:
         _positive(self, "window_s")
         if self.mode not in ("paper", "parked-aware"):
             raise ValueError(f"rebalance mode must be 'paper' or 'parked-aware', not {self.mode!r}")
+        _choice(self, "park", ("idle-stops", "anywhere"))
+        if self.park == "anywhere" and self.enabled:
+            raise ValueError("park = 'anywhere' needs enabled = false: rebalancing moves idle "
+                             "vehicles to idle stops")
 
 
 @dataclass(frozen=True)
@@ -160,6 +243,8 @@ def _from_dict(cls: type[T], data: dict[str, Any], *, file: str | Path | None) -
         nested = sub is not None and isinstance(value, dict)
         kwargs[key] = _from_dict(sub, value, file=file) if nested else value  # type: ignore[arg-type]
     try:
+        if cls is DispatchParams and "preset" in kwargs:  # the preset, then the other keys
+            return DispatchParams.from_preset(kwargs.pop("preset"), **kwargs)  # type: ignore[return-value]
         return cls(**kwargs)
     except (TypeError, ValueError) as exc:
         raise InputError(str(exc), file=file) from None
@@ -174,6 +259,12 @@ _NESTED: dict[str, type] = {
 
 def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
     return {k: _drop_none(v) if isinstance(v, dict) else v for k, v in d.items() if v is not None}
+
+
+def _choice(obj: object, name: str, allowed: tuple[str, ...]) -> None:
+    value = getattr(obj, name)
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {value!r}")
 
 
 def _positive(obj: object, *names: str) -> None:

@@ -58,7 +58,8 @@ def optimum(vehicles: Sequence[VehicleState], pending: Sequence[int], req: Reque
             ) -> float:
     """The optimal objective of Model 1 over all feasible routes (two vehicles)."""
     assert len(vehicles) == 2
-    g = {n: penalty(t_epoch, float(req.t_request[n]), params)[0] for n in pending}
+    g = {n: penalty(t_epoch, float(req.t_request[n]), params,
+                    direct_s=float(req.direct_s[n]))[0] for n in pending}
     if routes is None:
         routes = [all_routes(v, pending, req, times, params) for v in vehicles]
     best_by_sub = []

@@ -73,7 +73,8 @@ def plan_objective(res: DispatchResult, vehicles, pending, req, params, t_epoch)
         total += ev.cost
     for n in pending:
         if n not in res.assigned:
-            total += penalty(t_epoch, float(req.t_request[n]), params)[0]
+            total += penalty(t_epoch, float(req.t_request[n]), params,
+                             direct_s=float(req.direct_s[n]))[0]
     return total
 
 

@@ -11,13 +11,19 @@ from hypothesis import strategies as st
 from microtransit.config import DispatchParams
 from microtransit.dispatch import ColumnGenerationDispatcher, PricingOptions
 from microtransit.dispatch.master import penalty
-from microtransit.dispatch.pricing import candidates, pools, price_vehicle, reach_bound
+from microtransit.dispatch.pricing import (
+    candidates,
+    cost_bound,
+    pools,
+    price_vehicle,
+    reach_bound,
+)
 from microtransit.dispatch.routes import RouteContext, encode_all
 from microtransit.dispatch.types import VehicleState, Visit
 
 from .bruteforce import all_routes
 from .helpers import check_insertions_against_reference, grid_times, make_requests
-from .test_routes import route_cases
+from .test_routes import WEIGHTS, route_cases, weighted
 
 T3 = grid_times(3, 3)
 
@@ -32,15 +38,15 @@ def _matrix(seed: int) -> np.ndarray:
 
 @settings(max_examples=150, deadline=None)
 @given(route_cases(), st.integers(0, 8), st.integers(0, 8), st.integers(1, 3),
-       st.integers(0, 50), st.booleans())
-def test_insertions_exact_on_any_matrix(case, a, b, pax, seed, mid_leg):
+       st.integers(0, 50), st.booleans(), st.sampled_from(WEIGHTS))
+def test_insertions_exact_on_any_matrix(case, a, b, pax, seed, mid_leg, w):
     """Without the triangle inequality (delta < 0) and with waits for request times, the
     shifted-suffix shortcut still returns exactly the feasible positions and their costs."""
     trips, onboard, visits, cap, slack, origin = case
     if a == b:
         b = (a + 1) % 9
     times = _matrix(seed)
-    params = DispatchParams(capacity=cap, ride_slack_s=slack)
+    params = weighted(w, capacity=cap, ride_slack_s=slack)
     new = len(trips)
     req = make_requests(times, [*trips, (a, b, pax, 0.0)], params)
     plan = tuple(Visit(n, False) for n, _ in onboard)
@@ -50,16 +56,22 @@ def test_insertions_exact_on_any_matrix(case, a, b, pax, seed, mid_leg):
     check_insertions_against_reference(v, visits, new, req, times, params)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(route_cases(), st.integers(0, 8), st.integers(0, 8), st.integers(1, 3),
-       st.sampled_from([0.0, 80.0, 300.0]), st.integers(0, 8))
-def test_reach_bound_bounds_every_insertion(case, a, b, pax, t_req, origin):
+       st.sampled_from([0.0, 80.0, 300.0]), st.integers(0, 8), st.sampled_from(WEIGHTS))
+def test_cost_bound_bounds_every_insertion(case, a, b, pax, t_req, origin, w):
     """Whatever the route and the position, picking up ``n`` adds at least
-    ``reach_bound(v, n)`` to the route cost (triangle inequality on the grid)."""
+    ``cost_bound(v, n)`` to the route cost (triangle inequality on the grid); under the
+    paper's cost that is ``reach_bound(v, n)``. With in-vehicle weight the bound needs what
+    the simulator guarantees: no pickup waits for its request time (every request the
+    dispatcher sees has arrived)."""
     trips, onboard, visits, cap, slack, _ = case
     if a == b:
         b = (a + 1) % 9
-    params = DispatchParams(capacity=cap, ride_slack_s=slack)
+    if w[1] > 0:
+        trips = [(p, d, k, min(t, 100.0)) for p, d, k, t in trips]
+        t_req = min(t_req, 100.0)
+    params = weighted(w, capacity=cap, ride_slack_s=slack)
     new = len(trips)
     req = make_requests(T3, [*trips, (a, b, pax, t_req)], params)
     plan = tuple(Visit(n, False) for n, _ in onboard)
@@ -69,7 +81,9 @@ def test_reach_bound_bounds_every_insertion(case, a, b, pax, t_req, origin):
     base = vc.run(codes)
     if base is None:
         return
-    lb = reach_bound(vc, new)
+    lb = cost_bound(vc, new)
+    if w == (1.0, 0.0, 0.0):
+        assert lb == reach_bound(vc, new)
     for c, _i, _j in vc.insertions(codes, new):
         assert c - base >= lb - 1e-9
 

@@ -121,6 +121,13 @@ def test_precedence_and_mandatory_visits(times3, params):
 
 TIMES = grid_times(3, 3)
 
+#: route-cost weights (waiting, in-vehicle, driving): the paper's, and others
+WEIGHTS = [(1.0, 0.0, 0.0), (1.0, 1.0, 1.0), (0.5, 2.0, 0.3), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)]
+
+
+def weighted(w: tuple[float, float, float], **kw) -> DispatchParams:
+    return DispatchParams(wait_weight=w[0], ride_weight=w[1], drive_weight=w[2], **kw)
+
 
 @st.composite
 def route_cases(draw):
@@ -143,10 +150,10 @@ def route_cases(draw):
 
 
 @settings(max_examples=200, deadline=None)
-@given(route_cases())
-def test_fast_evaluator_matches_reference(case):
+@given(route_cases(), st.sampled_from(WEIGHTS))
+def test_fast_evaluator_matches_reference(case, w):
     trips, onboard, visits, cap, slack, origin = case
-    params = DispatchParams(capacity=cap, ride_slack_s=slack)
+    params = weighted(w, capacity=cap, ride_slack_s=slack)
     req = make_requests(TIMES, trips, params)
     plan = tuple(Visit(n, False) for n, _ in onboard)
     v = VehicleState(0, origin, 100.0, onboard=onboard, plan=plan)
@@ -168,13 +175,14 @@ def test_fast_evaluator_matches_reference(case):
                 assert t - picked[vis.request] <= req.max_ride_s[vis.request] + 1e-6
 
 
-@settings(max_examples=100, deadline=None)
-@given(route_cases(), st.integers(0, 8), st.integers(0, 8), st.integers(1, 3))
-def test_insertions_are_exactly_the_feasible_positions(case, a, b, pax):
+@settings(max_examples=150, deadline=None)
+@given(route_cases(), st.integers(0, 8), st.integers(0, 8), st.integers(1, 3),
+       st.sampled_from(WEIGHTS))
+def test_insertions_are_exactly_the_feasible_positions(case, a, b, pax, w):
     trips, onboard, visits, cap, slack, origin = case
     if a == b:
         b = (a + 1) % 9
-    params = DispatchParams(capacity=cap, ride_slack_s=slack)
+    params = weighted(w, capacity=cap, ride_slack_s=slack)
     new = len(trips)
     req = make_requests(TIMES, [*trips, (a, b, pax, 0.0)], params)
     plan = tuple(Visit(n, False) for n, _ in onboard)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +11,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from microtransit.config import RebalanceParams, Scenario
+from microtransit.config import DispatchParams, RebalanceParams, Scenario
 from microtransit.errors import InputError
 
 
@@ -43,6 +44,25 @@ def print_summary(console: Console, summary: dict[str, Any]) -> None:
     console.print(table)
 
 
+def _dispatch_params(base: DispatchParams, preset: str | None, **options: Any) -> DispatchParams:
+    """The scenario's dispatch parameters: a preset on top of ``base``, then the options."""
+    flags = {"wait_weight": "--wait-weight", "ride_weight": "--ride-weight",
+             "drive_weight": "--drive-weight", "latency": "--latency",
+             "reassign": "--reassign", "fleet_start": "--start"}
+    try:
+        params = base if preset is None else base.with_preset(preset)
+    except ValueError as exc:
+        raise InputError(str(exc), field="--preset") from None
+    for key, value in options.items():
+        if value is None:
+            continue
+        try:
+            params = dataclasses.replace(params, **{key: value})
+        except ValueError as exc:
+            raise InputError(str(exc), field=flags[key]) from None
+    return params
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def run(
@@ -57,7 +77,25 @@ def register(app: typer.Typer) -> None:
             None, help="Seed of the scenario's random generator [default: 0]."),
         dispatcher: str | None = typer.Option(
             None, help="cg (RTDARS column generation, default) | insertion"),
-        rebalance: str | None = typer.Option(None, help="paper (default) | parked-aware | off"),
+        rebalance: str | None = typer.Option(
+            None, help="paper (default) | parked-aware | off (idle vehicles go to their "
+            "nearest idle stop) | stay (no repositioning: idle vehicles wait where they are)"),
+        preset: str | None = typer.Option(
+            None, help="Dispatch preset: paper (default, the paper's RTDARS) | service "
+            "(see docs/dispatch.md)."),
+        wait_weight: float | None = typer.Option(
+            None, help="Route cost weight of riders' waiting time [paper: 1]."),
+        ride_weight: float | None = typer.Option(
+            None, help="Route cost weight of riders' in-vehicle time [paper: 0]."),
+        drive_weight: float | None = typer.Option(
+            None, help="Route cost weight of vehicle driving time [paper: 0]."),
+        latency: str | None = typer.Option(
+            None, help="epoch (paper: plans apply at the next epoch start) | none"),
+        reassign: str | None = typer.Option(
+            None, help="never (paper) | sav (SFL III/IV) | always: may assigned requests "
+            "move to another vehicle before pickup?"),
+        fleet_start: str | None = typer.Option(
+            None, "--start", help="idle-stops (paper) | spread: where the fleet starts the day"),
         day: str | None = typer.Option(None, help="A day of the zone's history (YYYY-MM-DD)."),
         requests: Path | None = typer.Option(None, help="A request file (CSV or Parquet)."),
         config: Path | None = typer.Option(None, help="A scenario TOML, e.g. a run's config.toml; "
@@ -82,11 +120,16 @@ def register(app: typer.Typer) -> None:
         if requests is not None:
             changes["requests_file"] = str(requests)
         if rebalance is not None:
-            if rebalance not in ("paper", "parked-aware", "off"):
-                raise InputError("must be paper, parked-aware or off", field="--rebalance")
+            if rebalance not in ("paper", "parked-aware", "off", "stay"):
+                raise InputError("must be paper, parked-aware, off or stay", field="--rebalance")
+            on = rebalance in ("paper", "parked-aware")
             changes["rebalance"] = RebalanceParams(
-                enabled=rebalance != "off", window_s=base.rebalance.window_s,
-                mode=base.rebalance.mode if rebalance == "off" else rebalance)  # type: ignore[arg-type]
+                enabled=on, window_s=base.rebalance.window_s,
+                mode=rebalance if on else base.rebalance.mode,  # type: ignore[arg-type]
+                park="anywhere" if rebalance == "stay" else "idle-stops")
+        changes["dispatch"] = _dispatch_params(
+            base.dispatch, preset, wait_weight=wait_weight, ride_weight=ride_weight,
+            drive_weight=drive_weight, latency=latency, reassign=reassign, fleet_start=fleet_start)
         if changes.get("zone") == "nyc-midtown" and not config:
             changes["service_end_s"] = 9 * 3600.0  # the taxi mornings are 06:00-09:00
         try:

@@ -31,8 +31,10 @@ from microtransit.dispatch.master import (
 from microtransit.dispatch.pricing import PricingMemo, PricingOptions, pools, price_vehicle
 from microtransit.dispatch.routes import (
     Codes,
+    VehicleContext,
     decode_all,
     evaluate_route,
+    pending_in,
 )
 from microtransit.dispatch.types import (
     DispatchResult,
@@ -62,6 +64,29 @@ def _state_key(v: VehicleState) -> tuple[object, ...]:
                                                             dtype=np.float64).tobytes()
     return (v.origin_stop, v.t_ready, v.onboard, v.plan, otimes,
             tuple(sorted(v.ride_allow.items())))
+
+
+def movable_requests(vehicles: Sequence[VehicleState]) -> list[int]:
+    """The requests that may change vehicle this epoch, sorted (re-assignment)."""
+    return sorted({int(n) for v in vehicles for n in v.movable})
+
+
+def without_movable(vc: VehicleContext, movable: Sequence[int]) -> list[tuple[float, Codes]]:
+    """The current plan without each of its movable requests, and without all of them:
+    base routes from which another vehicle can take a request over (feasible ones only;
+    removing a request delays no one, so they usually are)."""
+    out: list[tuple[float, Codes]] = []
+    if not movable:
+        return out
+    drops = [{2 * n, 2 * n + 1} for n in movable]
+    if len(drops) > 1:
+        drops.append(set().union(*drops))
+    for gone in drops:
+        codes = tuple(c for c in vc.keep if c not in gone)
+        cost = vc.run(codes)
+        if cost is not None:
+            out.append((cost, codes))
+    return out
 
 
 class ColumnGenerationDispatcher:
@@ -113,7 +138,7 @@ class ColumnGenerationDispatcher:
         progress = _Progress()
         try:
             pend = clean_pending(pending, vehicles)
-            if not pend:
+            if not pend and not any(v.movable for v in vehicles):
                 return keep_plans(vehicles, DispatchStats(status="empty",
                                                           solve_s=self.clock() - t0))
             result = self._solve(t_epoch, list(vehicles), pend, requests, times, t0, progress)
@@ -132,12 +157,19 @@ class ColumnGenerationDispatcher:
         ctx = context(self._cache, requests, times, P, vehicles)
         pens = []
         for n in pend:
-            g, capped = penalty(t_epoch, float(requests.t_request[n]), P)
+            g, capped = penalty(t_epoch, float(requests.t_request[n]), P,
+                                direct_s=float(requests.direct_s[n]))
             pens.append(g)
             stats.penalty_capped += capped
-        master = MasterProblem(pend, [v.vid for v in vehicles], pens, self.solver_factory())
+        movable = movable_requests(vehicles)
+        master = MasterProblem(pend, [v.vid for v in vehicles], pens, self.solver_factory(),
+                               movable)
         progress.master = master
         vcs = [ctx.vehicle(v) for v in vehicles]
+        rows = frozenset(pend) | frozenset(movable)
+
+        def column(vid: int, codes: Codes, cost: float) -> Column:
+            return Column(vid, codes, cost, pending_in(codes, rows))
 
         # initial columns: keep the plan, and the cheapest orderings of the mandatory visits
         bases: dict[int, list[tuple[float, Codes]]] = {}
@@ -151,7 +183,7 @@ class ColumnGenerationDispatcher:
                 ev = evaluate_route(v, v.plan, requests, times, P)
                 log.warning("vehicle %d: current plan infeasible (%s)", v.vid, ev.reason)
                 keep_cost = ev.cost
-            progress.keep[v.vid] = Column(v.vid, vc.keep, keep_cost, ())
+            progress.keep[v.vid] = column(v.vid, vc.keep, keep_cost)
             okey = _state_key(v)
             orders_hit = self._orders.get(okey)
             if orders_hit is None:
@@ -165,19 +197,21 @@ class ColumnGenerationDispatcher:
             orders_next[okey] = orders
             vb = [(keep_cost, vc.keep)]
             vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
+            vb += without_movable(vc, v.movable)
             bases[v.vid] = vb
-            master.add([Column(v.vid, codes, cost, ()) for cost, codes in vb])
+            master.add([column(v.vid, codes, cost) for cost, codes in vb])
         self._orders = orders_next  # only states seen this epoch can come back
         best = master.selection(progress.keep)
         progress.best = best
         # the greedy insertion solution: good first columns, and an integer solution the
         # final answer is never worse than
-        ins_plans, ins_costs, ins_assigned = greedy_insertion(vcs, pend)
+        ins_plans, ins_costs, _ins_assigned = greedy_insertion(
+            vcs, pend, dict(zip(pend, pens, strict=True)) if P.penalty_rule == "service"
+            else None, movable=bool(movable))
         ins_sel = dict(progress.keep)
         for k, (v, codes, cost) in enumerate(zip(vehicles, ins_plans, ins_costs, strict=True)):
             if cost is not None and codes != vcs[k].keep:
-                col = Column(v.vid, codes, cost,
-                             tuple(sorted(n for n, kk in ins_assigned.items() if kk == k)))
+                col = column(v.vid, codes, cost)
                 master.add([col])
                 ins_sel[v.vid] = col
         insertion_best = master.selection(ins_sel)
@@ -191,7 +225,7 @@ class ColumnGenerationDispatcher:
         for c in master.columns:
             known[c.vid].add(c.codes)
         memo: PricingMemo = {}
-        pool = pools(vcs, pend, opts.vehicles_per_request)
+        pool = pools(vcs, [*pend, *movable], opts.vehicles_per_request)
         pi: dict[int, float] = {}
         mu: dict[int, float] = {}
         while True:
@@ -207,7 +241,7 @@ class ColumnGenerationDispatcher:
                     used[c.vid].append((c.cost, c.codes))
             for v, vc, vpool in zip(vehicles, vcs, pool, strict=True):
                 vbases = bases[v.vid] + sorted(used[v.vid])
-                new += price_vehicle(vc, vbases, pend, pi, mu[v.vid], P, opts,
+                new += price_vehicle(vc, vbases, sorted(rows), pi, mu[v.vid], P, opts,
                                      known[v.vid], memo, vpool)
                 if self.clock() >= cg_deadline:
                     break

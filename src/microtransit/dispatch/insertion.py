@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from microtransit.config import DispatchParams
 from microtransit.dispatch._common import ListsCache, clean_pending, context, keep_plans
 from microtransit.dispatch.master import penalty
-from microtransit.dispatch.pricing import reach_bound
+from microtransit.dispatch.pricing import cost_bound
 from microtransit.dispatch.routes import Codes, VehicleContext, decode_all
 from microtransit.dispatch.types import (
     DispatchResult,
@@ -53,7 +53,7 @@ class InsertionDispatcher:
         t0 = self.clock()
         try:
             pend = clean_pending(pending, vehicles)
-            if not pend:
+            if not pend and not any(v.movable for v in vehicles):
                 result = keep_plans(vehicles, DispatchStats(status="empty"))
             else:
                 result = self._insert(t_epoch, vehicles, pend, requests, times)
@@ -69,12 +69,16 @@ class InsertionDispatcher:
         P = self.params
         ctx = context(self._cache, requests, times, P, vehicles)
         vcs = [ctx.vehicle(v) for v in vehicles]
-        plans, costs, assigned = greedy_insertion(vcs, pend)
+        pens = {n: penalty(t_epoch, ctx.treq[n], P, direct_s=float(requests.direct_s[n]))
+                for n in pend}
+        plans, costs, assigned = greedy_insertion(
+            vcs, pend, {n: g for n, (g, _) in pens.items()} if P.penalty_rule == "service"
+            else None, movable=any(v.movable for v in vehicles))
         stats = DispatchStats(status="optimal")
         unserved = 0.0
         for n in pend:
             if n not in assigned:
-                g, capped = penalty(t_epoch, ctx.treq[n], P)
+                g, capped = pens[n]
                 unserved += g
                 stats.penalty_capped += capped
         stats.objective = sum(c for c in costs if c is not None) + unserved
@@ -84,11 +88,17 @@ class InsertionDispatcher:
 
 
 def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
+                     penalties: Mapping[int, float] | None = None, *, movable: bool = False,
                      ) -> tuple[list[Codes], list[float | None], dict[int, int]]:
     """Insert each pending request (by request time, then index) where it adds least cost.
 
+    With ``penalties`` (the service rule's ``g_n``), a request whose cheapest insertion
+    adds at least its penalty stays pending, as the master would leave it; without, every
+    request with a feasible insertion is inserted (the paper's baseline).
+    With ``movable``, a relocate pass follows (:func:`reassign_pass`).
     Returns the routes, their costs (None for a vehicle whose current plan is infeasible:
-    nothing is inserted into it) and ``request -> vehicle position in vcs``.
+    nothing is inserted into it) and ``request -> vehicle position in vcs`` (the pending
+    requests inserted, and the movable ones moved).
     """
     plans: list[Codes] = [vc.keep for vc in vcs]
     costs: list[float | None] = [vc.run(vc.keep) for vc in vcs]
@@ -100,28 +110,71 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
         return plans, costs, assigned
     treq = vcs[0].ctx.treq
     for n in sorted(pend, key=lambda m: (treq[m], m)):
-        best: tuple[float, int, int, int] | None = None
-        # a vehicle adds at least reach_bound to its cost (triangle inequality): the
-        # vehicles are tried nearest first, and those that cannot beat (or tie) the best
+        # a vehicle adds at least cost_bound to its cost (triangle inequality): the
+        # vehicles are tried by that bound, and those that cannot beat (or tie) the best
         # insertion so far are skipped. The winner is the same as trying them all.
-        for lb, k in sorted((reach_bound(vc, n), k) for k, vc in enumerate(vcs)):
-            if best is not None and lb > best[0] + 1e-6:
-                break
-            vc = vcs[k]
-            base = costs[k]
-            if base is None:
-                continue
-            ins = vc.insertions(plans[k], n)
-            if ins:
-                c, i, j = ins[0]
-                cand = (c - base, k, i, j)
-                if best is None or cand < best:
-                    best = cand
-        if best is None:
+        best = best_insertion(vcs, plans, costs, n)
+        if best is None or (penalties is not None and best[0] >= penalties[n]):
             continue
         _, k, i, j = best
         codes = plans[k]
         plans[k] = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
         costs[k] = vcs[k].run(plans[k])
         assigned[n] = k
+    if movable:
+        assigned.update(reassign_pass(vcs, plans, costs))
     return plans, costs, assigned
+
+
+def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
+                   costs: Sequence[float | None], n: int, skip: int = -1,
+                   ) -> tuple[float, int, int, int] | None:
+    """The cheapest insertion of ``n`` over the vehicles (not ``skip``):
+    ``(added cost, vehicle position, i, j)``, ties to the lower position."""
+    best: tuple[float, int, int, int] | None = None
+    for lb, k in sorted((cost_bound(vc, n), k) for k, vc in enumerate(vcs)):
+        if best is not None and lb > best[0] + 1e-6:
+            break
+        base = costs[k]
+        if k == skip or base is None:
+            continue
+        ins = vcs[k].insertions(plans[k], n)
+        if ins:
+            c, i, j = ins[0]
+            cand = (c - base, k, i, j)
+            if best is None or cand < best:
+                best = cand
+    return best
+
+
+def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
+                  costs: list[float | None]) -> dict[int, int]:
+    """Move each movable request (by request time) to another vehicle when taking it out
+    of its route and inserting it at its cheapest place elsewhere lowers the total cost.
+
+    Changes ``plans`` and ``costs`` in place; returns ``request -> new vehicle position``.
+    """
+    moved: dict[int, int] = {}
+    owner = {n: k for k, vc in enumerate(vcs) for n in vc.movable}
+    treq = vcs[0].ctx.treq if vcs else []
+    for n in sorted(owner, key=lambda m: (treq[m], m)):
+        k = owner[n]
+        cost_k = costs[k]
+        if cost_k is None or 2 * n not in plans[k]:
+            continue
+        rest = tuple(c for c in plans[k] if c >> 1 != n)
+        cost_rest = vcs[k].run(rest)
+        if cost_rest is None:
+            continue
+        saving = cost_k - cost_rest
+        best = best_insertion(vcs, plans, costs, n, skip=k)
+        if best is None or best[0] >= saving - 1e-6:
+            continue
+        _, k2, i, j = best
+        codes = plans[k2]
+        plans[k2] = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
+        costs[k2] = vcs[k2].run(plans[k2])
+        plans[k], costs[k] = rest, cost_rest
+        owner[n] = k2
+        moved[n] = k2
+    return moved

@@ -27,11 +27,27 @@ from microtransit.errors import SolverError
 log = logging.getLogger("microtransit")
 
 
-def penalty(t_epoch: float, t_request: float, params: DispatchParams) -> tuple[float, bool]:
-    """``g_n = min(penalty_cap, delta * 2^((t_epoch - e_n) / (10 l)))`` and whether capped.
+def penalty(t_epoch: float, t_request: float, params: DispatchParams, *,
+            direct_s: float | None = None) -> tuple[float, bool]:
+    """The cost ``g_n`` of leaving a request unserved this epoch, and whether it is capped.
 
-    Computed in log space so that very old requests cannot overflow.
+    ``penalty_rule = "paper"``: ``g_n = min(penalty_cap, delta * 2^((t_epoch - e_n) /
+    (10 l)))``, computed in log space so that very old requests cannot overflow.
+
+    ``penalty_rule = "service"``: ``g_n = wait_weight * (t_epoch + l - e_n) + ride_weight
+    * (direct_s + dwell_s) + unserved_s``. Served next epoch, the request is picked up at
+    ``t_epoch + l`` at the earliest and rides at least its direct time plus a dwell, so
+    the first two terms are a lower bound on what serving it next epoch costs: deferring
+    is never cheaper than the cheapest way of serving it next epoch, and the fixed
+    ``unserved_s`` makes the master serve every request whose insertion costs less.
+    ``direct_s`` (the direct ride time) is required by this rule.
     """
+    if params.penalty_rule == "service":
+        if direct_s is None:
+            raise ValueError("the service penalty rule needs the request's direct time")
+        wait = max(0.0, t_epoch + params.epoch_s - t_request)
+        return (params.wait_weight * wait + params.ride_weight * (direct_s + params.dwell_s)
+                + params.unserved_s, False)
     exponent = (t_epoch - t_request) / (10.0 * params.epoch_s)
     if exponent >= math.log2(params.penalty_cap / params.delta_s):
         return float(params.penalty_cap), True
@@ -243,20 +259,28 @@ class Selection:
 
 
 class MasterProblem:
-    """Model 1 for one epoch: rows for ``pending`` and ``vids``, columns added over time."""
+    """Model 1 for one epoch: rows for ``pending`` and ``vids``, columns added over time.
+
+    With re-assignment, the ``movable`` requests (assigned, not yet picked up, allowed to
+    change vehicle) get a row each too, between the request and the vehicle rows, with no
+    unserved column: each must be covered by exactly one chosen route.
+    """
 
     def __init__(self, pending: Sequence[int], vids: Sequence[int], penalties: Sequence[float],
-                 solver: LPSolver) -> None:
+                 solver: LPSolver, movable: Sequence[int] = ()) -> None:
         self.pending = [int(n) for n in pending]
+        self.movable = [int(n) for n in movable]
         self.vids = [int(v) for v in vids]
         self.penalty = {n: float(g) for n, g in zip(self.pending, penalties, strict=True)}
-        self.req_row = {n: k for k, n in enumerate(self.pending)}
-        self.veh_row = {v: len(self.pending) + k for k, v in enumerate(self.vids)}
+        self.req_row = {n: k for k, n in enumerate([*self.pending, *self.movable])}
+        if len(self.req_row) != len(self.pending) + len(self.movable):
+            raise ValueError("a request is both pending and movable")
+        self.veh_row = {v: len(self.req_row) + k for k, v in enumerate(self.vids)}
         self.solver = solver
         self.columns: list[Column] = []
         self.keys: set[tuple[int, tuple[int, ...]]] = set()
         self.lp_iterations = 0
-        n_rows = len(self.pending) + len(self.vids)
+        n_rows = len(self.req_row) + len(self.vids)
         solver.add_rows([1.0] * n_rows, [1.0] * n_rows)
         P = len(self.pending)
         solver.add_columns([self.penalty[n] for n in self.pending], list(range(P)),
@@ -293,7 +317,7 @@ class MasterProblem:
         out = self.solver.solve_lp(time_limit_s)
         self.lp_iterations += out.iterations
         n_cols = self.n_x + len(self.columns)
-        n_rows = len(self.pending) + len(self.vids)
+        n_rows = len(self.req_row) + len(self.vids)
         if not out.ok:
             raise SolverError(f"LP not solved: {out.message}")
         if len(out.col_value) != n_cols or len(out.row_dual) != n_rows or not all(
@@ -346,6 +370,9 @@ class MasterProblem:
                 if n in covered:
                     raise SolverError(f"request {n} served twice")
                 covered.add(n)
+        lost = [n for n in self.movable if n not in covered]
+        if lost:
+            raise SolverError(f"assigned request {lost[0]} left without a vehicle")
         unserved = tuple(n for n in self.pending if n not in covered)
         obj = sum(chosen[v].cost for v in self.vids) + sum(self.penalty[n] for n in unserved)
         return Selection({v: chosen[v] for v in self.vids}, obj, unserved)
@@ -358,9 +385,14 @@ class MasterProblem:
         chosen = dict(base)
         taken: set[int] = set()
         scored = []
+        movable = set(self.movable)
         for v in self.vids:
+            own = {n for n in base[v].requests if n in movable}
             for c in by_vid[v]:
-                saving = sum(self.penalty[n] for n in c.requests) - (c.cost - base[v].cost)
+                if {n for n in c.requests if n in movable} != own:
+                    continue  # moving assigned requests needs two routes to change at once
+                saving = sum(self.penalty.get(n, 0.0) for n in c.requests) \
+                    - (c.cost - base[v].cost)
                 if saving > 1e-9:
                     scored.append((-saving, v, c.codes, c))
         scored.sort(key=lambda s: (s[0], s[1], s[2]))

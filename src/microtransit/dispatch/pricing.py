@@ -49,6 +49,17 @@ def reach_bound(vc: VehicleContext, n: int) -> float:
     return max(0.0, vc.t_ready + hop - vc.ctx.treq[n])
 
 
+def cost_bound(vc: VehicleContext, n: int) -> float:
+    """A lower bound on what picking up request ``n`` adds to the cost of any route of the
+    vehicle, under the route cost's weights: its wait is at least :func:`reach_bound`, its
+    ride at least the dwell plus the direct time (the triangle inequality), and removing
+    it from a route delays no one and shortens the drive (so the other terms only grow)."""
+    ctx = vc.ctx
+    p, d = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1]
+    ride = 0.0 if p == d else ctx.T[p][d] + ctx.dwell
+    return ctx.ww * reach_bound(vc, n) + ctx.wr * ride
+
+
 def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,
           ) -> list[list[int]]:
     """Per vehicle, the pending requests it may add: each request goes to the ``k``
@@ -69,17 +80,17 @@ def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Map
     """Pending requests worth inserting, best first: dual value minus the travel time from
     the nearest stop of the route (or the origin) to the pickup.
 
-    Only requests with ``pi_n > reach_bound + eps`` are kept. Any route that picks up
-    ``n`` costs at least ``reach_bound`` more than the same route without ``n`` (which is
-    feasible: removing a request delays no one, by the triangle inequality), so when
+    Only requests with ``pi_n > cost_bound + eps`` are kept. Any route that picks up
+    ``n`` costs at least :func:`cost_bound` more than the same route without ``n`` (which
+    is feasible: removing a request delays no one, by the triangle inequality), so when
     ``pi_n`` does not exceed that bound, the route without ``n`` has a reduced cost at
     least as low: dropping ``n`` loses no negative column (``pi_n <= 0`` is the special
-    case of a request the vehicle reaches at once)."""
+    case of a request the vehicle reaches at once, under the paper's cost)."""
     T, stop_of = vc.ctx.T, vc.ctx.stop_of
     stops = sorted({stop_of[c] for c in route})
     scored = []
     for n in pending:
-        if pi[n] <= eps or pi[n] - reach_bound(vc, n) <= eps:
+        if pi[n] <= eps or pi[n] - cost_bound(vc, n) <= eps:
             continue
         p = stop_of[2 * n]
         near = vc.hop(vc.origin, p)

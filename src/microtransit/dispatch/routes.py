@@ -16,7 +16,12 @@ The timing rules (the contract with the simulator, DESIGN 1.4-1.5):
   plan: on-board drop-offs, assigned pickups and drop-offs) is present, and every ride
   time (drop-off minus pickup, including on-board requests) is within its limit:
   ``ride_allow[n]`` if given, else ``max_ride_s[n]``.
-- ``c_r`` = sum over requests picked up on the route of ``pickup time - t_request``.
+- ``c_r`` = ``wait_weight`` x the sum over requests picked up on the route of
+  ``pickup time - t_request`` (the paper's cost: weights 1, 0, 0), plus ``ride_weight`` x
+  the sum over requests dropped off on the route (on-board ones included) of ``drop-off
+  time - pickup time``, plus ``drive_weight`` x the vehicle's driving time (the sum of its
+  hops, the first one from a mid-leg origin included; dwells are not driving). Riders'
+  times are counted once per request, not per passenger, as the paper counts waits.
 
 Internally a visit is an integer *code*: ``2 n`` is the pickup of request ``n``, ``2 n + 1``
 its drop-off; the hot loops work on tuples of codes and plain Python lists, because numpy
@@ -41,6 +46,10 @@ Codes = tuple[int, ...]
 # (stop, arrival = start of the current dwell, free = end of the dwell, load, cost,
 #  pickup times of the requests picked up or on board)
 State = tuple[int, float, float, int, float, dict[int, float]]
+# per suffix start of a route: no waits, drop-offs picked up before it, delay cost per
+# second, the hop into it, the base pickup times of those drop-offs (see _tail)
+TailTables = tuple[list[bool], list[list[tuple[float, int]]], list[float], list[float],
+                   list[float]]
 
 
 def encode(visit: Visit) -> int:
@@ -90,6 +99,8 @@ def evaluate_route(
     search uses :class:`RouteContext`, which follows the same rules on integer codes.
     """
     dwell = float(params.dwell_s)
+    w_wait, w_ride, w_drive = (float(params.wait_weight), float(params.ride_weight),
+                               float(params.drive_weight))
     onboard = {int(n): float(t) for n, t in vehicle.onboard}
     load = int(sum(int(requests.passengers[n]) for n in onboard))
     reasons: list[str] = []
@@ -125,9 +136,10 @@ def evaluate_route(
         n = v.request
         s = requests.stop_of(v)
         if s != stop:
-            hop = times[stop, s] if stop >= 0 else origin_row[s]  # type: ignore[index]
-            arr = free + float(hop)
+            hop = float(times[stop, s] if stop >= 0 else origin_row[s])  # type: ignore[index]
+            arr = free + hop
             stop = s
+            cost += w_drive * hop
         if v.pickup:
             tr = float(requests.t_request[n])
             arr = max(arr, tr)
@@ -137,7 +149,7 @@ def evaluate_route(
                 reasons.append(f"load {load} above capacity {params.capacity} at {v}")
             if n not in ptime:
                 ptime[n] = arr
-                cost += arr - tr
+                cost += w_wait * (arr - tr)
         else:
             load -= int(requests.passengers[n])
             if n not in ptime:
@@ -145,6 +157,7 @@ def evaluate_route(
             else:
                 limit = vehicle.ride_allow.get(n, float(requests.max_ride_s[n]))
                 ride = arr - ptime[n]
+                cost += w_ride * ride
                 if ride > limit + RIDE_TOL_S:
                     reasons.append(f"ride time {ride:.1f} s of request {n} above {limit:.1f} s")
         free = arr + dwell
@@ -185,6 +198,10 @@ class RouteContext:
                 self.limit[int(n)] = float(lim) + RIDE_TOL_S
         self.cap = int(params.capacity)
         self.dwell = float(params.dwell_s)
+        # the route cost's weights (waiting, in-vehicle, driving seconds)
+        self.ww = float(params.wait_weight)
+        self.wr = float(params.ride_weight)
+        self.wd = float(params.drive_weight)
 
     def vehicle(self, v: VehicleState) -> VehicleContext:
         return VehicleContext(self, v)
@@ -224,12 +241,13 @@ class VehicleContext:
             if 2 * n + 1 not in self.keep:
                 self.keep = (*self.keep, 2 * n + 1)
         self.mandatory = frozenset(self.keep)
+        self.movable: tuple[int, ...] = tuple(int(n) for n in v.movable)
         self.start: State = (self.origin, self.t_ready, self.t_ready, self.load0, 0.0,
                              self.onboard)
         # insertions depend on the route and the request only, not on the duals: pricing
         # rounds of one epoch reuse them
         self._insertions: dict[tuple[Codes, int], list[tuple[float, int, int]]] = {}
-        self._tails: dict[Codes, tuple[list[bool], list[list[tuple[float, int]]], list[int]]] = {}
+        self._tails: dict[Codes, TailTables] = {}
 
     def hop(self, stop: int, s: int) -> float:
         return self.ctx.T[stop][s] if stop >= 0 else self.origin_row[s]
@@ -242,13 +260,16 @@ class VehicleContext:
         ctx = self.ctx
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
         cap, dwell, orow = ctx.cap, ctx.dwell, self.origin_row
+        ww, wr, wd = ctx.ww, ctx.wr, ctx.wd
         stop, arr, free, load, cost, pt0 = state if state is not None else self.start
         pt = dict(pt0)
         for k in range(i0, len(codes)):
             c = codes[k]
             s = stop_of[c]
             if s != stop:
-                arr = free + (T[stop][s] if stop >= 0 else orow[s])
+                h = T[stop][s] if stop >= 0 else orow[s]
+                arr = free + h
+                cost += wd * h
                 stop = s
             n = c >> 1
             if c & 1:
@@ -256,6 +277,7 @@ class VehicleContext:
                 p = pt.get(n)
                 if p is None or arr - p > limit[n]:
                     return None
+                cost += wr * (arr - p)
             else:
                 tr = treq[n]
                 if tr > arr:
@@ -264,7 +286,7 @@ class VehicleContext:
                 if load > cap or n in pt:
                     return None
                 pt[n] = arr
-                cost += arr - tr
+                cost += ww * (arr - tr)
             free = arr + dwell
         return cost
 
@@ -276,7 +298,9 @@ class VehicleContext:
         stop, arr, free, load, cost, pt = state
         s = ctx.stop_of[c]
         if s != stop:
-            arr = free + (ctx.T[stop][s] if stop >= 0 else self.origin_row[s])
+            h = ctx.T[stop][s] if stop >= 0 else self.origin_row[s]
+            arr = free + h
+            cost += ctx.wd * h
             stop = s
         n = c >> 1
         if c & 1:
@@ -284,6 +308,7 @@ class VehicleContext:
             if p is None or arr - p > ctx.limit[n]:
                 return None
             load -= ctx.pax[n]
+            cost += ctx.wr * (arr - p)
         else:
             tr = ctx.treq[n]
             if tr > arr:
@@ -293,7 +318,7 @@ class VehicleContext:
                 return None
             pt = dict(pt)
             pt[n] = arr
-            cost += arr - tr
+            cost += ctx.ww * (arr - tr)
         return (stop, arr, arr + ctx.dwell, load, cost, pt)
 
     def prefix_states(self, codes: Sequence[int]) -> list[State]:
@@ -335,7 +360,7 @@ class VehicleContext:
         tail = None if (p in codes or d in codes) else self._tail(codes, states)
         ctx = self.ctx
         T, stop_of, limit, pax, treq = ctx.T, ctx.stop_of, ctx.limit, ctx.pax, ctx.treq
-        cap, dwell = ctx.cap, ctx.dwell
+        cap, dwell, ww, wr, wd = ctx.cap, ctx.dwell, ctx.ww, ctx.wr, ctx.wd
         limit_n, sd = limit[n], stop_of[d]
         base_cost = states[L][4]
         out: list[tuple[float, int, int]] = []
@@ -350,31 +375,47 @@ class VehicleContext:
             t_pick = arr
             for j in range(i, L + 1):
                 # drop-off right here, then the rest of the base route
-                a_d = arr if sd == stop else free + T[stop][sd]
+                if sd == stop:
+                    h_d, a_d = 0.0, arr
+                else:
+                    h_d = T[stop][sd]
+                    a_d = free + h_d
                 if a_d - t_pick <= limit_n:
+                    cost_d = cost + wd * h_d + wr * (a_d - t_pick)
                     if j == L:
-                        out.append((cost, i, j))
+                        out.append((cost_d, i, j))
                     elif tail is not None and tail[0][j]:
                         # no pickup of the suffix waits for its request time: the suffix
                         # runs as in the base route, shifted by delta >= 0; the loads are
                         # unchanged, so only the ride times of requests picked up before
-                        # j can break (same rules as run(), without re-walking it)
+                        # j can break (same rules as run(), without re-walking it). Its
+                        # cost is the base suffix's, with the new hop into codes[j] and
+                        # every later pickup and every drop-off of a request picked up
+                        # before j delayed by delta
                         s_j = stop_of[codes[j]]
-                        a_new = a_d if sd == s_j else a_d + dwell + T[sd][s_j]
+                        if sd == s_j:
+                            h_j, a_new = 0.0, a_d
+                        else:
+                            h_j = T[sd][s_j]
+                            a_new = a_d + dwell + h_j
                         delta = a_new - states[j + 1][1]
                         if delta >= 0.0:
+                            picked = 0.0  # their pickup times now (moved when after i)
                             for a_k, m in tail[1][j]:
-                                if a_k + delta - pt[m] > limit[m]:
+                                q = pt[m]
+                                if a_k + delta - q > limit[m]:
                                     break
+                                picked += q
                             else:
-                                out.append((cost + base_cost - states[j][4]
-                                            + delta * tail[2][j], i, j))
+                                out.append((cost_d + base_cost - states[j][4]
+                                            + wd * (h_j - tail[3][j]) + delta * tail[2][j]
+                                            + wr * (tail[4][j] - picked), i, j))
                         else:  # only without the triangle inequality
-                            c = run(codes, (sd, a_d, a_d + dwell, load - pax[n], cost, pt), j)
+                            c = run(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt), j)
                             if c is not None:
                                 out.append((c, i, j))
                     else:
-                        c = run(codes, (sd, a_d, a_d + dwell, load - pax[n], cost, pt), j)
+                        c = run(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt), j)
                         if c is not None:
                             out.append((c, i, j))
                 if j == L:
@@ -384,14 +425,17 @@ class VehicleContext:
                 c = codes[j]
                 s_c = stop_of[c]
                 if s_c != stop:
-                    arr = free + T[stop][s_c]
+                    h = T[stop][s_c]
+                    arr = free + h
+                    cost += wd * h
                     stop = s_c
                 m = c >> 1
                 if c & 1:
-                    q = pt.get(m)
-                    if q is None or arr - q > limit[m]:
+                    q_m = pt.get(m)
+                    if q_m is None or arr - q_m > limit[m]:
                         break
                     load -= pax[m]
+                    cost += wr * (arr - q_m)
                 else:
                     tr = treq[m]
                     if tr > arr:
@@ -400,7 +444,7 @@ class VehicleContext:
                     if load > cap or m in pt:
                         break
                     pt[m] = arr
-                    cost += arr - tr
+                    cost += ww * (arr - tr)
                 free = arr + dwell
                 if arr - t_pick > limit_n:
                     break
@@ -409,10 +453,13 @@ class VehicleContext:
         return out
 
     def _tail(self, codes: Codes, states: list[State],
-              ) -> tuple[list[bool], list[list[tuple[float, int]]], list[int]]:
+              ) -> TailTables:
         """Per suffix start ``j`` of a feasible route: whether no pickup from ``j`` on waits
-        for its request time, the (arrival, request) of its drop-offs whose pickup comes
-        before ``j`` (or is on board), and its number of pickups. Memoized per route."""
+        for its request time; the (arrival, request) of its drop-offs whose pickup comes
+        before ``j`` (or is on board); the cost of delaying the suffix by one second
+        (``wait_weight`` per pickup, ``ride_weight`` per such drop-off); the base route's
+        hop into ``codes[j]``; and the sum of those drop-offs' pickup times in the base
+        route (an insertion that moves such a pickup changes that ride). Memoized."""
         hit = self._tails.get(codes)
         if hit is not None:
             return hit
@@ -421,6 +468,7 @@ class VehicleContext:
         L = len(codes)
         nowait = [True] * (L + 1)
         npick = [0] * (L + 1)
+        hops = [0.0] * (L + 1)
         drops: list[list[tuple[float, int]]] = [[] for _ in range(L + 1)]
         picked_at = {m: -1 for m in self.onboard}
         for k, c in enumerate(codes):
@@ -430,8 +478,9 @@ class VehicleContext:
             c = codes[k]
             stop, _arr, free = states[k][0], states[k][1], states[k][2]
             s = stop_of[c]
-            travel = states[k][1] if s == stop else free + (
-                T[stop][s] if stop >= 0 else self.origin_row[s])
+            if s != stop:
+                hops[k] = T[stop][s] if stop >= 0 else self.origin_row[s]
+            travel = states[k][1] if s == stop else free + hops[k]
             waits = not c & 1 and treq[c >> 1] > travel
             nowait[k] = nowait[k + 1] and not waits
             npick[k] = npick[k + 1] + (0 if c & 1 else 1)
@@ -440,7 +489,10 @@ class VehicleContext:
                 a_k = states[k + 1][1]
                 for j in range(picked_at.get(m, -1) + 1, k + 1):
                     drops[j].append((a_k, m))
-        out = (nowait, drops, npick)
+        shift = [ctx.ww * npick[j] + ctx.wr * len(drops[j]) for j in range(L + 1)]
+        base_pt = states[L][5]
+        picked = [sum(base_pt[m] for _a, m in drops[j]) for j in range(L + 1)]
+        out = (nowait, drops, shift, hops, picked)
         self._tails[codes] = out
         return out
 
@@ -464,6 +516,7 @@ class VehicleContext:
         ctx = self.ctx
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
         cap, dwell, orow, dead = ctx.cap, ctx.dwell, self.origin_row, self.overloaded
+        ww, wr, wd = ctx.ww, ctx.wr, ctx.wd
         pt = dict(self.onboard)  # pickup times so far; undone on backtracking
 
         # step() inlined, with one shared pickup-time dict instead of a copy per node
@@ -488,13 +541,15 @@ class VehicleContext:
                 if dead:
                     continue
                 s = stop_of[c]
-                a = arr if s == stop else free + (T[stop][s] if stop >= 0 else orow[s])
+                h = 0.0 if s == stop else (T[stop][s] if stop >= 0 else orow[s])
+                a = arr if s == stop else free + h
                 if c & 1:
                     q = pt.get(n)
                     if q is None or a - q > limit[n]:
                         continue
                     seq.append(c)
-                    dfs(s, a, a + dwell, load - pax[n], cost, seq, rest[:k] + rest[k + 1:])
+                    dfs(s, a, a + dwell, load - pax[n], cost + wd * h + wr * (a - q), seq,
+                        rest[:k] + rest[k + 1:])
                     seq.pop()
                 else:
                     tr = treq[n]
@@ -504,7 +559,7 @@ class VehicleContext:
                         continue
                     pt[n] = a
                     seq.append(c)
-                    dfs(s, a, a + dwell, load + pax[n], cost + (a - tr), seq,
+                    dfs(s, a, a + dwell, load + pax[n], cost + wd * h + ww * (a - tr), seq,
                         rest[:k] + rest[k + 1:])
                     seq.pop()
                     del pt[n]

@@ -62,6 +62,8 @@ class VehicleState:
     - ``ride_allow``: per request already in the plan, the ride-time limit to apply,
       ``max(max_ride_s, its ride time in the current plan)``, so keeping the current
       plan is always feasible even after a delay.
+    - ``movable``: requests of the plan assigned but not yet picked up that may move to
+      another vehicle (re-assignment, ``DispatchParams.reassign``); empty in the paper.
     """
 
     vid: int
@@ -71,6 +73,7 @@ class VehicleState:
     plan: tuple[Visit, ...] = ()
     origin_times: FloatArray | None = None
     ride_allow: dict[int, float] = field(default_factory=dict)
+    movable: tuple[int, ...] = ()
 
     @property
     def is_idle(self) -> bool:
@@ -89,6 +92,7 @@ class DispatchStats:
     status: Literal["optimal", "time_limit", "fallback", "empty"] = "empty"
     fallback_reason: str = ""
     penalty_capped: int = 0  # requests whose penalty g_n hit the cap
+    reassigned: int = 0  # assigned requests moved to another vehicle this epoch
 
 
 @dataclass
@@ -96,7 +100,7 @@ class DispatchResult:
     """New plans for every vehicle, and which pending requests they now serve."""
 
     plans: dict[int, tuple[Visit, ...]]
-    assigned: dict[int, int]  # request -> vehicle id
+    assigned: dict[int, int]  # request -> vehicle id (pending ones, and movable ones moved)
     stats: DispatchStats
 
 
@@ -112,10 +116,13 @@ class Dispatcher(Protocol):
         requests: RequestTable,
         times: FloatArray,
     ) -> DispatchResult:
-        """Plan at epoch start ``t_epoch`` for decisions that take effect at ``t_epoch + l``.
+        """Plan at epoch start ``t_epoch`` for decisions that take effect when the
+        vehicles' states say (``t_epoch + l`` under the paper's latency, ``t_epoch``
+        without latency).
 
         ``pending`` are the requests not yet assigned (``N^tau``); ``times`` the zone's
         congested stop-to-stop seconds. Every vehicle must get a plan containing all
-        its mandatory visits; a request in ``assigned`` appears in exactly one plan.
+        its mandatory visits, except the ``movable`` requests, which must each appear in
+        exactly one plan; a request in ``assigned`` appears in exactly one plan.
         """
         ...

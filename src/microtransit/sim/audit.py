@@ -32,6 +32,7 @@ class AuditLimits:
     dwell_s: float = 30.0
     epoch_s: float = 30.0
     max_response_s: float = 300.0
+    park_anywhere: bool = False  # RebalanceParams.park == "anywhere": no idle-stop rule
 
     @property
     def max_stand_s(self) -> float:
@@ -55,7 +56,8 @@ def audit_run(
     for vid, g in by_vehicle.items():
         problems += _check_legs(zone, vid, g)
     problems += _check_stops_and_loads(trips, by_vehicle, limits)
-    problems += _check_idle(zone, by_vehicle, trips, limits, idle_schedule)
+    if not limits.park_anywhere:
+        problems += _check_idle(zone, by_vehicle, trips, limits, idle_schedule)
     return problems
 
 

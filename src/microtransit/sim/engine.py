@@ -123,15 +123,17 @@ class Engine:
             self.response_times = np.zeros(0)
         start = scenario.service_start_s
         # Vehicles start spread round-robin over the idle stops in force at the start of
-        # service (for SFL IV, those of the first shift).
+        # service (for SFL IV, those of the first shift), or spread over all stops.
         self._apply_idle_stops(start)
-        n_idle = len(self.idle_stops)
-        self.vehicles = [
-            Vehicle(vid=v, stop=int(self.idle_stops[v % n_idle]), free_at=start,
-                    target=int(self.idle_stops[v % n_idle]))
-            for v in range(scenario.fleet)
-        ]
+        starts = start_stops(self.params.fleet_start, scenario.fleet, self.idle_stops,
+                             self.times)
+        self.vehicles = [Vehicle(vid=v, stop=s, free_at=start, target=s)
+                         for v, s in enumerate(starts)]
         self.reroute = scenario.reroute
+        self.park_anywhere = scenario.rebalance.park == "anywhere"
+        self.reassign = self.params.reassigns(scenario.sfl)
+        self.latency = self.params.latency != "none"
+        self.reassigned = 0
         self._pickup_idle_key: tuple[int, ...] = ()
         self._pickup_idle_cache: IntArray = np.zeros(0, dtype=np.int64)
         self.dwell = self.params.dwell_s
@@ -151,13 +153,19 @@ class Engine:
                     f"day did not finish by {t_limit / 3600:.1f} h: {self.n - self.dropped} "
                     "requests not dropped off (fleet too small or a dispatch error)")
             self._apply_idle_stops(t_tau)
+            # the decision time: the next epoch start under the paper's latency (the
+            # vehicles move on while the dispatcher thinks), else the epoch start
+            t_dec = t_next if self.latency else t_tau
             for v in self.vehicles:
-                self._advance(v, t_next)
+                self._advance(v, t_dec)
             self._reveal(t_tau)
-            stats = self._dispatch(t_tau, t_next)
-            moving, relocations = self._rebalance(t_tau, t_next)
+            stats = self._dispatch(t_tau, t_dec)
+            moving, relocations = self._rebalance(t_tau, t_dec)
+            if not self.latency:
+                for v in self.vehicles:
+                    self._advance(v, t_next)
             self.log.epoch(epoch, t_tau, len(self.unassigned), stats, idle_moving=moving,
-                           relocations=relocations)
+                           relocations=relocations, reassigned=stats.reassigned)
             if self.progress is not None:
                 self.progress(t_tau)
             epoch += 1
@@ -171,7 +179,8 @@ class Engine:
             return False
         idle = set(self.idle_stops.tolist())
         return all(
-            v.drive is None and v.is_idle and v.stop in idle and v.target in (None, v.stop)
+            v.drive is None and v.is_idle and (self.park_anywhere or v.stop in idle)
+            and v.target in (None, v.stop)
             for v in self.vehicles
         )
 
@@ -238,6 +247,8 @@ class Engine:
             visit = v.plan.pop(0)
             n = visit.request
             if visit.pickup:
+                if not np.isnan(self.log.t_pickup[n]):
+                    raise MicrotransitError(f"request {n} picked up twice (vehicle {v.vid})")
                 t_pick = max(t, float(req.t_request[n]))
                 v.onboard[n] = t_pick
                 v.load += int(req.passengers[n])
@@ -284,7 +295,8 @@ class Engine:
         if v.drive is not None and self.reroute:
             pos = v.drive.position(t_next)
             return VehicleState(v.vid, -1, t_next, tuple(sorted(v.onboard.items())),
-                                tuple(v.plan), origin_times=self.zone.times_from(pos)), 0
+                                tuple(v.plan), origin_times=self.zone.times_from(pos),
+                                movable=self._movable(v.plan)), 0
         if v.drive is not None:
             # A human driver keeps the stop it is driving to: its visits there are committed.
             s, t_arr = v.drive.leg.end_stop, v.drive.t_arrive
@@ -299,9 +311,16 @@ class Engine:
                 k += 1
             t_ready = t_arr + self.dwell if k else t_arr
             return VehicleState(v.vid, s, t_ready, tuple(sorted(onboard.items())),
-                                tuple(v.plan[k:])), k
+                                tuple(v.plan[k:]), movable=self._movable(v.plan[k:])), k
         return VehicleState(v.vid, v.stop, max(v.free_at, t_next),
-                            tuple(sorted(v.onboard.items())), tuple(v.plan)), 0
+                            tuple(sorted(v.onboard.items())), tuple(v.plan),
+                            movable=self._movable(v.plan)), 0
+
+    def _movable(self, plan: list[Visit]) -> tuple[int, ...]:
+        """The plan's requests not yet picked up, when re-assignment is on."""
+        if not self.reassign:
+            return ()
+        return tuple(sorted(x.request for x in plan if x.pickup))
 
     def _with_ride_allowance(self, st: VehicleState) -> VehicleState:
         """Allow each planned request at least its ride time in the current plan.
@@ -323,7 +342,8 @@ class Engine:
         return replace(st, ride_allow=allow)
 
     def _dispatch(self, t_tau: float, t_next: float) -> DispatchStats:
-        if not self.unassigned:
+        if not self.unassigned and not (
+                self.reassign and any(any(x.pickup for x in v.plan) for v in self.vehicles)):
             return DispatchStats()
         states, committed = [], []
         for v in self.vehicles:
@@ -340,7 +360,10 @@ class Engine:
             new_plan = list(result.plans.get(v.vid, tuple(v.plan[k:])))
             self._apply_plan(v, v.plan[:k] + new_plan, t_next)
         for n, vid in sorted(result.assigned.items()):
-            self.log.t_assigned[n] = t_next
+            if np.isnan(self.log.t_assigned[n]):
+                self.log.t_assigned[n] = t_next  # a re-assignment keeps the first time
+            elif self.log.vehicle[n] != vid:
+                stats.reassigned += 1
             self.log.vehicle[n] = vid
         assigned = set(result.assigned)
         self.unassigned = [n for n in self.unassigned if n not in assigned]
@@ -378,6 +401,8 @@ class Engine:
         return self._pickup_idle_cache
 
     def _rebalance(self, t_tau: float, t_next: float) -> tuple[int, int]:
+        if self.park_anywhere:  # no repositioning: idle vehicles wait where they are
+            return 0, 0
         idle = self.idle_stops
         idle_pos = {int(s): k for k, s in enumerate(idle)}
         parked = np.zeros(len(idle), dtype=np.int64)
@@ -430,6 +455,29 @@ class Engine:
             elif self._needs_response(v, t_next):
                 v.respond_at = t_next + self._draw_delay(v.vid, t_next)
         return len(moving), relocations
+
+
+def start_stops(rule: str, fleet: int, idle_stops: IntArray, times: FloatArray) -> list[int]:
+    """Where each vehicle starts the day.
+
+    ``"idle-stops"`` (the paper, DESIGN 1.4): round-robin over the idle stops.
+    ``"spread"``: over all stops, in farthest-point order by travel time (the first idle
+    stop, then repeatedly the stop farthest from those already chosen, ties by index),
+    round-robin when the fleet outnumbers the stops.
+    """
+    if rule == "idle-stops":
+        return [int(idle_stops[v % len(idle_stops)]) for v in range(fleet)]
+    n_stops = times.shape[0]
+    sym = np.minimum(times, times.T)
+    order = [int(idle_stops[0])]
+    dist = sym[order[0]].copy()
+    dist[order[0]] = -1.0
+    while len(order) < min(fleet, n_stops):
+        s = int(np.argmax(dist))
+        order.append(s)
+        dist = np.minimum(dist, sym[s])
+        dist[order] = -1.0
+    return [order[v % len(order)] for v in range(fleet)]
 
 
 def simulate_day(

@@ -24,6 +24,7 @@ TRIP_COLUMNS = [
 EPOCH_COLUMNS = [
     "epoch", "t", "pending", "columns", "lp_iterations", "cg_iterations", "solve_s",
     "objective", "status", "fallback_reason", "penalty_capped", "idle_moving", "relocations",
+    "reassigned",
 ]
 
 
@@ -71,10 +72,11 @@ class EventLog:
                           z.stop_id[leg.end_stop]))
 
     def epoch(self, epoch: int, t: float, pending: int, stats: DispatchStats, *,
-              idle_moving: int, relocations: int) -> None:
+              idle_moving: int, relocations: int, reassigned: int = 0) -> None:
         self.epochs.append((epoch, t, pending, stats.columns, stats.lp_iterations,
                             stats.cg_iterations, stats.solve_s, stats.objective, stats.status,
-                            stats.fallback_reason, stats.penalty_capped, idle_moving, relocations))
+                            stats.fallback_reason, stats.penalty_capped, idle_moving, relocations,
+                            reassigned))
 
     # ----- tables ------------------------------------------------------------------------
     def legs_frame(self) -> pd.DataFrame:
@@ -88,7 +90,8 @@ class EventLog:
         return df.astype({"epoch": "int64", "pending": "int64", "columns": "int64",
                           "lp_iterations": "int64", "cg_iterations": "int64",
                           "penalty_capped": "int64", "idle_moving": "int64",
-                          "relocations": "int64", "objective": "float64", "solve_s": "float64"})
+                          "relocations": "int64", "reassigned": "int64", "objective": "float64",
+                          "solve_s": "float64"})
 
     def trips_frame(self, requests: RequestTable, request_id: tuple[str, ...],
                     user_id: tuple[str, ...]) -> pd.DataFrame:

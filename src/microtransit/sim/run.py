@@ -101,7 +101,8 @@ def simulate(
         limits = AuditLimits(capacity=scenario.dispatch.capacity, dwell_s=scenario.dispatch.dwell_s,
                              epoch_s=scenario.dispatch.epoch_s,
                              max_response_s=float(max(response_times, default=0.0))
-                             if response_times is not None else 0.0)
+                             if response_times is not None else 0.0,
+                             park_anywhere=scenario.rebalance.park == "anywhere")
         assert_valid_run(zone, trips, legs, limits=limits, idle_schedule=day.idle_schedule)
     hours = (scenario.service_end_s - scenario.service_start_s) / 3600.0
     summary: dict[str, Any] = {"scenario": scenario.to_dict()}
