@@ -28,7 +28,13 @@ from microtransit.dispatch.master import (
     Selection,
     penalty,
 )
-from microtransit.dispatch.pricing import PricingMemo, PricingOptions, pools, price_vehicle
+from microtransit.dispatch.pricing import (
+    PricingMemo,
+    PricingOptions,
+    pools,
+    price_vehicle,
+    reach_bound,
+)
 from microtransit.dispatch.routes import (
     Codes,
     VehicleContext,
@@ -69,6 +75,39 @@ def _state_key(v: VehicleState) -> tuple[object, ...]:
 def movable_requests(vehicles: Sequence[VehicleState]) -> list[int]:
     """The requests that may change vehicle this epoch, sorted (re-assignment)."""
     return sorted({int(n) for v in vehicles for n in v.movable})
+
+
+def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] = frozenset(),
+                 *, every: bool = False) -> dict[int, list[int]]:
+    """Per movable request, the other vehicles (positions in ``vcs``) that could pick it up
+    sooner than its current plan does (``reach_bound`` below its planned wait); requests no
+    other vehicle can reach sooner are not offered to the master, and each ``vc.movable``
+    is narrowed to the offered ones. A heuristic that keeps the master small: a request
+    could in principle also move to spare a detour, at a later pickup; those in ``keep``
+    (the greedy insertion moved them) stay offered, to every other vehicle. With
+    ``every`` (when ``PricingOptions.vehicles_per_request`` does not bind: None, or at
+    least the fleet size) every movable request is offered to every other vehicle."""
+    out: dict[int, list[int]] = {}
+    for k, vc in enumerate(vcs):
+        if not vc.movable:
+            continue
+        mov = set(vc.movable)
+        states = vc.prefix_states(vc.keep)
+        planned: dict[int, float] = {}
+        for i, c in enumerate(vc.keep[:len(states) - 1]):
+            if not c & 1 and c >> 1 in mov:
+                planned[c >> 1] = states[i + 1][1] - vc.ctx.treq[c >> 1]
+        kept = []
+        for n in vc.movable:
+            wait = planned.get(n, -1.0)
+            sooner = [k2 for k2, other in enumerate(vcs)
+                      if k2 != k and (every or n in keep
+                                      or reach_bound(other, n) < wait - 1e-6)]
+            if sooner:
+                out[n] = sooner
+                kept.append(n)
+        vc.movable = tuple(kept)
+    return out
 
 
 def without_movable(vc: VehicleContext, movable: Sequence[int]) -> list[tuple[float, Codes]]:
@@ -161,11 +200,21 @@ class ColumnGenerationDispatcher:
                                 direct_s=float(requests.direct_s[n]))
             pens.append(g)
             stats.penalty_capped += capped
-        movable = movable_requests(vehicles)
+        vcs = [ctx.vehicle(v) for v in vehicles]
+        # the greedy insertion solution (with its relocate pass over every movable
+        # request): good first columns, and an integer solution the final answer is never
+        # worse than; the requests it moves stay movable in the master
+        ins_plans, ins_costs, ins_assigned = greedy_insertion(
+            vcs, pend, dict(zip(pend, pens, strict=True)) if P.penalty_rule == "service"
+            else None, movable=any(vc.movable for vc in vcs))
+        pend_set = set(pend)
+        movers = worth_moving(vcs, keep={n for n in ins_assigned if n not in pend_set},
+                              every=opts.vehicles_per_request is None
+                              or opts.vehicles_per_request >= len(vcs))
+        movable = sorted(movers)
         master = MasterProblem(pend, [v.vid for v in vehicles], pens, self.solver_factory(),
                                movable)
         progress.master = master
-        vcs = [ctx.vehicle(v) for v in vehicles]
         rows = frozenset(pend) | frozenset(movable)
 
         def column(vid: int, codes: Codes, cost: float) -> Column:
@@ -197,7 +246,7 @@ class ColumnGenerationDispatcher:
             orders_next[okey] = orders
             vb = [(keep_cost, vc.keep)]
             vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
-            vb += without_movable(vc, v.movable)
+            vb += without_movable(vc, vc.movable)
             bases[v.vid] = vb
             master.add([column(v.vid, codes, cost) for cost, codes in vb])
         self._orders = orders_next  # only states seen this epoch can come back
@@ -205,9 +254,6 @@ class ColumnGenerationDispatcher:
         progress.best = best
         # the greedy insertion solution: good first columns, and an integer solution the
         # final answer is never worse than
-        ins_plans, ins_costs, _ins_assigned = greedy_insertion(
-            vcs, pend, dict(zip(pend, pens, strict=True)) if P.penalty_rule == "service"
-            else None, movable=bool(movable))
         ins_sel = dict(progress.keep)
         for k, (v, codes, cost) in enumerate(zip(vehicles, ins_plans, ins_costs, strict=True)):
             if cost is not None and codes != vcs[k].keep:
@@ -225,7 +271,12 @@ class ColumnGenerationDispatcher:
         for c in master.columns:
             known[c.vid].add(c.codes)
         memo: PricingMemo = {}
-        pool = pools(vcs, [*pend, *movable], opts.vehicles_per_request)
+        pool = pools(vcs, pend, opts.vehicles_per_request)
+        owner = {n: k for k, vc in enumerate(vcs) for n in vc.movable}
+        for n in movable:  # its owner (to re-order) and the vehicles that reach it sooner
+            ranked = sorted((reach_bound(vcs[k], n), k) for k in movers[n])
+            for k in sorted([owner[n], *(k for _lb, k in ranked[:opts.vehicles_per_request])]):
+                pool[k].append(n)
         pi: dict[int, float] = {}
         mu: dict[int, float] = {}
         while True:

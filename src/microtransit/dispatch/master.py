@@ -193,7 +193,7 @@ class HighsSolver:
         self.objective_mismatches += 1
         note = (f"objective mismatch: HiGHS reported {reported:.10g} ({out.message}) but its "
                 f"solution costs {out.objective:.10g}")
-        log.warning("final MIP: %s; re-solving with presolve off", note)
+        log.info("final MIP: %s; re-solving with presolve off", note)
         remaining = max(limit - (time.monotonic() - t_begin), 1e-3)
         retry, reported2 = self._run_mip(lp, cost, remaining, start, presolve=False)
         if retry.col_value is not None and not objective_mismatch(reported2, retry.objective):

@@ -100,7 +100,9 @@ class DispatchResult:
     """New plans for every vehicle, and which pending requests they now serve."""
 
     plans: dict[int, tuple[Visit, ...]]
-    assigned: dict[int, int]  # request -> vehicle id (pending ones, and movable ones moved)
+    # request -> vehicle id: the pending requests now served, and movable ones (at least
+    # those that moved; a dispatcher may list those that stayed too)
+    assigned: dict[int, int]
     stats: DispatchStats
 
 

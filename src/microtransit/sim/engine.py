@@ -185,11 +185,19 @@ class Engine:
         )
 
     def _reveal(self, t_tau: float) -> None:
-        """Requests that arrived before ``t_tau`` become visible to the dispatcher."""
+        """Requests that arrived before ``t_tau`` become visible to the dispatcher (DESIGN
+        1.1); without plan latency the decision is made at ``t_tau`` itself, so a request
+        arriving exactly then is in it too (as in simulators that assign at arrival)."""
         tr = self.requests.t_request
-        while self.next_arrival < self.n and tr[self.arrival_order[self.next_arrival]] < t_tau:
-            self.unassigned.append(self.arrival_order[self.next_arrival])
-            self.next_arrival += 1
+        order, n = self.arrival_order, self.n
+        if self.latency:
+            while self.next_arrival < n and tr[order[self.next_arrival]] < t_tau:
+                self.unassigned.append(order[self.next_arrival])
+                self.next_arrival += 1
+        else:
+            while self.next_arrival < n and tr[order[self.next_arrival]] <= t_tau:
+                self.unassigned.append(order[self.next_arrival])
+                self.next_arrival += 1
 
     # ----- SFL IV idle stops --------------------------------------------------------------
     def _apply_idle_stops(self, t: float) -> None:
