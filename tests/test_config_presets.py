@@ -15,12 +15,13 @@ from microtransit.cli import app
 from microtransit.config import PRESETS, DispatchParams, RebalanceParams, Scenario
 from microtransit.errors import InputError
 
-SERVICE = {"wait_weight": 1.0, "ride_weight": 1.0, "drive_weight": 1.0,
-           "penalty_rule": "service", "latency": "none", "reassign": "sav",
-           "fleet_start": "spread"}
+# the values docs/dispatch.md states for each preset
+SERVICE = {"wait_weight": 1.25, "ride_weight": 1.15, "drive_weight": 0.5,
+           "penalty_rule": "service", "latency": "none", "reassign": "always",
+           "fleet_start": "spread", "pricing_max_insertions": 2}
 PAPER = {"wait_weight": 1.0, "ride_weight": 0.0, "drive_weight": 0.0,
          "penalty_rule": "paper", "latency": "epoch", "reassign": "never",
-         "fleet_start": "idle-stops"}
+         "fleet_start": "idle-stops", "pricing_max_insertions": 3}
 
 
 def values(params: DispatchParams) -> dict[str, object]:

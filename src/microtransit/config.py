@@ -111,15 +111,17 @@ PRESETS: dict[str, dict[str, Any]] = {
         "latency": "epoch",
         "reassign": "never",
         "fleet_start": "idle-stops",
+        "pricing_max_insertions": 3,
     },
     "service": {
-        "wait_weight": 1.0,
-        "ride_weight": 1.0,
-        "drive_weight": 1.0,
+        "wait_weight": 1.25,
+        "ride_weight": 1.15,
+        "drive_weight": 0.5,
         "penalty_rule": "service",
         "latency": "none",
-        "reassign": "sav",
+        "reassign": "always",
         "fleet_start": "spread",
+        "pricing_max_insertions": 2,
     },
 }
 

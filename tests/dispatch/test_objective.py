@@ -245,17 +245,19 @@ def test_far_request_paper_penalty_leaves_it_service_rule_serves_it():
     assert service.assigned == {0: 0}
     assert service.plans == {0: (P0, D0)}
     assert service.stats.objective == pytest.approx(930.0)
-    # the service preset (weights 1, 1, 1): serving costs wait 930 + ride 30 + 100 +
+    # the service preset with weights 1, 1, 1: serving costs wait 930 + ride 30 + 100 +
     # drive 900 + 100 = 2060, deferring 30 + 130 + 3600 = 3760
-    preset = ColumnGenerationDispatcher(DispatchParams.from_preset("service")).dispatch(**kw)
+    unit = dict(wait_weight=1.0, ride_weight=1.0, drive_weight=1.0)
+    svc = DispatchParams.from_preset("service", **unit)
+    preset = ColumnGenerationDispatcher(svc).dispatch(**kw)
     assert preset.assigned == {0: 0}
     assert preset.stats.objective == pytest.approx(2060.0)
     # the insertion dispatcher follows the same rule
-    ins = InsertionDispatcher(DispatchParams.from_preset("service")).dispatch(**kw)
+    ins = InsertionDispatcher(svc).dispatch(**kw)
     assert ins.assigned == {0: 0}
     assert ins.stats.objective == pytest.approx(2060.0)
     # with unserved_s small, serving it is dearer than deferring: 2060 > 160 + 1000
-    cheap = DispatchParams.from_preset("service", unserved_s=1000.0)
+    cheap = DispatchParams.from_preset("service", unserved_s=1000.0, **unit)
     for d in (ColumnGenerationDispatcher(cheap), InsertionDispatcher(cheap)):
         res = d.dispatch(**kw)
         assert res.assigned == {}

@@ -72,6 +72,21 @@ def test_latency_none_picks_up_one_epoch_earlier(dispatcher, sfl, demand_of):
     assert epoch.t_pickup - none.t_pickup == 30.0
 
 
+def test_request_at_an_epoch_start(demand_of, append_dispatcher):
+    # a request asked exactly at 06:10:30, an epoch start: under the paper's latency the
+    # epoch starting then sees only requests that arrived before it (DESIGN 1.1), so the
+    # 06:11:00 epoch takes it; without latency the decision is made at 06:10:30 itself,
+    # and the request is in it
+    zone = grid_zone(3, 3, idle_stops=(0,))
+    for latency, t_seen in (("epoch", T0 + 660), ("none", T0 + 630)):
+        d = append_dispatcher()
+        res = simulate(zone, demand_of([(4, 8, T0 + 630)]),
+                       scenario(dispatch=DispatchParams(latency=latency)), dispatcher=d)
+        t_epoch, _states, pending = d.calls[0]
+        assert (t_epoch, pending) == (t_seen, [0])
+        check_served_once(res)
+
+
 def test_latency_none_dispatches_at_the_epoch_start(demand_of, append_dispatcher):
     # the dispatcher sees the vehicles as they are at the epoch start (t_ready = t_tau),
     # not one epoch later
