@@ -10,7 +10,7 @@ Run from the repository root::
 
 The case: 100 shuttles on the 2013-01-03 nyc-midtown morning (06:00-09:00), SFL II, no
 repositioning (``RebalanceParams(enabled=False, park="anywhere")``). One point per
-objective: the service preset with wait = ride = 1 and each drive weight of
+objective: the service preset (wait 1.25, ride 1.15) with each drive weight of
 ``--drive-weights`` (default 0 0.25 0.5 1 2), plus the paper preset (``DispatchParams()``:
 wait 1, ride 0, drive 0, the paper's penalty, latency and start). Left panel: mean wait
 against fleet km; right: mean in-vehicle time against fleet km. The FleetPy point (batch
@@ -51,6 +51,8 @@ START_S = 6 * 3600.0
 END_S = 9 * 3600.0
 FULL_HOURS = 3.0
 DRIVE_WEIGHTS = (0.0, 0.25, 0.5, 1.0, 2.0)
+#: the service preset's wait and ride weights; the drive weight is varied around its 0.5
+SERVICE_WAIT, SERVICE_RIDE = 1.25, 1.15
 
 PEER_LABEL = "FleetPy (measured outside, same rules)"
 #: FleetPy, 100 shuttles, the 2013-01-03 morning (measured outside this repository)
@@ -75,8 +77,9 @@ def weights_label(p: dict[str, Any]) -> str:
 
 
 def objectives(drive_weights: list[float], paper: bool) -> list[DispatchParams]:
-    out = [DispatchParams.from_preset("service", wait_weight=1.0, ride_weight=1.0,
-                                      drive_weight=d) for d in drive_weights]
+    out = [DispatchParams.from_preset("service", wait_weight=SERVICE_WAIT,
+                                      ride_weight=SERVICE_RIDE, drive_weight=d)
+           for d in drive_weights]
     return out + ([DispatchParams()] if paper else [])
 
 
@@ -182,7 +185,8 @@ def plot(points: list[dict[str, Any]], path: Path) -> None:
             x = [float(p["km_total"]) for p in sweep]
             y = [float(p[key]) for p in sweep]
             ax.plot(x, y, "-o", color="#4c72b0", ms=6, lw=1,
-                    label="service preset, wait = ride = 1, drive weight varied")
+                    label=f"service preset (wait {SERVICE_WAIT:g}, ride {SERVICE_RIDE:g}), "
+                    "drive weight varied")
             # above and below in turn, so that neighbouring points' labels do not collide
             labels += [(p["label"], xi, yi, 5 if k % 2 == 0 else -12, "#4c72b0")
                        for k, (p, xi, yi) in enumerate(zip(sweep, x, y, strict=True))]
@@ -229,7 +233,8 @@ def main() -> None:
     ap.add_argument("--dispatcher", default="insertion", choices=("insertion", "cg"),
                     help="insertion (default, fast) | cg")
     ap.add_argument("--drive-weights", type=float, nargs="+", default=list(DRIVE_WEIGHTS),
-                    help="drive weights with wait = ride = 1 [default: 0 0.25 0.5 1 2]")
+                    help="drive weights with the preset's wait and ride weights "
+                    "[default: 0 0.25 0.5 1 2]")
     ap.add_argument("--no-paper", action="store_true", help="leave out the paper preset point")
     ap.add_argument("--hours", type=float, default=None,
                     help="only the first HOURS of the morning (smoke runs) [default: all 3]")

@@ -18,10 +18,11 @@ from microtransit.errors import InputError
 # the values docs/dispatch.md states for each preset
 SERVICE = {"wait_weight": 1.25, "ride_weight": 1.15, "drive_weight": 0.5,
            "penalty_rule": "service", "latency": "none", "reassign": "always",
-           "fleet_start": "spread", "pricing_max_insertions": 2}
+           "fleet_start": "spread", "pricing_max_insertions": 2, "max_cg_iterations": 8}
 PAPER = {"wait_weight": 1.0, "ride_weight": 0.0, "drive_weight": 0.0,
          "penalty_rule": "paper", "latency": "epoch", "reassign": "never",
-         "fleet_start": "idle-stops", "pricing_max_insertions": 3}
+         "fleet_start": "idle-stops", "pricing_max_insertions": 3,
+         "max_cg_iterations": 50}
 
 
 def values(params: DispatchParams) -> dict[str, object]:

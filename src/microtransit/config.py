@@ -112,6 +112,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "reassign": "never",
         "fleet_start": "idle-stops",
         "pricing_max_insertions": 3,
+        "max_cg_iterations": 50,
     },
     "service": {
         "wait_weight": 1.25,
@@ -122,6 +123,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "reassign": "always",
         "fleet_start": "spread",
         "pricing_max_insertions": 2,
+        "max_cg_iterations": 8,
     },
 }
 

@@ -110,22 +110,38 @@ def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] 
     return out
 
 
-def without_movable(vc: VehicleContext, movable: Sequence[int]) -> list[tuple[float, Codes]]:
+def without_movable(vc: VehicleContext, movable: Sequence[int], limit: int | None = None,
+                    ) -> list[tuple[float, Codes]]:
     """The current plan without each of its movable requests, and without all of them:
     base routes from which another vehicle can take a request over (feasible ones only;
-    removing a request delays no one, so they usually are)."""
+    removing a request delays no one, so they usually are). With ``limit``, only the
+    ``limit`` single removals that save the most are kept (a long plan in a saturated
+    fleet may hold a dozen movable requests)."""
     out: list[tuple[float, Codes]] = []
     if not movable:
         return out
-    drops = [{2 * n, 2 * n + 1} for n in movable]
-    if len(drops) > 1:
-        drops.append(set().union(*drops))
-    for gone in drops:
+    keep_cost = vc.run(vc.keep)
+    singles: list[tuple[float, Codes]] = []
+    for n in movable:
+        codes = tuple(c for c in vc.keep if c >> 1 != n)
+        cost = vc.run(codes)
+        if cost is not None:
+            singles.append((cost, codes))
+    if limit is not None and len(singles) > limit and keep_cost is not None:
+        singles.sort(key=lambda cc: (cc[0] - keep_cost, cc[1]))  # the largest saving first
+        singles = singles[:limit]
+    out += singles
+    if len(movable) > 1:
+        gone = {c for n in movable for c in (2 * n, 2 * n + 1)}
         codes = tuple(c for c in vc.keep if c not in gone)
         cost = vc.run(codes)
         if cost is not None:
             out.append((cost, codes))
     return out
+
+
+#: single-removal bases per vehicle when the pricing pools are limited (see without_movable)
+REMOVAL_BASES = 3
 
 
 class ColumnGenerationDispatcher:
@@ -208,9 +224,9 @@ class ColumnGenerationDispatcher:
             vcs, pend, dict(zip(pend, pens, strict=True)) if P.penalty_rule == "service"
             else None, movable=any(vc.movable for vc in vcs))
         pend_set = set(pend)
+        every = opts.vehicles_per_request is None or opts.vehicles_per_request >= len(vcs)
         movers = worth_moving(vcs, keep={n for n in ins_assigned if n not in pend_set},
-                              every=opts.vehicles_per_request is None
-                              or opts.vehicles_per_request >= len(vcs))
+                              every=every)
         movable = sorted(movers)
         master = MasterProblem(pend, [v.vid for v in vehicles], pens, self.solver_factory(),
                                movable)
@@ -246,7 +262,7 @@ class ColumnGenerationDispatcher:
             orders_next[okey] = orders
             vb = [(keep_cost, vc.keep)]
             vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
-            vb += without_movable(vc, vc.movable)
+            vb += without_movable(vc, vc.movable, None if every else REMOVAL_BASES)
             bases[v.vid] = vb
             master.add([column(v.vid, codes, cost) for cost, codes in vb])
         self._orders = orders_next  # only states seen this epoch can come back
