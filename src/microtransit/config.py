@@ -41,7 +41,7 @@ class DispatchParams:
     pricing_candidates: int = 12  # requests tried per vehicle, ranked by dual and proximity
     columns_per_vehicle: int = 5  # negative columns added per vehicle per pricing round
     solver: str = "highs"  # LP/MIP backend: "highs" or "ortools" (extra: microtransit[ortools])
-    # ----- beyond the paper (DESIGN 1.12, docs/dispatch.md "Objectives and presets") -----
+    # ----- beyond the paper (docs/dispatch.md "Beyond the paper") -----
     preset: str = "paper"  # the named bundle these values started from: "paper" | "service"
     # route cost c_r = wait_weight * waiting + ride_weight * in-vehicle time of every
     # request + drive_weight * vehicle driving time (all in seconds; the paper: 1, 0, 0)

@@ -185,9 +185,10 @@ class Engine:
         )
 
     def _reveal(self, t_tau: float) -> None:
-        """Requests that arrived before ``t_tau`` become visible to the dispatcher (DESIGN
-        1.1); without plan latency the decision is made at ``t_tau`` itself, so a request
-        arriving exactly then is in it too (as in simulators that assign at arrival)."""
+        """Requests that arrived before ``t_tau`` become visible to the dispatcher
+        (docs/simulation.md "One epoch"); without plan latency the decision is made at
+        ``t_tau`` itself, so a request arriving exactly then is in it too (as in
+        simulators that assign at arrival)."""
         tr = self.requests.t_request
         order, n = self.arrival_order, self.n
         if self.latency:
@@ -468,7 +469,7 @@ class Engine:
 def start_stops(rule: str, fleet: int, idle_stops: IntArray, times: FloatArray) -> list[int]:
     """Where each vehicle starts the day.
 
-    ``"idle-stops"`` (the paper, DESIGN 1.4): round-robin over the idle stops.
+    ``"idle-stops"`` (the paper's case study): round-robin over the idle stops.
     ``"spread"``: over all stops, in farthest-point order by travel time (the first idle
     stop, then repeatedly the stop farthest from those already chosen, ties by index),
     round-robin when the fleet outnumbers the stops.
