@@ -74,7 +74,7 @@ def test_latency_none_picks_up_one_epoch_earlier(dispatcher, sfl, demand_of):
 
 def test_request_at_an_epoch_start(demand_of, append_dispatcher):
     # a request asked exactly at 06:10:30, an epoch start: under the paper's latency the
-    # epoch starting then sees only requests that arrived before it (DESIGN 1.1), so the
+    # epoch starting then sees only requests that arrived before it (docs/simulation.md), so the
     # 06:11:00 epoch takes it; without latency the decision is made at 06:10:30 itself,
     # and the request is in it
     zone = grid_zone(3, 3, idle_stops=(0,))
