@@ -187,17 +187,18 @@ def plot(points: list[dict[str, Any]], path: Path) -> None:
             ax.plot(x, y, "-o", color="#4c72b0", ms=6, lw=1,
                     label=f"service preset (wait {SERVICE_WAIT:g}, ride {SERVICE_RIDE:g}), "
                     "drive weight varied")
-            # above and below in turn, so that neighbouring points' labels do not collide
-            labels += [(p["label"], xi, yi, 5 if k % 2 == 0 else -12, "#4c72b0")
-                       for k, (p, xi, yi) in enumerate(zip(sweep, x, y, strict=True))]
+            # below-left of the points: the frontier falls from left to right and nothing
+            # lies beyond it, so that corner is free
+            labels += [(f"drive {float(p['drive_weight']):g}", xi, yi, -1, "#4c72b0")
+                       for p, xi, yi in zip(sweep, x, y, strict=True)]
         for p in paper:
             ax.plot(float(p["km_total"]), float(p[key]), "s", color="#dd8452", ms=8,
                     label="paper preset (wait only)")
-            labels.append((p["label"], float(p["km_total"]), float(p[key]), -12, "#dd8452"))
+            labels.append((p["label"], float(p["km_total"]), float(p[key]), -1, "#dd8452"))
         for p in peer:
             ax.plot(float(p["km_total"]), float(p[key]), "*", color="#c44e52", ms=14,
                     mec="k", mew=0.6, label=PEER_LABEL)
-            labels.append((PEER_LABEL, float(p["km_total"]), float(p[key]), 8, "#c44e52"))
+            labels.append(("FleetPy", float(p["km_total"]), float(p[key]), 1, "#c44e52"))
         ax.set_xlabel("fleet km (km driven by all shuttles)")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
@@ -205,12 +206,12 @@ def plot(points: list[dict[str, Any]], path: Path) -> None:
         lo, hi = ax.get_xlim()
         lo = max(0.0, lo)
         ax.set_xlim(lo, hi)
-        for text, xi, yi, dy, colour in labels:
-            # right of the point, or left of it in the right part of the panel
-            right = (xi - lo) / (hi - lo) > 0.6
-            ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(-8 if right else 8, dy),
-                        ha="right" if right else "left", fontsize=8, color=colour,
-                        bbox=LABEL_BOX)
+        for text, xi, yi, side, colour in labels:
+            # side -1: below-left of the point, +1: above-right
+            ax.annotate(text, (xi, yi), textcoords="offset points",
+                        xytext=(7 * side, 5 * side - (6 if side < 0 else 0)),
+                        ha="left" if side > 0 else "right", va="center", fontsize=8,
+                        color=colour, bbox=LABEL_BOX)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=len(names), frameon=False, fontsize=8)
     first = ours[0] if ours else peer[0]
@@ -219,7 +220,8 @@ def plot(points: list[dict[str, Any]], path: Path) -> None:
         f"first {hours * 60:.0f} min only (smoke run" + \
         ("; FleetPy: the whole morning)" if peer else ")")
     dispatcher = "column generation" if first["dispatcher"] == "cg" else first["dispatcher"]
-    fig.suptitle(f"Dispatch objective trade-off (point labels: wait / ride / drive weights)\n"
+    fig.suptitle(f"Dispatch objective trade-off: the service preset with its drive weight "
+                 f"varied\n"
                  f"nyc-midtown {first['day']}, {window}, {first['fleet']} shuttles, "
                  f"SFL {first['sfl']}, no repositioning, {dispatcher} dispatcher", fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 0.93))
