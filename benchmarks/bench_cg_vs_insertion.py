@@ -46,9 +46,7 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 import traceback
 from collections.abc import Sequence
@@ -58,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from microtransit._atomic import atomic_write_text
 from microtransit.config import DispatchParams, RebalanceParams, Scenario
 from microtransit.demand import BASE_DAY, Demand, load_demand
 from microtransit.dispatch.types import (
@@ -69,6 +68,7 @@ from microtransit.dispatch.types import (
 )
 from microtransit.paths import data_dir
 from microtransit.sim import make_dispatcher, simulate
+from microtransit.sim.run import json_safe
 from microtransit.zone import Zone, load_zone
 
 TOL = 1e-6  # CG counts as worse when its objective exceeds insertion's by more than this
@@ -381,38 +381,12 @@ def clock(t: float) -> str:
     return f"{m // 60:02d}:{m % 60:02d}"
 
 
-def write_atomic(path: str | Path, text: str) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def write_outputs(args: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     if args.json:
         doc = {"tolerance": TOL, "hours": args.hours, "rows": rows}
-        write_atomic(args.json, json.dumps(_json_safe(doc), indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(json_safe(doc), indent=1) + "\n")
     if args.markdown:
-        write_atomic(args.markdown, markdown(rows, args.hours))
+        atomic_write_text(args.markdown, markdown(rows, args.hours))
 
 
 def main() -> int:

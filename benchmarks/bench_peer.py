@@ -37,9 +37,7 @@ import dataclasses
 import json
 import math
 import operator
-import os
 import sys
-import tempfile
 import time
 import traceback
 from collections.abc import Callable
@@ -48,10 +46,12 @@ from typing import Any
 
 import numpy as np
 
+from microtransit._atomic import atomic_write_text
 from microtransit.config import DispatchParams, RebalanceParams, Scenario
 from microtransit.demand import Demand, load_demand, nyc_trip_files
 from microtransit.paths import data_dir
 from microtransit.sim import simulate
+from microtransit.sim.run import json_safe
 from microtransit.zone import Zone, load_zone
 
 ZONE = "nyc-midtown"
@@ -294,41 +294,15 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_atomic(path: str | Path, text: str) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # the usual permissions, not mkstemp's private ones
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def write_outputs(args: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     if args.json:
         doc = {"zone": ZONE, "rebalance": {"enabled": False, "park": "anywhere"},
                "peer": {"label": PEER_LABEL, "day": PEER_DAY, "rows": PEER},
                "targets": {f: [dataclasses.asdict(t) for t in ts] for f, ts in TARGETS.items()},
                "rows": rows}
-        write_atomic(args.json, json.dumps(_json_safe(doc), indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(json_safe(doc), indent=1) + "\n")
     if args.markdown:
-        write_atomic(args.markdown, markdown(rows))
+        atomic_write_text(args.markdown, markdown(rows))
 
 
 def main() -> None:

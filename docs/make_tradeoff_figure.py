@@ -24,11 +24,8 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import sys
-import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +35,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from microtransit._atomic import atomic_write
 from microtransit.config import DispatchParams, RebalanceParams, Scenario
 from microtransit.demand import load_demand
 from microtransit.paths import data_dir
@@ -133,23 +131,6 @@ def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
     return points
 
 
-def write_atomic(path: Path, write: Callable[[Path], object]) -> None:
-    """Call ``write(tmp)`` on a temporary sibling of ``path``, then rename it to ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # the usual permissions, not mkstemp's private ones
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def write_csv(points: list[dict[str, Any]], path: Path) -> None:
     def write(tmp: Path) -> None:
         with open(tmp, "w", newline="", encoding="utf-8") as f:
@@ -158,7 +139,7 @@ def write_csv(points: list[dict[str, Any]], path: Path) -> None:
             for p in points:
                 w.writerow({k: p.get(k, "") for k in COLUMNS})
 
-    write_atomic(path, write)
+    atomic_write(path, write)
 
 
 def read_csv(path: Path) -> list[dict[str, Any]]:
@@ -225,7 +206,7 @@ def plot(points: list[dict[str, Any]], path: Path) -> None:
                  f"nyc-midtown {first['day']}, {window}, {first['fleet']} shuttles, "
                  f"SFL {first['sfl']}, no repositioning, {dispatcher} dispatcher", fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 0.93))
-    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
 
 

@@ -143,13 +143,14 @@ def run_scenario(
     return result
 
 
-def _json_safe(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
+    """``value`` with non-finite floats as None, for JSON (nested dicts and lists)."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     return value
 
 
@@ -168,7 +169,7 @@ def write_run(result: RunResult, out_dir: str | Path) -> Path:
         if len(result.responses):
             result.responses.to_parquet(tmp / "responses.parquet", index=False)
         (tmp / "summary.json").write_text(
-            json.dumps(_json_safe(result.summary), indent=2, sort_keys=True) + "\n")
+            json.dumps(json_safe(result.summary), indent=2, sort_keys=True) + "\n")
         (tmp / "config.toml").write_text(result.scenario.to_toml())
         if out.exists():
             trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
