@@ -35,6 +35,7 @@ def print_summary(console: Console, summary: dict[str, Any]) -> None:
          f"{summary['dispatch_s_mean']:.3f} / {summary['dispatch_s_p95']:.3f} / "
          f"{summary['dispatch_s_max']:.3f}"),
         ("fallbacks", str(summary["fallbacks"])),
+        ("requests moved to another shuttle", str(summary.get("reassigned", 0))),
         ("day ends", _clock(summary["day_end_s"]) if summary["day_end_s"] == summary["day_end_s"]
          else "-"),
         ("wall time (s)", f"{summary['wall_s']:.1f}"),

@@ -109,6 +109,7 @@ def simulate(
     summary.update(summarize(trips, legs, epochs, fleet=scenario.fleet, service_hours=hours))
     responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"])
     summary.update({
+        "reassigned": int(epochs["reassigned"].sum()) if len(epochs) else 0,
         "response_delays": len(responses),
         "response_delay_mean_s": float(responses["delay_s"].mean()) if len(responses) else 0.0,
         "idle_schedule": [[t, list(stops)] for t, stops in day.idle_schedule],
