@@ -277,3 +277,19 @@ def test_insertion_dispatcher_by_hand():
     # waits: request 1 picked up at 400, request 0 at 400 - 10
     assert res.stats.objective == pytest.approx(400.0 + 390.0)
     assert decode_all((2, 3)) == (Visit(1, True), Visit(1, False))
+
+
+@pytest.mark.parametrize(("seed", "n_pending", "cg", "insertion"),
+                         [(5, 3, 1693.0, 1853.0), (8, 4, 1752.0, 1972.0)])
+def test_cg_beats_insertion(seed, n_pending, cg, insertion):
+    """Column generation finds strictly better plans than greedy insertion on these
+    cases (default settings): a dispatcher that fell back to its insertion columns, or
+    whose pricing found nothing, would fail here."""
+    params, req, vehicles, pending, t_epoch = random_case(seed, n_pending, busy=True)
+    kw = dict(t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
+    got = ColumnGenerationDispatcher(params).dispatch(**kw)
+    ins = InsertionDispatcher(params).dispatch(**kw)
+    assert got.stats.status == "optimal"
+    assert got.stats.fallback_reason == ""
+    assert got.stats.objective == pytest.approx(cg, abs=0.5)
+    assert ins.stats.objective == pytest.approx(insertion, abs=0.5)

@@ -40,5 +40,7 @@ def test_golden_kpis(sfl, dispatcher, demand_of):
     s = res.summary
     got = (s["wait_mean_s"], s["travel_mean_s"], s["km_total"], s["empty_km"], s["shared_km"])
     assert got == pytest.approx(GOLDEN[sfl], abs=1e-5)
+    assert s["fallbacks"] == 0  # the optimizer itself answered, in every epoch
+    assert set(res.epochs.status) <= {"optimal", "empty"}
     assert s["requests"] == 14
     assert s["users"] == sum(r[3] for r in ROWS)
