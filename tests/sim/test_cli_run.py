@@ -29,6 +29,10 @@ def test_run_belvedere_base_day(tmp_path, data_dir):
     (["--zone", "nowhere"], "unknown zone"),
     (["--sfl", "V"], "sfl must be one of"),
     (["--rebalance", "sometimes"], "--rebalance"),
+    (["--requests", "day.csv", "--ridership", "3"], "--ridership cannot be given with it"),
+    (["--requests", "day.csv", "--day", "2022-08-31"], "--day cannot be given with it"),
+    (["--preset", "best"], "preset must be one of"),
+    (["--ride-weight", "-1"], "ride_weight must be"),
 ])
 def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
     out = tmp_path / "run"

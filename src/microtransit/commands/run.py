@@ -119,6 +119,11 @@ def register(app: typer.Typer) -> None:
         if sfl is not None:
             changes["sfl"] = sfl.upper()
         if requests is not None:
+            clash = [flag for flag, value in (("--ridership", ridership), ("--day", day))
+                     if value is not None]
+            if clash:
+                raise InputError(f"a request file is the whole day: {' and '.join(clash)} "
+                                 "cannot be given with it", field="--requests")
             changes["requests_file"] = str(requests)
         if rebalance is not None:
             if rebalance not in ("paper", "parked-aware", "off", "stay"):
