@@ -30,12 +30,22 @@ def call(rebalancer, moving, *, parked=(0, 0, 0), t_request=(), pickup_idle=()):
     )
 
 
-def test_is_a_rebalancer():
-    def use(r: Rebalancer) -> Rebalancer:
-        return r
-
-    assert use(MPCRebalancer()).rebalance is not None
+def test_meets_the_rebalancer_contract():
+    # the Rebalancer contract, checked on what rebalance() returns: one target for exactly
+    # the given moving vehicles (ids not 0..n-1 and not sorted), each an idle stop
+    reb: Rebalancer = MPCRebalancer()
     assert MPCRebalancer().params == RebalanceParams()
+    moving = [IdleVehicle(8, np.array([900.0, 600.0, 60.0])),
+              IdleVehicle(3, np.array([45.0, 300.0, 700.0]), target=30),
+              IdleVehicle(5, np.array([400.0, 20.0, 500.0]), target=99)]  # 99: not idle
+    targets = call(reb, moving, parked=[1, 0, 2])
+    assert set(targets) == {8, 3, 5}
+    assert all(isinstance(s, int) for s in targets.values())
+    assert set(targets.values()) <= set(IDLE.tolist())
+    # no demand in the window: each vehicle to its nearest idle stop (3 leaves target 30)
+    assert targets == {8: 30, 3: 10, 5: 20}
+    # a subset of the vehicles gets targets for that subset only
+    assert call(reb, moving[1:], parked=[1, 0, 2]) == {3: 10, 5: 20}
 
 
 def test_vehicles_follow_recent_demand():
