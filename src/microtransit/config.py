@@ -1,7 +1,7 @@
 """Frozen parameter dataclasses for every part of the system, with TOML in and out.
 
 Defaults are those of the paper (Table "Relevant Experimental Parameters") and of
-DESIGN.md section 1; each field's comment says where a value comes from.
+docs/design.md §1-§10; each field's comment says where a value comes from.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ SFLS: tuple[SFL, ...] = ("I", "II", "III", "IV")
 
 @dataclass(frozen=True)
 class DispatchParams:
-    """RTDARS / RTDARS-SAV column generation (DESIGN 1.5)."""
+    """RTDARS / RTDARS-SAV column generation (docs/design.md §5)."""
 
     epoch_s: float = 30.0  # l, paper (Riley et al. 2019)
     delta_s: float = 420.0  # delta, penalty scale, paper
@@ -130,7 +130,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 @dataclass(frozen=True)
 class RebalanceParams:
-    """MPC rebalancing of idle shuttles (DESIGN 1.7)."""
+    """MPC rebalancing of idle shuttles (docs/design.md §7)."""
 
     enabled: bool = True
     window_s: float = HOUR  # L
@@ -152,7 +152,7 @@ class RebalanceParams:
 
 @dataclass(frozen=True)
 class DriverParams:
-    """Human driver response (DESIGN 1.6)."""
+    """Human driver response (docs/design.md §6)."""
 
     response_threshold_s: float = 300.0  # Delta
     response_times_file: str | None = None  # a CSV of seconds; None = the shipped default set
@@ -188,7 +188,7 @@ class Scenario:
         if not self.service_start_s < self.service_end_s:
             raise ValueError("service_start_s must be before service_end_s")
 
-    # SFL attributes (DESIGN 1.8)
+    # SFL attributes (docs/design.md §8)
     @property
     def response_delay(self) -> bool:
         """Human drivers with sampled response delays (SFL I)."""

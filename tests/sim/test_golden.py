@@ -1,6 +1,6 @@
 """Golden KPIs of a fixed small scenario (a 4x4 grid, 14 requests, 2 shuttles).
 
-Recorded from the implementation of DESIGN 1.1-1.8 and checked for plausibility: waits
+Recorded from the implementation of docs/design.md §1-§8 and checked for plausibility: waits
 fall from SFL I to II (no response delay) to III (re-routing); SAVs share more and drive
 less empty; SFL IV (idle stops 8 and 14, the morning's top pickup stops) drives the
 fewest km here but waits a little longer than III. A change here means the simulated

@@ -1,4 +1,6 @@
-"""Control: MPC rebalancing of idle shuttles and SFL IV idle-stop relocation (DESIGN 1.7, 1.8).
+"""Control: MPC rebalancing of idle shuttles and SFL IV idle-stop relocation.
+
+The rules are docs/design.md §7 and §8.
 
 Pure in-memory functions; see ``docs/rebalancing.md`` for the method and its choices.
 """

@@ -1,4 +1,6 @@
-"""SFL IV: idle stops moved, per shift, to that shift's most frequent pickup stops (DESIGN 1.8).
+"""SFL IV: idle stops moved, per shift, to that shift's most frequent pickup stops.
+
+The rule is docs/design.md §8.
 
 The choice uses the whole shift's requests (oracle knowledge of the day), as the paper's
 SFL IV does; the simulator swaps the idle stops at each shift start and the vehicles

@@ -1,4 +1,4 @@
-"""Recent demand per idle stop and the ratio model (paper Model 2, DESIGN 1.7 steps 1-3).
+"""Recent demand per idle stop and the ratio model (paper Model 2, docs/design.md §7 steps 1-3).
 
 The ratio model chooses integers ``zeta_s >= 0`` with ``sum zeta_s = K`` minimizing
 
@@ -162,7 +162,7 @@ def allocate(
     *,
     parked: Sequence[int] | IntArray | None = None,
 ) -> Allocation:
-    """Solve the ratio model exactly and describe its ties (DESIGN 1.7 steps 2-3).
+    """Solve the ratio model exactly and describe its ties (docs/design.md §7 steps 2-3).
 
     Parameters
     ----------

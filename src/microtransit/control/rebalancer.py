@@ -1,6 +1,6 @@
 """The epoch's rebalancing decision: where each idle vehicle not at an idle stop goes.
 
-:class:`MPCRebalancer` composes the pieces of DESIGN 1.7: recent demand ``gamma``
+:class:`MPCRebalancer` composes the pieces of docs/design.md §7: recent demand ``gamma``
 (:func:`~microtransit.control.ratio.recent_demand`), the ratio model with its ties
 (:func:`~microtransit.control.ratio.allocate`) and the tie-breaking relocation
 (:func:`~microtransit.control.relocation.relocate`). The simulator owns what happens
@@ -59,7 +59,7 @@ class RebalanceDecision:
 
 class Rebalancer(Protocol):
     """Decides, once per epoch after dispatch, an idle-stop target for every idle vehicle
-    that is not parked at an idle stop (DESIGN 1.7)."""
+    that is not parked at an idle stop (docs/design.md §7)."""
 
     def rebalance(
         self,

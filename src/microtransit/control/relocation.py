@@ -1,4 +1,4 @@
-"""Which idle vehicle goes to which idle stop (paper Models 3 and 4, DESIGN 1.7 step 4).
+"""Which idle vehicle goes to which idle stop (paper Models 3 and 4, docs/design.md §7 step 4).
 
 Each vehicle of ``V_idle_hat`` is assigned to one idle stop; stop ``s`` receives between
 ``lower_s`` and ``upper_s`` vehicles (``lower = upper = zeta`` is Model 3; the bounds of an

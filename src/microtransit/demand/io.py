@@ -1,6 +1,6 @@
 """Request files (CSV or Parquet): validated reading, atomic deterministic writing.
 
-Schema (DESIGN 1.3): ``request_id, user_id, passengers, pickup_stop, dropoff_stop,
+Schema (docs/design.md §3): ``request_id, user_id, passengers, pickup_stop, dropoff_stop,
 t_request`` (seconds since midnight), and optionally ``day`` (ISO date), ``kind``
 (``station`` | ``direct`` | empty) and ``source_day`` (the history day a scaled request
 came from). Validation checks every row before anything is built and raises one

@@ -1,4 +1,4 @@
-"""The requests of a scenario's day (DESIGN 1.9, 4: ``--ridership``, ``--day``)."""
+"""The requests of a scenario's day (docs/design.md §9, §14: ``--ridership``, ``--day``)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The day's requests: one :class:`Request`, and :class:`Demand`, the day as arrays.
 
-A request (DESIGN 1.3) has an id, a user id, a group size (persons), a pickup and a
+A request (docs/design.md §3) has an id, a user id, a group size (persons), a pickup and a
 drop-off stop (zone stop indices) and a request time ``e_n`` in seconds since midnight.
 :class:`Demand` is immutable problem data: it is sorted by ``(t_request, request_id)`` when
 built and never changes during a run.
@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 REQUEST_KINDS = ("station", "direct", "")
-# File schema (DESIGN 1.3): required columns, then the optional ones this package writes.
+# File schema (docs/design.md §3): required columns, then the optional ones this package writes.
 REQUIRED_COLUMNS = ("request_id", "user_id", "passengers", "pickup_stop", "dropoff_stop",
                     "t_request")
 OPTIONAL_COLUMNS = ("day", "kind", "source_day")
@@ -50,7 +50,7 @@ class Demand:
 
     ``kind`` is ``"station"`` (a trip to or from a rail station), ``"direct"`` or ``""``
     (unknown). ``day`` is the scenario's day; ``source_day`` (optional, per request) is
-    the history day a request was taken from when ridership was scaled (DESIGN 1.9).
+    the history day a request was taken from when ridership was scaled (docs/design.md §9).
     """
 
     zone: str

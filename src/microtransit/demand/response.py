@@ -1,4 +1,4 @@
-"""Human driver response times ``D`` (DESIGN 1.6, paper Section 4.2).
+"""Human driver response times ``D`` (docs/design.md §6, paper Section 4.2).
 
 The pilot's 1,619 observed response times are not public; the paper gives their mean
 (43.14 s), median (18 s) and threshold (every value at most ``Delta`` = 300 s). The

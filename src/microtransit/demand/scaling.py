@@ -1,4 +1,4 @@
-"""Ridership scaling (DESIGN 1.9, paper Section 4.2 "Ridership Sampling").
+"""Ridership scaling (docs/design.md §9, paper Section 4.2 "Ridership Sampling").
 
 A level-``k`` day holds every trip of the base day plus trips sampled from the earlier
 days of the history, day by day going back from the base day (within a day in a seeded
@@ -10,7 +10,7 @@ windows in the set. A trip's window is
 
 where the tolerance (default 1800 s) stands for the wait and the detour: it covers the
 paper's 95th-percentile base-day wait (19.35 min, Belvedere) plus the ride-time slack of
-DESIGN 1.5 (600 s). Two windows overlap when each starts before the other ends.
+docs/design.md §5 (600 s). Two windows overlap when each starts before the other ends.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """A synthetic MARTA Reach phase-2 trip history, calibrated to what the paper publishes.
 
-The pilot's trip records are not public (DESIGN 1.9). :func:`synthetic_history` draws a
+The pilot's trip records are not public (docs/design.md §9). :func:`synthetic_history` draws a
 seeded, deterministic history for a zone: every weekday from 2022-05-16 (start of phase 2)
 to 2022-08-31 (the base day), from a pool of riders with home stops, making first/last-mile
 trips to and from the zone's rail stations and direct trips inside the zone, with morning

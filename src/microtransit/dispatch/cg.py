@@ -1,4 +1,4 @@
-"""RTDARS dispatch by column generation (DESIGN 1.5, paper Model 1).
+"""RTDARS dispatch by column generation (docs/design.md §5, paper Model 1).
 
 Per epoch: build the master with, per vehicle, the "keep the plan" route and its cheapest
 orderings of the mandatory visits; loop LP -> pricing until no route of negative reduced
@@ -197,7 +197,7 @@ class ColumnGenerationDispatcher:
                 return keep_plans(vehicles, DispatchStats(status="empty",
                                                           solve_s=self.clock() - t0))
             result = self._solve(t_epoch, list(vehicles), pend, requests, times, t0, progress)
-        except Exception as exc:  # the simulation must go on (DESIGN 1.5)
+        except Exception as exc:  # the simulation must go on (docs/design.md §5)
             log.warning("dispatch at t=%.0f fell back: %s", t_epoch, exc)
             result = self._fallback(vehicles, progress, f"{type(exc).__name__}: {exc}")
         result.stats.solve_s = self.clock() - t0

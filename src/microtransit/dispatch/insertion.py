@@ -57,7 +57,7 @@ class InsertionDispatcher:
                 result = keep_plans(vehicles, DispatchStats(status="empty"))
             else:
                 result = self._insert(t_epoch, vehicles, pend, requests, times)
-        except Exception as exc:  # the simulation must go on (DESIGN 1.5)
+        except Exception as exc:  # the simulation must go on (docs/design.md §5)
             log.warning("insertion dispatch at t=%.0f fell back: %s", t_epoch, exc)
             result = keep_plans(vehicles, DispatchStats(
                 status="fallback", fallback_reason=f"{type(exc).__name__}: {exc}"))

@@ -1,6 +1,6 @@
 """Pricing: routes with negative reduced cost ``c_r - sum_{n in r} pi_n - mu_v`` per vehicle.
 
-An insertion-based beam search (DESIGN 1.5): from each *base* route of the vehicle (its
+An insertion-based beam search (docs/design.md §5): from each *base* route of the vehicle (its
 current plan, its cheapest orderings of the mandatory visits, and its routes used by the
 current LP solution) insert candidate pending requests, ranked by dual value and
 proximity, one at a time at every feasible (pickup, drop-off) position pair, up to

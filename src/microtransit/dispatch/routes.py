@@ -1,6 +1,6 @@
 """Route evaluation: schedule, feasibility and cost ``c_r`` of a vehicle's visit sequence.
 
-The timing rules (the contract with the simulator, DESIGN 1.4-1.5):
+The timing rules (the contract with the simulator, docs/design.md §4-§5):
 
 - The route starts at ``origin_stop`` at ``t_ready``; when ``origin_stop == -1`` (a
   re-routable SAV mid-leg) the first hop to stop ``s`` takes ``origin_times[s]``.

@@ -107,7 +107,7 @@ class DispatchResult:
 
 
 class Dispatcher(Protocol):
-    """Decides, once per epoch, routes for every vehicle (DESIGN 1.5)."""
+    """Decides, once per epoch, routes for every vehicle (docs/design.md §5)."""
 
     def dispatch(
         self,

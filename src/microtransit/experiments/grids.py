@@ -1,7 +1,7 @@
 """Scenario grids: the paper's 72 scenarios, and any grid read from a TOML file.
 
 A grid is an ordered list of :class:`~microtransit.config.Scenario` without duplicates.
-Only SFL I is random (driver response delays, DESIGN 1.6), so it is the only level that
+Only SFL I is random (driver response delays, docs/design.md §6), so it is the only level that
 is replicated over seeds; SFLs II-IV are deterministic and run with seed 0.
 
 TOML grid format (see docs/experiments.md)::
@@ -74,7 +74,7 @@ def dedupe(scenarios: Iterable[Scenario]) -> list[Scenario]:
 
 
 def paper_grid(seeds: int = DEFAULT_SEEDS, *, base: Scenario | None = None) -> list[Scenario]:
-    """The paper's 72 scenarios (DESIGN 1.9), SFL I expanded over ``seeds`` seeds.
+    """The paper's 72 scenarios (docs/design.md §9), SFL I expanded over ``seeds`` seeds.
 
     Order: zone (Belvedere, West Atlanta), fleet, SFL, ridership, seed. With the default
     10 seeds that is 18 x 10 + 54 = 234 runs.

@@ -44,7 +44,7 @@ log = logging.getLogger("microtransit")
 
 #: A run function: simulate ``scenario``, optionally writing tables into ``out_dir`` (a
 #: directory that does not exist yet; the function may create and fill it), and return
-#: the summary dict (DESIGN 4, summary.json).
+#: the summary dict (docs/design.md §14, summary.json).
 RunFunction = Callable[[Scenario, Path], Mapping[str, Any]]
 
 SUMMARY = "summary.json"

@@ -1,4 +1,4 @@
-"""Metrics: event log to per-trip, per-vehicle and summary tables (DESIGN 1.10)."""
+"""Metrics: event log to per-trip, per-vehicle and summary tables (docs/design.md §10)."""
 
 from microtransit.metrics.summary import (
     HOURLY_COSTS,

@@ -1,4 +1,4 @@
-"""Per-trip, per-vehicle and scenario summaries from a run's tables (DESIGN 1.10)."""
+"""Per-trip, per-vehicle and scenario summaries from a run's tables (docs/design.md §10)."""
 
 from __future__ import annotations
 

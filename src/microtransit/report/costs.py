@@ -1,4 +1,4 @@
-"""Cost per user (DESIGN 1.10; the paper's tables 6-9).
+"""Cost per user (docs/design.md §10; the paper's tables 6-9).
 
 cost per user = hourly cost x service hours x fleet size / users, with 13 service hours
 (06:00-19:00). Rounding to the cent is exact (rational arithmetic, halves rounded up), so

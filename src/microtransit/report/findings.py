@@ -1,4 +1,4 @@
-"""The paper's findings (DESIGN 1.11, paper Section 4) checked against a sweep.
+"""The paper's findings (docs/design.md §11, paper Section 4) checked against a sweep.
 
 Each finding is either a *direction* ("waits fall with fleet size"), checked on every
 comparable cell of the grid and reproduced when it holds in all of them (``mostly`` when
@@ -105,7 +105,7 @@ def check_findings(
     *,
     pooled_p95_min: Mapping[tuple[str, int], float] | None = None,
 ) -> list[Finding]:
-    """Every finding of DESIGN 1.11 (and the paper's Section 4 discussion) against a sweep.
+    """Every finding of docs/design.md §11 (and the paper's Section 4 discussion) against a sweep.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """A folium map of one run's vehicle tracks with a time slider.
 
-Built from a run's ``legs.parquet`` (DESIGN 4), coloured by vehicle, dashed for
+Built from a run's ``legs.parquet`` (docs/design.md §14), coloured by vehicle, dashed for
 relocations. Given the run's zone, each leg follows the road path the vehicle drove
 (rebuilt by :func:`microtransit.sim.tracks.driven_paths`, cut legs included) with a time
 at every vertex, and the zone's stops are drawn beneath (the map then reads without

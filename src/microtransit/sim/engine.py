@@ -1,4 +1,4 @@
-"""The epoch-based simulation of one service day (DESIGN 1.1, 1.4-1.8).
+"""The epoch-based simulation of one service day (docs/design.md §1, §4-§8).
 
 Every epoch ``tau`` (length ``l``) the engine
 
@@ -9,7 +9,7 @@ Every epoch ``tau`` (length ``l``) the engine
 3. applies the new plans at ``t_{tau+1}``: human drivers keep the stop they are
    driving to and, when idle, respond after a sampled delay (SFL I); SAVs may be
    re-routed from their position on the road (SFL III, IV);
-4. rebalances idle vehicles to idle stops (MPC, DESIGN 1.7).
+4. rebalances idle vehicles to idle stops (MPC, docs/design.md §7).
 
 The day runs on past the end of service until every request has been dropped off and
 every vehicle is parked at an idle stop.
@@ -288,7 +288,7 @@ class Engine:
         """A standing human driver (SFL I) responds to a new instruction after a delay.
 
         While a response is pending, further changes are taken up when the driver
-        responds, with no second delay (DESIGN 1.6).
+        responds, with no second delay (docs/design.md §6).
         """
         return self.scenario.response_delay and (v.respond_at is None or v.respond_at <= t)
 
@@ -335,7 +335,7 @@ class Engine:
         """Allow each planned request at least its ride time in the current plan.
 
         A response delay or a re-route can stretch a ride past its limit; keeping the
-        current plan must stay feasible (DESIGN 1.5: the empty route always exists).
+        current plan must stay feasible (docs/design.md §5: the empty route always exists).
         """
         if not st.plan:
             return st
@@ -422,7 +422,7 @@ class Engine:
                 continue
             if v.drive is not None and not self.reroute:
                 # A human driver keeps the idle stop it is driving to, and once there it is
-                # parked (DESIGN 1.6): count it as parked at its target.
+                # parked (docs/design.md §6): count it as parked at its target.
                 if v.target in idle_pos:
                     parked[idle_pos[v.target]] += 1
                     continue

@@ -22,7 +22,7 @@ def driven_paths(zone: Zone, legs: pd.DataFrame) -> list[tuple[FloatArray, Float
 
     A leg from a stop follows the zone's path to its target stop; a leg cut short by a
     re-route ends at its position then; a leg starting at a position follows
-    :meth:`Zone.leg_from` from where the cut leg before it ended (DESIGN section 4).
+    :meth:`Zone.leg_from` from where the cut leg before it ended (docs/design.md §14).
     ``t`` is the time at each vertex. Rows whose stops the zone does not know (a table
     from elsewhere) are straight segments.
     """

@@ -1,4 +1,6 @@
-"""Build zones from raw data (DESIGN 2): stops, new virtual stops, idle stops, travel times.
+"""Build zones from raw data: stops, new virtual stops, idle stops, travel times.
+
+The data and the rules for it are docs/design.md §13.
 
 The recipe for a road-network zone (:func:`build_network_zone`):
 

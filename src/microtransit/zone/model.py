@@ -3,9 +3,9 @@
 A :class:`Zone` is immutable problem data. It answers what the simulator and the
 dispatcher ask: the congested time and distance between stops, the road path of a stop
 pair as a polyline, where a vehicle is after driving ``e`` seconds along a leg, and how
-long it takes from that position to every stop (for re-routing, DESIGN 1.6).
+long it takes from that position to every stop (for re-routing, docs/design.md §6).
 
-Congestion (DESIGN 1.2): a free-flow time ``f > 0`` becomes ``a + b * f``. Along a
+Congestion (docs/design.md §2): a free-flow time ``f > 0`` becomes ``a + b * f``. Along a
 polyline the congested cumulative times are the free-flow ones scaled so that the leg
 ends at its congested duration.
 """
@@ -205,7 +205,7 @@ class Zone:
         return np.asarray(path, dtype=np.int64)
 
     def times_from(self, pos: Position) -> FloatArray:
-        """Congested seconds from a position to every stop (for re-routing, DESIGN 1.2, 1.6)."""
+        """Congested seconds from a position to every stop (re-routing, docs/design.md §2, §6)."""
         return self._from_position(pos)[0]
 
     def dists_from(self, pos: Position) -> FloatArray:

@@ -9,7 +9,7 @@ Default free-flow speeds are the usual posted limits of those classes in metro A
 local streets 25), in km/h. They are a stand-in for the routing engine the paper used
 (Graphhopper on OpenStreetMap).
 
-Congestion (DESIGN 1.2): a free-flow time ``f`` becomes ``a + b * f``. The paper fitted
+Congestion (docs/design.md §2): a free-flow time ``f`` becomes ``a + b * f``. The paper fitted
 ``a`` and ``b`` by linear regression to pilot GPS traces that are not public. The defaults
 ``a = 0 s`` and ``b = 1.3`` say "congested trips take 30 % longer than free flow at posted
 speeds", which absorbs signals, turns and stops that a posted-speed model ignores; a zero
