@@ -72,11 +72,6 @@ def _state_key(v: VehicleState) -> tuple[object, ...]:
             tuple(sorted(v.ride_allow.items())))
 
 
-def movable_requests(vehicles: Sequence[VehicleState]) -> list[int]:
-    """The requests that may change vehicle this epoch, sorted (re-assignment)."""
-    return sorted({int(n) for v in vehicles for n in v.movable})
-
-
 def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] = frozenset(),
                  *, every: bool = False) -> dict[int, list[int]]:
     """Per movable request, the other vehicles (positions in ``vcs``) that could pick it up
