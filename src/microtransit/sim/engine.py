@@ -133,7 +133,6 @@ class Engine:
         self.park_anywhere = scenario.rebalance.park == "anywhere"
         self.reassign = self.params.reassigns(scenario.sfl)
         self.latency = self.params.latency != "none"
-        self.reassigned = 0
         self._pickup_idle_key: tuple[int, ...] = ()
         self._pickup_idle_cache: IntArray = np.zeros(0, dtype=np.int64)
         self.dwell = self.params.dwell_s
@@ -190,15 +189,13 @@ class Engine:
         ``t_tau`` itself, so a request arriving exactly then is in it too (as in
         simulators that assign at arrival)."""
         tr = self.requests.t_request
-        order, n = self.arrival_order, self.n
-        if self.latency:
-            while self.next_arrival < n and tr[order[self.next_arrival]] < t_tau:
-                self.unassigned.append(order[self.next_arrival])
-                self.next_arrival += 1
-        else:
-            while self.next_arrival < n and tr[order[self.next_arrival]] <= t_tau:
-                self.unassigned.append(order[self.next_arrival])
-                self.next_arrival += 1
+        order = self.arrival_order
+        while self.next_arrival < self.n:
+            t = tr[order[self.next_arrival]]
+            if t > t_tau or (t == t_tau and self.latency):
+                break
+            self.unassigned.append(order[self.next_arrival])
+            self.next_arrival += 1
 
     # ----- SFL IV idle stops --------------------------------------------------------------
     def _apply_idle_stops(self, t: float) -> None:
