@@ -58,3 +58,14 @@ def check_insertions_against_reference(v, visits, new, req, times, params) -> No
             assert ((i, j) in got) == ev.feasible, (i, j, ev.reason)
             if ev.feasible:
                 assert got[(i, j)] == pytest.approx(ev.cost)
+
+
+def assert_no_negative_reduced_cost(dispatcher, vehicles, routes) -> None:
+    """The final duals of column generation price every route of every vehicle (``routes``
+    from :func:`bruteforce.all_routes`) non-negatively: LP optimality."""
+    assert dispatcher.last_duals is not None
+    pi, mu = dispatcher.last_duals
+    for v, vroutes in zip(vehicles, routes, strict=True):
+        for cost, sub, _seq in vroutes:
+            rc = cost - sum(pi[n] for n in sub) - mu[v.vid]
+            assert rc >= -1e-6 * max(1.0, abs(cost))

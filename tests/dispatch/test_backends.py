@@ -12,9 +12,8 @@ from microtransit.dispatch.ortools_backend import SOLVERS, OrToolsSolver, solver
 from microtransit.errors import InputError, SolverError
 
 from .bruteforce import all_routes, optimum
+from .helpers import assert_no_negative_reduced_cost
 from .test_cg import CASES, EXHAUSTIVE, T3, check_plans, generous, random_case
-
-BACKENDS = ["highs", "ortools", "ortools-cbc"]
 
 
 @functools.cache
@@ -26,15 +25,6 @@ def brute_force(seed: int, n_pending: int, busy: bool):
     return routes, optimum(vehicles, pending, req, T3, params, t_epoch, routes)
 
 
-@pytest.fixture(params=BACKENDS)
-def factory(request):
-    name = request.param
-    if name == "highs":
-        return HighsSolver
-    pytest.importorskip("ortools.linear_solver.pywraplp")
-    if name == "ortools-cbc":
-        return lambda: OrToolsSolver(mip_solver="CBC")
-    return OrToolsSolver
 
 
 @pytest.mark.parametrize(("seed", "n_pending", "busy"), CASES[::2])
@@ -48,12 +38,7 @@ def test_backend_reaches_brute_force_optimum(factory, seed, n_pending, busy):
     routes, best = brute_force(seed, n_pending, busy)
     assert res.stats.objective == pytest.approx(best, abs=1e-6)
     # the final duals price every feasible route of every vehicle non-negatively
-    assert d.last_duals is not None
-    pi, mu = d.last_duals
-    for v, vroutes in zip(vehicles, routes, strict=True):
-        for cost, sub, _seq in vroutes:
-            rc = cost - sum(pi[n] for n in sub) - mu[v.vid]
-            assert rc >= -1e-6 * max(1.0, abs(cost))
+    assert_no_negative_reduced_cost(d, vehicles, routes)
 
 
 def small_master(solver):

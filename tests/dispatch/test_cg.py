@@ -23,7 +23,7 @@ from microtransit.dispatch.types import DispatchResult, VehicleState, Visit
 from microtransit.errors import SolverError
 
 from .bruteforce import all_routes, optimum
-from .helpers import grid_times, make_requests
+from .helpers import assert_no_negative_reduced_cost, grid_times, make_requests
 
 T3 = grid_times(3, 3)
 EXHAUSTIVE = PricingOptions(beam_width=10**6, positions_per_insertion=10**6,
@@ -109,12 +109,7 @@ def test_cg_reaches_brute_force_optimum(seed, n_pending, busy):
 
     # LP optimality at the end of column generation: no route of any vehicle has a
     # negative reduced cost with respect to the final duals
-    assert d.last_duals is not None
-    pi, mu = d.last_duals
-    for v, vroutes in zip(vehicles, routes, strict=True):
-        for cost, sub, _seq in vroutes:
-            rc = cost - sum(pi[n] for n in sub) - mu[v.vid]
-            assert rc >= -1e-6 * max(1.0, abs(cost))
+    assert_no_negative_reduced_cost(d, vehicles, routes)
 
 
 def test_tight_capacity_and_ride_limits_against_brute_force():

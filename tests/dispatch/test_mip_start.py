@@ -74,18 +74,8 @@ COLUMNS = [
 START = [0.0] * 4 + [0.0, 0.0, 1.0, 1.0] + [0.0] * 20
 MIP_OPTIMUM = 2324.4581921447825 + 1622.5986369400998
 
-BACKENDS = ["highs", "ortools", "ortools-cbc"]
 
 
-@pytest.fixture(params=BACKENDS)
-def factory(request):
-    name = request.param
-    if name == "highs":
-        return HighsSolver
-    pytest.importorskip("ortools.linear_solver.pywraplp")
-    if name == "ortools-cbc":
-        return lambda: OrToolsSolver(mip_solver="CBC")
-    return OrToolsSolver
 
 
 def requests():

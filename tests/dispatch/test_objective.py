@@ -24,7 +24,7 @@ from microtransit.dispatch.routes import encode_all
 from microtransit.dispatch.types import VehicleState, Visit
 
 from .bruteforce import all_routes, optimum
-from .helpers import grid_times, make_requests
+from .helpers import assert_no_negative_reduced_cost, grid_times, make_requests
 from .test_cg import EXHAUSTIVE, check_plans, generous, plan_objective, random_case
 
 T3 = grid_times(3, 3)
@@ -158,12 +158,7 @@ def test_cg_reaches_weighted_brute_force_optimum(seed, n_pending, busy, w, rule,
     assert plan_objective(res, vehicles, pending, req, params, t_epoch) == pytest.approx(best)
 
     # the final duals price every route of every vehicle non-negatively
-    assert d.last_duals is not None
-    pi, mu = d.last_duals
-    for v, vroutes in zip(vehicles, routes, strict=True):
-        for cost, sub, _seq in vroutes:
-            rc = cost - sum(pi[n] for n in sub) - mu[v.vid]
-            assert rc >= -1e-6 * max(1.0, abs(cost))
+    assert_no_negative_reduced_cost(d, vehicles, routes)
 
     # greedy insertion is a feasible solution: never below the optimum; CG with its
     # default pricing starts from it and is never worse
@@ -435,11 +430,7 @@ def test_cg_with_movable_requests_reaches_brute_force_optimum(seed, w, rule):
                          direct_s=float(req.direct_s[n]))[0]
                  for n in pending if n not in res.assigned)
     assert total == pytest.approx(best)
-    pi, mu = d.last_duals
-    for v, vroutes in zip(vehicles, routes, strict=True):
-        for cost, sub, _seq in vroutes:
-            rc = cost - sum(pi[n] for n in sub) - mu[v.vid]
-            assert rc >= -1e-6 * max(1.0, abs(cost))
+    assert_no_negative_reduced_cost(d, vehicles, routes)
     # insertion with its relocate pass: feasible, never below the optimum
     ins = InsertionDispatcher(params).dispatch(
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
