@@ -1,7 +1,8 @@
 """A folium (Leaflet) map of a zone: polygon, roads, existing, new and idle stops.
 
-The roads are drawn from the zone's own graph, so the map reads without a tile
-background (tiles come from the internet; offline they stay blank).
+The written file is self-contained (Leaflet inlined, :mod:`microtransit.offline`) and the
+roads are drawn from the zone's own graph, so the map reads without a tile background
+(tiles come from the internet; offline they stay blank).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from microtransit._atomic import atomic_write_text
+from microtransit.offline import new_map, render
 from microtransit.zone.model import Zone
 from microtransit.zone.params import ACCESS_CLASS, CLASS_NAMES
 
@@ -33,30 +35,41 @@ def _road_lines(zone: Zone) -> dict[int, list[list[list[float]]]]:
     out: dict[int, list[list[list[float]]]] = {}
     for e in first:
         u, v = int(g.tail[e]), int(g.head[e])
-        out.setdefault(int(cls[e]), []).append(
-            [[float(g.node_lon[u]), float(g.node_lat[u])],
-             [float(g.node_lon[v]), float(g.node_lat[v])]])
+        out.setdefault(int(cls[e]), []).append(  # 6 decimals: 0.1 m, a smaller file
+            [[round(float(g.node_lon[u]), 6), round(float(g.node_lat[u]), 6)],
+             [round(float(g.node_lon[v]), 6), round(float(g.node_lat[v]), 6)]])
     return out
 
 
-def zone_map(zone: Zone) -> Any:
-    """A ``folium.Map`` of the zone."""
+def roads_layer(zone: Zone, name: str = "roads") -> Any:
+    """A ``folium.FeatureGroup`` of the zone's streets styled by class, or None when the
+    zone has no road graph (a matrix-only zone)."""
+    import folium
+
+    if zone.graph is None:
+        return None
+    roads = folium.FeatureGroup(name=name)
+    for cls, lines in sorted(_road_lines(zone).items(), reverse=True):
+        colour, weight = _ROAD_STYLE.get(cls, ("#bbbbbb", 1.0))
+        geo = {"type": "Feature", "properties": {"class": CLASS_NAMES.get(cls, str(cls))},
+               "geometry": {"type": "MultiLineString", "coordinates": lines}}
+        folium.GeoJson(geo, name=CLASS_NAMES.get(cls, str(cls)),
+                       style_function=lambda _f, c=colour, w=weight: {
+                           "color": c, "weight": w, "opacity": 0.9,
+                           "dashArray": "4" if c == _ROAD_STYLE[ACCESS_CLASS][0] else None},
+                       ).add_to(roads)
+    return roads
+
+
+def zone_map(zone: Zone, *, tiles: bool = True) -> Any:
+    """A ``folium.Map`` of the zone (write it with :func:`write_zone_map`, which inlines
+    Leaflet); ``tiles`` adds the OpenStreetMap tiles, which need the network."""
     import folium
 
     lat0, lon0 = float(np.mean(zone.stop_lat)), float(np.mean(zone.stop_lon))
-    fmap = folium.Map(location=[lat0, lon0], zoom_start=14, tiles="OpenStreetMap",
-                      control_scale=True)
-    if zone.graph is not None:
-        roads = folium.FeatureGroup(name="roads")
-        for cls, lines in sorted(_road_lines(zone).items(), reverse=True):
-            colour, weight = _ROAD_STYLE.get(cls, ("#bbbbbb", 1.0))
-            geo = {"type": "Feature", "properties": {"class": CLASS_NAMES.get(cls, str(cls))},
-                   "geometry": {"type": "MultiLineString", "coordinates": lines}}
-            folium.GeoJson(geo, name=CLASS_NAMES.get(cls, str(cls)),
-                           style_function=lambda _f, c=colour, w=weight: {
-                               "color": c, "weight": w, "opacity": 0.9,
-                               "dashArray": "4" if c == _ROAD_STYLE[ACCESS_CLASS][0] else None},
-                           ).add_to(roads)
+    fmap = new_map(location=[lat0, lon0], zoom_start=14, tiles=tiles, control_scale=True)
+    roads = roads_layer(zone)
+    if roads is not None:
         roads.add_to(fmap)
     if zone.polygon is not None:
         folium.GeoJson(zone.polygon.__geo_interface__, name="zone polygon",
@@ -90,8 +103,8 @@ def zone_map(zone: Zone) -> Any:
         for c, label in ((COLORS["bus"], "existing MARTA stop"), (COLORS["station"], "station"),
                          (COLORS["new"], "new virtual stop"), (COLORS["idle"], "idle stop (ring)"),
                          ("#000000", "zone polygon")))
-    fmap.get_root().html.add_child(folium.Element(  # type: ignore[attr-defined]
-        '<div style="position:fixed;bottom:24px;left:24px;z-index:9999;background:white;'
+    fmap.get_root().html.add_child(folium.Element(
+        '<div style="position:fixed;bottom:48px;left:12px;z-index:9999;background:white;'
         f'padding:8px;border:1px solid #888;font:13px sans-serif"><b>{zone.name}</b>'
         f'{legend}</div>'))
     folium.LayerControl(collapsed=True).add_to(fmap)
@@ -101,6 +114,6 @@ def zone_map(zone: Zone) -> Any:
     return fmap
 
 
-def write_zone_map(zone: Zone, path: str | Path) -> Path:
-    """Write the zone's HTML map to ``path`` atomically."""
-    return atomic_write_text(path, zone_map(zone).get_root().render())
+def write_zone_map(zone: Zone, path: str | Path, *, tiles: bool = True) -> Path:
+    """Write the zone's map to ``path`` atomically, one self-contained HTML file."""
+    return atomic_write_text(path, render(zone_map(zone, tiles=tiles)))
