@@ -9,31 +9,32 @@ from microtransit.errors import InputError
 
 
 @pytest.mark.parametrize(
-    ("data", "key", "section"),
+    ("data", "key", "known"),
     [
-        ({"fleets": 3}, "fleets", "Scenario"),
-        ({"dispatch": {"detla_s": 1}}, "detla_s", "DispatchParams"),
-        ({"rebalance": {"mod": "paper"}}, "mod", "RebalanceParams"),
-        ({"driver": {"x": 1}}, "x", "DriverParams"),
+        ({"fleets": 3}, "fleets", "zone"),
+        ({"dispatch": {"detla_s": 1}}, "dispatch.detla_s", "epoch_s"),
+        ({"rebalance": {"mod": "paper"}}, "rebalance.mod", "enabled"),
+        ({"driver": {"x": 1}}, "driver.x", "response_threshold_s"),
     ],
 )
-def test_unknown_key_is_named(data, key, section):
+def test_unknown_key_is_named(data, key, known):
     with pytest.raises(InputError) as info:
         Scenario.from_dict(data)
     err = info.value
     assert err.field == key
     assert err.file is None
     assert err.row is None
-    assert err.reason == f"unknown parameter for {section}"
+    assert err.reason.startswith("unknown key (known: ")
+    assert known in err.reason  # the message lists the keys the table does know
     # no file: the message is "<field>: <reason>"
-    assert str(err) == f"field '{key}': unknown parameter for {section}"
+    assert str(err) == f"field '{key}': {err.reason}"
 
 
 def test_unknown_key_next_to_known_ones():
     # a valid key before the typo does not hide it
     with pytest.raises(InputError) as info:
         Scenario.from_dict({"fleet": 3, "dispatch": {"capacity": 4, "detla_s": 1}})
-    assert info.value.field == "detla_s"
+    assert info.value.field == "dispatch.detla_s"
 
 
 def test_known_nested_keys_still_load():
@@ -47,9 +48,9 @@ def test_known_nested_keys_still_load():
     ("body", "key"),
     [
         ("fleets = 3\n", "fleets"),
-        ("[dispatch]\ndetla_s = 1\n", "detla_s"),
-        ('[rebalance]\nmod = "paper"\n', "mod"),
-        ("[driver]\nx = 1\n", "x"),
+        ("[dispatch]\ndetla_s = 1\n", "dispatch.detla_s"),
+        ('[rebalance]\nmod = "paper"\n', "rebalance.mod"),
+        ("[driver]\nx = 1\n", "driver.x"),
     ],
 )
 def test_from_toml_unknown_key_names_the_file(tmp_path, body, key):
@@ -60,4 +61,4 @@ def test_from_toml_unknown_key_names_the_file(tmp_path, body, key):
     err = info.value
     assert err.file == str(path)
     assert err.field == key
-    assert str(err).startswith(f"{path}, field '{key}': unknown parameter for ")
+    assert str(err).startswith(f"{path}, field '{key}': unknown key")

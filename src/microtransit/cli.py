@@ -12,6 +12,7 @@ import sys
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from microtransit.errors import MicrotransitError
 
@@ -23,7 +24,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report")
+COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report", "plan")
 
 for _name in COMMAND_MODULES:
     try:
@@ -35,14 +36,42 @@ for _name in COMMAND_MODULES:
     _module.register(app)
 
 
+# typer may ship its own copy of click: take the exception classes from typer itself
+_USAGE_ERROR: type[Exception] = next(
+    c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+_CLICK_ERROR: type[Exception] = next(
+    c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+
+
+def _error(message: str) -> None:
+    Console(stderr=True).print(f"[bold red]error:[/] {message}", highlight=False,
+                               soft_wrap=True, markup=True)
+
+
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point: a usage or input error is one line and exit code 2."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
-        app()
+        code = app(standalone_mode=False)
     except MicrotransitError as exc:
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        _error(escape(str(exc)))
         sys.exit(2)
+    except _USAGE_ERROR as exc:  # a bad flag or value, found by typer's own checks
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+        _error(escape(exc.format_message()) + hint)  # type: ignore[attr-defined]
+        sys.exit(2)
+    except _CLICK_ERROR as exc:
+        _error(escape(exc.format_message()))  # type: ignore[attr-defined]
+        sys.exit(exc.exit_code)  # type: ignore[attr-defined]
+    except OSError as exc:  # the system refused (disk full, permission): no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error(escape(f"{where}{exc.strerror or exc}"))
+        sys.exit(1)
+    except typer.Abort:
+        _error("interrupted")
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,6 @@ docs/design.md §1-§10; each field's comment says where a value comes from.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import Any, Literal, TypeVar
 import tomli_w
 
 from microtransit.errors import InputError
+from microtransit.schema import SettingError, check_fields, setting, toml_repr
 
 HOUR = 3600.0
 
@@ -27,57 +27,58 @@ SFLS: tuple[SFL, ...] = ("I", "II", "III", "IV")
 class DispatchParams:
     """RTDARS / RTDARS-SAV column generation (docs/design.md §5)."""
 
-    epoch_s: float = 30.0  # l, paper (Riley et al. 2019)
-    delta_s: float = 420.0  # delta, penalty scale, paper
-    penalty_cap: float = 1e6  # g_n never above this: keeps the LP well conditioned
-    capacity: int = 6  # Q_shuttle, persons
-    ride_factor: float = 2.0  # ride time <= max(ride_factor * direct, direct + ride_slack_s)
-    ride_slack_s: float = 600.0
-    dwell_s: float = 30.0  # dwell at a stop visit with boarding or alighting
-    time_limit_s: float = 30.0  # column generation + MIP budget per epoch (= l)
-    mip_time_limit_s: float = 5.0  # the final MIP's own limit inside that budget
-    max_cg_iterations: int = 50
-    pricing_max_insertions: int = 3  # new requests a priced route may add (search depth)
-    pricing_candidates: int = 12  # requests tried per vehicle, ranked by dual and proximity
-    columns_per_vehicle: int = 5  # negative columns added per vehicle per pricing round
-    solver: str = "highs"  # LP/MIP backend: "highs" or "ortools" (extra: microtransit[ortools])
+    # l, paper (Riley et al. 2019)
+    epoch_s: float = setting(30.0, "float", lo=1.0, hi=3600.0, unit="s")
+    # delta, the penalty scale, paper
+    delta_s: float = setting(420.0, "float", lo=0.0, lo_open=True, hi=1e6, unit="s")
+    # g_n never above this: keeps the LP well conditioned
+    penalty_cap: float = setting(1e6, "float", lo=0.0, lo_open=True, hi=1e12)
+    capacity: int = setting(6, "int", lo=1, hi=100, unit="persons")  # Q_shuttle
+    # ride time <= max(ride_factor * direct, direct + ride_slack_s)
+    ride_factor: float = setting(2.0, "float", lo=1.0, hi=100.0)
+    ride_slack_s: float = setting(600.0, "float", lo=0.0, hi=86400.0, unit="s")
+    # dwell at a stop visit with boarding or alighting
+    dwell_s: float = setting(30.0, "float", lo=0.0, hi=3600.0, unit="s")
+    # column generation + MIP budget per epoch (= l)
+    time_limit_s: float = setting(30.0, "float", lo=0.0, lo_open=True, hi=3600.0, unit="s")
+    # the final MIP's own limit inside that budget
+    mip_time_limit_s: float = setting(5.0, "float", lo=0.0, lo_open=True, hi=3600.0, unit="s")
+    max_cg_iterations: int = setting(50, "int", lo=1, hi=100_000)
+    # new requests a priced route may add (search depth)
+    pricing_max_insertions: int = setting(3, "int", lo=1, hi=10)
+    # requests tried per vehicle, ranked by dual and proximity
+    pricing_candidates: int = setting(12, "int", lo=1, hi=10_000)
+    # negative columns added per vehicle per pricing round
+    columns_per_vehicle: int = setting(5, "int", lo=1, hi=10_000)
+    # LP/MIP backend (the OR-Tools one needs the extra microtransit[ortools])
+    solver: str = setting("highs", "choice", choices=("highs", "ortools"))
     # ----- beyond the paper (docs/dispatch.md "Beyond the paper") -----
-    preset: str = "paper"  # the named bundle these values started from: "paper" | "service"
+    # the named bundle these values started from: "paper" | "service"
+    preset: str = setting("paper", "choice", choices=("paper", "service"))
     # route cost c_r = wait_weight * waiting + ride_weight * in-vehicle time of every
     # request + drive_weight * vehicle driving time (all in seconds; the paper: 1, 0, 0)
-    wait_weight: float = 1.0
-    ride_weight: float = 0.0
-    drive_weight: float = 0.0
+    wait_weight: float = setting(1.0, "float", lo=0.0, hi=1000.0)
+    ride_weight: float = setting(0.0, "float", lo=0.0, hi=1000.0)
+    drive_weight: float = setting(0.0, "float", lo=0.0, hi=1000.0)
     # unserved penalty g_n: "paper" = delta * 2^(age / 10 l); "service" = what serving n
     # next epoch costs at least, plus unserved_s seconds of waiting (never cheaper to defer)
-    penalty_rule: Literal["paper", "service"] = "paper"
-    unserved_s: float = 3600.0
+    penalty_rule: Literal["paper", "service"] = setting("paper", "choice",
+                                                        choices=("paper", "service"))
+    unserved_s: float = setting(3600.0, "float", lo=0.0, hi=1e6, unit="s")
     # when a plan takes effect: "epoch" = at the next epoch start (the paper's l), "none" =
     # at the decision time, the epoch start
-    latency: Literal["epoch", "none"] = "epoch"
+    latency: Literal["epoch", "none"] = setting("epoch", "choice", choices=("epoch", "none"))
     # may a request assigned but not yet picked up move to another vehicle?
     # "never" (the paper), "sav" (only at SFL III/IV), "always"
-    reassign: Literal["never", "sav", "always"] = "never"
+    reassign: Literal["never", "sav", "always"] = setting(
+        "never", "choice", choices=("never", "sav", "always"))
     # where the fleet starts: round-robin over the idle stops (the paper) or spread evenly
     # over all stops
-    fleet_start: Literal["idle-stops", "spread"] = "idle-stops"
+    fleet_start: Literal["idle-stops", "spread"] = setting(
+        "idle-stops", "choice", choices=("idle-stops", "spread"))
 
     def __post_init__(self) -> None:
-        _positive(self, "epoch_s", "delta_s", "penalty_cap", "ride_factor", "time_limit_s")
-        if self.capacity < 1:
-            raise ValueError("capacity must be at least 1")
-        if self.dwell_s < 0 or self.ride_slack_s < 0:
-            raise ValueError("dwell_s and ride_slack_s must be non-negative")
-        _choice(self, "preset", tuple(PRESETS))
-        _choice(self, "penalty_rule", ("paper", "service"))
-        _choice(self, "latency", ("epoch", "none"))
-        _choice(self, "reassign", ("never", "sav", "always"))
-        _choice(self, "fleet_start", ("idle-stops", "spread"))
-        for name in ("wait_weight", "ride_weight", "drive_weight", "unserved_s"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not (
-                    math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, not {value!r}")
+        check_fields(self, "dispatch")
         if self.wait_weight + self.ride_weight + self.drive_weight <= 0:
             raise ValueError("at least one of wait_weight, ride_weight, drive_weight must be > 0")
 
@@ -132,19 +133,18 @@ PRESETS: dict[str, dict[str, Any]] = {
 class RebalanceParams:
     """MPC rebalancing of idle shuttles (docs/design.md §7)."""
 
-    enabled: bool = True
-    window_s: float = HOUR  # L
-    mode: Literal["paper", "parked-aware"] = "paper"
+    enabled: bool = setting(True, "bool")
+    window_s: float = setting(HOUR, "float", lo=60.0, hi=86400.0, unit="s")  # L
+    mode: Literal["paper", "parked-aware"] = setting("paper", "choice",
+                                                     choices=("paper", "parked-aware"))
     # where an idle vehicle may wait: only at idle stops (the paper), or "anywhere" (it
     # stays where it became idle: no repositioning at all, as FleetPy's runs without a
     # repositioning module; only with enabled = false)
-    park: Literal["idle-stops", "anywhere"] = "idle-stops"
+    park: Literal["idle-stops", "anywhere"] = setting("idle-stops", "choice",
+                                                      choices=("idle-stops", "anywhere"))
 
     def __post_init__(self) -> None:
-        _positive(self, "window_s")
-        if self.mode not in ("paper", "parked-aware"):
-            raise ValueError(f"rebalance mode must be 'paper' or 'parked-aware', not {self.mode!r}")
-        _choice(self, "park", ("idle-stops", "anywhere"))
+        check_fields(self, "rebalance")
         if self.park == "anywhere" and self.enabled:
             raise ValueError("park = 'anywhere' needs enabled = false: rebalancing moves idle "
                              "vehicles to idle stops")
@@ -154,37 +154,38 @@ class RebalanceParams:
 class DriverParams:
     """Human driver response (docs/design.md §6)."""
 
-    response_threshold_s: float = 300.0  # Delta
-    response_times_file: str | None = None  # a CSV of seconds; None = the shipped default set
+    response_threshold_s: float = setting(300.0, "float", lo=0.0, hi=86400.0, unit="s")  # Delta
+    # a CSV of seconds; None = the shipped default set
+    response_times_file: str | None = setting(None, "str", optional=True)
+
+    def __post_init__(self) -> None:
+        check_fields(self, "driver")
 
 
 @dataclass(frozen=True)
 class Scenario:
     """One simulated day: zone, fleet, functionality level, demand and seed."""
 
-    zone: str = "belvedere"
-    fleet: int = 4
-    sfl: SFL = "I"
-    ridership: int = 1
-    seed: int = 0
-    dispatcher: Literal["cg", "insertion"] = "cg"
-    day: str | None = None  # a day of the zone's history instead of the scaled base day
-    requests_file: str | None = None
-    service_start_s: float = 6 * HOUR
-    service_end_s: float = 19 * HOUR
+    zone: str = setting("belvedere", "str")
+    fleet: int = setting(4, "int", lo=1, hi=10_000, unit="shuttles")
+    sfl: SFL = setting("I", "choice", choices=SFLS)
+    ridership: int = setting(1, "int", lo=1, hi=3)
+    seed: int = setting(0, "int", lo=0, hi=2**32 - 1)
+    dispatcher: Literal["cg", "insertion"] = setting("cg", "choice", choices=("cg", "insertion"))
+    # a day of the zone's history instead of the scaled base day
+    day: str | None = setting(None, "str", optional=True)
+    requests_file: str | None = setting(None, "str", optional=True)
+    service_start_s: float = setting(6 * HOUR, "float", lo=0.0, hi=48 * HOUR, unit="s")
+    service_end_s: float = setting(19 * HOUR, "float", lo=0.0, hi=48 * HOUR, unit="s")
     dispatch: DispatchParams = field(default_factory=DispatchParams)
     rebalance: RebalanceParams = field(default_factory=RebalanceParams)
     driver: DriverParams = field(default_factory=DriverParams)
 
     def __post_init__(self) -> None:
-        if self.fleet < 1:
-            raise ValueError("fleet must be at least 1")
-        if self.sfl not in SFLS:
-            raise ValueError(f"sfl must be one of {', '.join(SFLS)}, not {self.sfl!r}")
-        if self.ridership not in (1, 2, 3):
-            raise ValueError("ridership must be 1, 2 or 3")
-        if self.dispatcher not in ("cg", "insertion"):
-            raise ValueError("dispatcher must be 'cg' or 'insertion'")
+        check_fields(self, "")
+        for name, cls in _NESTED.items():
+            if not isinstance(getattr(self, name), cls):
+                raise SettingError(name, getattr(self, name), f"a [{name}] table")
         if not self.service_start_s < self.service_end_s:
             raise ValueError("service_start_s must be before service_end_s")
 
@@ -223,35 +224,56 @@ class Scenario:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file, turning a missing file or syntax error into an InputError."""
+    """Read a TOML file, turning a missing, unreadable or malformed file into an InputError."""
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise InputError("file not found", file=path) from None
+    except IsADirectoryError:
+        raise InputError("is a directory, not a TOML file", file=path) from None
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror}", file=path) from None
+    except UnicodeDecodeError:
+        raise InputError("not a text file (TOML must be UTF-8)", file=path) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"invalid TOML: {exc}", file=path) from None
 
 
 T = TypeVar("T")
 
+#: The TOML table each settings class is read from ("" = the top level).
+_TABLES: dict[str, str] = {"Scenario": "", "DispatchParams": "dispatch",
+                           "RebalanceParams": "rebalance", "DriverParams": "driver"}
+
 
 def _from_dict(cls: type[T], data: dict[str, Any], *, file: str | Path | None) -> T:
-    """Build a (nested) parameter dataclass, naming unknown or bad fields."""
+    """Build a (nested) parameter dataclass; any bad key or value is one InputError."""
+    table = _TABLES.get(cls.__name__, "")
     known = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
+        name = f"{table}.{key}" if table else key
         if key not in known:
-            raise InputError(f"unknown parameter for {cls.__name__}", file=file, field=key)
+            raise InputError(f"unknown key (known: {', '.join(known)})", file=file, field=name)
         sub = _NESTED.get(key)
-        nested = sub is not None and isinstance(value, dict)
-        kwargs[key] = _from_dict(sub, value, file=file) if nested else value  # type: ignore[arg-type]
+        if sub is not None:
+            if not isinstance(value, dict):
+                raise InputError(f"expected a table ([{name}]), got {toml_repr(value)}",
+                                 file=file, field=name)
+            value = _from_dict(sub, value, file=file)
+        kwargs[key] = value
     try:
         if cls is DispatchParams and "preset" in kwargs:  # the preset, then the other keys
-            return DispatchParams.from_preset(kwargs.pop("preset"), **kwargs)  # type: ignore[return-value]
+            preset = kwargs.pop("preset")
+            check_fields(DispatchParams(preset=preset), table)
+            return DispatchParams.from_preset(preset, **kwargs)  # type: ignore[return-value]
         return cls(**kwargs)
+    except SettingError as exc:
+        raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}", file=file,
+                         field=exc.key) from None
     except (TypeError, ValueError) as exc:
-        raise InputError(str(exc), file=file) from None
+        raise InputError(f"[{table}] {exc}" if table else str(exc), file=file) from None
 
 
 _NESTED: dict[str, type] = {
@@ -263,15 +285,3 @@ _NESTED: dict[str, type] = {
 
 def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
     return {k: _drop_none(v) if isinstance(v, dict) else v for k, v in d.items() if v is not None}
-
-
-def _choice(obj: object, name: str, allowed: tuple[str, ...]) -> None:
-    value = getattr(obj, name)
-    if value not in allowed:
-        raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {value!r}")
-
-
-def _positive(obj: object, *names: str) -> None:
-    for name in names:
-        if not getattr(obj, name) > 0:
-            raise ValueError(f"{name} must be positive")

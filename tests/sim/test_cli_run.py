@@ -27,12 +27,12 @@ def test_run_belvedere_base_day(tmp_path, data_dir):
 
 @pytest.mark.parametrize(("args", "message"), [
     (["--zone", "nowhere"], "unknown zone"),
-    (["--sfl", "V"], "sfl must be one of"),
+    (["--sfl", "V"], "field '--sfl': expected one of"),
     (["--rebalance", "sometimes"], "--rebalance"),
     (["--requests", "day.csv", "--ridership", "3"], "--ridership cannot be given with it"),
     (["--requests", "day.csv", "--day", "2022-08-31"], "--day cannot be given with it"),
-    (["--preset", "best"], "preset must be one of"),
-    (["--ride-weight", "-1"], "ride_weight must be"),
+    (["--preset", "best"], "--preset"),
+    (["--ride-weight", "-1"], "field '--ride-weight': expected a finite number from 0"),
 ])
 def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
     out = tmp_path / "run"

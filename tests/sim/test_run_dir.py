@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import socket
 
 import pandas as pd
 import pytest
 
 from microtransit.config import Scenario
+from microtransit.errors import InputError
 from microtransit.sim import simulate, write_run
 from microtransit.zone import grid_zone
 
@@ -24,7 +26,12 @@ def result(demand_of):
 def test_run_directory_round_trip(tmp_path, result):
     out = write_run(result, tmp_path / "run")
     assert sorted(p.name for p in out.iterdir()) == [
-        "config.toml", "epochs.parquet", "legs.parquet", "summary.json", "trips.parquet"]
+        ".microtransit", "config.toml", "epochs.parquet", "legs.parquet", "summary.json",
+        "trips.parquet"]
+    marker = json.loads((out / ".microtransit").read_text())
+    assert marker["kind"] == "run"
+    assert marker["files"] == ["config.toml", "epochs.parquet", "legs.parquet", "summary.json",
+                               "trips.parquet"]
     pd.testing.assert_frame_equal(pd.read_parquet(out / "trips.parquet"), result.trips)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "legs.parquet"), result.legs)
     summary = json.loads((out / "summary.json").read_text())
@@ -35,13 +42,44 @@ def test_run_directory_round_trip(tmp_path, result):
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
 
-def test_rewrite_replaces_whole_directory(tmp_path, result):
+def test_rewrite_needs_force_and_keeps_foreign_files(tmp_path, result):
     out = tmp_path / "run"
     write_run(result, out)
-    (out / "stale.txt").write_text("from an older run")
-    write_run(result, out)
-    assert not (out / "stale.txt").exists()
-    assert [p.name for p in tmp_path.iterdir()] == ["run"]
+    with pytest.raises(InputError, match="pass --force"):
+        write_run(result, out)
+    (out / "trips.parquet").write_bytes(b"stale")
+    write_run(result, out, force=True)  # the tool's own files: replaced
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "trips.parquet"), result.trips)
+    (out / "notes.txt").write_text("someone's notes")
+    with pytest.raises(InputError, match="did not write"):
+        write_run(result, out, force=True)
+    assert (out / "notes.txt").read_text() == "someone's notes"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+@pytest.mark.parametrize("make", ["file", "foreign dir"])
+def test_refuses_what_the_tool_did_not_write(tmp_path, result, make):
+    out = tmp_path / "out"
+    if make == "file":
+        out.write_text("ch1")
+    else:
+        out.mkdir()
+        (out / "ch1.tex").write_text("ch1")
+    with pytest.raises(InputError):
+        write_run(result, out, force=True)
+    assert (out.read_text() if make == "file" else (out / "ch1.tex").read_text()) == "ch1"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_stale_temp_of_a_dead_writer_is_removed(tmp_path, result):
+    stale = tmp_path / ".run.abcd1234"
+    stale.mkdir()
+    (stale / "trips.parquet").write_bytes(b"partial")
+    (stale / ".microtransit-tmp").write_text(f"{socket.gethostname()} 999999999\n")
+    foreign = tmp_path / ".run.keepme"  # no tag: not the tool's, left alone
+    foreign.mkdir()
+    write_run(result, tmp_path / "run")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.keepme", "run"]
 
 
 def test_failed_write_leaves_nothing(tmp_path, result, monkeypatch):
@@ -68,11 +106,11 @@ def test_scenario_picks_the_solver_backend(solver, demand_of):
     assert res.trips.t_dropoff.notna().all()
 
 
-def test_unknown_solver_is_an_input_error(demand_of):
+def test_unknown_solver_is_an_input_error():
     from microtransit.config import DispatchParams
-    from microtransit.errors import InputError
 
-    zone = grid_zone(3, 3, idle_stops=(0,))
-    sc = Scenario(zone="grid", fleet=1, sfl="II", dispatch=DispatchParams(solver="cplex"))
-    with pytest.raises(InputError, match="unknown solver"):
-        simulate(zone, demand_of([(4, 8, T0 + 600)]), sc)
+    # refused when the settings are made, before any simulation
+    with pytest.raises(ValueError, match=r'dispatch\.solver = "cplex": expected one of'):
+        DispatchParams(solver="cplex")
+    with pytest.raises(InputError, match=r"field 'dispatch\.solver'"):
+        Scenario.from_dict({"dispatch": {"solver": "cplex"}})

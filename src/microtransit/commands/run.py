@@ -13,6 +13,8 @@ from rich.table import Table
 
 from microtransit.config import DispatchParams, RebalanceParams, Scenario
 from microtransit.errors import InputError
+from microtransit.outputs import check_output_dir
+from microtransit.schema import SettingError, toml_repr
 
 
 def _clock(t: float) -> str:
@@ -45,11 +47,17 @@ def print_summary(console: Console, summary: dict[str, Any]) -> None:
     console.print(table)
 
 
+#: The flag that sets each scenario key, for error messages.
+_FLAGS = {"zone": "--zone", "fleet": "--fleet", "sfl": "--sfl", "ridership": "--ridership",
+          "seed": "--seed", "dispatcher": "--dispatcher", "day": "--day",
+          "requests_file": "--requests", "dispatch.wait_weight": "--wait-weight",
+          "dispatch.ride_weight": "--ride-weight", "dispatch.drive_weight": "--drive-weight",
+          "dispatch.latency": "--latency", "dispatch.reassign": "--reassign",
+          "dispatch.fleet_start": "--start"}
+
+
 def _dispatch_params(base: DispatchParams, preset: str | None, **options: Any) -> DispatchParams:
     """The scenario's dispatch parameters: a preset on top of ``base``, then the options."""
-    flags = {"wait_weight": "--wait-weight", "ride_weight": "--ride-weight",
-             "drive_weight": "--drive-weight", "latency": "--latency",
-             "reassign": "--reassign", "fleet_start": "--start"}
     try:
         params = base if preset is None else base.with_preset(preset)
     except ValueError as exc:
@@ -59,8 +67,11 @@ def _dispatch_params(base: DispatchParams, preset: str | None, **options: Any) -
             continue
         try:
             params = dataclasses.replace(params, **{key: value})
+        except SettingError as exc:
+            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
+                             field=_FLAGS[f"dispatch.{key}"]) from None
         except ValueError as exc:
-            raise InputError(str(exc), field=flags[key]) from None
+            raise InputError(str(exc), field=_FLAGS[f"dispatch.{key}"]) from None
     return params
 
 
@@ -101,7 +112,9 @@ def register(app: typer.Typer) -> None:
         requests: Path | None = typer.Option(None, help="A request file (CSV or Parquet)."),
         config: Path | None = typer.Option(None, help="A scenario TOML, e.g. a run's config.toml; "
                                            "options given here override it."),
-        out: Path = typer.Option(Path("runs/run"), help="Run directory to write."),
+        out: Path = typer.Option(Path("runs/run"), help="Run directory to write (new, empty, "
+                                 "or an earlier run with --force)."),
+        force: bool = typer.Option(False, help="Replace an earlier run directory at --out."),
         data: Path | None = typer.Option(None, help="Shared data directory."),
         quiet: bool = typer.Option(False, help="No progress bar."),
     ) -> None:
@@ -140,8 +153,12 @@ def register(app: typer.Typer) -> None:
             changes["service_end_s"] = 9 * 3600.0  # the taxi mornings are 06:00-09:00
         try:
             scenario = base.replace(**changes)
+        except SettingError as exc:
+            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
+                             field=_FLAGS.get(exc.key, exc.key)) from None
         except (TypeError, ValueError) as exc:
             raise InputError(str(exc)) from None
+        check_output_dir(out, "run", force=force)  # before any work
         # a zone spec (.toml) brings its own files: the shared data is not needed
         data_path = data if is_spec_path(scenario.zone) else data_dir(data)
         console = Console(stderr=True)
@@ -155,6 +172,7 @@ def register(app: typer.Typer) -> None:
             def progress(t: float) -> None:
                 bar.update(task, completed=min(t, end) - start, clock=_clock(t))
 
-            result = run_scenario(scenario, data_dir=data_path, out_dir=out, progress=progress)
+            result = run_scenario(scenario, data_dir=data_path, out_dir=out, progress=progress,
+                                  force=force)
         print_summary(Console(), result.summary)
         Console().print(f"run written to [bold]{out}[/]")

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +17,7 @@ from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
 from microtransit.dispatch.types import Dispatcher
 from microtransit.metrics import summarize
+from microtransit.outputs import check_output_dir, output_dir
 from microtransit.sim.audit import AuditLimits, assert_valid_run
 from microtransit.sim.engine import simulate_day
 from microtransit.zone import Zone
@@ -37,9 +35,9 @@ class RunResult:
     summary: dict[str, Any]
     responses: pd.DataFrame = field(default_factory=pd.DataFrame)
 
-    def write(self, out_dir: str | Path) -> Path:
+    def write(self, out_dir: str | Path, *, force: bool = False) -> Path:
         """Write the run directory atomically (a temporary sibling renamed when complete)."""
-        return write_run(self, out_dir)
+        return write_run(self, out_dir, force=force)
 
 
 def make_dispatcher(scenario: Scenario) -> Dispatcher:
@@ -126,10 +124,17 @@ def run_scenario(
     data_dir: str | Path | None = None,
     out_dir: str | Path | None = None,
     progress: Callable[[float], None] | None = None,
+    force: bool = False,
 ) -> RunResult:
-    """Load the scenario's zone and day of requests, simulate, and optionally write the run."""
+    """Load the scenario's zone and day of requests, simulate, and optionally write the run.
+
+    ``out_dir`` is checked before the simulation starts (see :func:`write_run`).
+    """
     from microtransit.demand import load_demand, read_requests
     from microtransit.zone import load_zone
+
+    if out_dir is not None:
+        check_output_dir(out_dir, "run", force=force)
 
     zone = load_zone(scenario.zone, data_dir=data_dir)
     if scenario.requests_file:
@@ -140,7 +145,7 @@ def run_scenario(
                              data_dir=data_dir)
     result = simulate(zone, demand, scenario, progress=progress)
     if out_dir is not None:
-        write_run(result, out_dir)
+        write_run(result, out_dir, force=force)
     return result
 
 
@@ -155,15 +160,13 @@ def json_safe(value: Any) -> Any:
     return value
 
 
-def write_run(result: RunResult, out_dir: str | Path) -> Path:
-    """Write trips/legs/epochs parquet, summary.json and config.toml, all or nothing."""
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a run directory is not
-    try:
+def write_run(result: RunResult, out_dir: str | Path, *, force: bool = False) -> Path:
+    """Write trips/legs/epochs parquet, summary.json and config.toml, all or nothing.
+
+    ``out_dir`` must be new, empty, or (with ``force``) an earlier run directory holding
+    only the tool's files (:mod:`microtransit.outputs`); anything else is refused.
+    """
+    with output_dir(out_dir, "run", force=force) as tmp:
         result.trips.to_parquet(tmp / "trips.parquet", index=False)
         result.legs.to_parquet(tmp / "legs.parquet", index=False)
         result.epochs.to_parquet(tmp / "epochs.parquet", index=False)
@@ -172,14 +175,4 @@ def write_run(result: RunResult, out_dir: str | Path) -> Path:
         (tmp / "summary.json").write_text(
             json.dumps(json_safe(result.summary), indent=2, sort_keys=True) + "\n")
         (tmp / "config.toml").write_text(result.scenario.to_toml())
-        if out.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            os.replace(out, trash / out.name)
-            os.replace(tmp, out)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+    return Path(out_dir)
