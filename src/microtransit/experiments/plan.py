@@ -1,0 +1,604 @@
+"""Fleet planning: the smallest fleet per SFL that meets a service target (docs/experiments.md,
+"Fleet planning").
+
+The paper's grid (Sec. 4.2) answers "how do waits look with 3, 4 or 5 shuttles"; an agency
+asks the inverse: how many shuttles does each functionality level need so that, say, the
+95th percentile wait is at most 15 minutes, and what does each fleet cost per user at the
+paper's hourly costs (Sec. 4.8)?
+
+What "meets over N seeds" means
+    Only SFL I is random (sampled driver response delays, docs/design.md §6); SFLs II-IV
+    are deterministic and are run once (seed 0), as in the sweeps. With ``over="every"``
+    (the default) a fleet meets the target when the KPI is within it on *every* one of the
+    N seeds, i.e. the worst seed decides: an agency lives through single days, and a mean
+    lets a bad day hide behind good ones. ``over="mean"`` uses the mean over seeds of the
+    per-seed KPI (what the paper's tables report).
+
+The search
+    Per SFL: gallop from a start fleet (1, 2, 4, ... steps up while the target is missed,
+    or down while it is met) until a missing fleet and a meeting fleet bracket the answer,
+    then bisect. It assumes the KPI meets the target monotonically in the fleet (one more
+    shuttle never breaks a met target). Waits fall with the fleet only roughly, not
+    strictly, so the answer is guaranteed to be a fleet ``f`` that meets the target with
+    ``f - 1`` evaluated and missing it (always evaluated unless ``f`` is 1); a still
+    smaller fleet meeting it again would contradict the assumption and is not searched
+    for. The first SFL starts at ``start``; the others start from its answer (the levels
+    usually need similar fleets) and are searched side by side, so their runs share the
+    executor. Every simulated (SFL, fleet, seed) is cached, and a rerun replacing an
+    earlier plan directory (``--force``) reuses its runs whose scenario is unchanged.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+
+from microtransit.config import SFLS, Scenario
+from microtransit.errors import InputError
+from microtransit.experiments.executors import Executor, SerialExecutor
+from microtransit.experiments.grids import is_stochastic
+from microtransit.experiments.store import scenario_hash
+from microtransit.report.costs import (
+    HOURLY_COSTS,
+    SERVICE_HOURS,
+    cost_per_user,
+    cost_per_user_cents,
+)
+
+#: KPIs a target may bound: option name -> summary field (seconds).
+METRICS: dict[str, str] = {
+    "wait_p95": "wait_p95_s",
+    "wait_mean": "wait_mean_s",
+    "wait_max": "wait_max_s",
+    "travel_p95": "travel_p95_s",
+    "travel_mean": "travel_mean_s",
+}
+METRIC_LABELS = {"wait_p95": "p95 wait", "wait_mean": "mean wait", "wait_max": "max wait",
+                 "travel_p95": "p95 travel", "travel_mean": "mean travel"}
+#: The summary fields a plan keeps of every run.
+RUN_FIELDS = ("requests", "users", *METRICS.values())
+#: The paper's estimate of a six-seat minivan shuttle's hourly cost, $35 to $50 (Sec. 4.8).
+PLAN_HOURLY: tuple[int, ...] = (35, 50)
+
+RunSummary = Callable[[Scenario], Mapping[str, Any]]
+
+
+@dataclass(frozen=True)
+class Target:
+    """A service target: ``metric`` at most ``minutes``, on every seed or on their mean."""
+
+    metric: str = "wait_p95"
+    minutes: float = 15.0
+    over: Literal["every", "mean"] = "every"
+
+    def __post_init__(self) -> None:
+        if self.metric not in METRICS:
+            raise ValueError(f"metric must be one of {', '.join(METRICS)}, not {self.metric!r}")
+        if isinstance(self.minutes, bool) or not (
+                isinstance(self.minutes, int | float) and math.isfinite(self.minutes)
+                and self.minutes > 0):
+            raise ValueError(f"the target must be a positive number of minutes, not "
+                             f"{self.minutes!r}")
+        if self.over not in ("every", "mean"):
+            raise ValueError(f"over must be 'every' or 'mean', not {self.over!r}")
+
+    @property
+    def field(self) -> str:
+        return METRICS[self.metric]
+
+    @property
+    def label(self) -> str:
+        agg = "on every seed" if self.over == "every" else "mean over seeds"
+        return f"{METRIC_LABELS[self.metric]} <= {self.minutes:g} min ({agg})"
+
+    def aggregate(self, values_s: Sequence[float]) -> float:
+        """The seeds' KPI values (seconds) as one number: the worst, or the mean."""
+        arr = np.asarray(values_s, dtype=float)
+        return float(arr.max() if self.over == "every" else arr.mean())
+
+    def meets(self, value_s: float) -> bool:
+        """Whether an aggregated KPI (seconds) is within the target (NaN never is)."""
+        return bool(value_s <= self.minutes * 60.0)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One (SFL, fleet) over its seeds."""
+
+    sfl: str
+    fleet: int
+    values_s: tuple[float, ...]  # the KPI per seed
+    value_s: float  # aggregated by the target
+    meets: bool
+    users: float  # mean over seeds
+    requests: int
+
+
+class FleetSearch:
+    """The smallest fleet in ``1..max_fleet`` that meets a target, assumed monotone.
+
+    Call :meth:`next` for the fleet to evaluate (None when done) and :meth:`record` with
+    whether it met the target. ``lo`` is the largest fleet known to miss (0: no shuttle at
+    all, which misses by definition) and ``hi`` the smallest known to meet (None: none yet).
+    """
+
+    def __init__(self, start: int, max_fleet: int) -> None:
+        if max_fleet < 1:
+            raise ValueError("max_fleet must be at least 1")
+        self.max_fleet = max_fleet
+        self.start = min(max(start, 1), max_fleet)
+        self.lo = 0
+        self.hi: int | None = None
+        self.probes: list[int] = []
+        self._step = 1
+        self._missed = False
+
+    @property
+    def done(self) -> bool:
+        return self.next() is None
+
+    @property
+    def answer(self) -> int | None:
+        """The fleet found, or None if not even ``max_fleet`` meets the target."""
+        return self.hi if self.done else None
+
+    def next(self) -> int | None:
+        if not self.probes:
+            return self.start
+        if self.hi is None:  # gallop up
+            return None if self.lo >= self.max_fleet else min(self.lo + self._step,
+                                                               self.max_fleet)
+        if self.hi - self.lo <= 1:
+            return None
+        if not self._missed:  # gallop down from a meeting fleet
+            return max(self.hi - self._step, self.lo + 1)
+        return (self.lo + self.hi) // 2
+
+    def record(self, fleet: int, meets: bool) -> None:
+        if not (self.lo < fleet and (self.hi is None or fleet < self.hi)):
+            raise ValueError(f"fleet {fleet} is outside the open bracket ({self.lo}, {self.hi})")
+        galloping = self.hi is None or not self._missed
+        self.probes.append(fleet)
+        if meets:
+            self.hi = fleet
+        else:
+            self.lo = fleet
+            self._missed = True
+        if galloping and len(self.probes) > 1:
+            self._step *= 2
+
+
+@dataclass
+class SflPlan:
+    """What the plan found for one SFL."""
+
+    sfl: str
+    fleet: int | None  # None: not met up to max_fleet
+    evaluations: list[Evaluation]  # by fleet
+    runs: int  # simulations this SFL needed (cached ones included)
+
+    def at(self, fleet: int | None) -> Evaluation | None:
+        return next((e for e in self.evaluations if e.fleet == fleet), None)
+
+    @property
+    def found(self) -> Evaluation | None:
+        return self.at(self.fleet)
+
+    @property
+    def below(self) -> Evaluation | None:
+        """The fleet one smaller than the answer (None when the answer is 1 or not found)."""
+        return None if self.fleet is None else self.at(self.fleet - 1)
+
+    def cost_per_user(self, hourly: float) -> float:
+        """Dollars per user at ``hourly`` $/h for the fleet found (NaN when not found)."""
+        found = self.found
+        if self.fleet is None or found is None or not found.users > 0:
+            return float("nan")
+        if float(found.users).is_integer() and float(hourly).is_integer():
+            return float(cost_per_user_cents(int(hourly), self.fleet, int(found.users)))
+        return round(cost_per_user(hourly, self.fleet, found.users), 2)
+
+
+@dataclass
+class Plan:
+    """The answer of :func:`plan_fleets` for every SFL asked about."""
+
+    base: Scenario
+    target: Target
+    seeds: int
+    max_fleet: int
+    hourly: tuple[int, ...]
+    sfls: list[SflPlan]
+    simulated: int  # runs simulated by this call
+    reused: int  # runs taken from an earlier plan
+    wall_s: float
+    runs: dict[str, dict[str, Any]] = field(default_factory=dict)  # summaries by scenario hash
+
+    def table(self) -> pd.DataFrame:
+        """One row per SFL: plan.csv (no timing, so equal inputs give an equal file)."""
+        rows = []
+        for p in self.sfls:
+            found, below = p.found, p.below
+            row: dict[str, Any] = {
+                "sfl": p.sfl,
+                "fleet": p.fleet,
+                "met": p.fleet is not None,
+                f"{self.target.metric}_min": _minutes(found),
+                "fleet_below": None if p.fleet is None or p.fleet == 1 else p.fleet - 1,
+                f"{self.target.metric}_below_min": _minutes(below),
+                "users": None if found is None else found.users,
+            }
+            for h in self.hourly:
+                row[f"cost_per_user_{h}"] = p.cost_per_user(h)
+            row["fleets_evaluated"] = " ".join(str(e.fleet) for e in p.evaluations)
+            row["runs"] = p.runs
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    def evaluations_table(self) -> pd.DataFrame:
+        """Every evaluated (SFL, fleet): its aggregated KPI and the per-seed values."""
+        rows = [{"sfl": p.sfl, "fleet": e.fleet, f"{self.target.metric}_min": e.value_s / 60,
+                 "meets": e.meets, "seed_values_min": " ".join(f"{v / 60:.3f}" for v in e.values_s),
+                 "users": e.users, "requests": e.requests}
+                for p in self.sfls for e in p.evaluations]
+        return pd.DataFrame(rows)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scenario": self.base.to_dict(),
+            "target": {"metric": self.target.metric, "minutes": self.target.minutes,
+                       "over": self.target.over, "field": self.target.field},
+            "seeds": self.seeds,
+            "max_fleet": self.max_fleet,
+            "hourly_costs": list(self.hourly),
+            "service_hours": SERVICE_HOURS,
+            "plans": [{
+                "sfl": p.sfl, "fleet": p.fleet, "runs": p.runs,
+                "cost_per_user": {str(h): p.cost_per_user(h) for h in HOURLY_COSTS},
+                "evaluations": [{"fleet": e.fleet, "value_s": e.value_s, "meets": e.meets,
+                                 "values_s": list(e.values_s), "users": e.users,
+                                 "requests": e.requests} for e in p.evaluations],
+            } for p in self.sfls],
+            "timing": {"wall_s": self.wall_s, "simulated": self.simulated,
+                       "reused": self.reused},
+        }
+
+
+def _minutes(e: Evaluation | None) -> float | None:
+    return None if e is None else e.value_s / 60
+
+
+def run_summary(scenario: Scenario, *, data_dir: str | None = None) -> dict[str, Any]:
+    """The default run function: simulate with :func:`microtransit.sim.run_scenario`
+    (nothing written) and keep the fields a plan needs."""
+    from microtransit.sim import run_scenario  # type: ignore[attr-defined,unused-ignore]
+
+    s = run_scenario(scenario, data_dir=data_dir).summary
+    return {k: s[k] for k in (*RUN_FIELDS, "wall_s")}
+
+
+def run_function(data_dir: str | Path | None = None) -> RunSummary:
+    """:func:`run_summary` bound to a data directory (picklable, for worker processes)."""
+    return functools.partial(run_summary, data_dir=None if data_dir is None else str(data_dir))
+
+
+def plan_fleets(
+    zone: str = "belvedere",
+    *,
+    target: Target | None = None,
+    sfls: Sequence[str] = SFLS,
+    seeds: int = 3,
+    ridership: int = 1,
+    requests: str | Path | None = None,
+    base: Scenario | None = None,
+    max_fleet: int = 30,
+    start: int = 4,
+    hourly: Sequence[int] = PLAN_HOURLY,
+    executor: Executor | None = None,
+    run: RunSummary | None = None,
+    data_dir: str | Path | None = None,
+    cache: Mapping[str, Mapping[str, Any]] | None = None,
+    on_evaluation: Callable[[Evaluation], None] | None = None,
+) -> Plan:
+    """For each SFL the smallest fleet meeting ``target`` (the search: module docstring).
+
+    Parameters
+    ----------
+    zone, ridership, requests
+        The demand: the zone's base day x ``ridership``, or a request file (the whole day).
+    target
+        Default: p95 wait at most 15 minutes on every seed.
+    sfls
+        The levels to plan, in search order (the first starts at ``start``, the others at
+        its answer).
+    seeds
+        Seeds ``0..seeds-1`` for SFL I; SFLs II-IV are deterministic and run once.
+    base
+        Every other scenario field (dispatcher, dispatch, rebalancing, ...).
+    max_fleet
+        The largest fleet tried; an SFL not met there is reported with fleet None.
+    hourly
+        Hourly shuttle costs ($/h) for the cost per user columns.
+    executor
+        Runs each round's simulations (default: serially, in this process).
+    run
+        ``scenario -> summary`` (default :func:`run_function` of ``data_dir``).
+    cache
+        Run summaries by :func:`~microtransit.experiments.store.scenario_hash`, from an
+        earlier plan (:func:`read_plan_cache`); reused instead of simulating.
+    on_evaluation
+        Called with every (SFL, fleet) as soon as its seeds are done.
+
+    Raises
+    ------
+    InputError
+        For bad arguments; and whatever a run raises (a failed run stops the plan).
+    """
+    t0 = time.perf_counter()
+    target = target or Target()
+    levels = [str(s).upper() for s in sfls]
+    bad = [s for s in levels if s not in SFLS]
+    if bad or not levels or len(set(levels)) != len(levels):
+        raise InputError(f"SFLs must be distinct levels among {', '.join(SFLS)}, not "
+                         f"{','.join(map(str, sfls)) or 'none'}", field="sfl")
+    if seeds < 1:
+        raise InputError("must be at least 1", field="seeds")
+    if max_fleet < 1:
+        raise InputError("must be at least 1", field="max_fleet")
+    if start < 1:
+        raise InputError("must be at least 1", field="start")
+    changes: dict[str, Any] = {"zone": zone, "ridership": ridership, "seed": 0}
+    if requests is not None:
+        changes.update(requests_file=str(requests), ridership=1)
+    try:
+        base = (base or Scenario()).replace(**changes)
+    except (TypeError, ValueError) as exc:
+        raise InputError(str(exc)) from None
+    run = run or run_function(data_dir)
+    executor = executor or SerialExecutor()
+    results: dict[str, dict[str, Any]] = {}  # run summaries by scenario hash
+    known = dict(cache or {})
+    simulated = reused = 0
+
+    def scenarios(sfl: str, fleet: int) -> list[Scenario]:
+        sc = base.replace(sfl=sfl, fleet=fleet, seed=0)
+        return [sc.replace(seed=k) for k in range(seeds)] if is_stochastic(sc) else [sc]
+
+    searches: dict[str, FleetSearch] = {levels[0]: FleetSearch(start, max_fleet)}
+    evaluations: dict[str, list[Evaluation]] = {s: [] for s in levels}
+    while True:
+        first = searches[levels[0]]
+        if first.done and len(searches) == 1:  # the others start from the first answer
+            for s in levels[1:]:
+                searches[s] = FleetSearch(first.answer or max_fleet, max_fleet)
+        probes = {s: f for s, srch in searches.items() if (f := srch.next()) is not None}
+        if not probes:
+            break
+        todo: list[Scenario] = []
+        for s, f in probes.items():
+            for sc in scenarios(s, f):
+                h = scenario_hash(sc)
+                if h in results:
+                    continue
+                if h in known:
+                    results[h] = dict(known[h])
+                    reused += 1
+                else:
+                    todo.append(sc)
+        for sc, summary, error in executor.imap_unordered(run, todo):
+            if error is not None:
+                raise error
+            assert summary is not None
+            results[scenario_hash(sc)] = {k: summary[k] for k in RUN_FIELDS}
+            simulated += 1
+        for s, f in probes.items():
+            runs = [results[scenario_hash(sc)] for sc in scenarios(s, f)]
+            if any(int(r["requests"]) == 0 for r in runs):
+                raise InputError("the demand has no requests: there is nothing to plan for",
+                                 field="requests" if requests is not None else "ridership")
+            values = tuple(float(r[target.field]) for r in runs)
+            value = target.aggregate(values)
+            ev = Evaluation(s, f, values, value, target.meets(value),
+                            float(np.mean([float(r["users"]) for r in runs])),
+                            int(runs[0]["requests"]))
+            searches[s].record(f, ev.meets)
+            evaluations[s].append(ev)
+            if on_evaluation is not None:
+                on_evaluation(ev)
+    plans = [SflPlan(s, searches[s].answer, sorted(evaluations[s], key=lambda e: e.fleet),
+                     sum(len(scenarios(s, e.fleet)) for e in evaluations[s])) for s in levels]
+    return Plan(base, target, seeds, max_fleet, tuple(hourly), plans, simulated, reused,
+                time.perf_counter() - t0, results)
+
+
+# --- the plan directory ------------------------------------------------------------------------
+
+
+def check_plan_dir(out: str | Path, *, force: bool = False) -> Path:
+    """Refuse, before any run, a ``--out`` the plan may not write: anything but a new or
+    empty directory, or an earlier plan with ``force`` (:mod:`microtransit.outputs`)."""
+    from microtransit.outputs import check_output_dir
+
+    return check_output_dir(out, "plan", force=force)
+
+
+def read_plan_cache(out: str | Path) -> dict[str, dict[str, Any]]:
+    """Run summaries by scenario hash from an earlier plan in ``out`` (empty if none)."""
+    from microtransit.outputs import read_marker
+
+    marker = read_marker(Path(out)) if Path(out).is_dir() else None
+    path = Path(out) / "runs.json"
+    if marker is None or marker["kind"] != "plan" or not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+        return {str(k): dict(v) for k, v in data.items()
+                if all(f in v for f in RUN_FIELDS)}
+    except (ValueError, AttributeError, TypeError):
+        return {}  # an unreadable cache only costs reruns
+
+
+def write_plan(plan: Plan, out: str | Path, *, force: bool = False) -> Path:
+    """Write plan.csv, evaluations.csv, plan.json, plan.html and runs.json into ``out``, all
+    or nothing: a temporary sibling, marked and renamed into place when complete. An
+    earlier plan in ``out`` is replaced only with ``force``."""
+    from microtransit.outputs import output_dir
+    from microtransit.sim.run import json_safe
+
+    with output_dir(out, "plan", force=force) as tmp:
+        plan.table().to_csv(tmp / "plan.csv", index=False)
+        plan.evaluations_table().to_csv(tmp / "evaluations.csv", index=False)
+        (tmp / "plan.json").write_text(
+            json.dumps(json_safe(plan.to_dict()), indent=2, sort_keys=True) + "\n")
+        (tmp / "runs.json").write_text(  # the rerun cache: read_plan_cache
+            json.dumps(json_safe(plan.runs), indent=1, sort_keys=True) + "\n")
+        (tmp / "plan.html").write_text(plan_html(plan), encoding="utf-8")
+    return Path(out)
+
+
+# --- the one-page report ---------------------------------------------------------------------
+
+
+def plan_chart_png(plan: Plan) -> bytes:
+    """KPI against fleet per SFL (every evaluated fleet), with the target line."""
+    import io
+
+    from microtransit.report.plots import SFL_COLORS, new_figure
+
+    fig = new_figure(7.0, 3.8)
+    ax = fig.add_subplot()
+    target_min = plan.target.minutes
+    values = [target_min]
+    offsets: dict[str, float] = {s: (i - 1.5) * 0.06 for i, s in enumerate(SFLS)}
+    for p in plan.sfls:
+        if not p.evaluations:
+            continue
+        color = SFL_COLORS.get(p.sfl, "#555")
+        x = np.array([e.fleet for e in p.evaluations], dtype=float) + offsets[p.sfl]
+        y = np.array([e.value_s / 60 for e in p.evaluations])
+        values += list(y)
+        ax.plot(x, y, "-o", color=color, ms=5, lw=1.2, label=f"SFL {p.sfl}")
+        if len(p.evaluations[0].values_s) > 1:  # the seeds behind SFL I's points
+            for xi, e in zip(x, p.evaluations, strict=True):
+                ax.plot([xi] * len(e.values_s), np.array(e.values_s) / 60, ".", color=color,
+                        alpha=0.35, ms=4)
+        found = p.found
+        if found is not None:
+            ax.plot([found.fleet + offsets[p.sfl]], [found.value_s / 60], "*", color=color,
+                    ms=15, mec="k", mew=0.6, zorder=5)
+    ax.axhline(target_min, color="k", ls="--", lw=1)
+    ax.annotate(f"target {target_min:g} min", (1.0, target_min), xycoords=("axes fraction",
+                "data"), xytext=(-4, 4), textcoords="offset points", ha="right", fontsize=8)
+    finite = [v for v in values if v > 0 and math.isfinite(v)]
+    if finite and max(finite) / min(finite) > 20:
+        ax.set_yscale("log")
+    ax.set_xlabel("fleet (shuttles)")
+    ax.set_ylabel(f"{METRIC_LABELS[plan.target.metric]} (min)")
+    ax.xaxis.get_major_locator().set_params(integer=True)  # type: ignore[call-arg]
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncols=4, loc="upper right", bbox_to_anchor=(1.0, 0.93))
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def plan_html(plan: Plan) -> str:
+    """plan.html: one self-contained page (CSS and chart inline, no network)."""
+    import base64
+    import html
+
+    from microtransit.report.html import CSS
+
+    t = plan.target
+    sc = plan.base
+    demand = (f"request file <code>{html.escape(sc.requests_file)}</code>" if sc.requests_file
+              else f"base day x {sc.ridership}")
+    over = (f"on every one of {plan.seeds} seeds (SFL I; II-IV are deterministic, one run)"
+            if t.over == "every" else
+            f"on the mean over {plan.seeds} seeds (SFL I; II-IV are deterministic, one run)")
+    head = ("<tr><th>SFL</th><th>fleet found</th>"
+            f"<th>{METRIC_LABELS[t.metric]} (min)</th><th>fleet one smaller</th>"
+            f"<th>its {METRIC_LABELS[t.metric]} (min)</th><th>users</th>"
+            + "".join(f"<th>$/user at ${h}/h</th>" for h in plan.hourly)
+            + "<th>fleets evaluated</th><th>runs</th></tr>")
+    rows = []
+    for p in plan.sfls:
+        found, below = p.found, p.below
+        fleet = (str(p.fleet) if p.fleet is not None
+                 else f"<span class='miss'>not met up to {plan.max_fleet}</span>")
+        below_fleet = ("-" if p.fleet is None else "none (1 meets)" if p.fleet == 1
+                       else str(p.fleet - 1))
+        cells = [f"SFL {p.sfl}", fleet, _fmt(_minutes(found)), below_fleet,
+                 _fmt(_minutes(below)), _fmt(None if found is None else found.users, "{:g}")]
+        cells += [_fmt(p.cost_per_user(h), "{:.2f}") for h in plan.hourly]
+        cells += [" ".join(str(e.fleet) for e in p.evaluations), str(p.runs)]
+        rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    table = f"<table class='plan'>{head}{''.join(rows)}</table>"
+    savings = _savings_html(plan)
+    chart = base64.b64encode(plan_chart_png(plan)).decode()
+    title = f"Fleet plan: {html.escape(sc.zone)}, {demand}"
+    body = (
+        f"<p>Target: <b>{html.escape(t.label)}</b>, {over}. For each shuttle functionality "
+        f"level (SFL) the smallest fleet of at most {plan.max_fleet} that meets it; the fleet "
+        "one smaller was simulated too and misses it. Dispatcher "
+        f"<code>{html.escape(sc.dispatcher)}</code>, preset "
+        f"<code>{html.escape(sc.dispatch.preset)}</code>, service "
+        f"{_clock(sc.service_start_s)}-{_clock(sc.service_end_s)}.</p>{table}{savings}"
+        f"<figure class='wide'><img alt='KPI against fleet' src='data:image/png;base64,{chart}'>"
+        f"<figcaption>{html.escape(METRIC_LABELS[t.metric])} against fleet for every evaluated "
+        "fleet (SFL I: the aggregate over seeds, small dots the seeds); stars: the fleets "
+        "found.</figcaption></figure>"
+        f"<p class='note'>Cost per user = hourly cost x {SERVICE_HOURS} h x fleet / users "
+        "(the paper's Sec. 4.8, labour assumed equal across SFLs; $35-$50/h is its estimate "
+        "for six-seat minivans). The search assumes one more shuttle never breaks a met "
+        "target (docs/experiments.md, \"Fleet planning\"). "
+        f"{plan.simulated} runs simulated, {plan.reused} reused from an earlier plan, "
+        f"{plan.wall_s:.0f} s.</p>")
+    css = CSS + (".plan td:first-child{text-align:left}.miss{color:#a94442}"
+                 "body{max-width:1000px}.note{font-size:13px;color:#444}"
+                 "table.plan{font-size:14px}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title>"
+            f"<style>{css}</style></head><body><h1>{title}</h1>{body}</body></html>")
+
+
+def _savings_html(plan: Plan) -> str:
+    """One sentence per level against the first level planned: what automation saves."""
+    first = plan.sfls[0]
+    if first.fleet is None or len(plan.sfls) < 2 or not plan.hourly:
+        return ""
+    h = plan.hourly[0]
+    items = []
+    for p in plan.sfls[1:]:
+        if p.fleet is None:
+            continue
+        saved = first.cost_per_user(h) - p.cost_per_user(h)
+        diff = first.fleet - p.fleet
+        if diff == 0:
+            items.append(f"<li>SFL {p.sfl}: the same {p.fleet} shuttles, no saving</li>")
+            continue
+        what = f"{diff} fewer" if diff > 0 else f"{-diff} more"
+        items.append(f"<li>SFL {p.sfl}: {p.fleet} shuttles instead of {first.fleet} ({what}): "
+                     f"${abs(saved):.2f} per user {'less' if saved > 0 else 'more'} at "
+                     f"${h}/h</li>")
+    if not items:
+        return ""
+    return f"<p>Against SFL {first.sfl}:</p><ul>{''.join(items)}</ul>"
+
+
+def _fmt(value: float | None, spec: str = "{:.2f}") -> str:
+    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) \
+        else spec.format(value)
+
+
+def _clock(t: float) -> str:
+    h, rem = divmod(int(t), 3600)
+    return f"{h:02d}:{rem // 60:02d}"
