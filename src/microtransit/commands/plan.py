@@ -132,9 +132,8 @@ def register(app: typer.Typer) -> None:
             cache=read_plan_cache(out), on_evaluation=on_evaluation)
         write_plan(result, out, force=force)
 
-        label = target.metric
         table = Table(title=f"Fleet plan: {target.label}")
-        for col in ("SFL", "fleet", f"{label} (min)", "fleet-1", f"{label} at fleet-1",
+        for col in ("SFL", "fleet", "min at fleet", "fleet-1", "min at fleet-1",
                     *(f"$/user @{h}" for h in hourly_costs), "runs"):
             table.add_column(col, justify="left" if col == "SFL" else "right")
         for p in result.sfls:

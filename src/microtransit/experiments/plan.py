@@ -496,8 +496,8 @@ def plan_chart_png(plan: Plan) -> bytes:
             ax.plot([found.fleet + offsets[p.sfl]], [found.value_s / 60], "*", color=color,
                     ms=15, mec="k", mew=0.6, zorder=5)
     ax.axhline(target_min, color="k", ls="--", lw=1)
-    ax.annotate(f"target {target_min:g} min", (1.0, target_min), xycoords=("axes fraction",
-                "data"), xytext=(-4, 4), textcoords="offset points", ha="right", fontsize=8)
+    ax.annotate(f"target {target_min:g} min", (0.0, target_min), xycoords=("axes fraction",
+                "data"), xytext=(4, 4), textcoords="offset points", ha="left", fontsize=8)
     finite = [v for v in values if v > 0 and math.isfinite(v)]
     if finite and max(finite) / min(finite) > 20:
         ax.set_yscale("log")
@@ -505,7 +505,8 @@ def plan_chart_png(plan: Plan) -> bytes:
     ax.set_ylabel(f"{METRIC_LABELS[plan.target.metric]} (min)")
     ax.xaxis.get_major_locator().set_params(integer=True)  # type: ignore[call-arg]
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncols=4, loc="upper right", bbox_to_anchor=(1.0, 0.93))
+    ax.legend(fontsize=8, ncols=4, loc="lower center", bbox_to_anchor=(0.5, 1.0),
+              frameon=False)
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     return buf.getvalue()
@@ -520,11 +521,17 @@ def plan_html(plan: Plan) -> str:
 
     t = plan.target
     sc = plan.base
-    demand = (f"request file <code>{html.escape(sc.requests_file)}</code>" if sc.requests_file
-              else f"base day x {sc.ridership}")
-    over = (f"on every one of {plan.seeds} seeds (SFL I; II-IV are deterministic, one run)"
-            if t.over == "every" else
-            f"on the mean over {plan.seeds} seeds (SFL I; II-IV are deterministic, one run)")
+    from microtransit.report.plots import zone_title
+
+    demand = (f"request file {html.escape(Path(sc.requests_file).name)}" if sc.requests_file
+              else f"base day x{sc.ridership}")
+    any_eval = next((e for p in plan.sfls for e in p.evaluations), None)
+    counts = ("" if any_eval is None else
+              f"<p>{any_eval.requests} requests, {any_eval.users:g} users in the day.</p>")
+    over = (f"on every one of {plan.seeds} seeds" if t.over == "every" else
+            f"on the mean over {plan.seeds} seeds")
+    over += " (SFL I; SFLs II-IV are deterministic: one run)"
+    bound = f"{METRIC_LABELS[t.metric]} &le; {t.minutes:g} min"
     head = ("<tr><th>SFL</th><th>fleet found</th>"
             f"<th>{METRIC_LABELS[t.metric]} (min)</th><th>fleet one smaller</th>"
             f"<th>its {METRIC_LABELS[t.metric]} (min)</th><th>users</th>"
@@ -533,8 +540,10 @@ def plan_html(plan: Plan) -> str:
     rows = []
     for p in plan.sfls:
         found, below = p.found, p.below
+        at_max = p.at(plan.max_fleet)
         fleet = (str(p.fleet) if p.fleet is not None
-                 else f"<span class='miss'>not met up to {plan.max_fleet}</span>")
+                 else f"<span class='miss'>not met up to {plan.max_fleet}"
+                 + (f" ({at_max.value_s / 60:.2f} min there)" if at_max else "") + "</span>")
         below_fleet = ("-" if p.fleet is None else "none (1 meets)" if p.fleet == 1
                        else str(p.fleet - 1))
         cells = [f"SFL {p.sfl}", fleet, _fmt(_minutes(found)), below_fleet,
@@ -545,25 +554,25 @@ def plan_html(plan: Plan) -> str:
     table = f"<table class='plan'>{head}{''.join(rows)}</table>"
     savings = _savings_html(plan)
     chart = base64.b64encode(plan_chart_png(plan)).decode()
-    title = f"Fleet plan: {html.escape(sc.zone)}, {demand}"
+    title = f"Fleet plan: {html.escape(zone_title(sc.zone))}, {demand}"
     body = (
-        f"<p>Target: <b>{html.escape(t.label)}</b>, {over}. For each shuttle functionality "
-        f"level (SFL) the smallest fleet of at most {plan.max_fleet} that meets it; the fleet "
-        "one smaller was simulated too and misses it. Dispatcher "
+        f"{counts}<p>Target: <b>{bound}</b> {over}. For each shuttle functionality level (SFL) the "
+        f"smallest fleet of at most {plan.max_fleet} that meets it; the fleet one smaller was "
+        "simulated too and misses it. Dispatcher "
         f"<code>{html.escape(sc.dispatcher)}</code>, preset "
         f"<code>{html.escape(sc.dispatch.preset)}</code>, service "
         f"{_clock(sc.service_start_s)}-{_clock(sc.service_end_s)}.</p>{table}{savings}"
         f"<figure class='wide'><img alt='KPI against fleet' src='data:image/png;base64,{chart}'>"
         f"<figcaption>{html.escape(METRIC_LABELS[t.metric])} against fleet for every evaluated "
-        "fleet (SFL I: the aggregate over seeds, small dots the seeds); stars: the fleets "
-        "found.</figcaption></figure>"
+        f"fleet (SFL I: the {'worst' if t.over == 'every' else 'mean'} of the seeds, small "
+        "dots the seeds); stars: the fleets found.</figcaption></figure>"
         f"<p class='note'>Cost per user = hourly cost x {SERVICE_HOURS} h x fleet / users "
         "(the paper's Sec. 4.8, labour assumed equal across SFLs; $35-$50/h is its estimate "
         "for six-seat minivans). The search assumes one more shuttle never breaks a met "
         "target (docs/experiments.md, \"Fleet planning\"). "
         f"{plan.simulated} runs simulated, {plan.reused} reused from an earlier plan, "
         f"{plan.wall_s:.0f} s.</p>")
-    css = CSS + (".plan td:first-child{text-align:left}.miss{color:#a94442}"
+    css = CSS + (".plan td:first-child{text-align:left;white-space:nowrap}.miss{color:#a94442}"
                  "body{max-width:1000px}.note{font-size:13px;color:#444}"
                  "table.plan{font-size:14px}")
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title>"
