@@ -87,7 +87,7 @@ def _check_existing(out: Path, kind: Kind, *, force: bool, flag: str) -> None:
     entries = sorted(p.name for p in out.iterdir())
     if not entries:
         return
-    marker = read_marker(out)
+    marker = read_marker(out) or _legacy_marker(out, entries)
     if marker is None:
         shown = ", ".join(entries[:3]) + (" ..." if len(entries) > 3 else "")
         raise InputError(f"holds files microtransit did not write ({shown}); give a new "
@@ -104,6 +104,24 @@ def _check_existing(out: Path, kind: Kind, *, force: bool, flag: str) -> None:
     if foreign:
         raise InputError(f"holds files microtransit did not write ({', '.join(foreign[:3])}); "
                          "not replaced", file=out, field=flag)
+
+
+#: What the tool wrote before directories carried a marker (version 0.1 run and sweep
+#: directories are still recognised, and replaced or resumed like marked ones).
+_LEGACY_FILES: dict[str, frozenset[str]] = {
+    "run": frozenset({"trips.parquet", "legs.parquet", "epochs.parquet", "responses.parquet",
+                      "summary.json", "config.toml"}),
+    "sweep": frozenset({"sweep.json", "runs", "failed", ".tmp", ".lock", "report"}),
+}
+
+
+def _legacy_marker(out: Path, entries: list[str]) -> dict[str, object] | None:
+    names = set(entries)
+    if {"summary.json", "config.toml"} <= names:
+        return {"kind": "run", "files": sorted(_LEGACY_FILES["run"])}
+    if "sweep.json" in names:
+        return {"kind": "sweep", "files": sorted(_LEGACY_FILES["sweep"])}
+    return None
 
 
 def foreign_entries(out: Path, marker: dict[str, object]) -> list[str]:

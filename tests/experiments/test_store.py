@@ -10,6 +10,7 @@ from microtransit.config import Scenario
 from microtransit.errors import MicrotransitError
 from microtransit.experiments import ResultStore, run_key, run_sweep, scenario_hash
 from microtransit.experiments.store import Task, execute
+from microtransit.outputs import write_marker
 
 from .standin import fake_run
 
@@ -60,6 +61,7 @@ def test_stale_temp_dirs_are_removed_and_runs_redone(tmp_path: Path) -> None:
     stale = tmp_path / ".tmp" / "belvedere-f3-I-r1-s0-xxxx.123.abcd" / "run"
     stale.mkdir(parents=True)
     (stale / "summary.json").write_text("{}")
+    write_marker(tmp_path, "sweep")  # as the killed sweep left it
     res = run_sweep([Scenario(fleet=3)], tmp_path, run_fn=fake_run)
     assert res.done == 1
     assert list((tmp_path / ".tmp").iterdir()) == []

@@ -16,6 +16,7 @@ from microtransit.experiments import (
     run_sweep,
 )
 from microtransit.experiments.grids import DEFAULT_SEEDS, describe
+from microtransit.outputs import check_output_dir
 
 
 def _eta(p: SweepProgress) -> str:
@@ -41,6 +42,7 @@ def register(app: typer.Typer) -> None:
         data: Path | None = typer.Option(None, help="Shared data directory."),
     ) -> None:
         """Run every scenario of GRID not yet finished in OUT (failed runs are retried)."""
+        check_output_dir(out, "sweep")  # before reading the grid or starting workers
         scenarios = (paper_grid(seeds or DEFAULT_SEEDS) if grid == "paper"
                      else grid_from_toml(grid, seeds=seeds))
         ex = make_executor(executor, workers=workers, scheduler=scheduler)

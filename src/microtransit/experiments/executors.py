@@ -13,6 +13,9 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Literal, Protocol, TypeVar
@@ -57,6 +60,34 @@ class SerialExecutor:
                 yield item, result, None
 
 
+def die_with_parent(parent_pid: int) -> None:
+    """Pool initializer: end this worker when the process that started it ends.
+
+    On Linux the kernel sends SIGKILL when the parent dies (``PR_SET_PDEATHSIG``), even
+    when the parent itself was SIGKILLed; a watchdog thread that polls the parent's pid
+    covers the other systems. Workers left alive would keep running, and writing, after
+    their sweep is gone.
+    """
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent_pid:  # the parent died before this line
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
+                     name="microtransit-parent-watch").start()
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
 class ProcessExecutor:
     """A local ``concurrent.futures`` process pool (spawned workers).
 
@@ -77,7 +108,9 @@ class ProcessExecutor:
         ctx = multiprocessing.get_context("spawn")
         pending: dict[Future[R], T] = {}
         it = iter(items)
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                 initializer=die_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             exhausted = False
             while True:
                 while not exhausted and len(pending) < 2 * self.workers:

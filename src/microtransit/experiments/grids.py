@@ -138,8 +138,12 @@ def grid_from_dict(
     except InputError as exc:
         raise InputError(exc.reason, file=file, field="base") from None
 
-    products = data.get("product", [{}])
-    if not isinstance(products, list) or not all(isinstance(p, dict) for p in products):
+    if "product" not in data:
+        raise InputError("a grid needs at least one [[product]] table (see docs/experiments.md)",
+                         file=file, field="product")
+    products = data["product"]
+    if not isinstance(products, list) or not products or not all(
+            isinstance(p, dict) for p in products):
         raise InputError("must be an array of tables ([[product]])", file=file, field="product")
     scenarios: list[Scenario] = []
     for i, product in enumerate(products, start=1):

@@ -26,6 +26,7 @@ import math
 import os
 import re
 import shutil
+import socket
 import time
 import tomllib
 import traceback
@@ -39,6 +40,7 @@ import pandas as pd
 
 from microtransit.config import Scenario
 from microtransit.errors import InputError, MicrotransitError
+from microtransit.outputs import read_marker, write_marker
 
 log = logging.getLogger("microtransit")
 
@@ -48,6 +50,8 @@ log = logging.getLogger("microtransit")
 RunFunction = Callable[[Scenario, Path], Mapping[str, Any]]
 
 SUMMARY = "summary.json"
+#: What a sweep directory holds (its marker lists these; see :mod:`microtransit.outputs`).
+SWEEP_FILES = ("sweep.json", "runs", "failed", ".tmp", ".lock", "report")
 CONFIG = "config.toml"
 TIMING_KEYS = frozenset({"wall_s"})
 
@@ -68,12 +72,43 @@ def run_key(scenario: Scenario) -> str:
 
 @dataclass(frozen=True)
 class Task:
-    """One run to do: picklable, so it can travel to a worker process or a Dask worker."""
+    """One run to do: picklable, so it can travel to a worker process or a Dask worker.
+
+    ``lease`` is the token the sweep that made the task wrote into the directory's
+    ``.lock`` (``host pid uuid``); a worker writes nothing unless the lock still holds it
+    and, on the sweep's host, that process still runs (see :func:`lease_held`).
+    """
 
     key: str
     scenario: dict[str, Any]
     root: str
     run_fn: RunFunction
+    lease: str = ""
+
+
+def lease_held(root: Path, lease: str) -> bool:
+    """Whether the sweep that issued ``lease`` still holds ``root``'s lock."""
+    if not lease:
+        return True  # a task run outside a sweep (tests, tools): nothing to check
+    try:
+        current = (root / ".lock").read_text(encoding="utf-8").strip()
+    except OSError:
+        return False
+    if current != lease:
+        return False
+    host, pid, _ = [*lease.split(), "", "", ""][:3]
+    if host == socket.gethostname() and pid.isdigit():
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            pass
+    return True
+
+
+class LeaseLostError(MicrotransitError):
+    """The sweep that issued a task is gone or another one took its directory."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +138,8 @@ def execute(task: Task) -> Outcome:
     t0 = time.perf_counter()
     scenario = Scenario.from_dict(task.scenario)
     try:
+        if not lease_held(root, task.lease):
+            raise LeaseLostError(f"{root}: the sweep that started this run is gone")
         summary = dict(task.run_fn(scenario, out_dir))
         out_dir.mkdir(parents=True, exist_ok=True)
         if not (out_dir / SUMMARY).is_file():
@@ -110,6 +147,8 @@ def execute(task: Task) -> Outcome:
         if not (out_dir / CONFIG).is_file():
             (out_dir / CONFIG).write_text(scenario.to_toml())
         _fsync_dir(out_dir)
+        if not lease_held(root, task.lease):  # the sweep died while this run was simulated
+            raise LeaseLostError(f"{root}: the sweep that started this run is gone")
         final.parent.mkdir(parents=True, exist_ok=True)
         try:
             os.rename(out_dir, final)  # atomic: the run appears complete or not at all
@@ -120,9 +159,13 @@ def execute(task: Task) -> Outcome:
         with contextlib.suppress(FileNotFoundError):
             (root / "failed" / f"{task.key}.json").unlink()
         return Outcome(task.key, ok=True, wall_s=time.perf_counter() - t0)
+    except LeaseLostError as exc:
+        return Outcome(task.key, ok=False, wall_s=time.perf_counter() - t0, error=str(exc))
     except Exception as exc:
         wall = time.perf_counter() - t0
         message = f"{type(exc).__name__}: {exc}"
+        if not lease_held(root, task.lease):
+            return Outcome(task.key, ok=False, wall_s=wall, error=message)
         record_failure(root, task.key, task.scenario, message, traceback.format_exc(), wall)
         log.warning("run %s failed: %s", task.key, message)
         return Outcome(task.key, ok=False, wall_s=wall, error=message)
@@ -143,11 +186,15 @@ def record_failure(
 
 def _write_json(path: Path, obj: Any) -> None:
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "w") as fh:
-        json.dump(_jsonable(obj), fh, indent=1, sort_keys=True)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as fh:
+            json.dump(_jsonable(obj), fh, indent=1, sort_keys=True)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # a full disk: no half-written temporary file left behind
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _jsonable(obj: Any) -> Any:
@@ -271,8 +318,11 @@ class ResultStore:
         return n
 
     @contextlib.contextmanager
-    def lock(self) -> Iterator[None]:
+    def lock(self) -> Iterator[str]:
         """Hold the directory's lock for one sweep; released even on SIGKILL (flock).
+
+        Yields the lease token written into ``.lock`` (``host pid uuid``), which the
+        sweep's tasks carry (:func:`lease_held`).
 
         Raises
         ------
@@ -280,16 +330,27 @@ class ResultStore:
             If another sweep holds it.
         """
         self.root.mkdir(parents=True, exist_ok=True)
-        with open(self.root / ".lock", "w") as fh:
+        if read_marker(self.root) is None:
+            write_marker(self.root, "sweep", files=SWEEP_FILES)
+        with open(self.root / ".lock", "a+") as fh:
             try:
                 fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 raise MicrotransitError(
                     f"{self.root}: another sweep is using this directory"
                 ) from None
+            lease = f"{socket.gethostname()} {os.getpid()} {uuid.uuid4().hex}"
             try:
-                yield
+                fh.seek(0)
+                fh.truncate()
+                fh.write(lease + "\n")
+                fh.flush()
+                yield lease
             finally:
+                with contextlib.suppress(OSError):
+                    fh.seek(0)
+                    fh.truncate()  # the lease ends with the sweep
+                    fh.flush()
                 fcntl.flock(fh, fcntl.LOCK_UN)
 
 

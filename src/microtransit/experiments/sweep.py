@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import shutil
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
@@ -12,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from microtransit.config import Scenario
+from microtransit.errors import InputError
 from microtransit.experiments.executors import Executor, SerialExecutor
 from microtransit.experiments.store import (
     Outcome,
@@ -22,6 +24,7 @@ from microtransit.experiments.store import (
     record_failure,
     run_key,
 )
+from microtransit.outputs import check_output_dir
 
 log = logging.getLogger("microtransit")
 
@@ -107,11 +110,29 @@ def run_sweep(
     SweepResult
         Counts; a failed run never stops the sweep (see ``failed/`` in the store).
     """
+    if not scenarios:
+        raise InputError("the grid has no scenario to run")
+    check_output_dir(out, "sweep")
     store = ResultStore(out)
     fn = run_fn if run_fn is not None else simulator(data_dir)
     executor = executor or SerialExecutor()
     t0 = time.perf_counter()
-    with store.lock():
+    created = not store.root.exists()
+    try:
+        return _run_locked(store, scenarios, fn, executor, progress, t0)
+    except BaseException:
+        # a sweep that failed to start (an unreachable scheduler, a full disk) leaves
+        # nothing behind in a directory it created
+        if created and not store.finished_keys() and not store.failures():
+            shutil.rmtree(store.root, ignore_errors=True)
+        raise
+
+
+def _run_locked(store: ResultStore, scenarios: Sequence[Scenario], fn: RunFunction,
+                executor: Executor, progress: Callable[[SweepProgress], None] | None,
+                t0: float) -> SweepResult:
+    out = store.root
+    with store.lock() as lease:
         stale = store.clean_tmp()
         if stale:
             log.info("removed %d unfinished runs left by an interrupted sweep", stale)
@@ -120,7 +141,7 @@ def run_sweep(
         state = SweepProgress(total=len(todo), skipped=len(scenarios) - len(todo))
         if progress:
             progress(state)
-        tasks = [Task(run_key(s), s.to_dict(), str(store.root), fn) for s in todo]
+        tasks = [Task(run_key(s), s.to_dict(), str(store.root), fn, lease) for s in todo]
         failures: list[Outcome] = []
         for task, outcome, error in executor.imap_unordered(execute, tasks):
             if outcome is None:  # the worker itself died (killed process, lost Dask worker)

@@ -27,6 +27,7 @@ import numpy as np
 
 from microtransit.config import read_toml
 from microtransit.errors import InputError
+from microtransit.schema import SettingError, check_fields, setting, toml_repr
 
 ACCESS_CLASS = 0
 LOCAL_CLASS = 7
@@ -42,52 +43,54 @@ CLASS_NAMES = {
 }
 
 
+_SPEED: dict[str, Any] = {"lo": 0.0, "lo_open": True, "hi": 200.0, "unit": "km/h"}
+
+
 @dataclass(frozen=True)
 class ZoneParams:
     """How a zone is built from road and stop data (defaults documented in the module)."""
 
-    speed_interstate_kmh: float = 96.6  # F_SYSTEM 1, 60 mph
-    speed_freeway_kmh: float = 88.5  # F_SYSTEM 2, 55 mph
-    speed_principal_arterial_kmh: float = 64.4  # F_SYSTEM 3, 40 mph
-    speed_minor_arterial_kmh: float = 56.3  # F_SYSTEM 4, 35 mph
-    speed_major_collector_kmh: float = 48.3  # F_SYSTEM 5, 30 mph
-    speed_minor_collector_kmh: float = 48.3  # F_SYSTEM 6, 30 mph
-    speed_local_kmh: float = 40.2  # F_SYSTEM 7 and unmatched OSM edges, 25 mph
-    access_circuity: float = 1.3  # access link length = straight line x this
+    # F_SYSTEM 1, 60 mph
+    speed_interstate_kmh: float = setting(96.6, "float", **_SPEED)
+    # F_SYSTEM 2, 55 mph
+    speed_freeway_kmh: float = setting(88.5, "float", **_SPEED)
+    # F_SYSTEM 3, 40 mph
+    speed_principal_arterial_kmh: float = setting(64.4, "float", **_SPEED)
+    # F_SYSTEM 4, 35 mph
+    speed_minor_arterial_kmh: float = setting(56.3, "float", **_SPEED)
+    # F_SYSTEM 5, 30 mph
+    speed_major_collector_kmh: float = setting(48.3, "float", **_SPEED)
+    # F_SYSTEM 6, 30 mph
+    speed_minor_collector_kmh: float = setting(48.3, "float", **_SPEED)
+    # F_SYSTEM 7 and unmatched OSM edges, 25 mph
+    speed_local_kmh: float = setting(40.2, "float", **_SPEED)
+    # access link length = straight line x this
+    access_circuity: float = setting(1.3, "float", lo=1.0, hi=10.0)
     # Access links are driven at local-street speed (speed_local_kmh).
-    congestion_a_s: float = 0.0  # t = a + b * t_freeflow (road-network zones)
-    congestion_b: float = 1.3
-    matrix_congestion_a_s: float = 0.0  # matrix zones: the matrix is used as given
-    matrix_congestion_b: float = 1.0
-    snap_tolerance_m: float = 25.0  # a stop farther from every road gets an access link
-    class_match_m: float = 20.0  # OSM edge midpoint to GDOT line, for the road class
-    class_match_angle_deg: float = 30.0  # and their directions must agree this well
+    # t = a + b * t_freeflow (road-network zones)
+    congestion_a_s: float = setting(0.0, "float", lo=0.0, hi=3600.0, unit="s")
+    congestion_b: float = setting(1.3, "float", lo=0.0, lo_open=True, hi=10.0)
+    # matrix zones: the matrix is used as given
+    matrix_congestion_a_s: float = setting(0.0, "float", lo=0.0, hi=3600.0, unit="s")
+    matrix_congestion_b: float = setting(1.0, "float", lo=0.0, lo_open=True, hi=10.0)
+    # a stop farther from every road gets an access link
+    snap_tolerance_m: float = setting(25.0, "float", lo=0.0, hi=100_000.0, unit="m")
+    # OSM edge midpoint to GDOT line, for the road class
+    class_match_m: float = setting(20.0, "float", lo=0.0, hi=100_000.0, unit="m")
+    # and their directions must agree this well
+    class_match_angle_deg: float = setting(30.0, "float", lo=0.0, hi=90.0, unit="degrees")
     # An arterial/collector GDOT line end this close to another one meets it (a T-junction
     # drawn a little short); crossings without a shared vertex never meet.
-    gdot_endpoint_join_m: float = 25.0
-    network_join_m: float = 20.0  # GDOT vertex to OSM node, when two networks are joined
-    crop_buffer_m: float = 2000.0  # road network kept around the zone polygon
-    matrix_idle_stops: int = 4  # idle stops of a zone without hints (k-centre on times)
+    gdot_endpoint_join_m: float = setting(25.0, "float", lo=0.0, hi=100_000.0, unit="m")
+    # GDOT vertex to OSM node, when two networks are joined
+    network_join_m: float = setting(20.0, "float", lo=0.0, hi=100_000.0, unit="m")
+    # road network kept around the zone polygon
+    crop_buffer_m: float = setting(2000.0, "float", lo=0.0, hi=100_000.0, unit="m")
+    # idle stops of a zone without hints (k-centre on times)
+    matrix_idle_stops: int = setting(4, "int", lo=1, hi=1000)
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name.startswith("speed_") and not value > 0:
-                raise ValueError(f"{f.name} must be positive")
-        if self.access_circuity < 1.0:
-            raise ValueError("access_circuity must be at least 1")
-        if self.congestion_b <= 0 or self.matrix_congestion_b <= 0:
-            raise ValueError("congestion b must be positive")
-        if self.congestion_a_s < 0 or self.matrix_congestion_a_s < 0:
-            raise ValueError("congestion a must be non-negative")
-        for name in ("snap_tolerance_m", "class_match_m", "gdot_endpoint_join_m",
-                     "network_join_m", "crop_buffer_m"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be non-negative")
-        if not 0 <= self.class_match_angle_deg <= 90:
-            raise ValueError("class_match_angle_deg must be between 0 and 90")
-        if self.matrix_idle_stops < 1:
-            raise ValueError("matrix_idle_stops must be at least 1")
+        check_fields(self, "")
 
     def speed_mps(self, road_class: np.ndarray) -> np.ndarray:
         """Free-flow speed in m/s of each edge from its road class (0..7)."""
@@ -117,6 +120,9 @@ class ZoneParams:
                 raise InputError("unknown zone parameter", file=file, field=key)
         try:
             return cls(**data)
+        except SettingError as exc:
+            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}", file=file,
+                             field=exc.key) from None
         except (TypeError, ValueError) as exc:
             raise InputError(str(exc), file=file) from None
 
