@@ -39,8 +39,13 @@ def data_dir(explicit: str | Path | None = None) -> Path:
     return path
 
 
-def cache_dir() -> Path:
-    """The cache directory for built zones: ``$MICROTRANSIT_CACHE`` or the user cache dir."""
+def cache_dir(*, create: bool = True) -> Path:
+    """The cache directory for built zones: ``$MICROTRANSIT_CACHE`` or the user cache dir.
+
+    ``create`` makes it if missing (an error if that fails); the zone cache itself uses
+    ``create=False`` and degrades to no cache instead (:func:`microtransit.zone.load_zone`).
+    """
     path = Path(os.environ.get(CACHE_ENV) or user_cache_dir("microtransit"))
-    path.mkdir(parents=True, exist_ok=True)
+    if create:
+        path.mkdir(parents=True, exist_ok=True)
     return path

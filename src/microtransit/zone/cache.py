@@ -25,7 +25,8 @@ import numpy as np
 
 from microtransit._atomic import atomic_write
 from microtransit.errors import InputError
-from microtransit.paths import cache_dir
+from microtransit.outputs import probe_writable
+from microtransit.paths import CACHE_ENV, cache_dir
 from microtransit.zone.catalog import build_zone, check_zone_name, input_files
 from microtransit.zone.custom import is_spec_path, read_custom_spec
 from microtransit.zone.model import Zone
@@ -39,8 +40,12 @@ _GRAPH_FIELDS = ("node_lat", "node_lon", "tail", "head", "length_m", "time_s")
 _TABLE_FIELDS = ("ff_to_stop", "dist_to_stop", "next_hop")
 
 
-def save_zone(zone: Zone, path: str | Path) -> Path:
-    """Write ``zone`` to ``path`` (``.npz``) atomically."""
+def save_zone(zone: Zone, path: str | Path, *, cache_key: str = "") -> Path:
+    """Write ``zone`` to ``path`` (``.npz``) atomically.
+
+    ``cache_key`` (see :func:`cache_key`) is recorded in the bundle, so the cache can
+    tell a bundle built from other inputs (a file copied over it) and rebuild.
+    """
     import shapely
 
     path = Path(path)
@@ -75,6 +80,7 @@ def save_zone(zone: Zone, path: str | Path) -> Path:
         "polygon_wkt": None if zone.polygon is None else
         shapely.to_wkt(zone.polygon, rounding_precision=-1),
         "meta": meta,
+        "cache_key": cache_key,
     }
     arrays["doc"] = np.array(json.dumps(doc))
 
@@ -133,6 +139,17 @@ def read_zone(path: str | Path) -> Zone:
     )
 
 
+def bundle_key(path: str | Path) -> str:
+    """The cache key a bundle records ("" for none, or for a file that is no bundle)."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            doc = json.loads(str(npz["doc"]))
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):
+        return ""
+    key = doc.get("cache_key", "") if isinstance(doc, dict) else ""
+    return key if isinstance(key, str) else ""
+
+
 def _code_digest() -> str:
     h = hashlib.sha256()
     for p in sorted(Path(__file__).parent.glob("*.py")):
@@ -161,22 +178,46 @@ def cache_key(name: str, files: list[Path], params: ZoneParams, *, content: str 
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
-def cache_path(name: str, *, data_dir: str | Path | None = None,
-               params: ZoneParams | None = None) -> Path:
-    """Where :func:`load_zone` keeps zone ``name`` for these inputs and parameters."""
+def _zone_cache_name(name: str, data_dir: str | Path | None,
+                     params: ZoneParams | None) -> tuple[str, str]:
+    """(file name, cache key) of zone ``name`` for these inputs and parameters."""
     check_zone_name(name)
     if is_spec_path(name):  # keyed by the spec's content, its files and the parameters
         spec = read_custom_spec(name)
         key = cache_key(f"spec:{spec.name}", spec.files, spec.zone_params(params),
                         content=spec.digest)
-        return cache_dir() / f"zone-{spec.name}-{key[:20]}.npz"
+        return f"zone-{spec.name}-{key[:20]}.npz", key
     key = cache_key(name, input_files(name, data_dir), params or ZoneParams())
-    return cache_dir() / f"zone-{name}-{key[:20]}.npz"
+    return f"zone-{name}-{key[:20]}.npz", key
+
+
+def cache_path(name: str, *, data_dir: str | Path | None = None,
+               params: ZoneParams | None = None) -> Path:
+    """Where :func:`load_zone` keeps zone ``name`` for these inputs and parameters."""
+    file_name, _ = _zone_cache_name(name, data_dir, params)
+    return cache_dir(create=False) / file_name
+
+
+def _usable_cache_dir() -> Path | None:
+    """The cache directory, created if needed, or None (with a warning) if unusable."""
+    path = cache_dir(create=False)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe_writable(path, flag=CACHE_ENV)
+    except (OSError, InputError) as exc:
+        log.warning("zone cache %s is not usable (%s); working without a cache", path, exc)
+        return None
+    return path
 
 
 def load_zone(name: str, *, data_dir: str | Path | None = None,
               params: ZoneParams | None = None, rebuild: bool = False) -> Zone:
     """The built zone ``name``, from the on-disk cache when its inputs are unchanged.
+
+    A cached bundle is used only if it records the same cache key (zone, inputs,
+    parameters, code); any other is rebuilt. A cache directory that cannot be created
+    or written (a file in its place, read-only, a full disk) degrades to building the
+    zone without a cache, with a warning: never a failed run.
 
     Parameters
     ----------
@@ -196,13 +237,24 @@ def load_zone(name: str, *, data_dir: str | Path | None = None,
         Unknown zone, missing or malformed input, polygon without stops.
     """
     params = params or ZoneParams()
-    path = cache_path(name, data_dir=data_dir, params=params)
-    if path.exists() and not rebuild:
-        try:
-            return read_zone(path)
-        except (InputError, KeyError, ValueError) as exc:
-            log.warning("cached zone %s unreadable (%s); rebuilding", path, exc)
+    file_name, key = _zone_cache_name(name, data_dir, params)
+    directory = _usable_cache_dir()
+    path = None if directory is None else directory / file_name
+    if path is not None and path.exists() and not rebuild:
+        if bundle_key(path) != key:
+            log.warning("cached zone %s is not a bundle of these inputs; rebuilding", path)
+        else:
+            try:
+                return read_zone(path)
+            except (InputError, KeyError, ValueError, OSError) as exc:
+                log.warning("cached zone %s unreadable (%s); rebuilding", path, exc)
     zone = build_zone(name, data_dir=data_dir, params=params)
-    save_zone(zone, path)
-    log.info("cached zone %s at %s", name, path)
+    if path is not None:
+        try:
+            save_zone(zone, path, cache_key=key)
+        except OSError as exc:
+            log.warning("could not cache zone %s at %s (%s); continuing without", name, path,
+                        exc.strerror or exc)
+        else:
+            log.info("cached zone %s at %s", name, path)
     return zone
