@@ -29,9 +29,13 @@ def register(app: typer.Typer) -> None:
             None, help="A real trip history (CSV/Parquet, request schema + day) to scale."),
         data: Path | None = typer.Option(None, help="Shared data directory."),
         out: Path = typer.Option(..., help="Request file to write (.csv or .parquet)."),
+        force: bool = typer.Option(False, help="Replace an existing file at --out."),
     ) -> None:
         """Write the requests of a scenario's day and print a summary."""
         from microtransit.demand import load_demand, read_history, write_requests
+        from microtransit.outputs import check_output_file
+
+        check_output_file(out, force=force)  # before any work
 
         z = _load_zone(zone, data)
         hist = read_history(history, z) if history is not None else None

@@ -71,9 +71,14 @@ def register(app: typer.Typer) -> None:
         data: Path | None = typer.Option(None, help="Shared data directory."),
         map_file: Path | None = typer.Option(None, "--map", help="Write a folium HTML map."),
         params: Path | None = typer.Option(None, help="ZoneParams TOML file."),
+        force: bool = typer.Option(False, help="Replace an existing file at --map."),
     ) -> None:
         """Print a zone's counts and travel times; optionally write its map."""
+        from microtransit.outputs import check_output_file
         from microtransit.zone import load_zone
+
+        if map_file is not None:
+            check_output_file(map_file, force=force, flag="--map")
         from microtransit.zone.build import zone_counts
         from microtransit.zone.maps import write_zone_map
 

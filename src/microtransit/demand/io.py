@@ -250,8 +250,11 @@ def _read_table(path: str | Path) -> pd.DataFrame:
         return pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False)
     except InputError:
         raise
+    except UnicodeDecodeError as exc:
+        raise InputError(f"not UTF-8 text (byte {exc.start})", file=path) from None
     except Exception as exc:  # a malformed file: one clear line, not a traceback
-        raise InputError(f"cannot read table: {exc}", file=path) from None
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(f"cannot read table: {first}", file=path) from None
 
 
 def read_requests(
@@ -269,6 +272,8 @@ def read_requests(
         Naming the file, the first bad row and its field; nothing is returned half-way.
     """
     df = _read_table(path)
+    if len(df) == 0:  # a header alone: a day with nothing to simulate is a mistake
+        raise InputError("no request in the file (only a header)", file=path)
     return demand_from_frame(df, zone, file=str(path), capacity=capacity, service=service)
 
 

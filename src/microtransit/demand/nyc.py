@@ -48,6 +48,12 @@ class NycStats:
     same_as_source_node: float  # share of mapped ends equal to the file's p_node / d_node
 
 
+def _reason(exc: Exception) -> str:
+    if isinstance(exc, UnicodeDecodeError):
+        return f"not UTF-8 text (byte {exc.start})"
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
 def nyc_trip_files(data_dir: str | Path) -> dict[str, Path]:
     """The mornings available: ``{date: file}`` (date of the file's first pickup), by date."""
     folder = Path(data_dir) / TRIPS_DIR
@@ -55,7 +61,10 @@ def nyc_trip_files(data_dir: str | Path) -> dict[str, Path]:
         raise InputError("nyc-midtown taxi trips folder not found", file=folder)
     out: dict[str, Path] = {}
     for f in sorted(folder.glob("*.csv")):
-        head = pd.read_csv(f, nrows=1, dtype=str)
+        try:
+            head = pd.read_csv(f, nrows=1, dtype=str)
+        except Exception as exc:  # a damaged file: one line naming it
+            raise InputError(f"cannot read CSV: {_reason(exc)}", file=f) from None
         if "ptime" not in head.columns or head.empty:
             raise InputError("not a taxi trip file (no ptime)", file=f)
         out[str(head["ptime"].iloc[0])[:10]] = f
@@ -117,7 +126,7 @@ def nyc_requests(
     try:
         df = pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False)
     except Exception as exc:
-        raise InputError(f"cannot read CSV: {exc}", file=path) from None
+        raise InputError(f"cannot read CSV: {_reason(exc)}", file=path) from None
     for col in TRIP_COLUMNS:
         if col not in df.columns:
             raise InputError(f"missing column '{col}'", file=path, field=col)
