@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from microtransit.config import Scenario
-from microtransit.sim import AuditLimits, audit_run, simulate
+from microtransit.sim import audit_run, simulate
 from microtransit.zone import grid_zone
 
 T0 = 6 * 3600.0
@@ -24,11 +26,10 @@ def run(zone, demand_of, append_dispatcher):
     return simulate(zone, demand_of(rows), sc, dispatcher=append_dispatcher())
 
 
-def problems(zone, run, trips=None, legs=None, **limits):
-    lim = AuditLimits(**{"capacity": 6, **limits})
+def problems(zone, run, trips=None, legs=None, **dispatch):
+    sc = run.scenario.replace(dispatch=dataclasses.replace(run.scenario.dispatch, **dispatch))
     return audit_run(zone, run.trips if trips is None else trips,
-                     run.legs if legs is None else legs, limits=lim,
-                     idle_schedule=[(T0, (0, 8))])
+                     run.legs if legs is None else legs, scenario=sc, responses=run.responses)
 
 
 def test_sound_run_passes(zone, run):
@@ -89,13 +90,13 @@ def test_two_places_at_once(zone, run):
 def test_leg_time_differs_from_zone(zone, run):
     legs = run.legs.copy()
     legs.loc[0, "t_arrive"] += 7
-    assert any("the zone says" in p for p in problems(zone, run, legs=legs))
+    assert any("the raw graph says" in p for p in problems(zone, run, legs=legs))
 
 
 def test_leg_distance_differs_from_zone(zone, run):
     legs = run.legs.copy()
     legs.loc[0, "distance_m"] *= 1.1
-    assert any("m, the zone says" in p for p in problems(zone, run, legs=legs))
+    assert any("m, the raw graph says" in p for p in problems(zone, run, legs=legs))
 
 
 def test_idle_away_from_idle_stops(zone, run):

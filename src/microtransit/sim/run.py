@@ -18,7 +18,7 @@ from microtransit.demand.model import Demand
 from microtransit.dispatch.types import Dispatcher
 from microtransit.metrics import summarize
 from microtransit.outputs import check_output_dir, output_dir
-from microtransit.sim.audit import AuditLimits, assert_valid_run
+from microtransit.sim.audit import assert_valid_run
 from microtransit.sim.engine import simulate_day
 from microtransit.zone import Zone
 from microtransit.zone.model import FloatArray
@@ -95,17 +95,16 @@ def simulate(
     trips = day.log.trips_frame(day.requests, demand.request_id, demand.user_id)
     legs = day.log.legs_frame()
     epochs = day.log.epochs_frame()
+    responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"]).astype(
+        {"vehicle_id": "int64", "t": "float64", "delay_s": "float64"})
     if audit:
-        limits = AuditLimits(capacity=scenario.dispatch.capacity, dwell_s=scenario.dispatch.dwell_s,
-                             epoch_s=scenario.dispatch.epoch_s,
-                             max_response_s=float(max(response_times, default=0.0))
-                             if response_times is not None else 0.0,
-                             park_anywhere=scenario.rebalance.park == "anywhere")
-        assert_valid_run(zone, trips, legs, limits=limits, idle_schedule=day.idle_schedule)
+        # the audit recomputes what it judges (paths, SFL IV idle stops); the engine's
+        # idle-stop schedule is only checked against its own recomputation
+        assert_valid_run(zone, trips, legs, scenario=scenario, responses=responses,
+                         response_times=response_times, idle_schedule=day.idle_schedule)
     hours = (scenario.service_end_s - scenario.service_start_s) / 3600.0
     summary: dict[str, Any] = {"scenario": scenario.to_dict()}
     summary.update(summarize(trips, legs, epochs, fleet=scenario.fleet, service_hours=hours))
-    responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"])
     summary.update({
         "reassigned": int(epochs["reassigned"].sum()) if len(epochs) else 0,
         "response_delays": len(responses),
