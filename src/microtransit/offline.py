@@ -12,6 +12,7 @@ Tiles stay optional: every map draws the zone's own roads, so it reads without t
 from __future__ import annotations
 
 import base64
+import html
 import re
 from functools import cache
 from importlib.resources import files
@@ -32,6 +33,8 @@ _RESOURCE = re.compile(
 _INSIDE = ("data:", "about:", "blob:", "#")
 # An inline script's body is code: what it builds at run time (tile requests) is not matched.
 _SCRIPT_BODY = re.compile(r"(<script\b[^>]*>).*?(</script\s*>)", re.IGNORECASE | re.DOTALL)
+# An <iframe srcdoc> holds a page of its own (report.html's map): checked as one.
+_SRCDOC = re.compile(r"""\bsrcdoc\s*=\s*(?:"([^"]*)"|'([^']*)')""", re.IGNORECASE)
 
 
 def _vendor(name: str) -> bytes:
@@ -80,12 +83,17 @@ def new_map(*, tiles: bool = True, **kwargs: Any) -> Any:
 def linked_resources(page: str) -> list[str]:
     """The URLs ``page`` would load from outside itself: remote, protocol-relative or
     relative (a file beside it); ``data:`` URIs and ``#`` fragments are inside. Empty for a
-    self-contained page."""
+    self-contained page. The pages of ``<iframe srcdoc>`` are searched too."""
     out = []
+    inner = [html.unescape(m.group(1) if m.group(1) is not None else m.group(2))
+             for m in _SRCDOC.finditer(page)]
+    page = _SRCDOC.sub('srcdoc=""', page)
     for m in _RESOURCE.finditer(_SCRIPT_BODY.sub(r"\1\2", page)):
         url = next(g for g in m.groups() if g is not None)
         if not url.lower().startswith(_INSIDE):
             out.append(url)
+    for doc in inner:
+        out += linked_resources(doc)
     return out
 
 

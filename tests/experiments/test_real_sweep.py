@@ -13,6 +13,7 @@ from microtransit.experiments import (
     SerialExecutor,
     run_sweep,
 )
+from microtransit.offline import linked_resources
 from microtransit.report import write_tracks_map
 
 from .helpers import snapshot
@@ -49,4 +50,6 @@ def test_real_runs_identical_on_serial_and_dask_and_map(
     # the real legs table maps (the full report is tested on a fake sweep in tests/report)
     key = store.finished_keys()[0]
     out = write_tracks_map(store.runs_dir / key, tmp_path / "map.html")
-    assert "TimestampedGeoJson" in out.read_text() or "timeDimension" in out.read_text()
+    page = out.read_text()
+    assert 'id="mt-slider"' in page
+    assert linked_resources(page) == []

@@ -9,6 +9,7 @@ import pytest
 
 from microtransit.errors import InputError
 from microtransit.experiments import ResultStore
+from microtransit.offline import linked_resources
 from microtransit.report import build_report, scenario_stats
 from microtransit.report.findings import check_findings
 from microtransit.report.tables import (
@@ -43,14 +44,18 @@ def test_report_builds_with_every_figure_table_and_map(fake_sweep: Path,
         "empty_km_belvedere.csv", "empty_km_west-atlanta.csv", "cost_per_user_belvedere.csv",
         "cost_per_user_west-atlanta.csv", "waits.csv"}
     page = rep.html.read_text()
-    assert page.count("data:image/png;base64,") == len(FIGURES)
-    assert 'src="map.html"' in page
+    assert page.count("src='data:image/png;base64,") == len(FIGURES)
+    # one self-contained file: the map's page sits in an iframe's srcdoc (tests/report/
+    # test_offline.py loads it in a browser with the network off)
+    assert linked_resources(page) == []
+    assert page.count("<iframe") == page.count(" srcdoc=") == 1
     assert "The paper's findings beside ours" in page
     for f in rep.findings:
         assert f.topic in page
     assert rep.map is not None
     tracks = rep.map.read_text()
-    assert "TimestampedGeoJson" in tracks or "timeDimension" in tracks
+    assert linked_resources(tracks) == []
+    assert 'id="mt-slider"' in tracks
     # the default mapped run: Belvedere, 4 shuttles, SFL III, base ridership
     assert "belvedere-f4-III-r1-s0-" in page
     waits = pd.read_csv(out / "tables" / "waits.csv")

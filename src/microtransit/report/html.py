@@ -1,5 +1,6 @@
 """Build the report of a sweep directory: tables (CSV), figures (PNG), a map and one
-self-contained ``report.html`` (figures embedded; the map is a relative link)."""
+self-contained ``report.html`` (figures and map embedded: it renders with no network and
+no file beside it; docs/experiments.md, "Report")."""
 
 from __future__ import annotations
 
@@ -190,13 +191,10 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
         run_zone = _run_zone(store.runs_dir / key)
         report.map = write_tracks_map(store.runs_dir / key, out / "map.html",
                                       title=f"vehicle tracks: {key}", zone=run_zone)
-        drawn = ("along their road paths, over the zone's stops (red rings: idle stops)"
+        drawn = ("along their road paths, over the zone's roads and stops (red rings: idle "
+                 "stops)"
                  if run_zone is not None else "as straight segments between stops (zone not found)")
-        sections.append(f'<h2 id="map">Vehicle tracks</h2><p>Run <code>{html.escape(key)}</code>'
-                        f': legs drawn {drawn}, dashed for relocations; use the time '
-                        'slider. <a href="map.html">Open the map full screen</a>.</p>'
-                        '<iframe src="map.html" style="width:100%;height:600px;border:1px solid '
-                        '#ccc"></iframe>')
+        sections.append(_map_html(key, report.map, drawn))
 
     # --- runs ----------------------------------------------------------------------------
     sections.insert(0, _overview_html(store, runs, variant))
@@ -237,6 +235,17 @@ def _page(title: str, sections: list[str]) -> str:
     body = "\n".join(f"<section>{s}</section>" for s in sections)
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{title}</title>"
             f"<style>{CSS}</style></head><body><h1>{title}</h1>{body}</body></html>")
+
+
+def _map_html(key: str, map_file: Path, drawn: str) -> str:
+    """The map section: the map's page inside an ``<iframe srcdoc>``, not ``src="map.html"``,
+    so report.html stays one file that needs nothing beside it."""
+    srcdoc = html.escape(map_file.read_text(), quote=True)
+    return (f'<h2 id="map">Vehicle tracks</h2><p>Run <code>{html.escape(key)}</code>: legs '
+            f'drawn {drawn}, dashed for relocations; use the time slider. <a href="'
+            f'{html.escape(map_file.name)}">Open the map full screen</a> (the same map, written '
+            f'beside this page).</p><iframe title="vehicle tracks" srcdoc="{srcdoc}" '
+            'style="width:100%;height:600px;border:1px solid #ccc"></iframe>')
 
 
 def _overview_html(store: ResultStore, runs: pd.DataFrame, variant: str) -> str:

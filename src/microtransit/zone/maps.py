@@ -55,7 +55,7 @@ def roads_layer(zone: Zone, name: str = "roads") -> Any:
                "geometry": {"type": "MultiLineString", "coordinates": lines}}
         folium.GeoJson(geo, name=CLASS_NAMES.get(cls, str(cls)),
                        style_function=lambda _f, c=colour, w=weight: {
-                           "color": c, "weight": w, "opacity": 0.9,
+                           "color": c, "weight": w, "opacity": 0.9, "className": "mt-road",
                            "dashArray": "4" if c == _ROAD_STYLE[ACCESS_CLASS][0] else None},
                        ).add_to(roads)
     return roads
@@ -85,7 +85,7 @@ def zone_map(zone: Zone, *, tiles: bool = True) -> Any:
         folium.CircleMarker(
             [float(zone.stop_lat[i]), float(zone.stop_lon[i])],
             radius=6 if kind == "station" else 3.5, color=COLORS[kind], weight=1,
-            fill=True, fill_color=COLORS[kind], fill_opacity=0.9,
+            fill=True, fill_color=COLORS[kind], fill_opacity=0.9, class_name="mt-stop",
             tooltip=f"{zone.stop_id[i]}: {zone.stop_name[i]} ({kind})",
         ).add_to(groups[kind])
     for g in groups.values():
