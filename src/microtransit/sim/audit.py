@@ -24,10 +24,11 @@ from the day's requests, not taken from the engine. The rules:
    fastest path" (matrix zones: "turn back to the stop just left, then onward").
 5. *Human drivers* (SFL I, II): no leg is ever cut or starts mid-road.
 6. *Response delays* (docs/design.md §6). SFL I: every delay is a member of the set ``D``;
-   it is drawn for a vehicle that stands at a stop, idle (nobody on board, no assigned
-   request outstanding); the vehicle leaves no earlier than ``t + delay`` of the last draw
-   of that stand; and a vehicle that stood idle at a stop does not leave it without a
-   draw. SFL II-IV: no response delay at all.
+   it is drawn for an idle vehicle (nobody on board, no assigned request outstanding)
+   standing at a stop or driving to an idle stop (a relocation leg, never a service one);
+   the vehicle leaves the stop where it responds no earlier than ``t + delay`` of the last
+   draw; and a vehicle that stood idle at a stop does not leave it without a draw. SFL
+   II-IV: no response delay at all.
 7. *SFL IV idle stops* (docs/design.md §8): recomputed per shift from the day's requests
    (the most frequent pickup stops, ties by total travel time to the shift's pickups, then
    stop index, filled from the zone's idle stops); an engine schedule, when given, must
@@ -672,35 +673,47 @@ def _check_responses(trips: pd.DataFrame, by_vehicle: dict[int, pd.DataFrame],
     # last vehicle only), so "assigned and not dropped off" is only evidence of work without it.
     planned = not sc.dispatch.reassigns(sc.sfl)
     by_trips = {int(v): g for v, g in trips.groupby("vehicle_id")}
-    draws: dict[int, list[tuple[float, float]]] = {}
+    # each draw belongs to the stand the vehicle leaves after responding: the one it stands
+    # in, or the one its relocation leg ends in (a driver told of work on the way)
+    draws: dict[tuple[int, int], list[tuple[float, float]]] = {}
     rows: list[Any] = list(responses.itertuples(index=False))
     for r in rows:
         vid, t, d = int(r.vehicle_id), float(r.t), float(r.delay_s)
-        draws.setdefault(vid, []).append((t, d))
         k = int(np.searchsorted(d_set, d))
         near = [d_set[j] for j in (k - 1, k) if 0 <= j < len(d_set)]
         if not near or min(abs(x - d) for x in near) > 1e-9:
             out.append(f"vehicle {vid} response delay {d:g} s at {t:.1f} is not in the "
                        f"response-time set")
-        if vid in by_vehicle and not any(s.a - TOL <= t <= s.b + TOL for s in stands[vid]):
-            out.append(f"vehicle {vid} response delay at {t:.1f} while driving")
         if _busy(by_trips.get(vid), t, planned=planned):
             out.append(f"vehicle {vid} response delay at {t:.1f} while not idle")
-    for vid, sv in stands.items():
-        mine = sorted(draws.get(vid, []))
-        tv = by_trips.get(vid)
-        for s in sv:
-            if not np.isfinite(s.b):
+        if vid not in by_vehicle:
+            continue  # it never moved: it stood at its first stop all day
+        sv = stands[vid]
+        n = next((n for n, st in enumerate(sv) if st.a - TOL <= t <= st.b + TOL), None)
+        if n is None:
+            g = by_vehicle[vid]
+            on = g[(g.t_depart < t - TOL) & (g.t_arrive > t + TOL)]
+            if len(on) and (on.kind == "relocate").all():
+                arrive = float(on.t_arrive.iloc[-1])
+                n = next((n for n, st in enumerate(sv) if abs(st.a - arrive) <= TOL), None)
+            if n is None:
+                out.append(f"vehicle {vid} response delay at {t:.1f} while driving in service")
                 continue
-            inside = [(t, d) for t, d in mine if s.a - TOL <= t <= s.b + TOL]
-            if inside:
-                t, d = inside[-1]
-                if s.b < t + d - TOL:
-                    out.append(f"vehicle {vid} left {s.stop} at {s.b:.1f}, before its "
+        draws.setdefault((vid, n), []).append((t, d))
+    for vid, sv in stands.items():
+        tv = by_trips.get(vid)
+        for n, st in enumerate(sv):
+            if not np.isfinite(st.b):
+                continue
+            mine = sorted(draws.get((vid, n), []))
+            if mine:
+                t, d = mine[-1]
+                if st.b < t + d - TOL:
+                    out.append(f"vehicle {vid} left {st.stop} at {st.b:.1f}, before its "
                                f"response at {t:.1f} + {d:g} s")
-            elif planned and not _busy(tv, s.a, planned=True):
+            elif planned and not _busy(tv, st.a, planned=True):
                 # it stood idle there, so it left on an instruction it had to respond to
-                out.append(f"vehicle {vid} left {s.stop} at {s.b:.1f} after standing idle, "
+                out.append(f"vehicle {vid} left {st.stop} at {st.b:.1f} after standing idle, "
                            "with no response delay")
     return out
 
