@@ -6,7 +6,7 @@ Leaflet alone (vector layers, circle markers, the layer control, our own time sl
 :func:`new_map` drops folium's links and :func:`render` inlines the pinned copy in
 ``microtransit/vendor/leaflet`` (its README gives version, source, licence and hashes).
 Tiles stay optional: every map draws the zone's own roads, so it reads without them
-(docs/experiments.md, "Report"; docs/zones.md).
+(docs/experiments.md, "The report"; docs/zones.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Build the report of a sweep directory: tables (CSV), figures (PNG), a map and one
 self-contained ``report.html`` (figures and map embedded: it renders with no network and
-no file beside it; docs/experiments.md, "Report")."""
+no file beside it; docs/experiments.md, "The report")."""
 
 from __future__ import annotations
 
