@@ -113,6 +113,12 @@ def test_not_met_up_to_max_fleet_and_fleet_one() -> None:
     assert not ii.at(8).meets
     assert math.isnan(ii.cost_per_user(35))
     assert i.fleet is None
+    # SFL I needs 60/f + 4 <= 10 (f = 10 > 8): none; SFL III then starts again at `start`
+    runs = FakeRuns()
+    plan = plan_fleets("belvedere", target=Target("wait_p95", 10.0), seeds=3, run=runs,
+                       sfls=["I", "III"], max_fleet=8, start=3)
+    assert [p.fleet for p in plan.sfls] == [None, 6]
+    assert next(f for sfl, f, _ in runs.calls if sfl == "III") == 3
     easy = plan_fleets("belvedere", target=Target("wait_p95", 90.0), seeds=1, run=FakeRuns(),
                        sfls=["III"], start=3)
     assert easy.sfls[0].fleet == 1

@@ -23,9 +23,10 @@ The search
     ``f - 1`` evaluated and missing it (always evaluated unless ``f`` is 1); a still
     smaller fleet meeting it again would contradict the assumption and is not searched
     for. The first SFL starts at ``start``; the others start from its answer (the levels
-    usually need similar fleets) and are searched side by side, so their runs share the
-    executor. Every simulated (SFL, fleet, seed) is cached, and a rerun replacing an
-    earlier plan directory (``--force``) reuses its runs whose scenario is unchanged.
+    usually need similar fleets; from ``start`` again if it found none) and are searched
+    side by side, so their runs share the executor. Every simulated (SFL, fleet, seed) is
+    cached, and a rerun replacing an earlier plan directory (``--force``) reuses its runs
+    whose scenario is unchanged.
 """
 
 from __future__ import annotations
@@ -319,7 +320,7 @@ def plan_fleets(
         Default: p95 wait at most 15 minutes on every seed.
     sfls
         The levels to plan, in search order (the first starts at ``start``, the others at
-        its answer).
+        its answer, or at ``start`` if it has none).
     seeds
         Seeds ``0..seeds-1`` for SFL I; SFLs II-IV are deterministic and run once.
     base
@@ -379,7 +380,7 @@ def plan_fleets(
         first = searches[levels[0]]
         if first.done and len(searches) == 1:  # the others start from the first answer
             for s in levels[1:]:
-                searches[s] = FleetSearch(first.answer or max_fleet, max_fleet)
+                searches[s] = FleetSearch(first.answer or start, max_fleet)
         probes = {s: f for s, srch in searches.items() if (f := srch.next()) is not None}
         if not probes:
             break
