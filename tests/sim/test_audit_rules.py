@@ -311,3 +311,28 @@ def test_parked_at_a_stop_that_is_not_an_idle_stop(human_ii):
     stop = legs.loc[relocation, "from_stop"]
     legs = legs.drop(index=relocation)
     assert named(judged(human_ii, legs=legs), f"ends the day at {stop}, not an idle stop")
+
+
+def test_fastest_paths_of_unequal_length():
+    # two paths of 80 s from stop a to stop b: 2 x 400 m at 10 m/s or 2 x 300 m at 7.5 m/s;
+    # the length must lie between the shortest and the longest fastest path's
+    from microtransit.zone import RoadGraph, zone_from_graph
+
+    tail = np.array([0, 1, 0, 2, 1, 3, 2, 3])
+    head = np.array([1, 0, 2, 0, 3, 1, 3, 2])
+    length = np.array([400.0, 400.0, 300.0, 300.0, 400.0, 400.0, 300.0, 300.0])
+    speed = np.where(length == 400.0, 10.0, 7.5)
+    graph = RoadGraph.from_edges(np.array([33.70, 33.71, 33.69, 33.70]),
+                                 np.array([-84.30, -84.29, -84.29, -84.28]), tail, head,
+                                 length, speed)
+    z = zone_from_graph("grid", graph, np.array([0, 3]), stop_ids=["a", "b"],
+                        idle_stops=np.array([0]))
+    run = day(z, "II", rows=[(0, 1, T0 + 60, 1)], fleet=1)
+    leg = run.legs.iloc[0]
+    assert leg.t_arrive - leg.t_depart == 80.0
+    assert leg.distance_m in (600.0, 800.0)
+    assert judged(run) == []
+    for wrong, ok in ((600.0, True), (800.0, True), (550.0, False), (900.0, False)):
+        legs = run.legs.copy()
+        legs.loc[0, "distance_m"] = wrong
+        assert (judged(run, legs=legs) == []) == ok, wrong

@@ -17,7 +17,8 @@ from the day's requests, not taken from the engine. The rules:
    (the next departure) has ``b >= t + dwell_s``.
 4. *Legs* (docs/design.md §2, §6). Each vehicle's legs are continuous in time and place.
    A leg from a stop takes the fastest free-flow path of the raw graph, congested as
-   ``a + b * f``, and its distance is the length of a fastest path; a cut leg ends where
+   ``a + b * f``, and its distance lies between the shortest and the longest fastest
+   path's (equal unless fastest paths tie); a cut leg ends where
    that path puts the vehicle after the elapsed time (positions interpolated along edges
    in proportion to time); a leg from a position (a re-route) takes the faster of
    "carry on along the cut leg, then onward" and "on to the next road node, then any
@@ -210,6 +211,7 @@ class _Roads:
         self._from: dict[int, tuple[FloatArray, FloatArray]] = {}
         self._lmax: dict[int, FloatArray] = {}
         self._to: dict[int, FloatArray] = {}
+        self.ties = False  # fastest paths of unequal lengths taken into account
         if g is None or zone.stop_node is None:
             return
         n = g.n_nodes
@@ -250,7 +252,10 @@ class _Roads:
         return self._from[u]
 
     def lmax_from(self, u: int) -> FloatArray:
-        """The longest length of a fastest path from node ``u`` (only needed on ties)."""
+        """The longest length of a fastest path from node ``u``; with ``ties`` off (the
+        first try, cheap), the shortest."""
+        if not self.ties:
+            return self.from_node(u)[1]
         if u not in self._lmax:
             d, _ = self.from_node(u)
             tight = self._tight(d)
@@ -471,7 +476,11 @@ def _length_ok(roads: _Roads, plan: Sequence[_Piece], got: float) -> bool:
     if lo - TOL_M <= got <= hi + TOL_M:
         return True
     # ties between fastest paths of different lengths: widen with the longest ones
-    hi = sum(_piece_range(roads, p)[1] for p in plan)
+    roads.ties = True
+    try:
+        hi = sum(_piece_range(roads, p)[1] for p in plan)
+    finally:
+        roads.ties = False
     return lo - TOL_M <= got <= hi + TOL_M
 
 
@@ -506,6 +515,20 @@ def _reroutes(roads: _Roads, cut: _Cut, rest: list[_Piece], k: int) -> list[list
     times = [_plan_time(roads, o) for o in options]
     best = min(times)
     return [o for o, t in zip(options, times, strict=True) if t <= best + TOL]
+
+
+def _cut_candidates(roads: _Roads, plans: list[list[_Piece]], row: Any,
+                    elapsed: float) -> list[tuple[_Cut, list[_Piece]]]:
+    """The positions of the plans that match a cut leg's end, with the rest of each plan."""
+    found: list[tuple[_Cut, list[_Piece]]] = []
+    for plan in plans:
+        if elapsed > _plan_time(roads, plan) + TOL:
+            continue
+        for cut, rest, done in _cuts(roads, plan, elapsed, float(row.to_lat),
+                                     float(row.to_lon)):
+            if done[0] - TOL_M <= row.distance_m <= done[1] + TOL_M:
+                found.append((cut, rest))
+    return found
 
 
 def _check_legs(roads: _Roads, vid: int, g: pd.DataFrame, *, human: bool) -> list[str]:
@@ -563,14 +586,13 @@ def _check_legs(roads: _Roads, vid: int, g: pd.DataFrame, *, human: bool) -> lis
                 out.append(f"{where}: {row.distance_m:.1f} m, the raw graph says {lo:.1f} m")
             after_cut = []
         else:
-            found: list[tuple[_Cut, list[_Piece]]] = []
-            for plan in plans:
-                if elapsed > _plan_time(roads, plan) + TOL:
-                    continue
-                for cut, rest, done in _cuts(roads, plan, elapsed, float(row.to_lat),
-                                             float(row.to_lon)):
-                    if done[0] - TOL_M <= row.distance_m <= done[1] + TOL_M:
-                        found.append((cut, rest))
+            found = _cut_candidates(roads, plans, row, elapsed)
+            if not found:  # ties between fastest paths of unequal lengths, if any
+                roads.ties = True
+                try:
+                    found = _cut_candidates(roads, plans, row, elapsed)
+                finally:
+                    roads.ties = False
             if not found:
                 out.append(f"{where}: cut leg does not end on its path (the raw graph puts "
                            f"no position {elapsed:.1f} s and {row.distance_m:.1f} m along it "
