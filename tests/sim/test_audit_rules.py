@@ -159,8 +159,9 @@ def test_response_delays_silently_dropped(grid, human_ii):
     # the engine drew no delays (SFL II), but the scenario has human drivers who respond (SFL I)
     problems = judged(human_ii, human_ii.scenario.replace(sfl="I"))
     assert named(problems, "with no response delay")
-    # every departure after standing idle is named: the first of each vehicle at least
-    assert {p.split()[1] for p in problems if "no response delay" in p} == {"0", "1"}
+    # every vehicle starts the day idle, so the first departure of each one that moves is named
+    moved = {str(v) for v in human_ii.legs.vehicle_id.unique()}
+    assert {p.split()[1] for p in problems if "no response delay" in p} == moved
 
 
 def test_one_response_row_dropped(human):
