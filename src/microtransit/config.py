@@ -76,6 +76,11 @@ class DispatchParams:
     # over all stops
     fleet_start: Literal["idle-stops", "spread"] = setting(
         "idle-stops", "choice", choices=("idle-stops", "spread"))
+    # the order vehicles are offered to the dispatcher, which breaks ties between equally
+    # good ones by it: "least-used" (fewest km so far first; the default: the paper says
+    # nothing of ties, and its shuttles drive similar distances) or "index" (vehicle id)
+    vehicle_order: Literal["least-used", "index"] = setting(
+        "least-used", "choice", choices=("least-used", "index"))
 
     def __post_init__(self) -> None:
         check_fields(self, "dispatch")

@@ -112,5 +112,9 @@ def test_pending_response_takes_up_changes_without_second_delay(demand_of,
     # the instruction applies at the first epoch boundary after the drop-off (the driver
     # may be told while passengers alight), then 200 s; a second delay would be later
     assert drop + 200 <= leave.t_depart <= drop + 30 + 200
-    # one delay for the trip, one for the relocation, none for the changes meanwhile
-    assert len(res.responses) == 2
+    # one delay for the trip, one for the relocation, none for the changes meanwhile; on
+    # its way to an idle stop the unoccupied driver responds to each new instruction again
+    # (paper Section 3.2.1), never while a response is pending
+    t = res.responses["t"].to_numpy()
+    assert len(t) >= 2
+    assert (np.diff(t) >= 200.0).all()

@@ -23,7 +23,9 @@ ROWS = [(1, 12, 21652.0, 2), (12, 1, 21864.0, 1), (7, 15, 22171.0, 3), (8, 11, 2
 
 # sfl: wait mean s, travel mean s, km, empty km, shared km
 GOLDEN = {
-    "I": (200.357143, 171.428571, 41.6, 24.0, 1.6),
+    # SFL I: drivers on the way to an idle stop are in V_idle_hat and respond to new
+    # instructions with a delay (paper Section 3.2.1, 3.4); before that rule 200.357 s, 41.6 km
+    "I": (202.071429, 171.428571, 43.2, 25.6, 1.6),
     "II": (143.214286, 171.428571, 38.4, 20.8, 1.6),
     "III": (117.5, 274.285714, 37.6, 14.0, 7.2),
     "IV": (123.214286, 202.857143, 36.8, 18.0, 3.6),

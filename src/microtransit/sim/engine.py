@@ -136,6 +136,7 @@ class Engine:
         self._pickup_idle_key: tuple[int, ...] = ()
         self._pickup_idle_cache: IntArray = np.zeros(0, dtype=np.int64)
         self.dwell = self.params.dwell_s
+        self.meters = np.zeros(scenario.fleet)  # driven so far, per vehicle (tie-breaking)
 
     # ----- the day ----------------------------------------------------------------------
     def run(self) -> DayLog:
@@ -227,7 +228,10 @@ class Engine:
                 v.drive = None
                 v.stop = drive.leg.end_stop
                 v.free_at = drive.t_arrive
-                self._visit(v, drive.t_arrive)
+                if v.respond_at is None or v.respond_at <= drive.t_arrive:
+                    self._visit(v, drive.t_arrive)
+                # else: a human driver told of new work on the way has not responded yet;
+                # the visit waits for the response (below)
                 continue
             t_dep = v.free_at if v.respond_at is None else max(v.free_at, v.respond_at)
             if t_dep >= t_end:
@@ -273,6 +277,18 @@ class Engine:
     def _log_leg(self, v: Vehicle, drive: Drive, t_end: float, *, cut: bool = False) -> None:
         self.log.leg(v.vid, drive, t_end, onboard_passengers=v.load,
                      onboard_requests=len(v.onboard), cut=cut)
+        self.meters[v.vid] += self.log.legs[-1][9]  # the leg's distance_m
+
+    def _vehicle_order(self) -> list[int]:
+        """The order vehicles are offered to the dispatcher, which breaks ties by it.
+
+        ``"least-used"`` (the default): fewest metres driven so far first, then vehicle
+        id, so equally good vehicles (say two parked at one idle stop) share the work;
+        ``"index"``: vehicle id, which always favours the lowest ids.
+        """
+        if self.params.vehicle_order == "index":
+            return list(range(len(self.vehicles)))
+        return sorted(range(len(self.vehicles)), key=lambda i: (self.meters[i], i))
 
     def _reroute(self, v: Vehicle, stop: int, t: float, kind: str) -> None:
         """Cut an SAV's leg at its position at ``t`` and drive from there to ``stop``."""
@@ -351,11 +367,11 @@ class Engine:
         if not self.unassigned and not (
                 self.reassign and any(any(x.pickup for x in v.plan) for v in self.vehicles)):
             return DispatchStats()
-        states, committed = [], []
-        for v in self.vehicles:
-            st, k = self._planning_state(v, t_next)
+        states, committed = [], [0] * len(self.vehicles)
+        for i in self._vehicle_order():
+            st, k = self._planning_state(self.vehicles[i], t_next)
             states.append(self._with_ride_allowance(st))
-            committed.append(k)
+            committed[i] = k
         pending = list(self.unassigned)
         wall0 = time.perf_counter()
         result = self.dispatcher.dispatch(t_epoch=t_tau, vehicles=states, pending=pending,
@@ -390,6 +406,10 @@ class Engine:
                     self._reroute(v, first, t, "service")
                 else:
                     v.drive.kind = "service"
+            elif was_idle and plan and self._needs_response(v, t):
+                # an unoccupied human-driven shuttle on its way to an idle stop: its driver
+                # responds to the trip after a sampled delay (paper Section 3.2.1)
+                v.respond_at = t + self._draw_delay(v.vid, t)
             return
         v.free_at = max(v.free_at, t)
         if was_idle and plan and self._needs_response(v, t):
@@ -418,11 +438,9 @@ class Engine:
             if not v.is_idle:
                 continue
             if v.drive is not None and not self.reroute:
-                # A human driver keeps the idle stop it is driving to, and once there it is
-                # parked (docs/design.md §6): count it as parked at its target.
-                if v.target in idle_pos:
-                    parked[idle_pos[v.target]] += 1
-                    continue
+                # V_idle_hat is "idle and not at an idle stop" (paper Section 3.4): a human
+                # driver on its way to one is in it. It finishes its leg (no re-routing), so
+                # its time to each idle stop runs through the leg's end.
                 end = v.drive.leg.end_stop
                 times = (v.drive.t_arrive - t_next) + self.times[end, idle]
             elif v.drive is not None:
@@ -452,8 +470,13 @@ class Engine:
             relocations += 1
             v.target = target
             if v.drive is not None:
-                if self.reroute and target != v.drive.leg.end_stop:
-                    self._reroute(v, target, t_next, "relocate")
+                if self.reroute:
+                    if target != v.drive.leg.end_stop:
+                        self._reroute(v, target, t_next, "relocate")
+                elif target != v.drive.leg.end_stop and self._needs_response(v, t_next):
+                    # a human driver told a new idle stop on the way responds after a
+                    # sampled delay, and drives on from the end of its leg
+                    v.respond_at = t_next + self._draw_delay(v.vid, t_next)
                 continue
             v.free_at = max(v.free_at, t_next)
             if target == v.stop:
