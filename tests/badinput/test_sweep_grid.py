@@ -1,0 +1,99 @@
+"""``sweep F --out D``: a grid TOML that is wrong, or a place that is not a sweep's.
+
+The grid is read before any worker starts and before ``D`` is created (docs/experiments.md),
+so a refused grid leaves no sweep directory behind.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from .conftest import Refuse
+
+GOOD_PRODUCT = '[[product]]\nzone = "belvedere"\nfleet = 3\nsfl = "II"\n'
+
+GRIDS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "no-product": ("seeds = 2\n", ("field 'product'", "[[product]]")),
+    "no-product-only-base": ('[base]\nfleet = 3\n', ("field 'product'",)),
+    "empty-file": ("", ("field 'product'",)),
+    "empty-product-list": ("product = []\n", ("field 'product'",)),
+    "product-not-tables": ("product = [1, 2]\n", ("field 'product'",)),
+    "product-a-table": ("[product]\nfleet = 3\n", ("field 'product'",)),
+    "unknown-top-key": ("grids = 1\n" + GOOD_PRODUCT, ("field 'grids'", "unknown")),
+    "seeds-zero": ("seeds = 0\n" + GOOD_PRODUCT, ("field 'seeds'",)),
+    "seeds-word": ('seeds = "ten"\n' + GOOD_PRODUCT, ("field 'seeds'",)),
+    "seeds-bool": ("seeds = true\n" + GOOD_PRODUCT, ("field 'seeds'",)),
+    "base-not-table": ("base = 3\n" + GOOD_PRODUCT, ("field 'base'",)),
+    "base-bad-value": ("[base]\nfleet = 0\n" + GOOD_PRODUCT, ("field 'base'",)),
+    "base-unknown": ("[base]\nfleets = 3\n" + GOOD_PRODUCT, ("field 'base.fleets'",)),
+    "fleet-zero": ("[[product]]\nfleet = [3, 0]\n", ("field 'product[1].fleet'",)),
+    "fleet-word": ('[[product]]\nfleet = ["3"]\n', ("field 'product[1].fleet'",)),
+    "fleet-float": ("[[product]]\nfleet = [2.5]\n", ("field 'product[1].fleet'",)),
+    "fleet-empty-list": ("[[product]]\nfleet = []\n", ("field 'product[1].fleet'", "empty")),
+    "sfl-unknown": ('[[product]]\nsfl = ["I", "V"]\n', ("field 'product[1].sfl'",)),
+    "zone-number": ("[[product]]\nzone = 5\n", ("field 'product[1].zone'",)),
+    "unknown-field": ("[[product]]\nfleets = [3]\n", ("field 'product[1].fleets'",)),
+    "unknown-nested": ('[[product]]\n"dispatch.epoch" = [30]\n',
+                       ("field 'product[1].dispatch.epoch'",)),
+    "unknown-table": ('[[product]]\n"congestion.b" = [1]\n',
+                      ("field 'product[1].congestion.b'",)),
+    "nested-bad-value": ('[[product]]\n"dispatch.capacity" = [0]\n',
+                         ("field 'product[1].dispatch.capacity'",)),
+    "nested-nan": ('[[product]]\n"dispatch.dwell_s" = [nan]\n',
+                   ("field 'product[1].dispatch.dwell_s'",)),
+    "nested-not-table": ("[[product]]\ndispatch = [3]\n", ("field 'product[1].dispatch'",)),
+    "bad-second-product": (GOOD_PRODUCT + '[[product]]\nridership = [4]\n',
+                           ("field 'product[2].ridership'",)),
+    "invalid-toml": ("[[product]\nfleet = 3\n", ("invalid TOML",)),
+}
+
+
+@pytest.mark.parametrize("case", list(GRIDS))
+def test_bad_grid(refuse: Refuse, work: Path, case: str) -> None:
+    text, says = GRIDS[case]
+    Path("grid.toml").write_text(text)
+    refuse("sweep", "grid.toml", "--out", "sw", "--executor", "serial",
+           says=("grid.toml", *says))
+
+
+def test_grid_is_a_directory(refuse: Refuse, work: Path) -> None:
+    Path("grid.toml").mkdir()
+    refuse("sweep", "grid.toml", "--out", "sw", says="is a directory")
+
+
+def test_grid_binary(refuse: Refuse, work: Path) -> None:
+    Path("grid.toml").write_bytes(bytes(range(256)))
+    refuse("sweep", "grid.toml", "--out", "sw", says=("grid.toml", "not a text file"))
+
+
+def test_grid_missing(refuse: Refuse, work: Path) -> None:
+    refuse("sweep", "grid.toml", "--out", "sw", says=("grid.toml", "file not found"))
+
+
+def test_out_is_an_existing_file(refuse: Refuse, work: Path) -> None:
+    Path("grid.toml").write_text(GOOD_PRODUCT)
+    Path("results.csv").write_text("a,b\n1,2\n")
+    refuse("sweep", "grid.toml", "--out", "results.csv", says=("results.csv", "--out"))
+
+
+def test_out_holds_foreign_files(refuse: Refuse, work: Path) -> None:
+    Path("grid.toml").write_text(GOOD_PRODUCT)
+    Path("d").mkdir()
+    Path("d", "ch1.tex").write_text("\\chapter{One}\n")
+    refuse("sweep", "grid.toml", "--out", "d", says="ch1.tex")
+
+
+@pytest.mark.parametrize(("flags", "says"), [
+    pytest.param(("--executor", "bogus"), "field 'executor'", id="unknown-executor"),
+    pytest.param(("--executor", "serial", "--scheduler", "tcp://127.0.0.1:1"),
+                 "--scheduler needs --executor dask", id="scheduler-without-dask"),
+    pytest.param(("--executor", "process", "--scheduler", "tcp://127.0.0.1:1"),
+                 "--scheduler needs --executor dask", id="scheduler-with-process"),
+    pytest.param(("--workers", "0"), "--workers", id="zero-workers"),
+    pytest.param(("--seeds", "0"), "--seeds", id="zero-seeds"),
+])
+def test_bad_sweep_flags(refuse: Refuse, work: Path, flags: tuple[str, ...], says: str) -> None:
+    Path("grid.toml").write_text(GOOD_PRODUCT)
+    refuse("sweep", "grid.toml", "--out", "sw", *flags, says=says)
