@@ -59,7 +59,9 @@ def main() -> None:
     except _USAGE_ERROR as exc:  # a bad flag or value, found by typer's own checks
         ctx = getattr(exc, "ctx", None)
         hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
-        _error(escape(exc.format_message()) + hint)  # type: ignore[attr-defined]
+        # a group given no command: typer has printed its help and left the message empty
+        message = exc.format_message() or "missing command"  # type: ignore[attr-defined]
+        _error(escape(message) + hint)
         sys.exit(2)
     except _CLICK_ERROR as exc:
         _error(escape(exc.format_message()))  # type: ignore[attr-defined]

@@ -55,6 +55,10 @@ def invoke(args: tuple[str, ...] | list[str]) -> tuple[int, str, str]:
     err, out = io.StringIO(), io.StringIO()
     saved_argv = sys.argv
     sys.argv = ["microtransit", *args]
+    # click names the program after __main__; the console script's has no package
+    main_module = sys.modules["__main__"]
+    saved_package = getattr(main_module, "__package__", None)
+    main_module.__package__ = None
     # main()'s logging.basicConfig is a no-op under pytest (the root logger has pytest's
     # handlers), so log records reach stderr through a handler of our own, as they would
     handler = logging.StreamHandler(err)
@@ -79,6 +83,7 @@ def invoke(args: tuple[str, ...] | list[str]) -> tuple[int, str, str]:
     finally:
         root.removeHandler(handler)
         sys.argv = saved_argv
+        main_module.__package__ = saved_package
     return code, err.getvalue(), out.getvalue()
 
 
