@@ -238,6 +238,8 @@ def demand_from_frame(
 
 def _read_table(path: str | Path) -> pd.DataFrame:
     path = Path(path)
+    if path.is_dir():
+        raise InputError("is a directory, not a request file", file=path)
     if not path.is_file():
         raise InputError("file not found", file=path)
     suffix = path.suffix.lower()
