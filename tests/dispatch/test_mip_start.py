@@ -136,14 +136,16 @@ def test_dispatcher_reaches_brute_force_optimum(factory):
 
 def test_mip_from_the_start_returns_a_consistent_optimum(factory):
     solver = factory()
-    final_master(solver)
+    master = final_master(solver)
     out = solver.solve_mip(5.0, START)
     assert out.status == "optimal", out.message
     assert out.col_value is not None
     # the objective returned is the one its solution has
-    assert out.objective == pytest.approx(float(costs() @ np.array(out.col_value)),
-                                          rel=1e-9, abs=1e-9)
-    assert out.objective == pytest.approx(MIP_OPTIMUM, abs=1e-6)
+    ties = sum(master.tie_cost(c) for c, y in zip(master.columns, out.col_value[master.n_x:],
+                                                   strict=True) if y > 0.5)
+    assert out.objective == pytest.approx(
+        float(costs() @ np.array(out.col_value)) + ties, rel=1e-9, abs=1e-9)
+    assert out.objective == pytest.approx(MIP_OPTIMUM + ties, abs=1e-6)
     if isinstance(solver, HighsSolver):
         # highspy 1.16 misprices this start with presolve; the retry is visible
         retried = "objective mismatch" in out.message

@@ -115,6 +115,12 @@ def _new_highs() -> object:
     return h
 
 
+#: Seconds per request and per rank: equal-cost routes of different vehicles differ by
+#: this much in the master, so the earlier vehicle (least-used first) takes the work. Far
+#: below any real difference (a fleet of 100 adds at most 0.01 s per request).
+TIE_S = 1e-4
+
+
 def objective_mismatch(reported: float, recomputed: float) -> bool:
     """Whether a solver's reported MIP objective differs from the one recomputed from its
     solution (``cost . value``) by more than 1e-6 relative plus 1e-6 absolute."""
@@ -276,6 +282,9 @@ class MasterProblem:
         if len(self.req_row) != len(self.pending) + len(self.movable):
             raise ValueError("a request is both pending and movable")
         self.veh_row = {v: len(self.req_row) + k for k, v in enumerate(self.vids)}
+        # ties between vehicles go to the earlier one in ``vids`` (docs/design.md §5, "ties
+        # between vehicles"): each request a route covers costs TIE_S x the vehicle's rank
+        self.rank = {v: k for k, v in enumerate(self.vids)}
         self.solver = solver
         self.columns: list[Column] = []
         self.keys: set[tuple[int, tuple[int, ...]]] = set()
@@ -303,7 +312,7 @@ class MasterProblem:
         index: list[int] = []
         for c in new:
             self.keys.add((c.vid, c.codes))
-            cost.append(c.cost)
+            cost.append(self.objective_cost(c))
             starts.append(len(index))
             index.extend(self.req_row[n] for n in c.requests)
             index.append(self.veh_row[c.vid])
@@ -351,7 +360,8 @@ class MasterProblem:
         sel = self.selection(chosen)
         status = out.status
         # whatever the backend: the objective it reports must be the chosen columns'
-        if objective_mismatch(out.objective, sel.objective):
+        ties = sum(self.tie_cost(c) for c in sel.chosen.values())
+        if objective_mismatch(out.objective - ties, sel.objective):
             log.warning("final MIP: the solver reports objective %.10g but the chosen routes "
                         "and penalties cost %.10g; not proven optimal (%s)",
                         out.objective, sel.objective, out.message)
@@ -376,6 +386,14 @@ class MasterProblem:
         unserved = tuple(n for n in self.pending if n not in covered)
         obj = sum(chosen[v].cost for v in self.vids) + sum(self.penalty[n] for n in unserved)
         return Selection({v: chosen[v] for v in self.vids}, obj, unserved)
+
+    def objective_cost(self, c: Column) -> float:
+        """The column's coefficient in the master: its cost plus the tie-breaking term."""
+        return c.cost + self.tie_cost(c)
+
+    def tie_cost(self, c: Column) -> float:
+        """The tie-breaking term of a column (not part of any reported objective)."""
+        return TIE_S * self.rank[c.vid] * len(c.requests)
 
     def greedy(self, base: dict[int, Column]) -> Selection:
         """A quick integer solution from the columns: starting from ``base`` (one column per
