@@ -112,6 +112,7 @@ _LEGACY_FILES: dict[str, frozenset[str]] = {
     "run": frozenset({"trips.parquet", "legs.parquet", "epochs.parquet", "responses.parquet",
                       "summary.json", "config.toml"}),
     "sweep": frozenset({"sweep.json", "runs", "failed", ".tmp", ".lock", "report"}),
+    "report": frozenset({"report.html", "map.html", "figures", "tables"}),
 }
 
 
@@ -121,6 +122,8 @@ def _legacy_marker(out: Path, entries: list[str]) -> dict[str, object] | None:
         return {"kind": "run", "files": sorted(_LEGACY_FILES["run"])}
     if "sweep.json" in names:
         return {"kind": "sweep", "files": sorted(_LEGACY_FILES["sweep"])}
+    if "report.html" in names:
+        return {"kind": "report", "files": sorted(_LEGACY_FILES["report"])}
     return None
 
 

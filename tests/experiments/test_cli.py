@@ -25,4 +25,5 @@ def test_sweep_cli_rejects_scheduler_without_dask(tmp_path: Path) -> None:
 def test_report_cli_on_empty_dir(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["report", str(tmp_path)])
     assert res.exit_code != 0
-    assert "no finished run" in str(res.exception)
+    assert "not a sweep directory" in str(res.exception)
+    assert list(tmp_path.iterdir()) == []  # nothing created

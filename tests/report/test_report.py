@@ -141,8 +141,57 @@ def test_km_per_vehicle_is_long(fake_sweep: Path) -> None:
     assert len(km) == int(runs["fleet"].sum())
 
 
+def _tree(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): (p.read_bytes() if p.is_file() else b"")
+            for p in sorted(root.rglob("*"))}
+
+
 def test_report_errors(tmp_path: Path, fake_sweep: Path) -> None:
+    with pytest.raises(InputError, match="not a sweep directory"):
+        build_report(tmp_path)
+    (tmp_path / "runs").mkdir()
     with pytest.raises(InputError, match="no finished run"):
         build_report(tmp_path)
+    with pytest.raises(InputError, match="no such sweep directory"):
+        build_report(tmp_path / "missing")
+    assert not (tmp_path / "missing").exists()
     with pytest.raises(InputError, match="no such run"):
         build_report(fake_sweep, out_dir=tmp_path / "r", map_run="nope")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]  # nothing written
+
+
+def test_report_writes_nothing_when_its_inputs_are_damaged(tmp_path: Path,
+                                                          fake_sweep: Path) -> None:
+    import shutil
+
+    sweep = tmp_path / "sweep"
+    shutil.copytree(fake_sweep, sweep)
+    shutil.rmtree(sweep / "report", ignore_errors=True)
+    key = sorted((sweep / "runs").iterdir())[0]
+    text = (key / "summary.json").read_text()
+    (key / "summary.json").write_text(text[: len(text) // 2])  # truncated
+    before = _tree(sweep)
+    with pytest.raises(InputError, match="not a run summary"):
+        build_report(sweep)
+    assert _tree(sweep) == before
+
+
+def test_report_out_never_replaces_foreign_files(tmp_path: Path, fake_sweep: Path) -> None:
+    out = tmp_path / "thesis"
+    out.mkdir()
+    (out / "ch1.tex").write_text("chapter one")
+    with pytest.raises(InputError, match="did not write"):
+        build_report(fake_sweep, out_dir=out)
+    assert sorted(p.name for p in out.iterdir()) == ["ch1.tex"]
+    # an earlier report is replaced; a file someone added to it stops that
+    rep = tmp_path / "rep"
+    build_report(fake_sweep, out_dir=rep)
+    first = (rep / "report.html").stat().st_mtime_ns
+    again = build_report(fake_sweep, out_dir=rep)
+    assert again.html == rep / "report.html"
+    assert (rep / "report.html").stat().st_mtime_ns >= first
+    (rep / "notes.md").write_text("mine")
+    with pytest.raises(InputError, match="did not write"):
+        build_report(fake_sweep, out_dir=rep)
+    assert (rep / "notes.md").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep", "thesis"]

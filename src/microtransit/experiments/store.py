@@ -250,13 +250,27 @@ class ResultStore:
             return []
         out = []
         for p in sorted(self.failed_dir.glob("*.json")):
-            with open(p) as fh:
-                out.append(json.load(fh))
+            try:
+                with open(p, encoding="utf-8") as fh:
+                    record = json.load(fh)
+            except (ValueError, OSError) as exc:  # a damaged record does not hide the rest
+                log.warning("failure record %s unreadable (%s); skipped", p, exc)
+                continue
+            if isinstance(record, dict):
+                out.append(record)
         return out
 
     def summary(self, key: str) -> dict[str, Any]:
-        with open(self.runs_dir / key / SUMMARY) as fh:
-            return dict(json.load(fh))
+        path = self.runs_dir / key / SUMMARY
+        try:
+            with open(path, encoding="utf-8") as fh:
+                data = json.load(fh)
+        except (ValueError, OSError) as exc:  # truncated, garbage, unreadable
+            raise InputError(f"not a run summary: {str(exc).splitlines()[0]}",
+                             file=path) from None
+        if not isinstance(data, dict):
+            raise InputError("not a run summary (not a JSON object)", file=path)
+        return data
 
     def summaries(self) -> Iterator[tuple[str, dict[str, Any]]]:
         for key in self.finished_keys():
@@ -302,9 +316,17 @@ class ResultStore:
         path = self.root / "sweep.json"
         if not path.is_file():
             return []
-        with open(path) as fh:
-            data = json.load(fh)
-        return [Scenario.from_dict(r["scenario"], file=path) for r in data["runs"]]
+        try:
+            with open(path, encoding="utf-8") as fh:
+                data = json.load(fh)
+            runs = data["runs"]
+            return [Scenario.from_dict(r["scenario"], file=path) for r in runs]
+        except InputError:
+            raise
+        except (ValueError, OSError, KeyError, TypeError) as exc:
+            raise InputError(f"not a sweep grid: {type(exc).__name__} "
+                             f"{str(exc).splitlines()[0] if str(exc) else ''}".strip(),
+                             file=path) from None
 
     def clean_tmp(self) -> int:
         """Remove runs left in flight by a killed sweep; return how many."""

@@ -18,6 +18,7 @@ from microtransit._atomic import atomic_write, atomic_write_text
 from microtransit.config import Scenario
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.experiments.store import ResultStore, run_key
+from microtransit.outputs import check_output_dir, output_dir
 from microtransit.report import plots
 from microtransit.report.findings import Finding, check_findings
 from microtransit.report.maps import write_tracks_map
@@ -48,6 +49,15 @@ class Report:
     tables: list[Path] = field(default_factory=list)
     map: Path | None = None
     findings: list[Finding] = field(default_factory=list)
+
+    def moved(self, old: Path, new: Path) -> Report:
+        """The same report with its paths under ``old`` now under ``new``."""
+        def at(p: Path) -> Path:
+            return new / p.relative_to(old)
+
+        return Report(at(self.html), [at(p) for p in self.figures],
+                      [at(p) for p in self.tables], None if self.map is None else at(self.map),
+                      self.findings)
 
 
 def _zones(stats: pd.DataFrame) -> list[str]:
@@ -105,12 +115,29 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
         If the sweep has no finished run, or ``map_run`` is not one of them.
     """
     store = ResultStore(sweep_dir)
+    if not store.root.is_dir():
+        raise InputError("no such sweep directory", file=store.root)
+    if not store.runs_dir.is_dir():
+        raise InputError("not a sweep directory (no runs/ in it)", file=store.root)
     if map_run is not None and not (store.runs_dir / map_run).is_dir():
         raise InputError("no such run in the sweep", file=store.runs_dir, field=map_run)
-    out = Path(out_dir) if out_dir is not None else store.root / "report"
+    summaries = store.load_summaries()  # every input read before anything is written
+    final = Path(out_dir) if out_dir is not None else store.root / "report"
+    # a report is made from its sweep alone, so an earlier one is replaced without --force
+    # (never a directory holding anything else: microtransit.outputs)
+    check_output_dir(final, "report", force=True)
+    with output_dir(final, "report", force=True) as tmp:
+        report = _write_report(store, summaries, tmp, map_run)
+    log.info("report written to %s", final / "report.html")
+    return report.moved(tmp, final)
+
+
+def _write_report(store: ResultStore, summaries: pd.DataFrame, out: Path,
+                  map_run: str | None) -> Report:
+    """Write the report into ``out`` (a fresh directory)."""
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / "tables").mkdir(parents=True, exist_ok=True)
-    runs = add_variant(store.load_summaries())
+    runs = add_variant(summaries)
     variant = primary_variant(runs)
     main = runs[runs["variant"] == variant]
     stats = scenario_stats(main)
@@ -200,7 +227,6 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
     sections.insert(0, _overview_html(store, runs, variant))
     page = _page("microtransit sweep report", sections)
     atomic_write_text(report.html, page)
-    log.info("report written to %s", report.html)
     return report
 
 
