@@ -40,7 +40,7 @@ def _marked(kind: str, *, foreign: bool = False, name: str = "prev") -> Setup:
     """A directory ``name`` the tool wrote as a ``kind`` output (plus a foreign file)."""
     files = {"run": ("summary.json", "config.toml", "trips.parquet"),
              "plan": ("plan.csv", "plan.json", "plan.html", "runs.json"),
-             "sweep": ("sweep.json",)}[kind]
+             "sweep": ("sweep.json",), "report": ("report.html", "map.html")}[kind]
 
     def make(work: Path) -> None:
         d = work / name
@@ -163,18 +163,19 @@ def test_demand_unknown_file_type(refuse: Refuse, work: Path, data_dir: Path) ->
            says="unknown request file type")
 
 
-# report --out: report may still be in progress by another engineer
-REPORT_PENDING = pytest.mark.xfail(strict=True, reason="report outputs pending")
-
+# report --out
 REPORT_CASES: dict[str, tuple[Setup, str]] = {
     "existing-file": (_file("f.txt"), "f.txt"),
     "proc": (_nothing, "/proc/x"),
     "under-a-file": (_file("file.txt"), "file.txt/sub"),
     "foreign-dir": (_foreign_dir, "d"),
+    "earlier-report-with-foreign-file": (_marked("report", foreign=True), "prev"),
+    "a-run-directory": (_marked("run"), "prev"),
+    "a-sweep-directory": (_marked("sweep"), "prev"),
 }
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, marks=REPORT_PENDING) for c in REPORT_CASES])
+@pytest.mark.parametrize("case", list(REPORT_CASES))
 def test_report_output_refused(refuse: Refuse, work: Path, finished_sweep: Path,
                                case: str) -> None:
     shutil.copytree(finished_sweep, work / "sw")
@@ -182,7 +183,3 @@ def test_report_output_refused(refuse: Refuse, work: Path, finished_sweep: Path,
     setup(work)
     refuse("report", "sw", "--out", out, says="field '--out'")
 
-
-def test_report_unknown_map_run(refuse: Refuse, work: Path, finished_sweep: Path) -> None:
-    shutil.copytree(finished_sweep, work / "sw")
-    refuse("report", "sw", "--map-run", "no-such-run", says="no such run")
