@@ -28,25 +28,37 @@ def main() -> None:
     ap.add_argument("--vehicle-order", default=None, choices=("least-used", "index"))
     ap.add_argument("--zones", default="belvedere,west-atlanta")
     ap.add_argument("--ridership", default="1,2,3")
+    ap.add_argument("--sfls", default=",".join(SFLS))
+    ap.add_argument("--commit-s", type=float, default=None,
+                    help="RebalanceParams.commit_s (relocation hysteresis)")
     ap.add_argument("--out", default=None, help="CSV of every run")
     args = ap.parse_args()
     rows = []
     t0 = time.perf_counter()
     for zone in args.zones.split(","):
         for fleet in PAPER_FLEETS[zone]:
-            for sfl in SFLS:
+            for sfl in args.sfls.split(","):
                 for rid in (int(r) for r in args.ridership.split(",")):
                     sc = Scenario(zone=zone, fleet=fleet, sfl=sfl, ridership=rid)
                     if args.vehicle_order is not None:
                         sc = sc.replace(dispatch=dataclasses.replace(
                             sc.dispatch, vehicle_order=args.vehicle_order))
-                    s = run_scenario(sc).summary
+                    if args.commit_s is not None:
+                        sc = sc.replace(rebalance=dataclasses.replace(
+                            sc.rebalance, commit_s=args.commit_s))
+                    res = run_scenario(sc)
+                    s = res.summary
+                    legs = res.legs
+                    reloc = legs[legs["kind"] == "relocate"]
+                    cut = int((reloc["to_stop"] == "").sum())
                     km = np.asarray(s["km_per_vehicle"], dtype=float)
                     rows.append({"zone": zone, "fleet": fleet, "sfl": sfl, "ridership": rid,
                                  "cv": float(km.std() / km.mean()), "km_max": float(km.max()),
                                  "km_min": float(km.min()), "empty_km": s["empty_km"],
                                  "wait_mean_min": s["wait_mean_s"] / 60,
-                                 "wait_p95_min": s["wait_p95_s"] / 60})
+                                 "wait_p95_min": s["wait_p95_s"] / 60,
+                                 "relocation_km": float(reloc["distance_m"].sum()) / 1000,
+                                 "relocations_turned": cut})
     df = pd.DataFrame(rows)
     if args.out:
         df.to_csv(args.out, index=False)
@@ -56,6 +68,9 @@ def main() -> None:
     print("worst CV:", round(float(df["cv"].max()), 3), "  km max:", round(df["km_max"].max(), 1))
     print("empty km by zone and SFL (sum over fleets and ridership):")
     print(df.groupby(["zone", "sfl"])["empty_km"].sum().round(1).to_string())
+    print("relocation km / relocation legs turned on the road, by zone and SFL:")
+    print(df.groupby(["zone", "sfl"])[["relocation_km", "relocations_turned"]].sum()
+          .round(1).to_string())
     print("mean wait (min) by zone and SFL:")
     print(df.groupby(["zone", "sfl"])["wait_mean_min"].mean().round(2).to_string())
 

@@ -22,6 +22,19 @@ HOUR = 3600.0
 SFL = Literal["I", "II", "III", "IV"]
 SFLS: tuple[SFL, ...] = ("I", "II", "III", "IV")
 
+#: Q_shuttle, persons per shuttle (the paper's Table "Relevant Experimental Parameters");
+#: the one default every module uses.
+CAPACITY = 6
+#: Service hours of the MARTA Reach pilot zones, 06:00-19:00 (paper Section 4).
+SERVICE_HOURS: tuple[float, float] = (6 * HOUR, 19 * HOUR)
+#: Zones whose service hours differ: the nyc-midtown taxi mornings are 06:00-09:00.
+ZONE_SERVICE_HOURS: dict[str, tuple[float, float]] = {"nyc-midtown": (6 * HOUR, 9 * HOUR)}
+
+
+def zone_service_hours(zone: str) -> tuple[float, float]:
+    """The service hours of a zone by name (:data:`SERVICE_HOURS` unless listed)."""
+    return ZONE_SERVICE_HOURS.get(zone, SERVICE_HOURS)
+
 
 @dataclass(frozen=True)
 class DispatchParams:
@@ -33,7 +46,7 @@ class DispatchParams:
     delta_s: float = setting(420.0, "float", lo=0.0, lo_open=True, hi=1e6, unit="s")
     # g_n never above this: keeps the LP well conditioned
     penalty_cap: float = setting(1e6, "float", lo=0.0, lo_open=True, hi=1e12)
-    capacity: int = setting(6, "int", lo=1, hi=100, unit="persons")  # Q_shuttle
+    capacity: int = setting(CAPACITY, "int", lo=1, hi=100, unit="persons")  # Q_shuttle
     # ride time <= max(ride_factor * direct, direct + ride_slack_s)
     ride_factor: float = setting(2.0, "float", lo=1.0, hi=100.0)
     ride_slack_s: float = setting(600.0, "float", lo=0.0, hi=86400.0, unit="s")
@@ -81,9 +94,26 @@ class DispatchParams:
     # nothing of ties, and its shuttles drive similar distances) or "index" (vehicle id)
     vehicle_order: Literal["least-used", "index"] = setting(
         "least-used", "choice", choices=("least-used", "index"))
+    # ----- search limits of the pricing heuristic (dispatch.pricing.PricingOptions) -----
+    pricing_beam_width: int = setting(6, "int", lo=1, hi=1000)  # partial routes per depth
+    # cheapest position pairs kept per (route, request)
+    pricing_positions: int = setting(3, "int", lo=1, hi=1000)
+    # cheapest mandatory orderings used as bases, and the DFS budget enumerating them
+    pricing_ordering_bases: int = setting(2, "int", lo=1, hi=1000)
+    pricing_ordering_node_limit: int = setting(5000, "int", lo=1, hi=10_000_000)
+    # a column enters when its reduced cost is below -pricing_eps
+    pricing_eps: float = setting(1e-6, "float", lo=0.0, hi=1.0)
+    # a pending request is a pricing candidate of this many vehicles that reach it first
+    # (0: all); never binds on fleets up to 12
+    pricing_vehicles_per_request: int = setting(12, "int", lo=0, hi=100_000)
 
     def __post_init__(self) -> None:
         check_fields(self, "dispatch")
+        if self.ride_slack_s < self.dwell_s:
+            # a ride includes the boarding dwell: with less slack a short trip (direct time
+            # below the dwell) could never be served
+            raise ValueError(f"ride_slack_s ({self.ride_slack_s:g} s) must be at least dwell_s "
+                             f"({self.dwell_s:g} s)")
         if self.wait_weight + self.ride_weight + self.drive_weight <= 0:
             raise ValueError("at least one of wait_weight, ride_weight, drive_weight must be > 0")
 
@@ -147,6 +177,10 @@ class RebalanceParams:
     # repositioning module; only with enabled = false)
     park: Literal["idle-stops", "anywhere"] = setting("idle-stops", "choice",
                                                       choices=("idle-stops", "anywhere"))
+    # relocation hysteresis: a vehicle driving to an idle stop keeps that target for at
+    # least commit_s after it was set, unless the counts leave no room there (0: the
+    # paper, every target re-decided each epoch)
+    commit_s: float = setting(0.0, "float", lo=0.0, hi=86400.0, unit="s")
 
     def __post_init__(self) -> None:
         check_fields(self, "rebalance")
@@ -176,12 +210,18 @@ class Scenario:
     sfl: SFL = setting("I", "choice", choices=SFLS)
     ridership: int = setting(1, "int", lo=1, hi=3)
     seed: int = setting(0, "int", lo=0, hi=2**32 - 1)
+    # the seed of the demand's sampling (which earlier-day trips fill a 2x or 3x day):
+    # None = ``seed``; the paper's grid fixes it at 0, as the pilot's demand was one record
+    demand_seed: int | None = setting(None, "int", lo=0, hi=2**32 - 1, optional=True)
     dispatcher: Literal["cg", "insertion"] = setting("cg", "choice", choices=("cg", "insertion"))
     # a day of the zone's history instead of the scaled base day
     day: str | None = setting(None, "str", optional=True)
     requests_file: str | None = setting(None, "str", optional=True)
-    service_start_s: float = setting(6 * HOUR, "float", lo=0.0, hi=48 * HOUR, unit="s")
-    service_end_s: float = setting(19 * HOUR, "float", lo=0.0, hi=48 * HOUR, unit="s")
+    # service hours; None = the zone's (zone_service_hours: 06:00-19:00, nyc-midtown 06-09)
+    service_start_s: float | None = setting(None, "float", lo=0.0, hi=48 * HOUR, unit="s",
+                                            optional=True)
+    service_end_s: float | None = setting(None, "float", lo=0.0, hi=48 * HOUR, unit="s",
+                                          optional=True)
     dispatch: DispatchParams = field(default_factory=DispatchParams)
     rebalance: RebalanceParams = field(default_factory=RebalanceParams)
     driver: DriverParams = field(default_factory=DriverParams)
@@ -191,8 +231,23 @@ class Scenario:
         for name, cls in _NESTED.items():
             if not isinstance(getattr(self, name), cls):
                 raise SettingError(name, getattr(self, name), f"a [{name}] table")
-        if not self.service_start_s < self.service_end_s:
-            raise ValueError("service_start_s must be before service_end_s")
+        start, end = self.service_window
+        if not start < end:
+            raise ValueError(f"service_start_s ({start:g}) must be before service_end_s "
+                             f"({end:g})")
+
+    @property
+    def service_window(self) -> tuple[float, float]:
+        """``(start, end)`` of service in seconds after midnight: the fields when set, else
+        the zone's service hours (:func:`zone_service_hours`)."""
+        start, end = zone_service_hours(self.zone)
+        return (start if self.service_start_s is None else self.service_start_s,
+                end if self.service_end_s is None else self.service_end_s)
+
+    @property
+    def demand_seed_used(self) -> int:
+        """The seed the demand is sampled with: ``demand_seed``, else ``seed``."""
+        return self.seed if self.demand_seed is None else self.demand_seed
 
     # SFL attributes (docs/design.md §8)
     @property

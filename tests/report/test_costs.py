@@ -130,3 +130,24 @@ def test_transcription_matches_the_paper_source() -> None:
             if len(nums) == 10:
                 parsed[int(nums[0])] = tuple(float(x) for x in nums[1:])
         assert parsed == PAPER[table]
+
+
+def test_balance_is_judged_per_zone_and_fleet() -> None:
+    import pandas as pd
+
+    from microtransit.report.findings import MOSTLY, REPRODUCED, balance_finding
+
+    def km(groups: list[tuple[str, int, list[float]]]) -> pd.DataFrame:
+        return pd.DataFrame([{"zone": z, "fleet": f, "sfl": "I", "ridership": 1, "seed": 0,
+                              "vehicle": v, "km": k}
+                             for z, f, kms in groups for v, k in enumerate(kms)])
+
+    # belvedere 3: CV of (100, 100, 100) = 0; belvedere 5: of (0, 200) = 1.0
+    mixed = balance_finding(km([("belvedere", 3, [100.0] * 3), ("belvedere", 5, [0.0, 200.0]),
+                                ("west-atlanta", 5, [40.0, 60.0])]))
+    # the pooled median (0.2) would pass; per group one of three fails
+    assert mixed.verdict == MOSTLY
+    assert "belvedere 3: 0.00, 5: 1.00; west-atlanta 5: 0.20" in mixed.ours
+    assert "2 of 3 groups below 0.25" in mixed.ours
+    even = balance_finding(km([("belvedere", 3, [90.0, 110.0]), ("belvedere", 4, [100.0] * 4)]))
+    assert even.verdict == REPRODUCED

@@ -98,8 +98,6 @@ def register(app: typer.Typer) -> None:
         changes: dict[str, Any] = {"zone": zone}
         if dispatcher is not None:
             changes["dispatcher"] = dispatcher
-        if zone == "nyc-midtown" and not config:
-            changes["service_end_s"] = 9 * 3600.0  # the taxi mornings are 06:00-09:00
         try:
             base = base.replace(**changes)
         except (TypeError, ValueError) as exc:
@@ -111,7 +109,7 @@ def register(app: typer.Typer) -> None:
             from microtransit.demand import read_requests
 
             read_requests(requests, z, capacity=base.dispatch.capacity,
-                          service=(base.service_start_s, base.service_end_s))
+                          service=base.service_window)
         ex = make_executor(executor, workers=workers)
         err = Console(stderr=True)
         err.print(f"planning {zone} ({'x' + str(ridership or 1) if requests is None else requests})"

@@ -149,8 +149,6 @@ def register(app: typer.Typer) -> None:
         changes["dispatch"] = _dispatch_params(
             base.dispatch, preset, wait_weight=wait_weight, ride_weight=ride_weight,
             drive_weight=drive_weight, latency=latency, reassign=reassign, fleet_start=fleet_start)
-        if changes.get("zone") == "nyc-midtown" and not config:
-            changes["service_end_s"] = 9 * 3600.0  # the taxi mornings are 06:00-09:00
         try:
             scenario = base.replace(**changes)
         except SettingError as exc:
@@ -162,7 +160,7 @@ def register(app: typer.Typer) -> None:
         # a zone spec (.toml) brings its own files: the shared data is not needed
         data_path = data if is_spec_path(scenario.zone) else data_dir(data)
         console = Console(stderr=True)
-        start, end = scenario.service_start_s, scenario.service_end_s
+        start, end = scenario.service_window
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                       TextColumn("{task.fields[clock]}"), TimeElapsedColumn(),
                       console=console, disable=quiet, transient=True) as bar:

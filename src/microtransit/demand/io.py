@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from microtransit._atomic import atomic_write
+from microtransit.config import CAPACITY, SERVICE_HOURS
 from microtransit.demand.model import (
     OPTIONAL_COLUMNS,
     REQUEST_KINDS,
@@ -31,7 +32,7 @@ from microtransit.errors import InputError
 if TYPE_CHECKING:
     from microtransit.zone.model import Zone
 
-DEFAULT_SERVICE = (6 * 3600.0, 19 * 3600.0)
+DEFAULT_SERVICE = SERVICE_HOURS  # 06:00-19:00 (microtransit.config)
 
 
 class _CellError(Exception):
@@ -125,7 +126,7 @@ def validate_frame(
     zone: Zone,
     *,
     file: str | Path | None = None,
-    capacity: int = 6,
+    capacity: int = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
     require_day: bool = False,
 ) -> dict[str, Any]:
@@ -216,7 +217,7 @@ def demand_from_frame(
     zone: Zone,
     *,
     file: str | Path | None = None,
-    capacity: int = 6,
+    capacity: int = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> Demand:
     """Validate one day's request table and build its :class:`Demand`."""
@@ -263,7 +264,7 @@ def read_requests(
     path: str | Path,
     zone: Zone,
     *,
-    capacity: int = 6,
+    capacity: int = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> Demand:
     """Read and validate one day's request file (CSV, or Parquet by suffix).
@@ -284,7 +285,7 @@ def history_from_frame(
     zone: Zone,
     *,
     file: str | Path | None = None,
-    capacity: int = 6,
+    capacity: int = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> pd.DataFrame:
     """Validate a multi-day history (the request schema plus a ``day`` column).
@@ -309,7 +310,7 @@ def read_history(
     path: str | Path,
     zone: Zone,
     *,
-    capacity: int = 6,
+    capacity: int = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> pd.DataFrame:
     """Read and validate a trip history (CSV or Parquet) for :func:`scale_ridership`."""

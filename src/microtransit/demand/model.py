@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from microtransit.config import CAPACITY, SERVICE_HOURS
+
 if TYPE_CHECKING:
     import pandas as pd
 
@@ -199,8 +201,8 @@ class Demand:
         zone: Zone,
         *,
         file: str | None = None,
-        capacity: int = 6,
-        service: tuple[float, float] = (6 * 3600.0, 19 * 3600.0),
+        capacity: int = CAPACITY,
+        service: tuple[float, float] = SERVICE_HOURS,
     ) -> Demand:
         """Validate a table in the file schema and build the day's demand.
 

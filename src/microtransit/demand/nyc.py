@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from microtransit.config import zone_service_hours
 from microtransit.demand.model import Demand
 from microtransit.errors import InputError
 from microtransit.zone.network import haversine_m
@@ -28,7 +29,7 @@ if TYPE_CHECKING:
 log = logging.getLogger("microtransit")
 
 TRIPS_DIR = Path("nyc_midtown_taxi") / "trips"
-NYC_SERVICE = (6 * 3600.0, 9 * 3600.0)
+NYC_SERVICE = zone_service_hours("nyc-midtown")  # 06:00-09:00, defined in config
 TRIP_COLUMNS = ("id", "ptime", "plat", "plong", "dlat", "dlong")
 
 

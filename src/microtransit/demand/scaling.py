@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from microtransit.config import CAPACITY
 from microtransit.demand.io import DEFAULT_SERVICE, history_from_frame
 from microtransit.demand.model import Demand
 from microtransit.demand.synthetic import BASE_DAY
@@ -57,7 +58,7 @@ def scale_ridership(
     tolerance_s: float = DEFAULT_TOLERANCE_S,
     seed: int = 0,
     first_day: str | None = None,
-    capacity: int = 6,
+    capacity: int = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> Demand:
     """The base day of ``history`` scaled to ``level`` times its trips.

@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from microtransit.config import SERVICE_HOURS
+
 if TYPE_CHECKING:
     from microtransit.zone.model import Zone
 
@@ -63,7 +65,7 @@ class Calibration:
     activity_min_s: float = 2700.0  # shortest stay before a return trip (45 min)
     activity_max_s: float = 4 * HOUR
     min_gap_s: float = 1800.0  # return no earlier than outbound + direct + this (no overlap)
-    service: tuple[float, float] = (6 * HOUR, 19 * HOUR)
+    service: tuple[float, float] = SERVICE_HOURS
 
     def __post_init__(self) -> None:
         if self.base_trips < 1 or not self.base_trips <= self.base_users <= 4 * self.base_trips:

@@ -88,8 +88,10 @@ def paper_grid(seeds: int = DEFAULT_SEEDS, *, base: Scenario | None = None) -> l
         SFL, ridership and seed are overridden.
     """
     base = base or Scenario()
+    # one demand per (zone, ridership) for every SFL and seed, as the pilot's record was
+    # one: the seeds replicate the driver response delays only (docs/design.md §9)
     grid = [
-        base.replace(zone=zone, fleet=fleet, sfl=sfl, ridership=rid, seed=0)
+        base.replace(zone=zone, fleet=fleet, sfl=sfl, ridership=rid, seed=0, demand_seed=0)
         for zone, fleets in PAPER_FLEETS.items()
         for fleet in fleets
         for sfl in SFLS

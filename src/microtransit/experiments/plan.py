@@ -562,7 +562,7 @@ def plan_html(plan: Plan) -> str:
         "simulated too and misses it. Dispatcher "
         f"<code>{html.escape(sc.dispatcher)}</code>, preset "
         f"<code>{html.escape(sc.dispatch.preset)}</code>, service "
-        f"{_clock(sc.service_start_s)}-{_clock(sc.service_end_s)}.</p>{table}{savings}"
+        f"{_clock(sc.service_window[0])}-{_clock(sc.service_window[1])}.</p>{table}{savings}"
         f"<figure class='wide'><img alt='KPI against fleet' src='data:image/png;base64,{chart}'>"
         f"<figcaption>{html.escape(METRIC_LABELS[t.metric])} against fleet for every evaluated "
         f"fleet (SFL I: the {'worst' if t.over == 'every' else 'mean'} of the seeds, small "

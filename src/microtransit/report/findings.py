@@ -213,13 +213,7 @@ def check_findings(
             "approximately 300 kilometers throughout the entire simulation day",
             f"maximum {top:.1f} km", REPRODUCED if top <= 300 * 1.05 else NOT_REPRODUCED,
             "direction"))
-        cv = km.groupby(["zone", "fleet", "sfl", "ridership", "seed"])["km"].agg(
-            lambda x: x.std(ddof=0) / x.mean() if x.mean() > 0 else 0.0)
-        out.append(Finding(
-            "Balanced use of the fleet", "under any scenario, all shuttles exhibit relatively "
-            "similar travel distances (here: coefficient of variation below 0.25)",
-            f"median coefficient of variation {cv.median():.2f} (max {cv.max():.2f})",
-            REPRODUCED if cv.median() < 0.25 else NOT_REPRODUCED, "direction"))
+        out.append(balance_finding(km))
     out.append(_direction(
         "Ridesharing falls with fleet size", "ridesharing rates decrease with larger fleet "
         "sizes",
@@ -243,3 +237,29 @@ def check_findings(
         "ridership increases (more users per day for the same fleet)",
         *count_monotone(users, ["zone"], "ridership", "users", decreasing=False), "zones"))
     return out
+
+
+#: The paper's "relatively similar travel distances", read as a coefficient of variation
+#: of km per shuttle below this, in every zone and fleet (the paper's km-per-shuttle figure).
+BALANCE_CV = 0.25
+
+
+def balance_finding(km: pd.DataFrame) -> Finding:
+    """Balanced fleets, judged per zone and fleet: the median over that group's runs of the
+    coefficient of variation of km per shuttle must be below :data:`BALANCE_CV`."""
+    cv = km.groupby(["zone", "fleet", "sfl", "ridership", "seed"])["km"].agg(
+        lambda x: x.std(ddof=0) / x.mean() if x.mean() > 0 else 0.0)
+    by_group = cv.groupby(level=["zone", "fleet"]).median()
+    held = int((by_group < BALANCE_CV).sum())
+    parts = []
+    for zone in by_group.index.get_level_values("zone").unique():
+        g = by_group.loc[zone]
+        parts.append(f"{zone} " + ", ".join(f"{f}: {v:.2f}" for f, v in g.items()))
+    ours = (f"median CV by zone and fleet: {'; '.join(parts)} "
+            f"(worst run {cv.max():.2f}); {held} of {len(by_group)} groups below "
+            f"{BALANCE_CV:g}")
+    found = _direction("Balanced use of the fleet", "under any scenario, all shuttles "
+                       "exhibit relatively similar travel distances (here: in every zone and "
+                       f"fleet, median coefficient of variation below {BALANCE_CV:g})",
+                       held, len(by_group), "zone x fleet groups")
+    return Finding(found.topic, found.paper, ours, found.verdict, found.kind)

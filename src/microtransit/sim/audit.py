@@ -107,7 +107,7 @@ def audit_run(
     problems += _check_stops_and_loads(trips, by_vehicle, stands, ctx)
     problems += _check_responses(trips, by_vehicle, stands, responses, ctx)
     schedule = _idle_schedule(zone, trips, scenario, roads)
-    day_end = float(legs["t_arrive"].max()) if len(legs) else scenario.service_start_s
+    day_end = float(legs["t_arrive"].max()) if len(legs) else scenario.service_window[0]
     if idle_schedule is not None and scenario.moving_idle_stops:
         problems += _check_claimed_schedule(zone, trips, scenario, roads, idle_schedule,
                                             day_end)
@@ -186,7 +186,7 @@ def _check_trips(trips: pd.DataFrame, ctx: _Context) -> list[str]:
         if row.t_assigned > row.t_pickup + TOL:
             out.append(f"request {rid}: assigned at {row.t_assigned:.1f}, after its pickup "
                        f"at {row.t_pickup:.1f}")
-        k = (row.t_assigned - sc.service_start_s) / epoch_s
+        k = (row.t_assigned - sc.service_window[0]) / epoch_s
         if abs(k - round(k)) * epoch_s > TOL:
             out.append(f"request {rid}: assigned at {row.t_assigned:.3f}, not an epoch boundary")
     if trips["request_id"].duplicated().any():
@@ -753,7 +753,7 @@ def _shift_rule(zone: Zone, trips: pd.DataFrame, scenario: Scenario, roads: _Roa
     """Per shift: its start, every candidate stop's ``(stop, count, closeness)`` and the
     idle stops the rule picks (docs/design.md §8)."""
     n_idle = len(zone.idle_stops)
-    windows = _shifts(scenario.service_start_s, scenario.service_end_s)
+    windows = _shifts(*scenario.service_window)
     pick = np.array([zone.stop_index[s] for s in trips["pickup_stop"]], dtype=np.int64)
     tr = trips["t_request"].to_numpy(dtype=np.float64)
     out = []
@@ -777,7 +777,7 @@ def _shift_rule(zone: Zone, trips: pd.DataFrame, scenario: Scenario, roads: _Roa
 def _idle_schedule(zone: Zone, trips: pd.DataFrame, scenario: Scenario,
                    roads: _Roads) -> list[tuple[float, set[int]]]:
     if not scenario.moving_idle_stops:
-        return [(scenario.service_start_s, {int(s) for s in zone.idle_stops})]
+        return [(scenario.service_window[0], {int(s) for s in zone.idle_stops})]
     return [(start, {int(s) for s in chosen})
             for start, _, chosen in _shift_rule(zone, trips, scenario, roads)]
 

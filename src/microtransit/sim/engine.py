@@ -50,6 +50,9 @@ logger = logging.getLogger("microtransit")
 
 #: The day must be over this long after the end of service, or the run fails loudly.
 MAX_OVERTIME_S = 12 * 3600.0
+#: What leaving a committed relocation target costs in the relocation model
+#: (RebalanceParams.commit_s): more than any real travel time.
+COMMIT_PENALTY_S = 1e6
 
 
 @dataclass
@@ -111,7 +114,8 @@ class Engine:
         self.log = EventLog(zone, self.n)
         self.idle_stops: IntArray = np.asarray(zone.idle_stops, dtype=np.int64)
         self.idle_schedule: list[tuple[float, tuple[int, ...]]] = []
-        self.shifts = shift_windows(scenario.service_start_s, scenario.service_end_s)
+        self.service_start_s, self.service_end_s = scenario.service_window
+        self.shifts = shift_windows(self.service_start_s, self.service_end_s)
         self.shift_applied = -1
         seeds = np.random.SeedSequence(scenario.seed).spawn(2)
         self.delay_rng = np.random.default_rng(seeds[1])
@@ -121,7 +125,7 @@ class Engine:
             self.response_times = np.asarray(response_times, dtype=np.float64)
         else:
             self.response_times = np.zeros(0)
-        start = scenario.service_start_s
+        start = self.service_start_s
         # Vehicles start spread round-robin over the idle stops in force at the start of
         # service (for SFL IV, those of the first shift), or spread over all stops.
         self._apply_idle_stops(start)
@@ -141,12 +145,11 @@ class Engine:
     # ----- the day ----------------------------------------------------------------------
     def run(self) -> DayLog:
         wall0 = time.perf_counter()
-        sc = self.scenario
         epoch_s = self.params.epoch_s
-        t_limit = sc.service_end_s + MAX_OVERTIME_S
+        t_limit = self.service_end_s + MAX_OVERTIME_S
         epoch = 0
         while True:
-            t_tau = sc.service_start_s + epoch * epoch_s
+            t_tau = self.service_start_s + epoch * epoch_s
             t_next = t_tau + epoch_s
             if t_tau > t_limit:
                 raise MicrotransitError(
@@ -207,7 +210,8 @@ class Engine:
         for k, (start, end) in enumerate(self.shifts):
             if k > self.shift_applied and t >= start:
                 tr = self.requests.t_request
-                in_shift = (tr >= start) & (tr < end)
+                last = k == len(self.shifts) - 1  # the last shift includes the end of service
+                in_shift = (tr >= start) & ((tr <= end) if last else (tr < end))
                 self.idle_stops = shift_idle_stops(
                     self.requests.pickup[in_shift], len(self.zone.idle_stops),
                     fallback=np.asarray(self.zone.idle_stops, dtype=np.int64),
@@ -434,6 +438,7 @@ class Engine:
         parked = np.zeros(len(idle), dtype=np.int64)
         moving: list[IdleVehicle] = []
         by_vid: dict[int, Vehicle] = {}
+        commit_s = self.scenario.rebalance.commit_s
         for v in self.vehicles:
             if not v.is_idle:
                 continue
@@ -450,8 +455,14 @@ class Engine:
                 continue
             else:
                 times = self.times[v.stop, idle]
-            moving.append(IdleVehicle(vid=v.vid, times_to_idle=np.asarray(times, dtype=np.float64),
-                                      target=v.target))
+            times = np.asarray(times, dtype=np.float64)
+            if (commit_s > 0 and v.drive is not None and v.target in idle_pos
+                    and t_tau - v.target_at < commit_s):
+                # committed to its target for commit_s: every other idle stop costs 1e6 s
+                # more, so the relocation keeps it unless the counts leave no room there
+                times = times + COMMIT_PENALTY_S
+                times[idle_pos[v.target]] -= COMMIT_PENALTY_S
+            moving.append(IdleVehicle(vid=v.vid, times_to_idle=times, target=v.target))
             by_vid[v.vid] = v
         if not moving:
             return 0, 0
@@ -469,6 +480,7 @@ class Engine:
                 continue
             relocations += 1
             v.target = target
+            v.target_at = t_tau
             if v.drive is not None:
                 if self.reroute:
                     if target != v.drive.leg.end_stop:

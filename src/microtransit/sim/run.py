@@ -9,12 +9,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 import microtransit
 from microtransit.config import Scenario
 from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
+from microtransit.dispatch.pricing import PricingOptions
 from microtransit.dispatch.types import Dispatcher
 from microtransit.metrics import summarize
 from microtransit.outputs import check_output_dir, output_dir
@@ -47,8 +49,18 @@ def make_dispatcher(scenario: Scenario) -> Dispatcher:
 
     if scenario.dispatcher == "insertion":
         return InsertionDispatcher(scenario.dispatch)
-    return ColumnGenerationDispatcher(scenario.dispatch,
+    return ColumnGenerationDispatcher(scenario.dispatch, pricing=pricing_options(scenario),
                                       solver_factory=solver_factory(scenario.dispatch.solver))
+
+
+def pricing_options(scenario: Scenario) -> PricingOptions:
+    """The pricing heuristic's search limits, from the scenario's ``[dispatch]`` table."""
+    p = scenario.dispatch
+    return PricingOptions(beam_width=p.pricing_beam_width,
+                          positions_per_insertion=p.pricing_positions,
+                          ordering_bases=p.pricing_ordering_bases,
+                          ordering_node_limit=p.pricing_ordering_node_limit, eps=p.pricing_eps,
+                          vehicles_per_request=p.pricing_vehicles_per_request or None)
 
 
 def scenario_response_times(scenario: Scenario) -> FloatArray | None:
@@ -58,8 +70,11 @@ def scenario_response_times(scenario: Scenario) -> FloatArray | None:
     from microtransit.demand import default_response_times, read_response_times
 
     if scenario.driver.response_times_file:
-        return read_response_times(scenario.driver.response_times_file)
-    return default_response_times()
+        times = read_response_times(scenario.driver.response_times_file)
+    else:
+        times = default_response_times()
+    # every driver responds within the threshold Delta (paper Section 3.2.1)
+    return np.minimum(times, scenario.driver.response_threshold_s)
 
 
 def simulate(
@@ -102,7 +117,8 @@ def simulate(
         # idle-stop schedule is only checked against its own recomputation
         assert_valid_run(zone, trips, legs, scenario=scenario, responses=responses,
                          response_times=response_times, idle_schedule=day.idle_schedule)
-    hours = (scenario.service_end_s - scenario.service_start_s) / 3600.0
+    start, end = scenario.service_window
+    hours = (end - start) / 3600.0
     summary: dict[str, Any] = {"scenario": scenario.to_dict()}
     summary.update(summarize(trips, legs, epochs, fleet=scenario.fleet, service_hours=hours))
     summary.update({
@@ -129,23 +145,31 @@ def run_scenario(
 
     ``out_dir`` is checked before the simulation starts (see :func:`write_run`).
     """
-    from microtransit.demand import load_demand, read_requests
     from microtransit.zone import load_zone
 
     if out_dir is not None:
         check_output_dir(out_dir, "run", force=force)
 
     zone = load_zone(scenario.zone, data_dir=data_dir)
-    if scenario.requests_file:
-        demand = read_requests(scenario.requests_file, zone, capacity=scenario.dispatch.capacity,
-                               service=(scenario.service_start_s, scenario.service_end_s))
-    else:
-        demand = load_demand(zone, ridership=scenario.ridership, day=scenario.day,
-                             data_dir=data_dir)
+    demand = scenario_demand(scenario, zone, data_dir=data_dir)
     result = simulate(zone, demand, scenario, progress=progress)
     if out_dir is not None:
         write_run(result, out_dir, force=force)
     return result
+
+
+def scenario_demand(scenario: Scenario, zone: Zone, *,
+                    data_dir: str | Path | None = None) -> Demand:
+    """The scenario's day of requests: its request file, else the zone's day at its
+    ridership, sampled with :attr:`Scenario.demand_seed_used` (docs/simulation.md
+    "Seeds")."""
+    from microtransit.demand import load_demand, read_requests
+
+    if scenario.requests_file:
+        return read_requests(scenario.requests_file, zone, capacity=scenario.dispatch.capacity,
+                             service=scenario.service_window)
+    return load_demand(zone, ridership=scenario.ridership, day=scenario.day,
+                       data_dir=data_dir, seed=scenario.demand_seed_used)
 
 
 def json_safe(value: Any) -> Any:

@@ -42,6 +42,7 @@ class Vehicle:
     onboard: dict[int, float] = field(default_factory=dict)  # request -> pickup time
     load: int = 0  # persons on board
     target: int | None = None  # relocation target (an idle stop), when idle
+    target_at: float = float("-inf")  # when the rebalancer last set it
 
     @property
     def is_idle(self) -> bool:
