@@ -110,3 +110,24 @@ def test_equally_good_vehicles_share_the_work(dispatcher):
     by_index = simulate(street, make_demand(rows), sc.replace(
         dispatch=dataclasses.replace(DispatchParams(), vehicle_order="index")))
     assert by_index.trips["vehicle_id"].tolist() == [0, 0, 0, 0]
+
+
+@pytest.mark.parametrize("commit_s", [0.0, 600.0])
+def test_a_committed_relocation_target_is_kept(street, commit_s):
+    # SFL III: after the drop-off at stop 4 the SAV heads for idle stop 8. With
+    # rebalance.commit_s, every other idle stop costs 1e6 s more in the relocation model
+    # for commit_s after the target was set; without, the model sees plain times.
+    from microtransit.config import RebalanceParams
+    from microtransit.sim.engine import COMMIT_PENALTY_S
+
+    rec = RecordingRebalancer()
+    sc = Scenario(zone="grid", fleet=1, sfl="III", rebalance=RebalanceParams(commit_s=commit_s))
+    res = simulate(street, make_demand([(8, 4, T0)]), sc, rebalancer=rec)
+    t_dep, t_arr = _relocation(res)
+    on_the_way = [(t, m) for t, m, _ in rec.calls if t_dep <= t < t_arr - 30.0 and 0 in m]
+    assert on_the_way
+    for _, moving in on_the_way:
+        to_0, to_8 = moving[0]
+        assert to_8 < 1000.0
+        assert (to_0 >= COMMIT_PENALTY_S) == (commit_s > 0)
+    assert res.summary["audit"] == "passed"
