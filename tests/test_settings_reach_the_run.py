@@ -90,8 +90,6 @@ def test_pricing_options_reach_the_dispatcher():
     assert Scenario.from_dict(sc.to_dict()).dispatch == params
 
 
-def test_capacity_and_slack_are_defined_once():
+def test_capacity_is_defined_once():
     assert DispatchParams().capacity == CAPACITY == 6
-    with pytest.raises(ValueError, match="ride_slack_s"):
-        DispatchParams(ride_slack_s=10.0)  # below the 30 s dwell: short trips unservable
-    assert dataclasses.replace(DispatchParams(), ride_slack_s=30.0).ride_slack_s == 30.0
+    assert dataclasses.replace(DispatchParams(), capacity=4).capacity == 4

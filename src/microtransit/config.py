@@ -109,11 +109,6 @@ class DispatchParams:
 
     def __post_init__(self) -> None:
         check_fields(self, "dispatch")
-        if self.ride_slack_s < self.dwell_s:
-            # a ride includes the boarding dwell: with less slack a short trip (direct time
-            # below the dwell) could never be served
-            raise ValueError(f"ride_slack_s ({self.ride_slack_s:g} s) must be at least dwell_s "
-                             f"({self.dwell_s:g} s)")
         if self.wait_weight + self.ride_weight + self.drive_weight <= 0:
             raise ValueError("at least one of wait_weight, ride_weight, drive_weight must be > 0")
 

@@ -1,7 +1,7 @@
 """``report DIR``: a sweep directory that is missing, empty, or holds damaged files.
 
-The report reads its inputs before it writes (docs/experiments.md); a case it still fails
-is marked ``xfail(strict=True)``, so it turns into a failure once that is fixed.
+The report reads every input before it writes anything (docs/simulation.md "Where the
+tool writes").
 """
 
 from __future__ import annotations
@@ -9,13 +9,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import pytest
-
 from .conftest import Refuse
-
-PENDING = pytest.mark.xfail(strict=True, reason=(
-    "report outputs pending: sweep.json is read only after the figures are drawn, so "
-    "matplotlib's warnings on a one-run sweep come before the one error line"))
 
 
 def test_empty_directory(refuse: Refuse, work: Path) -> None:
@@ -39,7 +33,6 @@ def test_truncated_summary(refuse: Refuse, work: Path, finished_sweep: Path) -> 
     refuse("report", "sw", says="summary.json")
 
 
-@PENDING
 def test_garbage_sweep_json(refuse: Refuse, work: Path, finished_sweep: Path) -> None:
     shutil.copytree(finished_sweep, "sw")
     Path("sw", "sweep.json").write_bytes(b"\x00\x01 not json {")

@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 from microtransit.config import SFL, SFLS, DispatchParams, RebalanceParams, Scenario
 from microtransit.demand.model import Demand
-from microtransit.errors import MicrotransitError
+from microtransit.errors import InputError
 from microtransit.sim import engine, simulate
 from microtransit.zone import RoadGraph, Zone, zone_from_graph
 
@@ -144,8 +144,8 @@ def test_every_request_served_once_and_audit_passes(sfl: SFL, dispatcher: Dispat
 def test_unservable_request_fails_loudly() -> None:
     # Found by the property above with ride_slack_s = 0: a 7.6 s trip may ride at most
     # max(2 x 7.6, 7.6 + 0) = 15.2 s, but a ride lasts at least the 30 s dwell plus the
-    # trip, so no route serves it. Nothing rejects such a request up front; the day
-    # runs on until its overtime limit and then fails loudly rather than dropping it.
+    # trip, so no route serves it. It is refused before the day starts, naming the
+    # request and the setting to change.
     zone = zone_from_graph("two", RoadGraph.from_edges(
         np.array([33.70, 33.7007]), np.array([-84.30, -84.30]), np.array([0, 1]),
         np.array([1, 0]), np.array([76.0, 76.0]), np.array([10.0, 10.0])),
@@ -153,6 +153,9 @@ def test_unservable_request_fails_loudly() -> None:
     t0 = 6 * 3600.0
     sc = Scenario(zone="two", fleet=1, sfl="II", dispatcher="insertion", service_start_s=t0,
                   service_end_s=t0 + 900, dispatch=DispatchParams(ride_slack_s=0.0))
-    with patch.object(engine, "MAX_OVERTIME_S", 600.0), \
-            pytest.raises(MicrotransitError, match="1 requests not dropped off"):
+    with pytest.raises(InputError, match=r"request r0 can never be served") as info:
         simulate(zone, make_demand([(0, 1, t0 + 60)], zone="two"), sc)
+    assert info.value.field == "dispatch.ride_slack_s"
+    ok = sc.replace(dispatch=DispatchParams(ride_slack_s=30.0))
+    assert simulate(zone, make_demand([(0, 1, t0 + 60)], zone="two"), ok).summary[
+        "audit"] == "passed"

@@ -122,6 +122,7 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
     if map_run is not None and not (store.runs_dir / map_run).is_dir():
         raise InputError("no such run in the sweep", file=store.runs_dir, field=map_run)
     summaries = store.load_summaries()  # every input read before anything is written
+    store.read_grid()  # a damaged sweep.json is refused now, not after the figures
     final = Path(out_dir) if out_dir is not None else store.root / "report"
     # a report is made from its sweep alone, so an earlier one is replaced without --force
     # (never a directory holding anything else: microtransit.outputs)

@@ -65,7 +65,8 @@ def plot_by_sfl(
     ax.set_title(f"{zone_title(zone)}: {word} time, {RIDERSHIP_LABELS.get(ridership, ridership)}")
     ax.set_ylim(bottom=0)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(title="fleet", fontsize="small")
+    if ax.get_legend_handles_labels()[0]:  # nothing plotted (a one-run sweep): no legend
+        ax.legend(title="fleet", fontsize="small")
     return ax
 
 
@@ -91,7 +92,8 @@ def plot_wait_by_ridership(
     ax.set_title(f"{zone_title(zone)}: SFL {sfl}")
     ax.set_ylim(bottom=0)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(title="fleet", fontsize="small")
+    if ax.get_legend_handles_labels()[0]:  # nothing plotted (a one-run sweep): no legend
+        ax.legend(title="fleet", fontsize="small")
     return ax
 
 
@@ -122,7 +124,8 @@ def plot_km_per_shuttle(km: pd.DataFrame, zone: str, *, fig: Figure | None = Non
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylabel("km per shuttle")
     axes[2].set_ylabel("km per shuttle")
-    axes[0].legend(fontsize="small")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize="small")
     fig.suptitle(f"Distance traveled by each shuttle in {zone_title(zone)} "
                  "(x: fleet size / ridership)")
     return fig
@@ -152,5 +155,6 @@ def plot_ridesharing(stats: pd.DataFrame, zone: str, *, fig: Figure | None = Non
         ax.grid(axis="y", alpha=0.3)
         ax.set_ylim(bottom=0)
     axes[0].set_ylabel("ridesharing rate (% of km)")
-    axes[0].legend(fontsize="small")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize="small")
     return fig

@@ -41,7 +41,7 @@ from microtransit.dispatch.types import (
     VehicleState,
     Visit,
 )
-from microtransit.errors import MicrotransitError
+from microtransit.errors import InputError, MicrotransitError
 from microtransit.sim.log import EventLog
 from microtransit.sim.vehicle import Drive, Vehicle
 from microtransit.zone.model import FloatArray, IntArray, Zone
@@ -73,6 +73,16 @@ def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTabl
     direct = zone.time_s[p, d]
     params = scenario.dispatch
     max_ride = np.maximum(params.ride_factor * direct, direct + params.ride_slack_s)
+    # a ride lasts at least the boarding dwell plus the direct trip: a request whose limit
+    # is shorter can never be served (a short trip when ride_slack_s < dwell_s)
+    never = np.flatnonzero(direct + params.dwell_s > max_ride + 1e-9)
+    if len(never):
+        n = int(never[0])
+        raise InputError(
+            f"request {demand.request_id[n]} can never be served: its ride limit "
+            f"{max_ride[n]:.1f} s is below its direct time {direct[n]:.1f} s plus the "
+            f"{params.dwell_s:g} s dwell ({len(never)} such request(s); raise "
+            "dispatch.ride_slack_s to at least dwell_s)", field="dispatch.ride_slack_s")
     return RequestTable(
         pickup=p,
         dropoff=d,
