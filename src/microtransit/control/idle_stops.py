@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.config import HOUR
-from microtransit.dispatch.types import FloatArray, IntArray
 from microtransit.errors import InputError
 
 __all__ = ["SHIFT_SPLIT_S", "shift_idle_stops", "shift_index", "shift_windows"]

@@ -20,7 +20,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from microtransit.dispatch.types import FloatArray, IntArray
+from microtransit._types import FloatArray, IntArray
 from microtransit.errors import InputError
 
 __all__ = [

@@ -17,10 +17,10 @@ from typing import Protocol
 
 import numpy as np
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.config import RebalanceParams
 from microtransit.control.ratio import Allocation, allocate, recent_demand
 from microtransit.control.relocation import assignment_cost, nearest, relocate
-from microtransit.dispatch.types import FloatArray, IntArray
 from microtransit.errors import InputError
 
 __all__ = ["IdleVehicle", "MPCRebalancer", "RebalanceDecision", "Rebalancer"]

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from microtransit.dispatch.types import FloatArray, IntArray
+from microtransit._types import FloatArray, IntArray
 from microtransit.errors import InputError
 
 __all__ = ["assignment_cost", "nearest", "relocate"]

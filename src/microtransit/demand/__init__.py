@@ -1,5 +1,6 @@
 """Demand: requests, synthetic histories, ridership scaling, driver response times."""
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.demand.io import (
     read_history,
     read_requests,
@@ -8,7 +9,7 @@ from microtransit.demand.io import (
     write_table,
 )
 from microtransit.demand.load import load_demand
-from microtransit.demand.model import Demand, FloatArray, IntArray, Request
+from microtransit.demand.model import Demand, Request
 from microtransit.demand.nyc import NycStats, nyc_requests, nyc_trip_files
 from microtransit.demand.response import (
     ResponseFit,

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.config import CAPACITY, SERVICE_HOURS
 
 if TYPE_CHECKING:
@@ -22,8 +22,6 @@ if TYPE_CHECKING:
 
     from microtransit.zone.model import Zone
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 REQUEST_KINDS = ("station", "direct", "")
 # File schema (docs/design.md §3): required columns, then the optional ones this package writes.

@@ -28,13 +28,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
 from scipy.optimize import brentq
 from scipy.stats import norm
 
+from microtransit._types import FloatArray
 from microtransit.errors import InputError
-
-FloatArray = NDArray[np.float64]
 
 PAPER_N = 1619
 PAPER_MEAN_S = 43.14

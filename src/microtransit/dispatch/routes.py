@@ -37,8 +37,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from microtransit._types import FloatArray
 from microtransit.config import DispatchParams
-from microtransit.dispatch.types import FloatArray, RequestTable, VehicleState, Visit
+from microtransit.dispatch.types import RequestTable, VehicleState, Visit
 
 RIDE_TOL_S = 1e-6  # ride-time limits are checked with this slack against float round-off
 

@@ -11,11 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
-import numpy as np
-from numpy.typing import NDArray
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from microtransit._types import FloatArray, IntArray  # re-exported for dispatchers
 
 
 @dataclass(frozen=True, order=True)

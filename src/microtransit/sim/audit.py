@@ -52,9 +52,10 @@ import pandas as pd
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.config import Scenario
 from microtransit.errors import AuditError
-from microtransit.zone.model import FloatArray, IntArray, Zone
+from microtransit.zone.model import Zone
 
 TOL = 1e-6  # seconds
 TOL_M = 1e-3  # metres

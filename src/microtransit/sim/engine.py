@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.config import Scenario
 from microtransit.control import (
     IdleVehicle,
@@ -44,7 +45,7 @@ from microtransit.dispatch.types import (
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.sim.log import EventLog
 from microtransit.sim.vehicle import Drive, Vehicle
-from microtransit.zone.model import FloatArray, IntArray, Zone
+from microtransit.zone.model import Zone
 
 logger = logging.getLogger("microtransit")
 

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 import microtransit
+from microtransit._types import FloatArray
 from microtransit.config import Scenario
 from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
@@ -23,7 +24,6 @@ from microtransit.outputs import check_output_dir, output_dir
 from microtransit.sim.audit import assert_valid_run
 from microtransit.sim.engine import simulate_day
 from microtransit.zone import Zone
-from microtransit.zone.model import FloatArray
 
 
 @dataclass

@@ -7,7 +7,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from microtransit.zone.model import FloatArray, Position, Zone
+from microtransit._types import FloatArray
+from microtransit.zone.model import Position, Zone
 
 
 def straight(row: Any) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -7,7 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.zone.model import FloatArray, IntArray, Zone
+from microtransit._types import FloatArray, IntArray
+from microtransit.zone.model import Zone
 from microtransit.zone.network import RoadGraph, stop_tables
 
 

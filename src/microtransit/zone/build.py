@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import shapely
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.errors import InputError
 from microtransit.zone.assemble import zone_from_graph, zone_from_matrix
 from microtransit.zone.io import (
@@ -37,7 +38,7 @@ from microtransit.zone.io import (
     StopTable,
     ZoneSpec,
 )
-from microtransit.zone.model import FloatArray, IntArray, Zone
+from microtransit.zone.model import Zone
 from microtransit.zone.network import RoadGraph, haversine_m
 from microtransit.zone.params import ACCESS_CLASS, ZoneParams
 from microtransit.zone.roads import (

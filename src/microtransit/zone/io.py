@@ -18,14 +18,13 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.errors import InputError
 from microtransit.zone.network import haversine_m
 from microtransit.zone.params import LOCAL_CLASS
 
 log = logging.getLogger("microtransit")
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 # --------------------------------------------------------------------------------------

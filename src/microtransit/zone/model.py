@@ -17,12 +17,9 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.zone.network import RoadGraph, StopTables, haversine_m
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 STOP_KINDS = ("station", "bus", "new")
 

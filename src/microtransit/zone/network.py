@@ -9,8 +9,7 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from microtransit._types import FloatArray, IntArray
 
 
 @dataclass(frozen=True, eq=False)

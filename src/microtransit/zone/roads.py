@@ -17,14 +17,13 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from microtransit._types import FloatArray, IntArray
 from microtransit.zone.io import ClassLines, RoadNetwork
 from microtransit.zone.network import haversine_m
 from microtransit.zone.params import ACCESS_CLASS, LOCAL_CLASS, ZoneParams
 
 log = logging.getLogger("microtransit")
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 EARTH_R = 6_371_008.8
 
 
