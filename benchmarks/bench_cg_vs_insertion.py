@@ -12,8 +12,8 @@ Each case and preset runs two days:
 
 1. **The CG day.** Column generation dispatches; at every epoch a
    :class:`ShadowDispatcher` first hands the very same arguments (the same vehicle
-   states, pending list, request table and travel-time matrix objects) to a greedy
-   insertion dispatcher, whose answer is recorded and thrown away. The two answers'
+   states and pending list, after the same day's request table and travel-time matrix)
+   to a greedy insertion dispatcher, whose answer is recorded and thrown away. The two answers'
    ``stats.objective`` (the Model 1 objective of the returned solution: route costs plus
    the penalties of the pending requests left unserved, under the preset's cost and
    penalty rule) are compared epoch by epoch: their sums, the number of epochs where CG
@@ -60,10 +60,9 @@ from microtransit._atomic import atomic_write_text
 from microtransit.config import DispatchParams, RebalanceParams, Scenario
 from microtransit.demand import BASE_DAY, Demand, load_demand
 from microtransit.dispatch.types import (
+    DayContext,
     Dispatcher,
     DispatchResult,
-    FloatArray,
-    RequestTable,
     VehicleState,
 )
 from microtransit.paths import data_dir
@@ -108,8 +107,8 @@ class ShadowDispatcher:
     """A :class:`Dispatcher` that runs ``shadow`` then ``primary`` on the same arguments
     each epoch, returns the primary's result and records both in :attr:`records`.
 
-    The arguments are passed on as they are (the same objects: both dispatchers cache per
-    day by object identity). With ``check_inputs``, a shadow that changes the vehicle states
+    Both are prepared with the same day; the epoch's arguments are passed on as they are
+    (the same objects). With ``check_inputs``, a shadow that changes the vehicle states
     or the pending list in place raises, so the primary is known to see what the shadow saw.
     """
 
@@ -120,24 +119,24 @@ class ShadowDispatcher:
         self.check_inputs = check_inputs
         self.records: list[EpochRecord] = []
 
+    def prepare(self, day: DayContext) -> None:
+        self.shadow.prepare(day)
+        self.primary.prepare(day)
+
     def dispatch(
         self,
         *,
         t_epoch: float,
         vehicles: Sequence[VehicleState],
         pending: Sequence[int],
-        requests: RequestTable,
-        times: FloatArray,
     ) -> DispatchResult:
         before = _fingerprint(vehicles, pending) if self.check_inputs else None
         t0 = time.perf_counter()
-        shadow = self.shadow.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending,
-                                      requests=requests, times=times)
+        shadow = self.shadow.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending)
         t1 = time.perf_counter()
         if self.check_inputs and _fingerprint(vehicles, pending) != before:
             raise RuntimeError(f"t={t_epoch:.0f}: the shadow dispatcher changed its inputs")
-        primary = self.primary.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending,
-                                        requests=requests, times=times)
+        primary = self.primary.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending)
         t2 = time.perf_counter()
         self.records.append(EpochRecord(
             t_epoch=float(t_epoch),

@@ -69,3 +69,12 @@ def assert_no_negative_reduced_cost(dispatcher, vehicles, routes) -> None:
         for cost, sub, _seq in vroutes:
             rc = cost - sum(pi[n] for n in sub) - mu[v.vid]
             assert rc >= -1e-6 * max(1.0, abs(cost))
+
+
+def dispatch_once(d, *, requests: RequestTable, times: FloatArray, **epoch):  # type: ignore[no-untyped-def]
+    """Prepare dispatcher ``d`` for a day of ``requests`` and ``times`` (with its own
+    params), then ask it for one epoch (``t_epoch``, ``vehicles``, ``pending``)."""
+    from microtransit.dispatch.types import DayContext
+
+    d.prepare(DayContext(requests, times, d.params))
+    return d.dispatch(**epoch)

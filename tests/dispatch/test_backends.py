@@ -12,7 +12,7 @@ from microtransit.dispatch.ortools_backend import SOLVERS, OrToolsSolver, solver
 from microtransit.errors import InputError, SolverError
 
 from .bruteforce import all_routes, optimum
-from .helpers import assert_no_negative_reduced_cost
+from .helpers import assert_no_negative_reduced_cost, dispatch_once
 from .test_cg import CASES, EXHAUSTIVE, T3, check_plans, generous, random_case
 
 
@@ -32,7 +32,8 @@ def test_backend_reaches_brute_force_optimum(factory, seed, n_pending, busy):
     params, req, vehicles, pending, t_epoch = random_case(seed, n_pending, busy=busy)
     params = generous(params, n_pending)
     d = ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE, solver_factory=factory)
-    res = d.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
+    res = dispatch_once(
+        d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "optimal", res.stats.fallback_reason
     check_plans(res, vehicles, pending, req, params)
     routes, best = brute_force(seed, n_pending, busy)
@@ -130,8 +131,8 @@ def test_backend_is_deterministic(factory):
     runs = []
     for order in (pending, pending[::-1]):
         d = ColumnGenerationDispatcher(params, solver_factory=factory)
-        res = d.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=order, requests=req,
-                         times=T3)
+        res = dispatch_once(
+            d, t_epoch=t_epoch, vehicles=vehicles, pending=order, requests=req, times=T3)
         runs.append((res.plans, res.assigned, res.stats.objective, res.stats.columns,
                      res.stats.cg_iterations, res.stats.lp_iterations, d.last_duals))
     assert runs[0] == runs[1]

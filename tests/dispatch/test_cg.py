@@ -23,7 +23,12 @@ from microtransit.dispatch.types import DispatchResult, VehicleState, Visit
 from microtransit.errors import SolverError
 
 from .bruteforce import all_routes, optimum
-from .helpers import assert_no_negative_reduced_cost, grid_times, make_requests
+from .helpers import (
+    assert_no_negative_reduced_cost,
+    dispatch_once,
+    grid_times,
+    make_requests,
+)
 
 T3 = grid_times(3, 3)
 EXHAUSTIVE = PricingOptions(beam_width=10**6, positions_per_insertion=10**6,
@@ -99,7 +104,8 @@ def test_cg_reaches_brute_force_optimum(seed, n_pending, busy):
     params, req, vehicles, pending, t_epoch = random_case(seed, n_pending, busy=busy)
     params = generous(params, n_pending)
     d = ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE)
-    res = d.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
+    res = dispatch_once(
+        d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "optimal"
     check_plans(res, vehicles, pending, req, params)
     routes = [all_routes(v, pending, req, T3, params) for v in vehicles]
@@ -115,7 +121,8 @@ def test_cg_reaches_brute_force_optimum(seed, n_pending, busy):
 def test_tight_capacity_and_ride_limits_against_brute_force():
     params, req, vehicles, pending, t_epoch = random_case(11, 5, busy=False, cap=2, slack=60.0)
     params = generous(params, 5)
-    res = ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE).dispatch(
+    res = dispatch_once(
+        ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     check_plans(res, vehicles, pending, req, params)
     assert res.stats.objective == pytest.approx(optimum(vehicles, pending, req, T3, params,
@@ -125,10 +132,12 @@ def test_tight_capacity_and_ride_limits_against_brute_force():
 def test_default_limits_give_feasible_plans_and_beat_insertion():
     for seed in range(3):
         params, req, vehicles, pending, t_epoch = random_case(seed, 5, busy=True, cap=3)
-        res = ColumnGenerationDispatcher(params).dispatch(
+        res = dispatch_once(
+            ColumnGenerationDispatcher(params),
             t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
         check_plans(res, vehicles, pending, req, params)
-        ins = InsertionDispatcher(params).dispatch(
+        ins = dispatch_once(
+            InsertionDispatcher(params),
             t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
         check_plans(ins, vehicles, pending, req, params)
         # CG starts from the insertion solution, so it is never worse
@@ -143,7 +152,8 @@ def test_no_pending_solves_nothing():
     def no_solver():
         raise AssertionError("no solver should be made")
 
-    res = ColumnGenerationDispatcher(params, solver_factory=no_solver).dispatch(
+    res = dispatch_once(
+        ColumnGenerationDispatcher(params, solver_factory=no_solver),
         t_epoch=t_epoch, vehicles=vehicles, pending=[], requests=req, times=T3)
     assert res.stats.status == "empty"
     assert res.plans == {v.vid: v.plan for v in vehicles}
@@ -154,7 +164,8 @@ def test_deterministic_and_independent_of_pending_order():
     params, req, vehicles, pending, t_epoch = random_case(3, 5, busy=True)
     runs = []
     for order in (pending, pending[::-1], pending):
-        res = ColumnGenerationDispatcher(params).dispatch(
+        res = dispatch_once(
+            ColumnGenerationDispatcher(params),
             t_epoch=t_epoch, vehicles=vehicles, pending=order, requests=req, times=T3)
         runs.append((res.plans, res.assigned, res.stats.objective, res.stats.columns,
                      res.stats.cg_iterations, res.stats.lp_iterations))
@@ -174,7 +185,8 @@ def test_penalty_formula():
 
 def test_capped_penalties_are_counted():
     params, req, vehicles, pending, _ = random_case(1, 3, busy=False)
-    res = ColumnGenerationDispatcher(params).dispatch(
+    res = dispatch_once(
+        ColumnGenerationDispatcher(params),
         t_epoch=20_000.0, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.penalty_capped == 3
     assert res.stats.status == "optimal"
@@ -208,12 +220,14 @@ def broken_factory():
     (NaNDuals, "non-finite"), (broken_factory, "no solver today")])
 def test_fallback_never_raises(factory, reason):
     params, req, vehicles, pending, t_epoch = random_case(2, 4, busy=True)
-    res = ColumnGenerationDispatcher(params, solver_factory=factory).dispatch(
+    res = dispatch_once(
+        ColumnGenerationDispatcher(params, solver_factory=factory),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "fallback"
     assert reason in res.stats.fallback_reason
     check_plans(res, vehicles, pending, req, params)
-    ins = InsertionDispatcher(params).dispatch(
+    ins = dispatch_once(
+        InsertionDispatcher(params),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     if factory is broken_factory:  # nothing was built: keep every plan
         assert res.plans == {v.vid: v.plan for v in vehicles}
@@ -227,7 +241,8 @@ def test_fallback_never_raises(factory, reason):
 def test_bad_vehicle_state_falls_back_to_keeping_plans():
     params, req, vehicles, pending, t_epoch = random_case(2, 3, busy=False)
     broken = [VehicleState(0, -1, 360.0), vehicles[1]]  # mid-leg without origin_times
-    res = ColumnGenerationDispatcher(params).dispatch(
+    res = dispatch_once(
+        ColumnGenerationDispatcher(params),
         t_epoch=t_epoch, vehicles=broken, pending=pending, requests=req, times=T3)
     assert res.stats.status == "fallback"
     assert res.plans == {0: (), 1: ()}
@@ -238,7 +253,8 @@ def test_time_budget_exhausted_still_returns_a_valid_solution():
     params, req, vehicles, pending, t_epoch = random_case(2, 4, busy=True)
     ticks = iter(np.arange(0.0, 1e6, 100.0))  # every clock reading is 100 s later
 
-    res = ColumnGenerationDispatcher(params, clock=lambda: float(next(ticks))).dispatch(
+    res = dispatch_once(
+        ColumnGenerationDispatcher(params, clock=lambda: float(next(ticks))),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "time_limit"
     assert res.stats.cg_iterations == 0
@@ -251,7 +267,8 @@ def test_assigned_request_stays_with_its_vehicle():
     req = make_requests(T3, [(8, 0, 1, 0.0), (4, 5, 1, 0.0)])
     v0 = VehicleState(0, 0, 360.0, plan=(Visit(0, True), Visit(0, False)))
     v1 = VehicleState(1, 8, 360.0)
-    res = ColumnGenerationDispatcher(params).dispatch(
+    res = dispatch_once(
+        ColumnGenerationDispatcher(params),
         t_epoch=330.0, vehicles=[v0, v1], pending=[1], requests=req, times=T3)
     assert set(res.plans[0]) >= {Visit(0, True), Visit(0, False)}
     assert all(x.request != 0 for x in res.plans[1])
@@ -263,7 +280,8 @@ def test_insertion_dispatcher_by_hand():
     params = DispatchParams()
     req = make_requests(T3, [(1, 2, 1, 10.0), (7, 8, 1, 0.0)])
     v0, v1 = VehicleState(0, 0, 360.0), VehicleState(1, 6, 360.0)
-    res = InsertionDispatcher(params).dispatch(
+    res = dispatch_once(
+        InsertionDispatcher(params),
         t_epoch=330.0, vehicles=[v0, v1], pending=[0, 1], requests=req, times=T3)
     # request 1 (earlier) first: vehicle 1 is one block away; request 0 then to vehicle 0
     assert res.assigned == {0: 0, 1: 1}
@@ -282,8 +300,8 @@ def test_cg_beats_insertion(seed, n_pending, cg, insertion):
     whose pricing found nothing, would fail here."""
     params, req, vehicles, pending, t_epoch = random_case(seed, n_pending, busy=True)
     kw = dict(t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
-    got = ColumnGenerationDispatcher(params).dispatch(**kw)
-    ins = InsertionDispatcher(params).dispatch(**kw)
+    got = dispatch_once(ColumnGenerationDispatcher(params), **kw)
+    ins = dispatch_once(InsertionDispatcher(params), **kw)
     assert got.stats.status == "optimal"
     assert got.stats.fallback_reason == ""
     assert got.stats.objective == pytest.approx(cg, abs=0.5)

@@ -30,7 +30,7 @@ from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import VehicleState, Visit
 
 from .bruteforce import optimum
-from .helpers import make_requests
+from .helpers import dispatch_once, make_requests
 
 # ----- the seed-47 instance, as literals -------------------------------------------------
 
@@ -115,8 +115,8 @@ def test_dispatcher_reaches_brute_force_optimum(factory):
     best = brute_force_optimum()
     assert best == pytest.approx(OPTIMUM, abs=0.1)
     d = ColumnGenerationDispatcher(solver_factory=factory)
-    res = d.dispatch(t_epoch=T_EPOCH, vehicles=VEHICLES, pending=PENDING, requests=req,
-                     times=TIMES)
+    res = dispatch_once(
+        d, t_epoch=T_EPOCH, vehicles=VEHICLES, pending=PENDING, requests=req, times=TIMES)
     assert res.stats.status == "optimal", res.stats.fallback_reason
     assert res.stats.objective == pytest.approx(best, abs=1e-6)
     assert res.stats.objective == pytest.approx(OPTIMUM, abs=0.1)

@@ -24,7 +24,12 @@ from microtransit.dispatch.routes import encode_all
 from microtransit.dispatch.types import VehicleState, Visit
 
 from .bruteforce import all_routes, optimum
-from .helpers import assert_no_negative_reduced_cost, grid_times, make_requests
+from .helpers import (
+    assert_no_negative_reduced_cost,
+    dispatch_once,
+    grid_times,
+    make_requests,
+)
 from .test_cg import EXHAUSTIVE, check_plans, generous, plan_objective, random_case
 
 T3 = grid_times(3, 3)
@@ -149,7 +154,8 @@ def test_cg_reaches_weighted_brute_force_optimum(seed, n_pending, busy, w, rule,
                                                         unserved_s)
     params = generous(params, n_pending)
     d = ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE)
-    res = d.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
+    res = dispatch_once(
+        d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "optimal"
     check_plans(res, vehicles, pending, req, params)
     routes = [all_routes(v, pending, req, T3, params) for v in vehicles]
@@ -162,13 +168,15 @@ def test_cg_reaches_weighted_brute_force_optimum(seed, n_pending, busy, w, rule,
 
     # greedy insertion is a feasible solution: never below the optimum; CG with its
     # default pricing starts from it and is never worse
-    ins = InsertionDispatcher(params).dispatch(
+    ins = dispatch_once(
+        InsertionDispatcher(params),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     check_plans(ins, vehicles, pending, req, params)
     assert ins.stats.objective == pytest.approx(
         plan_objective(ins, vehicles, pending, req, params, t_epoch))
     assert ins.stats.objective >= best - 1e-6
-    default = ColumnGenerationDispatcher(params).dispatch(
+    default = dispatch_once(
+        ColumnGenerationDispatcher(params),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     check_plans(default, vehicles, pending, req, params)
     assert default.stats.objective == pytest.approx(
@@ -231,12 +239,13 @@ def test_far_request_paper_penalty_leaves_it_service_rule_serves_it():
     times, req, vehicles = far_case()
     kw = dict(t_epoch=330.0, vehicles=vehicles, pending=[0], requests=req, times=times)
     # paper: g = delta * 2^0 = 420 < the wait of 360 + 900 - 330 = 930: left unserved
-    paper = ColumnGenerationDispatcher(DispatchParams()).dispatch(**kw)
+    paper = dispatch_once(ColumnGenerationDispatcher(DispatchParams()), **kw)
     assert paper.assigned == {}
     assert paper.plans == {0: ()}
     assert paper.stats.objective == pytest.approx(420.0)
     # service rule, paper weights: g = 30 + 3600 = 3630 > 930: served
-    service = ColumnGenerationDispatcher(DispatchParams(penalty_rule="service")).dispatch(**kw)
+    service = dispatch_once(
+        ColumnGenerationDispatcher(DispatchParams(penalty_rule="service")), **kw)
     assert service.assigned == {0: 0}
     assert service.plans == {0: (P0, D0)}
     assert service.stats.objective == pytest.approx(930.0)
@@ -244,17 +253,17 @@ def test_far_request_paper_penalty_leaves_it_service_rule_serves_it():
     # drive 900 + 100 = 2060, deferring 30 + 130 + 3600 = 3760
     unit = dict(wait_weight=1.0, ride_weight=1.0, drive_weight=1.0)
     svc = DispatchParams.from_preset("service", **unit)
-    preset = ColumnGenerationDispatcher(svc).dispatch(**kw)
+    preset = dispatch_once(ColumnGenerationDispatcher(svc), **kw)
     assert preset.assigned == {0: 0}
     assert preset.stats.objective == pytest.approx(2060.0)
     # the insertion dispatcher follows the same rule
-    ins = InsertionDispatcher(svc).dispatch(**kw)
+    ins = dispatch_once(InsertionDispatcher(svc), **kw)
     assert ins.assigned == {0: 0}
     assert ins.stats.objective == pytest.approx(2060.0)
     # with unserved_s small, serving it is dearer than deferring: 2060 > 160 + 1000
     cheap = DispatchParams.from_preset("service", unserved_s=1000.0, **unit)
     for d in (ColumnGenerationDispatcher(cheap), InsertionDispatcher(cheap)):
-        res = d.dispatch(**kw)
+        res = dispatch_once(d, **kw)
         assert res.assigned == {}
         assert res.stats.objective == pytest.approx(1160.0)
 
@@ -292,7 +301,8 @@ def test_movable_request_moves_to_the_nearer_vehicle(kind, pending):
     d = {"cg": ColumnGenerationDispatcher(params),
          "cg-exhaustive": ColumnGenerationDispatcher(generous(params, 2), pricing=EXHAUSTIVE),
          "insertion": InsertionDispatcher(params)}[kind]
-    res = d.dispatch(t_epoch=330.0, vehicles=vehicles, pending=pending, requests=req, times=T3)
+    res = dispatch_once(
+        d, t_epoch=330.0, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "optimal"
     assert res.assigned[0] == 1
     assert res.plans[1] == (P0, D0)
@@ -317,7 +327,8 @@ def test_without_movable_the_request_stays(kind, pending):
     params = DispatchParams()
     req, vehicles = reassign_case(movable=False)
     d = ColumnGenerationDispatcher(params) if kind == "cg" else InsertionDispatcher(params)
-    res = d.dispatch(t_epoch=330.0, vehicles=vehicles, pending=pending, requests=req, times=T3)
+    res = dispatch_once(
+        d, t_epoch=330.0, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert 0 not in res.assigned
     assert {P0, D0} <= set(res.plans[0])
     assert all(x.request != 0 for x in res.plans[1])
@@ -342,7 +353,7 @@ def test_movable_request_with_on_board_rider_keeps_the_rider():
                      plan=(Visit(2, False), P0, D0), movable=(0,))
     b = VehicleState(1, 8, 360.0)
     for d in (ColumnGenerationDispatcher(params), InsertionDispatcher(params)):
-        res = d.dispatch(t_epoch=330.0, vehicles=[a, b], pending=[], requests=req, times=T3)
+        res = dispatch_once(d, t_epoch=330.0, vehicles=[a, b], pending=[], requests=req, times=T3)
         assert res.assigned == {0: 1}
         assert Visit(2, False) in res.plans[0]
         assert res.plans[1] == (P0, D0)
@@ -407,7 +418,8 @@ def test_cg_with_movable_requests_reaches_brute_force_optimum(seed, w, rule):
                 dataclasses.replace(vehicles[1], movable=(2,))]
     best, routes = movable_optimum(vehicles, pending, req, params, t_epoch)
     d = ColumnGenerationDispatcher(generous(params, len(pending) + 2), pricing=EXHAUSTIVE)
-    res = d.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
+    res = dispatch_once(
+        d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "optimal"
     assert res.stats.objective == pytest.approx(best, abs=1e-6)
     assert_each_request_in_one_plan(res, [1, 2, *res.assigned])
@@ -432,7 +444,8 @@ def test_cg_with_movable_requests_reaches_brute_force_optimum(seed, w, rule):
     assert total == pytest.approx(best)
     assert_no_negative_reduced_cost(d, vehicles, routes)
     # insertion with its relocate pass: feasible, never below the optimum
-    ins = InsertionDispatcher(params).dispatch(
+    ins = dispatch_once(
+        InsertionDispatcher(params),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert_each_request_in_one_plan(ins, [1, 2, *ins.assigned])
     ins_total = 0.0
@@ -446,6 +459,7 @@ def test_cg_with_movable_requests_reaches_brute_force_optimum(seed, w, rule):
                      for n in pending if n not in ins.assigned)
     assert ins.stats.objective == pytest.approx(ins_total)
     assert ins.stats.objective >= best - 1e-6
-    cg = ColumnGenerationDispatcher(params).dispatch(
+    cg = dispatch_once(
+        ColumnGenerationDispatcher(params),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert best - 1e-6 <= cg.stats.objective <= ins.stats.objective + 1e-6

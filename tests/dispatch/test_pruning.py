@@ -19,10 +19,15 @@ from microtransit.dispatch.pricing import (
     reach_bound,
 )
 from microtransit.dispatch.routes import RouteContext, encode_all
-from microtransit.dispatch.types import VehicleState, Visit
+from microtransit.dispatch.types import DayContext, VehicleState, Visit
 
 from .bruteforce import all_routes
-from .helpers import check_insertions_against_reference, grid_times, make_requests
+from .helpers import (
+    check_insertions_against_reference,
+    dispatch_once,
+    grid_times,
+    make_requests,
+)
 from .test_routes import WEIGHTS, route_cases, weighted
 
 T3 = grid_times(3, 3)
@@ -168,9 +173,11 @@ def test_dispatcher_state_cache_changes_nothing():
                              plan=(Visit(1, True), Visit(0, False), Visit(1, False))),
                 VehicleState(1, 8, 300.0, plan=(Visit(2, True), Visit(2, False)))]
     d = ColumnGenerationDispatcher(params)
-    first = d.dispatch(t_epoch=270.0, vehicles=vehicles, pending=[3, 4], requests=req, times=T3)
-    again = d.dispatch(t_epoch=270.0, vehicles=vehicles, pending=[3, 4], requests=req, times=T3)
-    fresh = ColumnGenerationDispatcher(params).dispatch(
+    d.prepare(DayContext(req, T3, params))  # one day, two epochs: the cache is reused
+    first = d.dispatch(t_epoch=270.0, vehicles=vehicles, pending=[3, 4])
+    again = d.dispatch(t_epoch=270.0, vehicles=vehicles, pending=[3, 4])
+    fresh = dispatch_once(
+        ColumnGenerationDispatcher(params),
         t_epoch=270.0, vehicles=vehicles, pending=[3, 4], requests=req, times=T3)
     for res in (again, fresh):
         assert res.plans == first.plans

@@ -9,9 +9,9 @@ import pytest
 
 from microtransit.demand.model import Demand
 from microtransit.dispatch.types import (
+    DayContext,
     DispatchResult,
     DispatchStats,
-    RequestTable,
     VehicleState,
     Visit,
 )
@@ -44,10 +44,13 @@ class AppendDispatcher:
         self.choose = choose
         self.front = front
         self.calls: list[tuple[float, list[VehicleState], list[int]]] = []
+        self.days: list[DayContext] = []
+
+    def prepare(self, day: DayContext) -> None:
+        self.days.append(day)
 
     def dispatch(self, *, t_epoch: float, vehicles: Sequence[VehicleState],
-                 pending: Sequence[int], requests: RequestTable,
-                 times: np.ndarray) -> DispatchResult:
+                 pending: Sequence[int]) -> DispatchResult:
         self.calls.append((t_epoch, list(vehicles), list(pending)))
         plans = {v.vid: tuple(v.plan) for v in vehicles}
         assigned = {}

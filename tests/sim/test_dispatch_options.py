@@ -174,7 +174,10 @@ class MoveDispatcher:
         self.calls: list[tuple[float, list, list[int]]] = []
         self.moved_at: float | None = None
 
-    def dispatch(self, *, t_epoch, vehicles, pending, requests, times):
+    def prepare(self, day):
+        pass  # nothing of the day is needed: request 0 and vehicles 0 and 1 are fixed
+
+    def dispatch(self, *, t_epoch, vehicles, pending):
         self.calls.append((t_epoch, list(vehicles), list(pending)))
         plans = {v.vid: tuple(v.plan) for v in vehicles}
         assigned = {}

@@ -30,7 +30,7 @@ from microtransit.dispatch import (
     LPSolver,
     MIPOutcome,
 )
-from microtransit.dispatch.types import DispatchResult, FloatArray, RequestTable, VehicleState
+from microtransit.dispatch.types import DispatchResult, VehicleState
 from microtransit.errors import SolverError
 from microtransit.sim import RunResult, simulate
 from microtransit.zone import grid_zone
@@ -154,11 +154,9 @@ class ObservedCG(ColumnGenerationDispatcher):
         self.faults = faults
 
     def dispatch(self, *, t_epoch: float, vehicles: Sequence[VehicleState],
-                 pending: Sequence[int], requests: RequestTable,
-                 times: FloatArray) -> DispatchResult:
+                 pending: Sequence[int]) -> DispatchResult:
         self.faults.t_epoch = t_epoch
-        return super().dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending,
-                                requests=requests, times=times)
+        return super().dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending)
 
 
 def day_rows(seed: int = 3, n: int = 14, n_stops: int = 16, span_s: float = 1800.0,

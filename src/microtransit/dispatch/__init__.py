@@ -15,6 +15,7 @@ from microtransit.dispatch.ortools_backend import SOLVERS, OrToolsSolver, solver
 from microtransit.dispatch.pricing import PricingOptions
 from microtransit.dispatch.routes import RouteContext, RouteEval, evaluate_route
 from microtransit.dispatch.types import (
+    DayContext,
     Dispatcher,
     DispatchResult,
     DispatchStats,
@@ -27,6 +28,7 @@ __all__ = [
     "SOLVERS",
     "Column",
     "ColumnGenerationDispatcher",
+    "DayContext",
     "DispatchResult",
     "DispatchStats",
     "Dispatcher",

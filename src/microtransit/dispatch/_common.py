@@ -1,13 +1,16 @@
-"""Helpers shared by the dispatchers: cached request lists, input cleaning, keep-plans."""
+"""Helpers shared by the dispatchers: the prepared day, input cleaning, keep-plans."""
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
 
+import numpy as np
+
 from microtransit.config import DispatchParams
 from microtransit.dispatch.routes import RequestLists, RouteContext
 from microtransit.dispatch.types import (
+    DayContext,
     DispatchResult,
     DispatchStats,
     FloatArray,
@@ -18,30 +21,28 @@ from microtransit.dispatch.types import (
 log = logging.getLogger("microtransit")
 
 
-class ListsCache:
-    """The day's request lists, rebuilt only when another table comes in."""
+class Day:
+    """The day of a :class:`DayContext` in the form the fast evaluator reads (built once,
+    in ``prepare``): the request lists and the travel-time matrix as Python lists."""
 
-    def __init__(self) -> None:
-        self._table: RequestTable | None = None
-        self._lists: RequestLists | None = None
-        self._times: FloatArray | None = None
-        self._rows: list[list[float]] = []
+    def __init__(self, day: DayContext) -> None:
+        self.requests: RequestTable = day.requests
+        self.times: FloatArray = day.times
+        self.rows: list[list[float]] = np.asarray(day.times, dtype=np.float64).tolist()
+        self.lists = RequestLists(day.requests)
 
-    def lists(self, requests: RequestTable) -> RequestLists:
-        if self._table is not requests or self._lists is None:
-            self._table, self._lists = requests, RequestLists(requests)
-        return self._lists
-
-    def rows(self, times: FloatArray) -> list[list[float]]:
-        if self._times is not times:
-            self._times, self._rows = times, times.tolist()
-        return self._rows
+    def context(self, params: DispatchParams, vehicles: Sequence[VehicleState],
+                ) -> RouteContext:
+        """The epoch's evaluator over this day."""
+        return RouteContext(self.requests, self.rows, params, vehicles, lists=self.lists)
 
 
-def context(cache: ListsCache, requests: RequestTable, times: FloatArray,
-            params: DispatchParams, vehicles: Sequence[VehicleState]) -> RouteContext:
-    return RouteContext(requests, cache.rows(times), params, vehicles,
-                        lists=cache.lists(requests))
+def prepared(day: Day | None) -> Day:
+    """``day``, or a clear error when a dispatcher is asked before it was prepared."""
+    if day is None:
+        raise RuntimeError("dispatch() called before prepare(day): a dispatcher is "
+                           "prepared once per day (see Dispatcher.prepare)")
+    return day
 
 
 def clean_pending(pending: Sequence[int], vehicles: Sequence[VehicleState]) -> list[int]:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from microtransit.config import DispatchParams
-from microtransit.dispatch._common import ListsCache, clean_pending, context, keep_plans
+from microtransit.dispatch._common import Day, clean_pending, keep_plans, prepared
 from microtransit.dispatch.insertion import greedy_insertion
 from microtransit.dispatch.master import (
     Column,
@@ -43,10 +43,9 @@ from microtransit.dispatch.routes import (
     pending_in,
 )
 from microtransit.dispatch.types import (
+    DayContext,
     DispatchResult,
     DispatchStats,
-    FloatArray,
-    RequestTable,
     VehicleState,
     Visit,
 )
@@ -167,13 +166,17 @@ class ColumnGenerationDispatcher:
         self.pricing = pricing if pricing is not None else PricingOptions()
         self.solver_factory = solver_factory
         self.clock = clock
-        self._cache = ListsCache()
+        self._day: Day | None = None
         self.last_duals: tuple[dict[int, float], dict[int, float]] | None = None
         self.last_columns: list[Column] = []
         # a vehicle's mandatory orderings depend only on its state (and the day's requests
         # and times): a vehicle on a long leg keeps the same state for several epochs
         self._orders: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
-        self._orders_for: tuple[object, object] | None = None
+
+    def prepare(self, day: DayContext) -> None:
+        self._day = Day(day)
+        self._orders = {}  # orderings computed on another day's requests and times
+        self.last_duals, self.last_columns = None, []
 
     def dispatch(
         self,
@@ -181,9 +184,8 @@ class ColumnGenerationDispatcher:
         t_epoch: float,
         vehicles: Sequence[VehicleState],
         pending: Sequence[int],
-        requests: RequestTable,
-        times: FloatArray,
     ) -> DispatchResult:
+        day = prepared(self._day)
         t0 = self.clock()
         progress = _Progress()
         try:
@@ -191,7 +193,7 @@ class ColumnGenerationDispatcher:
             if not pend and not any(v.movable for v in vehicles):
                 return keep_plans(vehicles, DispatchStats(status="empty",
                                                           solve_s=self.clock() - t0))
-            result = self._solve(t_epoch, list(vehicles), pend, requests, times, t0, progress)
+            result = self._solve(day, t_epoch, list(vehicles), pend, t0, progress)
         except Exception as exc:  # the simulation must go on (docs/design.md §5)
             log.warning("dispatch at t=%.0f fell back: %s", t_epoch, exc)
             result = self._fallback(vehicles, progress, f"{type(exc).__name__}: {exc}")
@@ -199,12 +201,12 @@ class ColumnGenerationDispatcher:
         return result
 
     # ------------------------------------------------------------------------------------
-    def _solve(self, t_epoch: float, vehicles: list[VehicleState], pend: list[int],
-               requests: RequestTable, times: FloatArray, t0: float,
-               progress: _Progress) -> DispatchResult:
+    def _solve(self, day: Day, t_epoch: float, vehicles: list[VehicleState], pend: list[int],
+               t0: float, progress: _Progress) -> DispatchResult:
         P, opts = self.params, self.pricing
         stats = progress.stats
-        ctx = context(self._cache, requests, times, P, vehicles)
+        requests = day.requests
+        ctx = day.context(P, vehicles)
         pens = []
         for n in pend:
             g, capped = penalty(t_epoch, float(requests.t_request[n]), P,
@@ -233,14 +235,11 @@ class ColumnGenerationDispatcher:
 
         # initial columns: keep the plan, and the cheapest orderings of the mandatory visits
         bases: dict[int, list[tuple[float, Codes]]] = {}
-        if (self._orders_for is None or self._orders_for[0] is not requests
-                or self._orders_for[1] is not times):
-            self._orders, self._orders_for = {}, (requests, times)
         orders_next: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
         for v, vc in zip(vehicles, vcs, strict=True):
             keep_cost = vc.run(vc.keep)
             if keep_cost is None:  # inconsistent state: keep it anyway, priced as it is
-                ev = evaluate_route(v, v.plan, requests, times, P)
+                ev = evaluate_route(v, v.plan, requests, day.times, P)
                 log.warning("vehicle %d: current plan infeasible (%s)", v.vid, ev.reason)
                 keep_cost = ev.cost
             progress.keep[v.vid] = column(v.vid, vc.keep, keep_cost)

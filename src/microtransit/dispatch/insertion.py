@@ -13,15 +13,14 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 
 from microtransit.config import DispatchParams
-from microtransit.dispatch._common import ListsCache, clean_pending, context, keep_plans
+from microtransit.dispatch._common import Day, clean_pending, keep_plans, prepared
 from microtransit.dispatch.master import penalty
 from microtransit.dispatch.pricing import cost_bound
 from microtransit.dispatch.routes import Codes, VehicleContext, decode_all
 from microtransit.dispatch.types import (
+    DayContext,
     DispatchResult,
     DispatchStats,
-    FloatArray,
-    RequestTable,
     VehicleState,
 )
 
@@ -39,7 +38,10 @@ class InsertionDispatcher:
                  clock: Callable[[], float] = time.perf_counter) -> None:
         self.params = params if params is not None else DispatchParams()
         self.clock = clock
-        self._cache = ListsCache()
+        self._day: Day | None = None
+
+    def prepare(self, day: DayContext) -> None:
+        self._day = Day(day)
 
     def dispatch(
         self,
@@ -47,16 +49,15 @@ class InsertionDispatcher:
         t_epoch: float,
         vehicles: Sequence[VehicleState],
         pending: Sequence[int],
-        requests: RequestTable,
-        times: FloatArray,
     ) -> DispatchResult:
+        day = prepared(self._day)
         t0 = self.clock()
         try:
             pend = clean_pending(pending, vehicles)
             if not pend and not any(v.movable for v in vehicles):
                 result = keep_plans(vehicles, DispatchStats(status="empty"))
             else:
-                result = self._insert(t_epoch, vehicles, pend, requests, times)
+                result = self._insert(day, t_epoch, vehicles, pend)
         except Exception as exc:  # the simulation must go on (docs/design.md §5)
             log.warning("insertion dispatch at t=%.0f fell back: %s", t_epoch, exc)
             result = keep_plans(vehicles, DispatchStats(
@@ -64,12 +65,12 @@ class InsertionDispatcher:
         result.stats.solve_s = self.clock() - t0
         return result
 
-    def _insert(self, t_epoch: float, vehicles: Sequence[VehicleState], pend: list[int],
-                requests: RequestTable, times: FloatArray) -> DispatchResult:
+    def _insert(self, day: Day, t_epoch: float, vehicles: Sequence[VehicleState],
+                pend: list[int]) -> DispatchResult:
         P = self.params
-        ctx = context(self._cache, requests, times, P, vehicles)
+        ctx = day.context(P, vehicles)
         vcs = [ctx.vehicle(v) for v in vehicles]
-        pens = {n: penalty(t_epoch, ctx.treq[n], P, direct_s=float(requests.direct_s[n]))
+        pens = {n: penalty(t_epoch, ctx.treq[n], P, direct_s=float(day.requests.direct_s[n]))
                 for n in pend}
         plans, costs, assigned = greedy_insertion(
             vcs, pend, {n: g for n, (g, _) in pens.items()} if P.penalty_rule == "service"

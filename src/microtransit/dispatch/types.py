@@ -1,5 +1,7 @@
 """What a dispatcher is given and what it returns (the simulator <-> dispatch interface).
 
+A dispatcher is prepared once per day with a :class:`DayContext` (what is fixed for the
+day), then asked once per epoch (docs/dispatch.md "Writing your own dispatcher").
 Requests are referred to by their index in the day's :class:`RequestTable`, stops by
 their zone index. A vehicle's *plan* is the ordered tuple of its remaining
 :class:`Visit` s; relocation to an idle stop is not a visit (the rebalancer handles it).
@@ -12,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 from microtransit._types import FloatArray, IntArray  # re-exported for dispatchers
+from microtransit.config import DispatchParams
 
 
 @dataclass(frozen=True, order=True)
@@ -41,6 +44,23 @@ class RequestTable:
 
     def stop_of(self, visit: Visit) -> int:
         return int(self.pickup[visit.request] if visit.pickup else self.dropoff[visit.request])
+
+
+@dataclass(frozen=True, eq=False)
+class DayContext:
+    """What is fixed for a whole day, given once to :meth:`Dispatcher.prepare`.
+
+    - ``requests``: every request of the day, also those not yet revealed; a dispatcher
+      plans only for the ``pending`` ones and those already in the vehicles' plans (the
+      rest is there so indices can be looked up, not to be planned ahead for).
+    - ``times``: the zone's congested stop-to-stop seconds, ``times[a, b]``.
+    - ``params``: the scenario's dispatch parameters, with which the engine simulates and
+      the audit checks the day (``capacity``, ``dwell_s``, ``epoch_s``, ...).
+    """
+
+    requests: RequestTable
+    times: FloatArray
+    params: DispatchParams
 
 
 @dataclass(frozen=True)
@@ -103,7 +123,17 @@ class DispatchResult:
 
 
 class Dispatcher(Protocol):
-    """Decides, once per epoch, routes for every vehicle (docs/design.md §5)."""
+    """Decides, once per epoch, routes for every vehicle (docs/design.md §5).
+
+    The engine calls :meth:`prepare` once per day, before the first epoch, then
+    :meth:`dispatch` at each epoch with something to decide (pending requests, or movable
+    ones). A dispatcher keeps what it derives from the day (lookup tables, caches) from
+    :meth:`prepare` until the next call of it; it may be prepared for another day later.
+    """
+
+    def prepare(self, day: DayContext) -> None:
+        """Take the day's fixed data: its requests, travel times and parameters."""
+        ...
 
     def dispatch(
         self,
@@ -111,16 +141,31 @@ class Dispatcher(Protocol):
         t_epoch: float,
         vehicles: Sequence[VehicleState],
         pending: Sequence[int],
-        requests: RequestTable,
-        times: FloatArray,
     ) -> DispatchResult:
-        """Plan at epoch start ``t_epoch`` for decisions that take effect when the
-        vehicles' states say (``t_epoch + l`` under the paper's latency, ``t_epoch``
-        without latency).
+        """Plan at epoch start ``t_epoch`` for the day last given to :meth:`prepare`.
 
-        ``pending`` are the requests not yet assigned (``N^tau``); ``times`` the zone's
-        congested stop-to-stop seconds. Every vehicle must get a plan containing all
-        its mandatory visits, except the ``movable`` requests, which must each appear in
-        exactly one plan; a request in ``assigned`` appears in exactly one plan.
+        Parameters
+        ----------
+        t_epoch
+            The epoch start; the plans take effect when the vehicles' states say
+            (``t_ready``: ``t_epoch + l`` under the paper's latency, ``t_epoch`` without).
+        vehicles
+            Every vehicle as it will be at the decision time, in the engine's tie-breaking
+            order (``DispatchParams.vehicle_order``; by default least-used first: fewest
+            metres driven, then id). Between equally good choices, take the earlier
+            vehicle, so equal vehicles share the work.
+        pending
+            The requests revealed and not yet assigned (``N^tau``), indices into
+            ``day.requests``.
+
+        Returns
+        -------
+        DispatchResult
+            ``plans`` keyed by vehicle id (``VehicleState.vid``, not position): each plan
+            must hold all of that vehicle's mandatory visits, except its ``movable``
+            requests, which must each appear in exactly one plan; a vehicle left out keeps
+            its plan. ``assigned`` maps each pending (or moved) request now planned to its
+            vehicle id; it must appear in exactly that plan. A pending request left out
+            stays pending for the next epoch.
         """
         ...

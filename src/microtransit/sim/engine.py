@@ -36,6 +36,7 @@ from microtransit.control import (
 from microtransit.demand.model import Demand
 from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import (
+    DayContext,
     Dispatcher,
     DispatchStats,
     RequestTable,
@@ -156,6 +157,8 @@ class Engine:
     # ----- the day ----------------------------------------------------------------------
     def run(self) -> DayLog:
         wall0 = time.perf_counter()
+        # what is fixed for the day is given once; each epoch then passes only its own state
+        self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))
         epoch_s = self.params.epoch_s
         t_limit = self.service_end_s + MAX_OVERTIME_S
         epoch = 0
@@ -389,8 +392,7 @@ class Engine:
             committed[i] = k
         pending = list(self.unassigned)
         wall0 = time.perf_counter()
-        result = self.dispatcher.dispatch(t_epoch=t_tau, vehicles=states, pending=pending,
-                                          requests=self.requests, times=self.times)
+        result = self.dispatcher.dispatch(t_epoch=t_tau, vehicles=states, pending=pending)
         stats = result.stats
         stats.solve_s = time.perf_counter() - wall0
         for v, k in zip(self.vehicles, committed, strict=True):
