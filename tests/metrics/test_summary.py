@@ -13,7 +13,8 @@ import math
 import pandas as pd
 import pytest
 
-from microtransit.metrics import HOURLY_COSTS, summarize
+from microtransit.metrics import summarize
+from microtransit.paper import HOURLY_COSTS
 from microtransit.sim.log import EPOCH_COLUMNS, LEG_COLUMNS, TRIP_COLUMNS
 
 

@@ -1,7 +1,8 @@
 """Human driver response times ``D`` (docs/design.md §6, paper Section 4.2).
 
 The pilot's 1,619 observed response times are not public; the paper gives their mean
-(43.14 s), median (18 s) and threshold (every value at most ``Delta`` = 300 s). The
+(43.14 s), median (18 s) and threshold (every value at most ``Delta`` = 300 s), kept in
+:mod:`microtransit.paper` (``RESPONSE_*``). The
 default set is made in three deterministic steps:
 
 1. *Fit* a lognormal truncated to ``(0, 300]`` whose mean and median are the published
@@ -33,11 +34,13 @@ from scipy.stats import norm
 
 from microtransit._types import FloatArray
 from microtransit.errors import InputError
+from microtransit.paper import (
+    RESPONSE_COUNT,
+    RESPONSE_MEAN_S,
+    RESPONSE_MEDIAN_S,
+    RESPONSE_THRESHOLD_S,
+)
 
-PAPER_N = 1619
-PAPER_MEAN_S = 43.14
-PAPER_MEDIAN_S = 18.0
-THRESHOLD_S = 300.0  # Delta
 RESPONSE_SEED = 20220831
 COLUMN_NAMES = ("response_s", "response_time_s", "seconds", "response_time", "delay_s")
 
@@ -69,8 +72,8 @@ def _trunc_mean(mu: float, sigma: float, upper: float) -> float:
 
 
 def fit_truncated_lognormal(
-    mean_s: float = PAPER_MEAN_S, median_s: float = PAPER_MEDIAN_S,
-    upper_s: float = THRESHOLD_S,
+    mean_s: float = RESPONSE_MEAN_S, median_s: float = RESPONSE_MEDIAN_S,
+    upper_s: float = RESPONSE_THRESHOLD_S,
 ) -> tuple[float, float]:
     """``(mu, sigma)`` of the lognormal truncated to ``(0, upper_s]`` with this mean and median.
 
@@ -153,11 +156,12 @@ def _adjust(x: np.ndarray, mean_s: float, median_s: float, upper: float) -> np.n
 
 @lru_cache(maxsize=1)
 def _default() -> tuple[FloatArray, ResponseFit]:
-    mu, sigma = fit_truncated_lognormal(PAPER_MEAN_S, PAPER_MEDIAN_S, THRESHOLD_S)
-    raw = _draw(mu, sigma, THRESHOLD_S, PAPER_N, RESPONSE_SEED)
-    values = _adjust(raw, PAPER_MEAN_S, PAPER_MEDIAN_S, THRESHOLD_S).astype(np.float64)
+    mean, median, cap = RESPONSE_MEAN_S, RESPONSE_MEDIAN_S, RESPONSE_THRESHOLD_S
+    mu, sigma = fit_truncated_lognormal(mean, median, cap)
+    raw = _draw(mu, sigma, cap, RESPONSE_COUNT, RESPONSE_SEED)
+    values = _adjust(raw, mean, median, cap).astype(np.float64)
     values.setflags(write=False)
-    fit = ResponseFit(mu, sigma, THRESHOLD_S, float(raw.mean()), float(np.median(raw)),
+    fit = ResponseFit(mu, sigma, cap, float(raw.mean()), float(np.median(raw)),
                       float(values.mean()), float(np.median(values)), float(values.max()),
                       len(values))
     return values, fit
@@ -176,7 +180,9 @@ def default_response_fit() -> ResponseFit:
     return _default()[1]
 
 
-def read_response_times(path: str | Path, *, threshold_s: float = THRESHOLD_S) -> FloatArray:
+def read_response_times(
+    path: str | Path, *, threshold_s: float = RESPONSE_THRESHOLD_S
+) -> FloatArray:
     """Load a response-time log: a CSV of seconds, one value a row.
 
     The file has one column (a header line is optional), or a column named one of

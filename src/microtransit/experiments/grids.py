@@ -31,12 +31,8 @@ from typing import Any
 
 from microtransit.config import _NESTED, SFLS, Scenario, read_toml
 from microtransit.errors import InputError
+from microtransit.paper import PAPER_FLEETS, RIDERSHIP_LEVELS
 
-PAPER_FLEETS: dict[str, tuple[int, ...]] = {
-    "belvedere": (3, 4, 5),
-    "west-atlanta": (5, 6, 7),
-}
-RIDERSHIP_LEVELS: tuple[int, ...] = (1, 2, 3)
 DEFAULT_SEEDS = 10
 
 

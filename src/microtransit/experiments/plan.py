@@ -48,12 +48,9 @@ from microtransit.errors import InputError
 from microtransit.experiments.executors import Executor, SerialExecutor
 from microtransit.experiments.grids import is_stochastic
 from microtransit.experiments.store import scenario_hash
-from microtransit.report.costs import (
-    HOURLY_COSTS,
-    SERVICE_HOURS,
-    cost_per_user,
-    cost_per_user_cents,
-)
+from microtransit.metrics.summary import cost_per_user
+from microtransit.paper import DAILY_SERVICE_HOURS, HOURLY_COSTS
+from microtransit.report.costs import cost_per_user_cents
 
 #: KPIs a target may bound: option name -> summary field (seconds).
 METRICS: dict[str, str] = {
@@ -261,7 +258,7 @@ class Plan:
             "seeds": self.seeds,
             "max_fleet": self.max_fleet,
             "hourly_costs": list(self.hourly),
-            "service_hours": SERVICE_HOURS,
+            "service_hours": DAILY_SERVICE_HOURS,
             "plans": [{
                 "sfl": p.sfl, "fleet": p.fleet, "runs": p.runs,
                 "cost_per_user": {str(h): p.cost_per_user(h) for h in HOURLY_COSTS},
@@ -567,7 +564,7 @@ def plan_html(plan: Plan) -> str:
         f"<figcaption>{html.escape(METRIC_LABELS[t.metric])} against fleet for every evaluated "
         f"fleet (SFL I: the {'worst' if t.over == 'every' else 'mean'} of the seeds, small "
         "dots the seeds); stars: the fleets found.</figcaption></figure>"
-        f"<p class='note'>Cost per user = hourly cost x {SERVICE_HOURS} h x fleet / users "
+        f"<p class='note'>Cost per user = hourly cost x {DAILY_SERVICE_HOURS} h x fleet / users "
         "(the paper's Sec. 4.8, labour assumed equal across SFLs; $35-$50/h is its estimate "
         "for six-seat minivans). The search assumes one more shuttle never breaks a met "
         "target (docs/experiments.md, \"Fleet planning\"). "

@@ -7,15 +7,23 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-#: Hourly shuttle costs of the paper's cost tables (6-9 and the appendix), $/h.
-HOURLY_COSTS = tuple(range(20, 105, 5))
+from microtransit.paper import DAILY_SERVICE_HOURS, HOURLY_COSTS
 
 
-def cost_per_user(hourly_cost: float, *, fleet: int, users: int, hours: float = 13.0) -> float:
-    """Cost per user: hourly cost x hours of service x fleet size / users (paper, Sec. 4.8)."""
-    if users <= 0:
+def cost_per_user(
+    hourly: float, fleet: int, users: float, *, hours: float = DAILY_SERVICE_HOURS
+) -> float:
+    """A day's fleet cost divided by its users, in dollars: hourly cost x hours of service
+    x fleet size / users (paper Section 4.8).
+
+    Raises
+    ------
+    ValueError
+        If ``users`` is not positive.
+    """
+    if not users > 0:
         raise ValueError("users must be positive")
-    return hourly_cost * hours * fleet / users
+    return hourly * hours * fleet / users
 
 
 def trip_metrics(trips: pd.DataFrame) -> pd.DataFrame:
@@ -56,7 +64,7 @@ def summarize(
     epochs: pd.DataFrame,
     *,
     fleet: int,
-    service_hours: float = 13.0,
+    service_hours: float = DAILY_SERVICE_HOURS,
 ) -> dict[str, Any]:
     """The scenario summary written to ``summary.json`` (timing fields excluded)."""
     t = trip_metrics(trips)

@@ -2,15 +2,11 @@
 
 >>> from microtransit.report import build_report
 >>> build_report("sweeps/paper").html        # sweeps/paper/report/report.html
+
+The paper's published numbers these are compared with are in :mod:`microtransit.paper`.
 """
 
-from microtransit.report.costs import (
-    HOURLY_COSTS,
-    PAPER_USERS,
-    cost_per_user,
-    cost_per_user_cents,
-    cost_table,
-)
+from microtransit.report.costs import cost_per_user_cents, cost_table
 from microtransit.report.findings import Finding, check_findings
 from microtransit.report.html import Report, build_report
 from microtransit.report.maps import tracks_map, write_tracks_map
@@ -24,13 +20,10 @@ from microtransit.report.tables import (
 )
 
 __all__ = [
-    "HOURLY_COSTS",
-    "PAPER_USERS",
     "Finding",
     "Report",
     "build_report",
     "check_findings",
-    "cost_per_user",
     "cost_per_user_cents",
     "cost_table",
     "empty_km_table",

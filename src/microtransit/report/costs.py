@@ -1,8 +1,10 @@
-"""Cost per user (docs/design.md §10; the paper's tables 6-9).
+"""Cost-per-user tables (docs/design.md §10; the paper's tables 6-9).
 
-cost per user = hourly cost x service hours x fleet size / users, with 13 service hours
-(06:00-19:00). Rounding to the cent is exact (rational arithmetic, halves rounded up), so
-a table cell never depends on binary floating point.
+cost per user = hourly cost x service hours x fleet size / users
+(:func:`microtransit.metrics.cost_per_user`), with 13 service hours (06:00-19:00). Rounding
+to the cent is exact (rational arithmetic, halves rounded up), so a table cell never
+depends on binary floating point. The paper's user counts and hourly costs are in
+:mod:`microtransit.paper`.
 """
 
 from __future__ import annotations
@@ -13,38 +15,12 @@ from fractions import Fraction
 
 import pandas as pd
 
-SERVICE_HOURS = 13
-HOURLY_COSTS: tuple[int, ...] = tuple(range(20, 101, 5))  # $/h, tables 6-9
-
-#: The paper's user counts per ridership level (Section 4.3).
-PAPER_USERS: dict[str, dict[int, int]] = {
-    "belvedere": {1: 43, 2: 82, 3: 122},
-    "west-atlanta": {1: 89, 2: 182, 3: 270},
-}
-#: The paper's trip counts per ridership level (the tables' column headers).
-PAPER_TRIPS: dict[str, dict[int, int]] = {
-    "belvedere": {1: 39, 2: 78, 3: 117},
-    "west-atlanta": {1: 82, 2: 164, 3: 246},
-}
-
-
-def cost_per_user(
-    hourly: float, fleet: int, users: float, *, hours: float = SERVICE_HOURS
-) -> float:
-    """Daily fleet cost divided by the day's users, in dollars.
-
-    Raises
-    ------
-    ValueError
-        If ``users`` is not positive.
-    """
-    if not users > 0:
-        raise ValueError("users must be positive")
-    return hourly * hours * fleet / users
+from microtransit.metrics.summary import cost_per_user
+from microtransit.paper import DAILY_SERVICE_HOURS, HOURLY_COSTS
 
 
 def cost_per_user_cents(
-    hourly: int | str, fleet: int, users: int, *, hours: int = SERVICE_HOURS
+    hourly: int | str, fleet: int, users: int, *, hours: int = DAILY_SERVICE_HOURS
 ) -> Decimal:
     """:func:`cost_per_user` rounded to the cent, exactly (half a cent rounds up)."""
     if users <= 0:
@@ -60,7 +36,7 @@ def cost_table(
     fleets: Sequence[int],
     *,
     hourly: Sequence[int] = HOURLY_COSTS,
-    hours: float = SERVICE_HOURS,
+    hours: float = DAILY_SERVICE_HOURS,
 ) -> pd.DataFrame:
     """Cost per user in the paper's layout: one row per hourly cost, columns
     ``(ridership, fleet)``; cells in dollars rounded to the cent.

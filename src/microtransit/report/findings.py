@@ -17,6 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from microtransit.paper import (
+    BALANCE_CV,
+    MAX_KM_PER_SHUTTLE,
+    MEAN_WAIT_RANGE_MIN,
+    WAIT_P95_MIN,
+)
+
 REPRODUCED = "reproduced"
 MOSTLY = "mostly"
 NOT_REPRODUCED = "not reproduced"
@@ -124,14 +131,14 @@ def check_findings(
     s["km_per_vehicle_mean"] = s["km_total"] / s["fleet"]
     base = s[s["ridership"] == 1]
     out: list[Finding] = []
-    zones = {"belvedere": ("Belvedere", (7, 10), 19.35, 53.05),
-             "west-atlanta": ("West Atlanta", (6, 8), 14.89, 37.13)}
-    for zone, (name, rng, p95_base, p95_3x) in zones.items():
+    names = {"belvedere": "Belvedere", "west-atlanta": "West Atlanta"}
+    for zone, name in names.items():
+        rng = MEAN_WAIT_RANGE_MIN[zone]
         hum = base[(base["zone"] == zone) & base["sfl"].isin(["I", "II"])]
         out.append(_range_level(
             f"{name}: mean wait, SFL I/II, base ridership",
-            f"average waits of {rng[0]}-{rng[1]} min", hum["wait_min"], rng, "min"))
-        for rid, target in ((1, p95_base), (3, p95_3x)):
+            f"average waits of {rng[0]:g}-{rng[1]:g} min", hum["wait_min"], rng, "min"))
+        for rid, target in WAIT_P95_MIN[zone].items():
             z = s[(s["zone"] == zone) & (s["ridership"] == rid)]
             if pooled_p95_min and (zone, rid) in pooled_p95_min:
                 ours: float | None = pooled_p95_min[(zone, rid)]
@@ -203,16 +210,18 @@ def check_findings(
         "increasing ridership",
         *count_monotone(s, ["zone", "sfl", "fleet"], "ridership", "empty_km", decreasing=False),
         "zone x SFL x fleet series"))
+    cap = f"{MAX_KM_PER_SHUTTLE:g}"
     if km.empty:
-        out.append(Finding("No shuttle over about 300 km a day", "shuttles traveled no more "
-                           "than approximately 300 kilometers", "no runs", NOT_CHECKED, "level"))
+        out.append(Finding(f"No shuttle over about {cap} km a day", "shuttles traveled no "
+                           f"more than approximately {cap} kilometers", "no runs", NOT_CHECKED,
+                           "level"))
     else:
         top = float(km["km"].max())
         out.append(Finding(
-            "No shuttle over about 300 km a day", "shuttles traveled no more than "
-            "approximately 300 kilometers throughout the entire simulation day",
-            f"maximum {top:.1f} km", REPRODUCED if top <= 300 * 1.05 else NOT_REPRODUCED,
-            "direction"))
+            f"No shuttle over about {cap} km a day", "shuttles traveled no more than "
+            f"approximately {cap} kilometers throughout the entire simulation day",
+            f"maximum {top:.1f} km",
+            REPRODUCED if top <= MAX_KM_PER_SHUTTLE * 1.05 else NOT_REPRODUCED, "direction"))
         out.append(balance_finding(km))
     out.append(_direction(
         "Ridesharing falls with fleet size", "ridesharing rates decrease with larger fleet "
@@ -237,11 +246,6 @@ def check_findings(
         "ridership increases (more users per day for the same fleet)",
         *count_monotone(users, ["zone"], "ridership", "users", decreasing=False), "zones"))
     return out
-
-
-#: The paper's "relatively similar travel distances", read as a coefficient of variation
-#: of km per shuttle below this, in every zone and fleet (the paper's km-per-shuttle figure).
-BALANCE_CV = 0.25
 
 
 def balance_finding(km: pd.DataFrame) -> Finding:

@@ -19,6 +19,7 @@ from microtransit.config import Scenario
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.experiments.store import ResultStore, run_key
 from microtransit.outputs import check_output_dir, output_dir
+from microtransit.paper import COST_TABLES, DAILY_SERVICE_HOURS, EMPTY_KM_TABLE, ZONES
 from microtransit.report import plots
 from microtransit.report.findings import Finding, check_findings
 from microtransit.report.maps import write_tracks_map
@@ -37,7 +38,7 @@ from microtransit.zone import Zone, load_zone
 
 log = logging.getLogger("microtransit")
 
-ZONE_ORDER = ("belvedere", "west-atlanta")
+ZONE_ORDER = ZONES
 
 
 @dataclass
@@ -182,20 +183,22 @@ def _write_report(store: ResultStore, summaries: pd.DataFrame, out: Path,
         ours = empty_km_table(stats, zone, with_ci=True)
         report.tables.append(
             _csv(empty_km_table(stats, zone), out / "tables" / f"empty_km_{zone}.csv"))
-        number = 4 if zone == "belvedere" else 5
-        parts.append(f"<h3>{t}: total empty km (paper table {number})</h3>")
+        paper = zone in EMPTY_KM_TABLE
+        number = f" (paper table {EMPTY_KM_TABLE[zone]})" if paper else ""
+        parts.append(f"<h3>{t}: total empty km{number}</h3>")
         parts.append("<p>Ours (SFL I: mean ± 95% CI over seeds):</p>" + _table_html(ours))
-        if zone in ("belvedere", "west-atlanta"):
+        if paper:
             parts.append("<p>Paper:</p>" + _table_html(paper_empty_km_table(zone)))
         cost = sweep_cost_table(stats, zone)
         report.tables.append(_csv(cost, out / "tables" / f"cost_per_user_{zone}.csv"))
         users = ", ".join(f"{r}x: {u:g}" for r, u in
                           stats[stats["zone"] == zone].groupby("ridership")["users"].mean().items())
-        nums = "6 and 8" if zone == "belvedere" else "7 and 9"
-        parts.append(f"<h3>{t}: cost per user ($), hourly cost x 13 h x fleet / users "
-                     f"(paper tables {nums})</h3><p>Ours, with our users ({users}):</p>"
+        nums = (" (paper tables {} and {})".format(*COST_TABLES[zone])
+                if zone in COST_TABLES else "")
+        parts.append(f"<h3>{t}: cost per user ($), hourly cost x {DAILY_SERVICE_HOURS} h x "
+                     f"fleet / users{nums}</h3><p>Ours, with our users ({users}):</p>"
                      + _table_html(cost))
-        if zone in ("belvedere", "west-atlanta"):
+        if paper:
             parts.append("<p>From the paper's user counts (corrected where the paper is wrong, "
                          "see docs/experiments.md):</p>" + _table_html(paper_cost_table(zone)))
     waits = waits_table(stats)

@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 
 from microtransit._atomic import atomic_write
 from microtransit.config import SFLS
+from microtransit.paper import MAX_KM_PER_SHUTTLE
 
 ZONE_TITLES = {"belvedere": "Belvedere", "west-atlanta": "West Atlanta"}
 FLEET_MARKERS = ("o", "s", "^", "D", "v")
@@ -98,7 +99,7 @@ def plot_wait_by_ridership(
 
 
 def plot_km_per_shuttle(km: pd.DataFrame, zone: str, *, fig: Figure | None = None,
-                        limit_km: float = 300.0) -> Figure:
+                        limit_km: float = MAX_KM_PER_SHUTTLE) -> Figure:
     """Distance driven by each shuttle in a day: one panel per SFL, x = fleet size and
     ridership, one point per shuttle (and per seed); the dashed line marks ``limit_km``.
 

@@ -17,7 +17,8 @@ import pandas as pd
 from scipy import stats as sps
 
 from microtransit.config import SFLS
-from microtransit.report.costs import HOURLY_COSTS, PAPER_USERS, cost_table
+from microtransit.paper import HOURLY_COSTS, PAPER_EMPTY_KM, PAPER_FLEETS, PAPER_USERS
+from microtransit.report.costs import cost_table
 
 KEYS = ["zone", "fleet", "sfl", "ridership"]
 METRICS = [
@@ -28,23 +29,6 @@ METRICS = [
 # the scenario fields that define the paper's grid; any other field that varies in a
 # sweep (rebalance mode, dispatcher, ...) makes a separate variant
 GRID_FIELDS = {"key", "zone", "fleet", "sfl", "ridership", "seed"}
-
-#: The paper's tables 4 and 5: total empty km, [SFL][ridership] -> by fleet size.
-PAPER_EMPTY_KM: dict[str, dict[str, dict[int, tuple[float, float, float]]]] = {
-    "belvedere": {
-        "I": {1: (98.4, 132.2, 161.8), 2: (200.1, 226.8, 257.4), 3: (304.5, 334.2, 366.1)},
-        "II": {1: (104.1, 147.6, 163.5), 2: (207.4, 222.0, 292.3), 3: (310.5, 339.2, 387.6)},
-        "III": {1: (88.6, 124.9, 147.1), 2: (182.5, 201.9, 213.4), 3: (299.1, 252.5, 264.5)},
-        "IV": {1: (88.6, 105.5, 109.6), 2: (186.5, 192.6, 194.7), 3: (285.8, 296.5, 304.8)},
-    },
-    "west-atlanta": {
-        "I": {1: (276.2, 285.3, 264.8), 2: (490.5, 569.7, 560.6), 3: (552.1, 629.0, 685.8)},
-        "II": {1: (293.2, 273.8, 273.9), 2: (548.8, 589.6, 587.6), 3: (564.8, 660.2, 752.8)},
-        "III": {1: (236.9, 211.1, 224.6), 2: (420.3, 415.6, 440.6), 3: (446.9, 486.0, 478.2)},
-        "IV": {1: (272.0, 271.7, 281.0), 2: (405.4, 393.5, 442.5), 3: (435.7, 466.3, 471.8)},
-    },
-}
-PAPER_FLEET_SIZES = {"belvedere": (3, 4, 5), "west-atlanta": (5, 6, 7)}
 
 
 def add_variant(runs: pd.DataFrame) -> pd.DataFrame:
@@ -143,7 +127,7 @@ def empty_km_table(stats: pd.DataFrame, zone: str, *, with_ci: bool = False) -> 
 
 def paper_empty_km_table(zone: str) -> pd.DataFrame:
     """The paper's published empty km for ``zone`` in the layout of :func:`empty_km_table`."""
-    fleets = PAPER_FLEET_SIZES[zone]
+    fleets = PAPER_FLEETS[zone]
     data = PAPER_EMPTY_KM[zone]
     cols = pd.MultiIndex.from_tuples([(r, f) for r in (1, 2, 3) for f in fleets],
                                      names=["ridership", "fleet"])
@@ -201,7 +185,7 @@ def sweep_cost_table(stats: pd.DataFrame, zone: str,
 
 def paper_cost_table(zone: str, hourly: Sequence[int] = HOURLY_COSTS) -> pd.DataFrame:
     """Cost per user from the paper's user counts (the corrected tables 6-9)."""
-    return cost_table(PAPER_USERS[zone], PAPER_FLEET_SIZES[zone], hourly=hourly)
+    return cost_table(PAPER_USERS[zone], PAPER_FLEETS[zone], hourly=hourly)
 
 
 def km_per_vehicle(runs: pd.DataFrame) -> pd.DataFrame:
