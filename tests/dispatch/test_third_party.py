@@ -42,8 +42,12 @@ def demand(rows: list[tuple[int, int, float, int]]) -> Demand:
         t_request=np.array([r[2] for r in rows], dtype=float), kind=("",) * len(rows))
 
 
-def test_example_is_under_50_lines():
-    assert len(EXAMPLE.read_text().splitlines()) < 50
+def test_example_is_under_50_lines_and_shown_in_the_docs():
+    code = EXAMPLE.read_text()
+    assert len(code.splitlines()) < 50
+    page = (EXAMPLE.parents[1] / "dispatch.md").read_text()
+    section = page.split("## Writing your own dispatcher", 1)[1].split("\n## ", 1)[0]
+    assert f"```python\n{code}```" in section
 
 
 @pytest.mark.parametrize(("order", "tie_to"), [("least-used", 1), ("index", 0)])
