@@ -4,8 +4,9 @@ Every epoch ``tau`` (length ``l``) the engine
 
 1. moves every vehicle along its plan to ``t_{tau+1}`` (what it does during the epoch,
    while the dispatcher thinks, does not depend on the decision being made);
-2. shows the dispatcher every request that arrived before ``t_tau`` and is not yet
-   assigned, with each vehicle as it will be at ``t_{tau+1}``;
+2. shows the dispatcher (prepared once for the day with its requests and travel times)
+   every request that arrived before ``t_tau`` and is not yet assigned, with each vehicle
+   as it will be at ``t_{tau+1}``;
 3. applies the new plans at ``t_{tau+1}``: human drivers keep the stop they are
    driving to and, when idle, respond after a sampled delay (SFL I); SAVs may be
    re-routed from their position on the road (SFL III, IV);
