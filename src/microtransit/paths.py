@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -9,15 +10,35 @@ from platformdirs import user_cache_dir
 
 from microtransit.errors import InputError
 
+log = logging.getLogger("microtransit")
+
 DATA_ENV = "MICROTRANSIT_DATA"
 CACHE_ENV = "MICROTRANSIT_CACHE"
+# Compact inputs derived from the raw data for the built-in zones, shipped in the package
+# (docs/zones.md, "Shipped inputs"); the manifest marks a directory of them.
+SHIPPED_DATA = Path(__file__).resolve().parent / "data"
+SHIPPED_MANIFEST = "shipped.json"
+
+
+def is_shipped(path: str | Path) -> bool:
+    """Whether ``path`` is a directory of shipped inputs (it holds the manifest)."""
+    return (Path(path) / SHIPPED_MANIFEST).is_file()
+
+
+def raw_data_candidates() -> list[Path]:
+    """Where the raw data is looked for by default: ``../shared/data`` beside the checkout,
+    then beside the working directory."""
+    repo_root = Path(__file__).resolve().parents[2]
+    return [repo_root.parent / "shared" / "data", Path.cwd().parent / "shared" / "data"]
 
 
 def data_dir(explicit: str | Path | None = None) -> Path:
     """Resolve the shared data directory.
 
     Order: ``explicit`` (the CLI's ``--data``), else ``$MICROTRANSIT_DATA``, else
-    ``../shared/data`` beside the repository checkout (or beside the working directory).
+    ``../shared/data`` beside the repository checkout (or beside the working directory),
+    else the package's shipped inputs (:data:`SHIPPED_DATA`), which hold the built-in zones
+    and their demand but no raw data (docs/zones.md, "Shipped inputs").
 
     Raises
     ------
@@ -29,9 +50,13 @@ def data_dir(explicit: str | Path | None = None) -> Path:
     elif os.environ.get(DATA_ENV):
         path = Path(os.environ[DATA_ENV])
     else:
-        repo_root = Path(__file__).resolve().parents[2]
-        candidates = [repo_root.parent / "shared" / "data", Path.cwd().parent / "shared" / "data"]
-        path = next((c for c in candidates if c.is_dir()), candidates[0])
+        candidates = raw_data_candidates()
+        found = next((c for c in candidates if c.is_dir()), None)
+        if found is None and is_shipped(SHIPPED_DATA):
+            log.debug("no raw data beside the checkout; using the shipped inputs %s",
+                      SHIPPED_DATA)
+            found = SHIPPED_DATA
+        path = found or candidates[0]
     if not path.is_dir():
         raise InputError(
             f"data directory not found (set --data or ${DATA_ENV})", file=path

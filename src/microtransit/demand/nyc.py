@@ -6,6 +6,8 @@ drop-off are the zone stops nearest (great-circle distance) to the trip's pickup
 drop-off points, the request time is the pickup time, the group is one passenger and the
 user is the trip itself (taxi records carry no rider identity). Trips whose two ends map
 to the same stop are dropped and counted, as are trips outside the 06:00-09:00 service.
+A trip file may be gzipped (``*.csv.gz``, as the package's shipped inputs are, docs/zones.md
+"Shipped inputs"); it is named as the ``.csv`` it was derived from.
 """
 
 from __future__ import annotations
@@ -55,13 +57,18 @@ def _reason(exc: Exception) -> str:
     return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
 
 
+def trip_file_name(path: Path) -> str:
+    """A trip file's name, that of the ``.csv`` it was derived from for a ``.csv.gz``."""
+    return path.name[:-3] if path.name.endswith(".csv.gz") else path.name
+
+
 def nyc_trip_files(data_dir: str | Path) -> dict[str, Path]:
     """The mornings available: ``{date: file}`` (date of the file's first pickup), by date."""
     folder = Path(data_dir) / TRIPS_DIR
     if not folder.is_dir():
         raise InputError("nyc-midtown taxi trips folder not found", file=folder)
     out: dict[str, Path] = {}
-    for f in sorted(folder.glob("*.csv")):
+    for f in sorted([*folder.glob("*.csv"), *folder.glob("*.csv.gz")]):
         try:
             head = pd.read_csv(f, nrows=1, dtype=str)
         except Exception as exc:  # a damaged file: one line naming it
@@ -82,7 +89,7 @@ def resolve_day_file(data_dir: str | Path, day: str | None) -> Path:
     if day in files:
         return files[day]
     for f in files.values():
-        if day in (f.name, f.stem):
+        if day in (trip_file_name(f), Path(trip_file_name(f)).stem, f.name):
             return f
     raise InputError(f"no nyc-midtown morning {day!r}; available: {', '.join(files)}",
                      field="day")
@@ -169,7 +176,7 @@ def nyc_requests(
         np.ones(len(kept), dtype=np.int64), p[kept], d[kept],
         np.asarray(t[kept], dtype=np.float64), ("",) * len(kept), day or None)
     stats = NycStats(
-        file=path.name, day=day, trips=len(df), kept=len(kept),
+        file=trip_file_name(path), day=day, trips=len(df), kept=len(kept),
         dropped_same_stop=int((inside & same).sum()),
         dropped_outside_service=int((~inside).sum()),
         walk_median_m=float(np.median(walk)) if len(walk) else float("nan"),

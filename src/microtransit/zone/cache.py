@@ -2,7 +2,10 @@
 
 A bundle is one uncompressed ``.npz`` file: every array of the zone (stops, matrices,
 road graph, stop tables, array-valued meta) plus one JSON document for the rest (ids,
-names, kinds, congestion, polygon as WKT, meta). No pickles.
+names, kinds, congestion, polygon as WKT, meta). No pickles. A compact bundle (the shipped
+inputs, :mod:`microtransit.zone.shipped`) is compressed, stores integer arrays in the
+smallest type that holds them exactly, and leaves out what a road-network zone's graph
+determines (the stop tables, matrices and stop coordinates), which reading recomputes.
 
 Cache key: SHA-256 of the zone name, the bundle format, the parameters, the size and
 modification time of every input file, and the source code of ``microtransit.zone``
@@ -26,7 +29,10 @@ import numpy as np
 from microtransit._atomic import atomic_write
 from microtransit.errors import InputError
 from microtransit.outputs import probe_writable
-from microtransit.paths import CACHE_ENV, cache_dir
+from microtransit.paths import CACHE_ENV, cache_dir, is_shipped
+from microtransit.paths import data_dir as resolve_data_dir
+from microtransit.zone import shipped
+from microtransit.zone.assemble import zone_from_graph
 from microtransit.zone.catalog import build_zone, check_zone_name, input_files
 from microtransit.zone.custom import is_spec_path, read_custom_spec
 from microtransit.zone.model import Zone
@@ -40,11 +46,25 @@ _GRAPH_FIELDS = ("node_lat", "node_lon", "tail", "head", "length_m", "time_s")
 _TABLE_FIELDS = ("ff_to_stop", "dist_to_stop", "next_hop")
 
 
-def save_zone(zone: Zone, path: str | Path, *, cache_key: str = "") -> Path:
+def _narrow(a: np.ndarray) -> np.ndarray:
+    """An integer array in the smallest signed type that holds its values exactly."""
+    if a.dtype.kind not in "iu" or a.size == 0:
+        return a
+    for t in (np.int8, np.int16, np.int32):
+        info = np.iinfo(t)
+        if info.min <= a.min() and a.max() <= info.max:
+            return a.astype(t)
+    return a
+
+
+def save_zone(zone: Zone, path: str | Path, *, cache_key: str = "", compact: bool = False,
+              extra: dict[str, Any] | None = None) -> Path:
     """Write ``zone`` to ``path`` (``.npz``) atomically.
 
     ``cache_key`` (see :func:`cache_key`) is recorded in the bundle, so the cache can
     tell a bundle built from other inputs (a file copied over it) and rebuild.
+    ``compact`` writes the compact form (module docstring); ``extra`` is recorded in the
+    document as is (the shipped inputs' derivation).
     """
     import shapely
 
@@ -82,11 +102,22 @@ def save_zone(zone: Zone, path: str | Path, *, cache_key: str = "") -> Path:
         "meta": meta,
         "cache_key": cache_key,
     }
+    if extra:
+        doc["extra"] = extra
+    if compact:
+        if zone.graph is not None and zone.stop_node is not None:
+            for key in ("stop_lat", "stop_lon", "ff_s", "dist_m", *(
+                    f"tables.{f}" for f in _TABLE_FIELDS)):
+                arrays.pop(key, None)
+        dtypes = {k: str(a.dtype) for k, a in arrays.items() if _narrow(a).dtype != a.dtype}
+        arrays = {k: _narrow(a) for k, a in arrays.items()}
+        doc["compact"] = {"dtypes": dtypes}
     arrays["doc"] = np.array(json.dumps(doc))
+    save = np.savez_compressed if compact else np.savez
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:  # a handle: np.savez would append ".npz" to a name
-            np.savez(fh, **arrays)  # type: ignore[arg-type]
+            save(fh, **arrays)  # type: ignore[arg-type]
 
     return atomic_write(path, write)
 
@@ -107,6 +138,10 @@ def read_zone(path: str | Path) -> Zone:
         raise InputError("not a zone bundle (no document)", file=path) from None
     if doc.get("format") != FORMAT:
         raise InputError(f"zone bundle format {doc.get('format')} is not {FORMAT}", file=path)
+    compact = doc.get("compact")
+    if isinstance(compact, dict):
+        for key, dtype in compact.get("dtypes", {}).items():
+            arrays[key] = arrays[key].astype(dtype)
     graph = None
     if "graph.tail" in arrays:
         graph = RoadGraph(**{f: arrays[f"graph.{f}"] for f in _GRAPH_FIELDS})
@@ -118,6 +153,15 @@ def read_zone(path: str | Path) -> Zone:
         if key.startswith("meta."):
             meta[key[5:]] = arrays[key]
     wkt = doc.get("polygon_wkt")
+    polygon = None if wkt is None else shapely.from_wkt(wkt)
+    if compact and graph is not None and "ff_s" not in arrays:
+        # the same last step as building the zone (docs/zones.md, "Shipped inputs")
+        return zone_from_graph(
+            doc["name"], graph, arrays["stop_node"], stop_ids=doc["stop_id"],
+            idle_stops=arrays["idle_stops"], stop_names=doc["stop_name"],
+            stop_kinds=doc["stop_kind"], congestion_a_s=float(doc["congestion_a_s"]),
+            congestion_b=float(doc["congestion_b"]), access_m=arrays.get("access_m"),
+            polygon=polygon, meta=meta)
     return Zone(
         name=doc["name"],
         stop_id=tuple(doc["stop_id"]),
@@ -134,7 +178,7 @@ def read_zone(path: str | Path) -> Zone:
         tables=tables,
         stop_node=arrays.get("stop_node"),
         access_m=arrays.get("access_m"),
-        polygon=None if wkt is None else shapely.from_wkt(wkt),
+        polygon=polygon,
         meta=meta,
     )
 
@@ -187,7 +231,11 @@ def _zone_cache_name(name: str, data_dir: str | Path | None,
         key = cache_key(f"spec:{spec.name}", spec.files, spec.zone_params(params),
                         content=spec.digest)
         return f"zone-{spec.name}-{key[:20]}.npz", key
-    key = cache_key(name, input_files(name, data_dir), params or ZoneParams())
+    root = resolve_data_dir(data_dir)
+    # shipped inputs: keyed by the shipped bundle, checked for these parameters
+    files = [shipped.zone_file(root, name, params)] if is_shipped(root) else \
+        input_files(name, root)
+    key = cache_key(name, files, params or ZoneParams())
     return f"zone-{name}-{key[:20]}.npz", key
 
 
@@ -215,9 +263,12 @@ def load_zone(name: str, *, data_dir: str | Path | None = None,
     """The built zone ``name``, from the on-disk cache when its inputs are unchanged.
 
     A cached bundle is used only if it records the same cache key (zone, inputs,
-    parameters, code); any other is rebuilt. A cache directory that cannot be created
-    or written (a file in its place, read-only, a full disk) degrades to building the
-    zone without a cache, with a warning: never a failed run.
+    parameters, code); any other is rebuilt. Without raw data (see
+    :func:`microtransit.paths.data_dir`) a built-in zone is read from the package's
+    shipped inputs instead of built (:mod:`microtransit.zone.shipped`; default parameters
+    only). A cache directory that cannot be created or written (a file in its place,
+    read-only, a full disk) degrades to building the zone without a cache, with a
+    warning: never a failed run.
 
     Parameters
     ----------
@@ -225,7 +276,8 @@ def load_zone(name: str, *, data_dir: str | Path | None = None,
         One of ``"belvedere"``, ``"west-atlanta"``, ``"nyc-midtown"``, or a zone spec
         file ending in ``.toml`` (docs/zones.md, "Your own zone").
     data_dir
-        The shared data directory (default: ``$MICROTRANSIT_DATA``, else ``../shared/data``).
+        The shared data directory (default: ``$MICROTRANSIT_DATA``, else ``../shared/data``,
+        else the shipped inputs).
     params
         Zone-building parameters; a change rebuilds.
     rebuild
@@ -248,7 +300,11 @@ def load_zone(name: str, *, data_dir: str | Path | None = None,
                 return read_zone(path)
             except (InputError, KeyError, ValueError, OSError) as exc:
                 log.warning("cached zone %s unreadable (%s); rebuilding", path, exc)
-    zone = build_zone(name, data_dir=data_dir, params=params)
+    root = None if is_spec_path(name) else resolve_data_dir(data_dir)
+    if root is not None and is_shipped(root):
+        zone = read_zone(shipped.zone_file(root, name, params))
+    else:
+        zone = build_zone(name, data_dir=data_dir, params=params)
     if path is not None:
         try:
             save_zone(zone, path, cache_key=key)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from microtransit.errors import InputError
 from microtransit.paths import data_dir as resolve_data_dir
+from microtransit.paths import is_shipped
 from microtransit.zone.build import (
     build_matrix_zone,
     build_network_zone,
@@ -73,7 +74,15 @@ def input_files(name: str, data_dir: str | Path | None = None) -> list[Path]:
     if is_spec_path(name):
         return read_custom_spec(name).files
     root = resolve_data_dir(data_dir)
+    _need_raw(root, name)
     return [root / rel for rel in INPUTS[name]]
+
+
+def _need_raw(root: Path, name: str) -> None:
+    if is_shipped(root):
+        raise InputError(f"building zone {name!r} needs the raw data (--data DIR or "
+                         "$MICROTRANSIT_DATA); the shipped inputs hold it built "
+                         "(load_zone reads them)", file=root)
 
 
 def build_zone(name: str, *, data_dir: str | Path | None = None,
@@ -93,12 +102,14 @@ def build_zone(name: str, *, data_dir: str | Path | None = None,
     Raises
     ------
     InputError
-        Unknown zone, missing or malformed input file, polygon without stops.
+        Unknown zone, missing or malformed input file, polygon without stops, or a data
+        directory of shipped inputs instead of raw data.
     """
     check_zone_name(name)
     if is_spec_path(name):
         return build_custom_zone(name, params=params)
     root = resolve_data_dir(data_dir)
+    _need_raw(root, name)
     params = params or ZoneParams()
     return _BUILDERS[name](root, params)
 

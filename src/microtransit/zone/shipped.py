@@ -1,0 +1,91 @@
+"""The shipped inputs: compact zone bundles and demand derived from the raw data.
+
+A clone or an installed wheel has no ``../shared/data``; for the three built-in zones the
+package ships what the raw data is turned into (docs/zones.md, "Shipped inputs"):
+
+- ``zones/<zone>.npz``: the built zone as a compact bundle
+  (:func:`~microtransit.zone.cache.save_zone` with ``compact=True``): for a road-network
+  zone the cropped road graph, the stops on its nodes and everything else the zone holds,
+  but not the stop-centred shortest-path tables, which loading recomputes with the code
+  that built them (:func:`~microtransit.zone.assemble.zone_from_graph`), so the loaded
+  zone is the raw-built zone, bit for bit;
+- ``nyc_midtown_taxi/trips/*.csv.gz``: the nyc-midtown mornings' taxi trips, the columns
+  :mod:`microtransit.demand.nyc` reads, every row as in the raw file (they all lie in the
+  zone and the service hours);
+- ``shipped.json``: the manifest (formats, derivation version, the zone parameters used,
+  the sha256 of every source and output file) and ``PROVENANCE.md`` (sources, licences).
+
+``scripts/derive_zone_inputs.py`` writes them from the raw data. They are trusted by the
+manifest's :data:`SHIPPED_FORMAT` and :data:`DERIVATION`, not by the source code hash that
+keys the cache, so an unrelated code edit does not invalidate them;
+``tests/zone/test_shipped.py`` rebuilds every zone from the raw data (when present) and
+fails if the shipped bundle differs, so they cannot silently rot.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from microtransit.errors import InputError
+from microtransit.paths import SHIPPED_MANIFEST
+from microtransit.zone.params import ZoneParams
+
+SHIPPED_FORMAT = 1
+# Bump when a change to zone building changes what a built-in zone holds, and re-derive
+# the shipped inputs (python scripts/derive_zone_inputs.py) in the same commit.
+DERIVATION = 1
+DERIVE_COMMAND = "python scripts/derive_zone_inputs.py --data ../shared/data"
+ZONES_DIR = "zones"
+REFRESH = f"refresh them with `{DERIVE_COMMAND}`"
+
+
+def manifest(root: str | Path) -> dict[str, Any]:
+    """The manifest of the shipped inputs in ``root``, checked against this code.
+
+    Raises
+    ------
+    InputError
+        If it is unreadable or was written for another format or derivation.
+    """
+    path = Path(root) / SHIPPED_MANIFEST
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"unreadable shipped-inputs manifest: {exc}", file=path) from None
+    if not isinstance(doc, dict):
+        raise InputError("the shipped-inputs manifest is not a JSON object", file=path)
+    for key, want in (("format", SHIPPED_FORMAT), ("derivation", DERIVATION)):
+        if doc.get(key) != want:
+            raise InputError(f"shipped inputs have {key} {doc.get(key)!r}, this code needs "
+                             f"{want}; {REFRESH}", file=path, field=key)
+    return doc
+
+
+def _json_form(value: Any) -> Any:
+    return json.loads(json.dumps(value))
+
+
+def zone_file(root: str | Path, name: str, params: ZoneParams | None = None) -> Path:
+    """The shipped bundle of built-in zone ``name``, checked for these parameters.
+
+    Raises
+    ------
+    InputError
+        For a stale manifest, a zone it does not hold, or parameters other than those the
+        bundles were derived with (other parameters need the raw data).
+    """
+    doc = manifest(root)
+    path = Path(root) / ZONES_DIR / f"{name}.npz"
+    if name not in doc.get("zones", {}) or not path.is_file():
+        raise InputError(f"the shipped inputs hold no zone {name!r}", file=path)
+    want = _json_form((params or ZoneParams()).to_dict())
+    if want != doc.get("params"):
+        changed = sorted(k for k in want if want[k] != (doc.get("params") or {}).get(k))
+        raise InputError(
+            f"zone {name!r}: the shipped inputs were built with the default zone parameters; "
+            f"other values ({', '.join(changed) or 'parameters'}) need the raw data "
+            "(--data DIR or $MICROTRANSIT_DATA)", file=path, field=changed[0] if changed
+            else None)
+    return path
