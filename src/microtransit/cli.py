@@ -27,13 +27,7 @@ app = typer.Typer(
 COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report", "plan")
 
 for _name in COMMAND_MODULES:
-    try:
-        _module = importlib.import_module(f"microtransit.commands.{_name}")
-    except ModuleNotFoundError as exc:  # a command group not built yet
-        if exc.name != f"microtransit.commands.{_name}":
-            raise
-        continue
-    _module.register(app)
+    importlib.import_module(f"microtransit.commands.{_name}").register(app)
 
 
 # typer may ship its own copy of click: take the exception classes from typer itself
