@@ -8,7 +8,8 @@ from typing import Any
 import pandas as pd
 
 from microtransit.config import Scenario
-from microtransit.experiments import ResultStore, comparable, expand_seeds
+from microtransit.experiments import ResultStore, expand_seeds
+from microtransit.experiments.store import comparable
 
 
 def small_grid(seeds: int = 2) -> list[Scenario]:

@@ -8,8 +8,8 @@ import pytest
 
 from microtransit.config import Scenario
 from microtransit.errors import MicrotransitError
-from microtransit.experiments import ResultStore, run_key, run_sweep, scenario_hash
-from microtransit.experiments.store import Task, execute
+from microtransit.experiments import ResultStore, run_sweep
+from microtransit.experiments.store import Task, execute, run_key, scenario_hash
 from microtransit.outputs import write_marker
 
 from .standin import fake_run

@@ -15,9 +15,9 @@ import pytest
 
 from microtransit.config import Scenario
 from microtransit.errors import InputError
-from microtransit.experiments import DaskExecutor, ResultStore, run_key, run_sweep
+from microtransit.experiments import DaskExecutor, ResultStore, run_sweep
 from microtransit.experiments.grids import grid_from_dict
-from microtransit.experiments.store import Task, execute
+from microtransit.experiments.store import Task, execute, run_key
 
 from .helpers import small_grid
 from .standin import fake_run

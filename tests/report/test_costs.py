@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from microtransit.metrics import cost_per_user
+from microtransit.metrics import cost_per_user, cost_per_user_cents
 from microtransit.paper import (
     COST_TABLE_ERRATA,
     COST_TABLES,
@@ -18,7 +18,7 @@ from microtransit.paper import (
     PAPER_TRIPS,
     PAPER_USERS,
 )
-from microtransit.report.costs import cost_per_user_cents, cost_table
+from microtransit.report.costs import cost_table
 
 TEX = Path(__file__).resolve().parents[3] / "shared" / "reference" / "irdc-paper.tex"
 

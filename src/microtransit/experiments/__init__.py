@@ -1,11 +1,14 @@
-"""Experiments: scenario grids, executors and a resumable result store.
+"""Experiments: scenario grids, executors, a resumable result store and fleet planning.
 
 >>> from microtransit.experiments import paper_grid, run_sweep, ProcessExecutor
 >>> result = run_sweep(paper_grid(seeds=10), "sweeps/paper", executor=ProcessExecutor(2))
+
+The paper's fleet sizes and ridership levels are in :mod:`microtransit.paper`; helpers
+beyond these names (run keys, scenario hashes, the default run function) stay importable
+from their modules.
 """
 
 from microtransit.experiments.executors import (
-    EXECUTORS,
     DaskExecutor,
     Executor,
     ProcessExecutor,
@@ -13,53 +16,32 @@ from microtransit.experiments.executors import (
     make_executor,
 )
 from microtransit.experiments.grids import (
-    PAPER_FLEETS,
-    RIDERSHIP_LEVELS,
     expand_seeds,
     grid_from_dict,
     grid_from_toml,
-    is_stochastic,
     paper_grid,
 )
-from microtransit.experiments.store import (
-    Outcome,
-    ResultStore,
-    RunFunction,
-    comparable,
-    run_key,
-    scenario_hash,
-)
-from microtransit.experiments.sweep import (
-    SweepProgress,
-    SweepResult,
-    run_sweep,
-    simulate,
-    simulator,
-)
+from microtransit.experiments.plan import Plan, Target, plan_fleets
+from microtransit.experiments.store import Outcome, ResultStore, RunFunction
+from microtransit.experiments.sweep import SweepProgress, SweepResult, run_sweep
 
 __all__ = [
-    "EXECUTORS",
-    "PAPER_FLEETS",
-    "RIDERSHIP_LEVELS",
     "DaskExecutor",
     "Executor",
     "Outcome",
+    "Plan",
     "ProcessExecutor",
     "ResultStore",
     "RunFunction",
     "SerialExecutor",
     "SweepProgress",
     "SweepResult",
-    "comparable",
+    "Target",
     "expand_seeds",
     "grid_from_dict",
     "grid_from_toml",
-    "is_stochastic",
     "make_executor",
     "paper_grid",
-    "run_key",
+    "plan_fleets",
     "run_sweep",
-    "scenario_hash",
-    "simulate",
-    "simulator",
 ]

@@ -48,9 +48,8 @@ from microtransit.errors import InputError
 from microtransit.experiments.executors import Executor, SerialExecutor
 from microtransit.experiments.grids import is_stochastic
 from microtransit.experiments.store import scenario_hash
-from microtransit.metrics.summary import cost_per_user
+from microtransit.metrics.summary import cost_per_user, cost_per_user_cents
 from microtransit.paper import DAILY_SERVICE_HOURS, HOURLY_COSTS
-from microtransit.report.costs import cost_per_user_cents
 
 #: KPIs a target may bound: option name -> summary field (seconds).
 METRICS: dict[str, str] = {

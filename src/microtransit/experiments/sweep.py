@@ -29,19 +29,20 @@ from microtransit.outputs import check_output_dir
 log = logging.getLogger("microtransit")
 
 
-def simulate(
+def simulate_into(
     scenario: Scenario, out_dir: Path, *, data_dir: str | Path | None = None
 ) -> Mapping[str, Any]:
-    """The default run function: :func:`microtransit.sim.run_scenario`, writing the run
-    directory (trips, legs, epochs, summary, config) into ``out_dir``."""
+    """The default run function of a sweep: :func:`microtransit.sim.run_scenario`, writing
+    the run directory (trips, legs, epochs, summary, config) into ``out_dir``; returns the
+    summary. (:func:`microtransit.sim.simulate` is the in-memory run of a zone and demand.)"""
     from microtransit.sim import run_scenario  # type: ignore[attr-defined,unused-ignore]
 
     return dict(run_scenario(scenario, data_dir=data_dir, out_dir=out_dir).summary)
 
 
 def simulator(data_dir: str | Path | None = None) -> RunFunction:
-    """:func:`simulate` bound to a data directory (picklable, for worker processes)."""
-    return functools.partial(simulate, data_dir=None if data_dir is None else str(data_dir))
+    """:func:`simulate_into` bound to a data directory (picklable, for worker processes)."""
+    return functools.partial(simulate_into, data_dir=None if data_dir is None else str(data_dir))
 
 
 @dataclass

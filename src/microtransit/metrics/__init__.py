@@ -2,9 +2,10 @@
 
 from microtransit.metrics.summary import (
     cost_per_user,
+    cost_per_user_cents,
     summarize,
     trip_metrics,
     vehicle_metrics,
 )
 
-__all__ = ["cost_per_user", "summarize", "trip_metrics", "vehicle_metrics"]
+__all__ = ["cost_per_user", "cost_per_user_cents", "summarize", "trip_metrics", "vehicle_metrics"]

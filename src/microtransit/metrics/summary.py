@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from decimal import ROUND_HALF_UP, Decimal
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -24,6 +26,18 @@ def cost_per_user(
     if not users > 0:
         raise ValueError("users must be positive")
     return hourly * hours * fleet / users
+
+
+def cost_per_user_cents(
+    hourly: int | str, fleet: int, users: int, *, hours: int = DAILY_SERVICE_HOURS
+) -> Decimal:
+    """:func:`cost_per_user` rounded to the cent, exactly (half a cent rounds up)."""
+    if users <= 0:
+        raise ValueError("users must be positive")
+    exact = Fraction(Decimal(str(hourly))) * hours * fleet / users
+    return (Decimal(exact.numerator) / Decimal(exact.denominator)).quantize(
+        Decimal("0.01"), rounding=ROUND_HALF_UP
+    )
 
 
 def trip_metrics(trips: pd.DataFrame) -> pd.DataFrame:

@@ -6,7 +6,7 @@
 The paper's published numbers these are compared with are in :mod:`microtransit.paper`.
 """
 
-from microtransit.report.costs import cost_per_user_cents, cost_table
+from microtransit.report.costs import cost_table
 from microtransit.report.findings import Finding, check_findings
 from microtransit.report.html import Report, build_report
 from microtransit.report.maps import tracks_map, write_tracks_map
@@ -24,7 +24,6 @@ __all__ = [
     "Report",
     "build_report",
     "check_findings",
-    "cost_per_user_cents",
     "cost_table",
     "empty_km_table",
     "km_per_vehicle",

@@ -1,34 +1,20 @@
 """Cost-per-user tables (docs/design.md §10; the paper's tables 6-9).
 
-cost per user = hourly cost x service hours x fleet size / users
-(:func:`microtransit.metrics.cost_per_user`), with 13 service hours (06:00-19:00). Rounding
-to the cent is exact (rational arithmetic, halves rounded up), so a table cell never
-depends on binary floating point. The paper's user counts and hourly costs are in
-:mod:`microtransit.paper`.
+cost per user = hourly cost x service hours x fleet size / users, with 13 service hours
+(06:00-19:00): :func:`microtransit.metrics.cost_per_user`, and to the cent
+:func:`microtransit.metrics.cost_per_user_cents`, whose rounding is exact (rational
+arithmetic, halves rounded up), so a table cell never depends on binary floating point.
+The paper's user counts and hourly costs are in :mod:`microtransit.paper`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from decimal import ROUND_HALF_UP, Decimal
-from fractions import Fraction
 
 import pandas as pd
 
-from microtransit.metrics.summary import cost_per_user
+from microtransit.metrics.summary import cost_per_user, cost_per_user_cents
 from microtransit.paper import DAILY_SERVICE_HOURS, HOURLY_COSTS
-
-
-def cost_per_user_cents(
-    hourly: int | str, fleet: int, users: int, *, hours: int = DAILY_SERVICE_HOURS
-) -> Decimal:
-    """:func:`cost_per_user` rounded to the cent, exactly (half a cent rounds up)."""
-    if users <= 0:
-        raise ValueError("users must be positive")
-    exact = Fraction(Decimal(str(hourly))) * hours * fleet / users
-    return (Decimal(exact.numerator) / Decimal(exact.denominator)).quantize(
-        Decimal("0.01"), rounding=ROUND_HALF_UP
-    )
 
 
 def cost_table(
