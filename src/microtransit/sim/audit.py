@@ -533,7 +533,7 @@ def _cut_candidates(roads: _Roads, plans: list[list[_Piece]], row: Any,
 
 
 def _check_legs(roads: _Roads, vid: int, g: pd.DataFrame, *, human: bool) -> list[str]:
-    out = []
+    out: list[str] = []
     z = roads.zone
     prev = None
     # candidate (position, rest of the cut plan) pairs after a cut leg
@@ -541,22 +541,12 @@ def _check_legs(roads: _Roads, vid: int, g: pd.DataFrame, *, human: bool) -> lis
     legs: list[Any] = list(g.itertuples(index=False))
     for row in legs:
         where = f"vehicle {vid} leg at {row.t_depart:.1f}"
-        if human and (row.to_stop == "" or row.from_stop == ""):
-            out.append(f"{where}: a human driver's leg cut mid-road (re-routed between stops)")
-        if row.t_arrive < row.t_depart - TOL:
-            out.append(f"{where}: arrives before it departs")
-        if prev is not None:
-            if row.t_depart < prev.t_arrive - TOL:
-                out.append(f"{where}: departs before its previous leg arrived (two places)")
-            if row.from_stop != prev.to_stop or abs(row.from_lat - prev.to_lat) > 1e-9 \
-                    or abs(row.from_lon - prev.to_lon) > 1e-9:
-                out.append(f"{where}: starts where its previous leg did not end")
-            if row.from_stop == "" and abs(row.t_depart - prev.t_arrive) > TOL:
-                out.append(f"{where}: stood still in the middle of a road")
+        out += _leg_continuity(row, prev, where, human=human)
+        prev = row
         target = z.stop_index.get(row.target_stop)
         if target is None or (row.from_stop != "" and row.from_stop not in z.stop_index):
             out.append(f"{where}: unknown stop {row.from_stop!r} or {row.target_stop!r}")
-            prev, after_cut = row, []
+            after_cut = []
             continue
         plans: list[list[_Piece]]
         if row.from_stop != "":
@@ -569,38 +559,73 @@ def _check_legs(roads: _Roads, vid: int, g: pd.DataFrame, *, human: bool) -> lis
             plans = [p for cut, rest in after_cut for p in _reroutes(roads, cut, rest, target)]
         else:
             out.append(f"{where}: starts at a position with no cut leg before it")
-            prev, after_cut = row, []
+            after_cut = []
             continue
-        elapsed = row.t_arrive - row.t_depart
         if row.to_stop != "":
-            if row.to_stop != row.target_stop:
-                out.append(f"{where}: ends at {row.to_stop} but was heading for {row.target_stop}")
-            if abs(row.to_lat - z.stop_lat[target]) > TOL_DEG or \
-                    abs(row.to_lon - z.stop_lon[target]) > TOL_DEG:
-                out.append(f"{where}: does not end at the coordinates of {row.to_stop}")
-            times = [_plan_time(roads, p) for p in plans]
-            ok_t = [p for p, t in zip(plans, times, strict=True) if abs(elapsed - t) <= TOL]
-            if not ok_t:
-                out.append(f"{where}: took {elapsed:.3f} s, the raw graph says {times[0]:.3f} s")
-            elif not any(_length_ok(roads, p, float(row.distance_m)) for p in ok_t):
-                lo, _ = _plan_length(roads, ok_t[0])
-                out.append(f"{where}: {row.distance_m:.1f} m, the raw graph says {lo:.1f} m")
+            out += _check_leg_to_stop(roads, row, target, plans, where)
             after_cut = []
         else:
-            found = _cut_candidates(roads, plans, row, elapsed)
-            if not found:  # ties between fastest paths of unequal lengths, if any
-                roads.ties = True
-                try:
-                    found = _cut_candidates(roads, plans, row, elapsed)
-                finally:
-                    roads.ties = False
-            if not found:
-                out.append(f"{where}: cut leg does not end on its path (the raw graph puts "
-                           f"no position {elapsed:.1f} s and {row.distance_m:.1f} m along it "
-                           f"at ({row.to_lat:.7f}, {row.to_lon:.7f}))")
-            after_cut = found
-        prev = row
+            after_cut = _cut_leg_ends(roads, row, plans, where, out)
     return out
+
+
+def _leg_continuity(row: Any, prev: Any, where: str, *, human: bool) -> list[str]:
+    """Rules on a leg by itself and after the one before: no cut legs for human drivers,
+    time running forward, one place at a time, no standing on the road."""
+    out = []
+    if human and (row.to_stop == "" or row.from_stop == ""):
+        out.append(f"{where}: a human driver's leg cut mid-road (re-routed between stops)")
+    if row.t_arrive < row.t_depart - TOL:
+        out.append(f"{where}: arrives before it departs")
+    if prev is not None:
+        if row.t_depart < prev.t_arrive - TOL:
+            out.append(f"{where}: departs before its previous leg arrived (two places)")
+        if row.from_stop != prev.to_stop or abs(row.from_lat - prev.to_lat) > 1e-9 \
+                or abs(row.from_lon - prev.to_lon) > 1e-9:
+            out.append(f"{where}: starts where its previous leg did not end")
+        if row.from_stop == "" and abs(row.t_depart - prev.t_arrive) > TOL:
+            out.append(f"{where}: stood still in the middle of a road")
+    return out
+
+
+def _check_leg_to_stop(roads: _Roads, row: Any, target: int, plans: list[list[_Piece]],
+                       where: str) -> list[str]:
+    """A leg that ends at its target stop: there, and in the raw graph's time and length."""
+    out = []
+    z = roads.zone
+    elapsed = row.t_arrive - row.t_depart
+    if row.to_stop != row.target_stop:
+        out.append(f"{where}: ends at {row.to_stop} but was heading for {row.target_stop}")
+    if abs(row.to_lat - z.stop_lat[target]) > TOL_DEG or \
+            abs(row.to_lon - z.stop_lon[target]) > TOL_DEG:
+        out.append(f"{where}: does not end at the coordinates of {row.to_stop}")
+    times = [_plan_time(roads, p) for p in plans]
+    ok_t = [p for p, t in zip(plans, times, strict=True) if abs(elapsed - t) <= TOL]
+    if not ok_t:
+        out.append(f"{where}: took {elapsed:.3f} s, the raw graph says {times[0]:.3f} s")
+    elif not any(_length_ok(roads, p, float(row.distance_m)) for p in ok_t):
+        lo, _ = _plan_length(roads, ok_t[0])
+        out.append(f"{where}: {row.distance_m:.1f} m, the raw graph says {lo:.1f} m")
+    return out
+
+
+def _cut_leg_ends(roads: _Roads, row: Any, plans: list[list[_Piece]], where: str,
+                  out: list[str]) -> list[tuple[_Cut, list[_Piece]]]:
+    """The positions on its path where a cut leg may have ended (a violation in ``out``
+    when there is none)."""
+    elapsed = row.t_arrive - row.t_depart
+    found = _cut_candidates(roads, plans, row, elapsed)
+    if not found:  # ties between fastest paths of unequal lengths, if any
+        roads.ties = True
+        try:
+            found = _cut_candidates(roads, plans, row, elapsed)
+        finally:
+            roads.ties = False
+    if not found:
+        out.append(f"{where}: cut leg does not end on its path (the raw graph puts "
+                   f"no position {elapsed:.1f} s and {row.distance_m:.1f} m along it "
+                   f"at ({row.to_lat:.7f}, {row.to_lon:.7f}))")
+    return found
 
 
 # ----- stands, stops, loads and dwell --------------------------------------------------------
@@ -711,33 +736,48 @@ def _check_responses(trips: pd.DataFrame, by_vehicle: dict[int, pd.DataFrame],
             out.append(f"vehicle {vid} response delay at {t:.1f} while not idle")
         if vid not in by_vehicle:
             continue  # it never moved: it stood at its first stop all day
-        sv = stands[vid]
-        n = next((n for n, st in enumerate(sv) if st.a - TOL <= t <= st.b + TOL), None)
+        n = _stand_of_draw(stands[vid], by_vehicle[vid], t)
         if n is None:
-            g = by_vehicle[vid]
-            on = g[(g.t_depart < t - TOL) & (g.t_arrive > t + TOL)]
-            if len(on) and (on.kind == "relocate").all():
-                arrive = float(on.t_arrive.iloc[-1])
-                n = next((n for n, st in enumerate(sv) if abs(st.a - arrive) <= TOL), None)
-            if n is None:
-                out.append(f"vehicle {vid} response delay at {t:.1f} while driving in service")
-                continue
+            out.append(f"vehicle {vid} response delay at {t:.1f} while driving in service")
+            continue
         draws.setdefault((vid, n), []).append((t, d))
     for vid, sv in stands.items():
-        tv = by_trips.get(vid)
-        for n, st in enumerate(sv):
-            if not np.isfinite(st.b):
-                continue
-            mine = sorted(draws.get((vid, n), []))
-            if mine:
-                t, d = mine[-1]
-                if st.b < t + d - TOL:
-                    out.append(f"vehicle {vid} left {st.stop} at {st.b:.1f}, before its "
-                               f"response at {t:.1f} + {d:g} s")
-            elif planned and not _busy(tv, st.a, planned=True):
-                # it stood idle there, so it left on an instruction it had to respond to
-                out.append(f"vehicle {vid} left {st.stop} at {st.b:.1f} after standing idle, "
-                           "with no response delay")
+        out += _departures_after_draws(vid, sv, draws, by_trips.get(vid), planned=planned)
+    return out
+
+
+def _stand_of_draw(sv: list[_Stand], g: pd.DataFrame, t: float) -> int | None:
+    """The stand a draw at ``t`` belongs to: the one the vehicle stands in, or the one its
+    relocation leg ends in (a driver told of work on the way); None while in service."""
+    n = next((n for n, st in enumerate(sv) if st.a - TOL <= t <= st.b + TOL), None)
+    if n is not None:
+        return n
+    on = g[(g.t_depart < t - TOL) & (g.t_arrive > t + TOL)]
+    if len(on) and (on.kind == "relocate").all():
+        arrive = float(on.t_arrive.iloc[-1])
+        return next((n for n, st in enumerate(sv) if abs(st.a - arrive) <= TOL), None)
+    return None
+
+
+def _departures_after_draws(vid: int, sv: list[_Stand],
+                            draws: dict[tuple[int, int], list[tuple[float, float]]],
+                            tv: pd.DataFrame | None, *, planned: bool) -> list[str]:
+    """Each departure no earlier than the response to its stand's last draw; no departure
+    after standing idle without a draw."""
+    out = []
+    for n, st in enumerate(sv):
+        if not np.isfinite(st.b):
+            continue
+        mine = sorted(draws.get((vid, n), []))
+        if mine:
+            t, d = mine[-1]
+            if st.b < t + d - TOL:
+                out.append(f"vehicle {vid} left {st.stop} at {st.b:.1f}, before its "
+                           f"response at {t:.1f} + {d:g} s")
+        elif planned and not _busy(tv, st.a, planned=True):
+            # it stood idle there, so it left on an instruction it had to respond to
+            out.append(f"vehicle {vid} left {st.stop} at {st.b:.1f} after standing idle, "
+                       "with no response delay")
     return out
 
 
