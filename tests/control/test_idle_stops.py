@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
-from microtransit.control import shift_idle_stops, shift_index, shift_windows
-from microtransit.errors import InputError
+from microtransit.control import shift_idle_stops
+from microtransit.control.idle_stops import shift_index, shift_windows
+
+from .helpers import bad_argument
 
 H = 3600.0
 
@@ -27,9 +28,9 @@ def test_fills_from_fallback_skipping_duplicates():
 
 
 def test_not_enough_stops():
-    with pytest.raises(InputError):
+    with bad_argument():
         shift_idle_stops(np.array([1, 1]), 3, fallback=np.array([1, 2]))
-    with pytest.raises(InputError):
+    with bad_argument():
         shift_idle_stops(np.array([1]), 0, fallback=np.array([2]))
 
 
@@ -39,7 +40,7 @@ def test_shift_windows():
     assert shift_windows(14 * H, 22 * H) == [(14 * H, 22 * H)]
     assert shift_windows(13 * H, 19 * H) == [(13 * H, 19 * H)]
     assert shift_windows(6 * H, 19 * H, split_s=12 * H) == [(6 * H, 12 * H), (12 * H, 19 * H)]
-    with pytest.raises(InputError):
+    with bad_argument():
         shift_windows(9 * H, 9 * H)
 
 

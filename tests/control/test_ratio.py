@@ -10,8 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from microtransit.control import allocate, marginal_gain, ratio_objective, recent_demand
-from microtransit.errors import InputError
+from microtransit.control import allocate
+from microtransit.control.ratio import marginal_gain, ratio_objective, recent_demand
+
+from .helpers import bad_argument
 
 
 def compositions(total: int, parts: int):
@@ -129,8 +131,9 @@ def test_zero_units():
     ("gamma", "K", "parked"),
     [([-1, 2], 1, None), ([1.5, 2], 1, None), ([1, 2], -1, None), ([1, 2], 1, [0]), ([], 1, None)],
 )
+
 def test_bad_input(gamma, K, parked):
-    with pytest.raises(InputError):
+    with bad_argument():
         allocate(gamma, K, parked=parked)
 
 
@@ -145,9 +148,9 @@ def test_recent_demand_window_edges_inclusive():
 
 def test_recent_demand_empty_and_errors():
     assert recent_demand(0.0, 60.0, np.zeros(0), np.zeros(0, np.int64), 3).tolist() == [0, 0, 0]
-    with pytest.raises(InputError):
+    with bad_argument():
         recent_demand(0.0, 60.0, np.zeros(1), np.array([3]), 3)
-    with pytest.raises(InputError):
+    with bad_argument():
         recent_demand(0.0, 60.0, np.zeros(2), np.array([0]), 3)
-    with pytest.raises(InputError):
+    with bad_argument():
         recent_demand(0.0, 0.0, np.zeros(1), np.array([0]), 3)

@@ -13,10 +13,11 @@ from microtransit.control import (
     MPCRebalancer,
     Rebalancer,
     allocate,
-    recent_demand,
     relocate,
 )
-from microtransit.errors import InputError
+from microtransit.control.ratio import recent_demand
+
+from .helpers import bad_argument
 
 IDLE = np.array([10, 20, 30])  # zone stop indices of the idle stops
 T_NOW = 8 * 3600.0
@@ -125,12 +126,13 @@ def test_decision_details():
         {"idle_stops": np.zeros(0, np.int64)},
     ],
 )
+
 def test_bad_input(kwargs):
     args = {"t_now": T_NOW, "idle_stops": IDLE, "moving": [IdleVehicle(1, np.zeros(3))],
             "parked": np.zeros(3, np.int64), "t_request": np.zeros(0),
             "pickup_idle": np.zeros(0, np.int64)}
     args.update(kwargs)
-    with pytest.raises(InputError):
+    with bad_argument():
         MPCRebalancer().rebalance(**args)
 
 

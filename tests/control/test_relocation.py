@@ -10,8 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from microtransit.control import allocate, assignment_cost, nearest, relocate
-from microtransit.errors import InputError
+from microtransit.control import allocate, relocate
+from microtransit.control.relocation import assignment_cost, nearest
+
+from .helpers import bad_argument
 
 
 def brute_force(rho, lower, upper, current):
@@ -149,7 +151,8 @@ def test_no_vehicles():
         (np.ones(2), [1, 1], [1, 1], None),
     ],
 )
+
 def test_bad_input(rho, lower, upper, current):
-    with pytest.raises(InputError):
+    with bad_argument():
         relocate(rho, np.array(lower), np.array(upper),
                  current=None if current is None else np.array(current))

@@ -2,45 +2,31 @@
 
 The rules are docs/design.md §7 and §8.
 
-Pure in-memory functions; see ``docs/rebalancing.md`` for the method and its choices.
+Pure in-memory functions; see ``docs/rebalancing.md`` for the method and its choices. A
+bad argument (wrong shape, negative count) is a programming error and raises a plain
+``ValueError``: user input reaches these functions only after it was checked, as
+:class:`~microtransit.errors.InputError`, where it was read. The parts of the method
+(``recent_demand``, ``marginal_gain``, ``nearest``, ``shift_windows``, ...) stay importable
+from their modules.
 """
 
-from microtransit.control.idle_stops import (
-    SHIFT_SPLIT_S,
-    shift_idle_stops,
-    shift_index,
-    shift_windows,
-)
-from microtransit.control.ratio import (
-    Allocation,
-    allocate,
-    marginal_gain,
-    ratio_objective,
-    recent_demand,
-)
+from microtransit.control.idle_stops import shift_idle_stops
+from microtransit.control.ratio import Allocation, allocate
 from microtransit.control.rebalancer import (
     IdleVehicle,
     MPCRebalancer,
     RebalanceDecision,
     Rebalancer,
 )
-from microtransit.control.relocation import assignment_cost, nearest, relocate
+from microtransit.control.relocation import relocate
 
 __all__ = [
-    "SHIFT_SPLIT_S",
     "Allocation",
     "IdleVehicle",
     "MPCRebalancer",
     "RebalanceDecision",
     "Rebalancer",
     "allocate",
-    "assignment_cost",
-    "marginal_gain",
-    "nearest",
-    "ratio_objective",
-    "recent_demand",
     "relocate",
     "shift_idle_stops",
-    "shift_index",
-    "shift_windows",
 ]

@@ -13,7 +13,6 @@ import numpy as np
 
 from microtransit._types import FloatArray, IntArray
 from microtransit.config import HOUR
-from microtransit.errors import InputError
 
 __all__ = ["SHIFT_SPLIT_S", "shift_idle_stops", "shift_index", "shift_windows"]
 
@@ -51,16 +50,16 @@ def shift_idle_stops(
 
     Raises
     ------
-    InputError
+    ValueError
         If ``n_idle < 1``, a stop index is negative, or the pickups and ``fallback``
         together hold fewer than ``n_idle`` distinct stops.
     """
     if n_idle < 1:
-        raise InputError("n_idle must be at least 1", field="n_idle")
+        raise ValueError("n_idle must be at least 1")
     stops = np.asarray(pickup_stops, dtype=np.int64).ravel()
     extra = np.asarray(fallback, dtype=np.int64).ravel()
     if (stops.size and stops.min() < 0) or (extra.size and extra.min() < 0):
-        raise InputError("stop indices must be non-negative")
+        raise ValueError("stop indices must be non-negative")
     values, counts = np.unique(stops, return_counts=True)  # values ascending
     if times is not None and stops.size:
         T = np.asarray(times, dtype=np.float64)
@@ -78,9 +77,7 @@ def shift_idle_stops(
             chosen.append(int(s))
             taken.add(int(s))
     if len(chosen) < n_idle:
-        raise InputError(
-            f"only {len(chosen)} distinct stops for {n_idle} idle stops", field="fallback"
-        )
+        raise ValueError(f"only {len(chosen)} distinct stops for {n_idle} idle stops")
     return np.array(chosen, dtype=np.int64)
 
 
@@ -96,11 +93,11 @@ def shift_windows(
 
     Raises
     ------
-    InputError
+    ValueError
         If the service does not end after it starts.
     """
     if not service_start_s < service_end_s:
-        raise InputError("service must end after it starts", field="service_end_s")
+        raise ValueError("service must end after it starts")
     if service_start_s < split_s < service_end_s:
         return [(service_start_s, split_s), (split_s, service_end_s)]
     return [(service_start_s, service_end_s)]

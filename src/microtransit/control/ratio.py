@@ -21,7 +21,6 @@ from fractions import Fraction
 import numpy as np
 
 from microtransit._types import FloatArray, IntArray
-from microtransit.errors import InputError
 
 __all__ = [
     "Allocation",
@@ -65,19 +64,19 @@ def recent_demand(
 
     Raises
     ------
-    InputError
+    ValueError
         On mismatched lengths, an index outside ``0..n_idle-1`` or a bad window.
     """
     if n_idle < 1:
-        raise InputError("there must be at least one idle stop", field="n_idle")
+        raise ValueError("there must be at least one idle stop")
     if not window_s > 0:
-        raise InputError("the demand window must be positive", field="window_s")
+        raise ValueError("window_s must be positive")
     t = np.asarray(t_request, dtype=np.float64)
     idx = np.asarray(pickup_idle, dtype=np.int64)
     if t.shape != idx.shape or t.ndim != 1:
-        raise InputError("t_request and pickup_idle must be 1-D arrays of equal length")
+        raise ValueError("t_request and pickup_idle must be 1-D arrays of equal length")
     if idx.size and (idx.min() < 0 or idx.max() >= n_idle):
-        raise InputError("pickup_idle must index the idle-stop list", field="pickup_idle")
+        raise ValueError("pickup_idle must index the idle-stop list")
     inside = (t >= t_now - window_s) & (t <= t_now)
     return np.bincount(idx[inside], minlength=n_idle).astype(np.int64)
 
@@ -182,19 +181,19 @@ def allocate(
 
     Raises
     ------
-    InputError
+    ValueError
         On negative or non-integer counts or mismatched lengths.
     """
     g = _counts(gamma, "gamma")
     n = len(g)
     if n < 1:
-        raise InputError("there must be at least one idle stop", field="gamma")
+        raise ValueError("there must be at least one idle stop")
     if int(n_units) != n_units or n_units < 0:
-        raise InputError("the number of units must be a non-negative integer", field="n_units")
+        raise ValueError("n_units must be a non-negative integer")
     K = int(n_units)
     c = [0] * n if parked is None else _counts(parked, "parked")
     if len(c) != n:
-        raise InputError("parked must have one entry per idle stop", field="parked")
+        raise ValueError("parked must have one entry per idle stop")
 
     base = np.zeros(n, dtype=np.int64)
     if K == 0:
@@ -232,7 +231,7 @@ def allocate(
 def _counts(values: Sequence[int] | IntArray, name: str) -> list[int]:
     arr = np.asarray(values)
     if arr.ndim != 1:
-        raise InputError(f"{name} must be a 1-D array", field=name)
+        raise ValueError(f"{name} must be a 1-D array")
     if arr.size and (not np.all(np.equal(np.mod(arr, 1), 0)) or arr.min() < 0):
-        raise InputError(f"{name} must hold non-negative integers", field=name)
+        raise ValueError(f"{name} must hold non-negative integers")
     return [int(v) for v in arr]

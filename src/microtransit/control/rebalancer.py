@@ -21,7 +21,6 @@ from microtransit._types import FloatArray, IntArray
 from microtransit.config import RebalanceParams
 from microtransit.control.ratio import Allocation, allocate, recent_demand
 from microtransit.control.relocation import assignment_cost, nearest, relocate
-from microtransit.errors import InputError
 
 __all__ = ["IdleVehicle", "MPCRebalancer", "RebalanceDecision", "Rebalancer"]
 
@@ -126,7 +125,7 @@ class MPCRebalancer:
 
         Raises
         ------
-        InputError
+        ValueError
             On inconsistent shapes or duplicate vehicle ids.
         """
         return self.decide(
@@ -148,26 +147,24 @@ class MPCRebalancer:
         stops = np.asarray(idle_stops, dtype=np.int64)
         n_idle = len(stops)
         if stops.ndim != 1 or n_idle == 0:
-            raise InputError("there must be at least one idle stop", field="idle_stops")
+            raise ValueError("there must be at least one idle stop")
         parked_arr = np.asarray(parked, dtype=np.int64)
         if parked_arr.shape != (n_idle,) or np.any(parked_arr < 0):
-            raise InputError("parked needs one non-negative count per idle stop", field="parked")
+            raise ValueError("parked needs one non-negative count per idle stop")
         gamma = recent_demand(t_now, self.params.window_s, t_request, pickup_idle, n_idle)
 
         vehicles = sorted(moving, key=lambda v: v.vid)
         vids = [v.vid for v in vehicles]
         if len(set(vids)) != len(vids):
-            raise InputError("vehicle ids in moving must be unique", field="moving")
+            raise ValueError("vehicle ids in moving must be unique")
         if not vehicles:
             return RebalanceDecision({}, gamma, None, 0.0, 0)
         rho = np.empty((len(vehicles), n_idle), dtype=np.float64)
         for row, v in enumerate(vehicles):
             times = np.asarray(v.times_to_idle, dtype=np.float64)
             if times.shape != (n_idle,):
-                raise InputError(
-                    f"vehicle {v.vid}: times_to_idle needs one entry per idle stop",
-                    field="times_to_idle",
-                )
+                raise ValueError(
+                    f"vehicle {v.vid}: times_to_idle needs one entry per idle stop")
             rho[row] = times
         position = {int(s): i for i, s in enumerate(stops)}
         # A target that is no longer an idle stop (SFL IV moved them) counts as none.

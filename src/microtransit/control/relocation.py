@@ -29,7 +29,6 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from microtransit._types import FloatArray, IntArray
-from microtransit.errors import InputError
 
 __all__ = ["assignment_cost", "nearest", "relocate"]
 
@@ -66,25 +65,25 @@ def relocate(
 
     Raises
     ------
-    InputError
+    ValueError
         On bad shapes, negative or non-finite times, or infeasible bounds.
     """
     R = np.asarray(rho, dtype=np.float64)
     if R.ndim != 2:
-        raise InputError("rho must be a 2-D array (vehicles x idle stops)", field="rho")
+        raise ValueError("rho must be a 2-D array (vehicles x idle stops)")
     n_v, n_s = R.shape
     lo = np.asarray(lower, dtype=np.int64)
     up = np.asarray(upper, dtype=np.int64)
     if lo.shape != (n_s,) or up.shape != (n_s,):
-        raise InputError("lower and upper need one entry per idle stop")
+        raise ValueError("lower and upper need one entry per idle stop")
     if np.any(lo < 0) or np.any(up < lo):
-        raise InputError("bounds must satisfy 0 <= lower <= upper")
+        raise ValueError("bounds must satisfy 0 <= lower <= upper")
     if not int(lo.sum()) <= n_v <= int(up.sum()):
-        raise InputError(
+        raise ValueError(
             f"{n_v} vehicles cannot meet stop counts between {int(lo.sum())} and {int(up.sum())}"
         )
     if not np.all(np.isfinite(R)) or np.any(R < 0):
-        raise InputError("travel times must be finite and non-negative", field="rho")
+        raise ValueError("travel times must be finite and non-negative")
     if n_v == 0:
         return np.zeros(0, dtype=np.int64)
 
@@ -125,9 +124,9 @@ def nearest(
     lowest index."""
     R = np.asarray(rho, dtype=np.float64)
     if R.ndim != 2 or R.shape[1] == 0:
-        raise InputError("rho must be a 2-D array (vehicles x idle stops)", field="rho")
+        raise ValueError("rho must be a 2-D array (vehicles x idle stops)")
     if not np.all(np.isfinite(R)) or np.any(R < 0):
-        raise InputError("travel times must be finite and non-negative", field="rho")
+        raise ValueError("travel times must be finite and non-negative")
     if R.shape[0] == 0:
         return np.zeros(0, dtype=np.int64)
     return np.argmin(_lexicographic_costs(R, current, resolution_s), axis=1).astype(np.int64)
@@ -145,19 +144,19 @@ def _lexicographic_costs(
 ) -> IntArray:
     """Integer costs ``round(rho / resolution) * (n + 1) + changed`` (steps 1-2)."""
     if not resolution_s > 0:
-        raise InputError("resolution_s must be positive", field="resolution_s")
+        raise ValueError("resolution_s must be positive")
     n_v, n_s = R.shape
     changed = np.ones((n_v, n_s), dtype=np.int64)
     if current is not None:
         cur = np.asarray(current, dtype=np.int64)
         if cur.shape != (n_v,) or np.any(cur < -1) or np.any(cur >= n_s):
-            raise InputError("current must give, per vehicle, an idle-stop index or -1")
+            raise ValueError("current must give, per vehicle, an idle-stop index or -1")
         rows = np.flatnonzero(cur >= 0)
         changed[rows, cur[rows]] = 0
     ticks = np.rint(R / resolution_s)
     weight = n_v + 1  # more than the largest possible total of `changed`
     if float(ticks.max()) * weight * n_v + n_v >= _EXACT:
-        raise InputError("travel times too large for exact comparison at this resolution")
+        raise ValueError("travel times too large for exact comparison at this resolution")
     return ticks.astype(np.int64) * weight + changed
 
 

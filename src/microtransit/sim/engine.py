@@ -27,13 +27,8 @@ import numpy as np
 
 from microtransit._types import FloatArray, IntArray
 from microtransit.config import Scenario
-from microtransit.control import (
-    IdleVehicle,
-    MPCRebalancer,
-    Rebalancer,
-    shift_idle_stops,
-    shift_windows,
-)
+from microtransit.control import IdleVehicle, MPCRebalancer, Rebalancer, shift_idle_stops
+from microtransit.control.idle_stops import shift_windows
 from microtransit.demand.model import Demand
 from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import (
