@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from microtransit._atomic import atomic_write
+from microtransit._types import IntArray
 from microtransit.config import CAPACITY, SERVICE_HOURS
 from microtransit.demand.model import (
     OPTIONAL_COLUMNS,
@@ -147,8 +148,25 @@ def validate_frame(
         if col not in df.columns:
             raise InputError(f"missing column '{col}'", file=file, field=col)
     problems: list[tuple[int, int, str, str]] = []  # (row, column order, field, message)
-    parsed: dict[str, list[Any]] = {}
     columns = [c for c in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS) if c in df.columns]
+    parsed = _parse_cells(df, columns, problems, require_day=require_day)
+    pick, drop = _check_rows(parsed, columns, zone, problems, capacity=capacity,
+                             service=service)
+    if problems:
+        row, _, col, msg = min(problems)
+        extra = f" ({len(problems) - 1} more problems)" if len(problems) > 1 else ""
+        raise InputError(msg + extra, file=file, row=row, field=col)
+    parsed["pickup"] = list(pick)
+    parsed["dropoff"] = list(drop)
+    for col in OPTIONAL_COLUMNS:
+        parsed.setdefault(col, [""] * len(df))
+    return parsed
+
+
+def _parse_cells(df: pd.DataFrame, columns: list[str], problems: list[tuple[int, int, str, str]],
+                 *, require_day: bool) -> dict[str, list[Any]]:
+    """Each cell parsed by its column's parser (None where it fails, noted in ``problems``)."""
+    parsed: dict[str, list[Any]] = {}
     for order, col in enumerate(columns):
         parse = _PARSERS[col]
         out: list[Any] = []
@@ -166,7 +184,15 @@ def validate_frame(
                 problems.append((i + 1, order, col, str(exc)))
                 out.append(None)
         parsed[col] = out
-    n = len(df)
+    return parsed
+
+
+def _check_rows(parsed: dict[str, list[Any]], columns: list[str], zone: Zone,
+                problems: list[tuple[int, int, str, str]], *, capacity: int,
+                service: tuple[float, float]) -> tuple[IntArray, IntArray]:
+    """The rules across a row's cells and across rows; the pickup and drop-off stop indices
+    (-1 where unknown)."""
+    n = len(parsed["request_id"])
     index = zone.stop_index
     pick = np.full(n, -1, dtype=np.int64)
     drop = np.full(n, -1, dtype=np.int64)
@@ -201,15 +227,7 @@ def validate_frame(
             problems.append((i + 1, pos["t_request"], "t_request",
                              f"request time {t:g} s outside the service day "
                              f"[{start:g}, {end:g}] s"))
-    if problems:
-        row, _, col, msg = min(problems)
-        extra = f" ({len(problems) - 1} more problems)" if len(problems) > 1 else ""
-        raise InputError(msg + extra, file=file, row=row, field=col)
-    parsed["pickup"] = list(pick)
-    parsed["dropoff"] = list(drop)
-    for col in OPTIONAL_COLUMNS:
-        parsed.setdefault(col, [""] * n)
-    return parsed
+    return pick, drop
 
 
 def demand_from_frame(
