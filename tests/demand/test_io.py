@@ -7,12 +7,13 @@ import pandas as pd
 import pytest
 
 from microtransit.demand import Demand, read_history, read_requests, write_requests
+from microtransit.demand.io import demand_from_frame
 from microtransit.errors import InputError
 from microtransit.zone import Zone
 
 
 def test_from_frame_sorts_and_maps_stops(grid: Zone, requests_frame: pd.DataFrame) -> None:
-    d = Demand.from_frame(requests_frame.iloc[::-1].reset_index(drop=True), grid)
+    d = demand_from_frame(requests_frame.iloc[::-1].reset_index(drop=True), grid)
     assert d.request_id == ("a", "b", "c")  # sorted by (t_request, request_id)
     assert list(d.pickup) == [0, 5, 3]
     assert list(d.dropoff) == [5, 0, 12]
@@ -27,10 +28,10 @@ def test_from_frame_sorts_and_maps_stops(grid: Zone, requests_frame: pd.DataFram
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_round_trip_is_exact_and_bytes_repeat(grid: Zone, requests_frame: pd.DataFrame,
                                               tmp_path, suffix: str) -> None:
-    d = Demand.from_frame(requests_frame, grid)
+    d = demand_from_frame(requests_frame, grid)
     a, b = tmp_path / f"a{suffix}", tmp_path / f"b{suffix}"
     write_requests(d, grid, a)
-    write_requests(Demand.from_frame(requests_frame, grid), grid, b)
+    write_requests(demand_from_frame(requests_frame, grid), grid, b)
     assert a.read_bytes() == b.read_bytes()
     back = read_requests(a, grid)
     assert back.request_id == d.request_id
@@ -91,22 +92,22 @@ def test_first_bad_row_is_reported_with_the_count_of_others(
     df.loc[2, "passengers"] = 9
     df.loc[1, "pickup_stop"] = "zz"
     with pytest.raises(InputError, match=r"1 more problems") as info:
-        Demand.from_frame(df, grid, file="x.csv")
+        demand_from_frame(df, grid, file="x.csv")
     assert (info.value.row, info.value.field) == (2, "pickup_stop")
 
 
 def test_missing_column(grid: Zone, requests_frame: pd.DataFrame) -> None:
     with pytest.raises(InputError, match="missing column 'dropoff_stop'") as info:
-        Demand.from_frame(requests_frame.drop(columns="dropoff_stop"), grid)
+        demand_from_frame(requests_frame.drop(columns="dropoff_stop"), grid)
     assert info.value.field == "dropoff_stop"
     assert info.value.row is None
 
 
 def test_capacity_and_service_are_parameters(grid: Zone, requests_frame: pd.DataFrame) -> None:
     with pytest.raises(InputError, match=r"outside 1\.\.3"):
-        Demand.from_frame(requests_frame, grid, capacity=3)
+        demand_from_frame(requests_frame, grid, capacity=3)
     with pytest.raises(InputError, match="service day"):
-        Demand.from_frame(requests_frame, grid, service=(6 * 3600.0, 9 * 3600.0))
+        demand_from_frame(requests_frame, grid, service=(6 * 3600.0, 9 * 3600.0))
 
 
 def test_parquet_type_errors(grid: Zone, requests_frame: pd.DataFrame, tmp_path) -> None:

@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from microtransit._types import FloatArray, IntArray
-from microtransit.config import CAPACITY, SERVICE_HOURS
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -191,24 +190,3 @@ class Demand:
             "kind": list(self.kind),
             "source_day": list(self.source_day),
         })
-
-    @classmethod
-    def from_frame(
-        cls,
-        df: pd.DataFrame,
-        zone: Zone,
-        *,
-        file: str | None = None,
-        capacity: int = CAPACITY,
-        service: tuple[float, float] = SERVICE_HOURS,
-    ) -> Demand:
-        """Validate a table in the file schema and build the day's demand.
-
-        Raises
-        ------
-        InputError
-            Naming the file, the first bad row (1-based) and its field.
-        """
-        from microtransit.demand.io import demand_from_frame
-
-        return demand_from_frame(df, zone, file=file, capacity=capacity, service=service)
