@@ -17,13 +17,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from microtransit.demand import (
-    default_response_fit,
     default_response_times,
     load_demand,
     nyc_requests,
     nyc_trip_files,
     synthetic_history,
 )
+from microtransit.demand.response import default_response_fit
 from microtransit.paths import data_dir
 from microtransit.zone import load_zone
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from microtransit.demand import (
+from microtransit.demand import default_response_times, read_response_times
+from microtransit.demand.response import (
+    _trunc_mean,
+    _trunc_median,
     default_response_fit,
-    default_response_times,
     fit_truncated_lognormal,
-    read_response_times,
 )
-from microtransit.demand.response import _trunc_mean, _trunc_median
 from microtransit.errors import InputError
 
 

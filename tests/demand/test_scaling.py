@@ -10,7 +10,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from microtransit.demand import scale_ridership, trip_windows, windows_overlap
+from microtransit.demand import scale_ridership
+from microtransit.demand.scaling import trip_windows, windows_overlap
 from microtransit.errors import InputError
 from microtransit.zone import Zone
 

@@ -9,15 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from microtransit.demand import (
-    Calibration,
-    calibration_for,
-    load_demand,
-    phase2_days,
-    synthetic_history,
-    write_requests,
-)
+from microtransit.demand import load_demand, synthetic_history, write_requests
 from microtransit.demand.io import history_from_frame
+from microtransit.demand.synthetic import Calibration, calibration_for, phase2_days
 from microtransit.errors import InputError
 from microtransit.zone import Zone
 
