@@ -204,32 +204,7 @@ def read_response_times(
         raise InputError("no response times in file", file=path) from None
     except Exception as exc:
         raise InputError(f"cannot read CSV: {exc}", file=path) from None
-    first = [str(v).strip() for v in raw.iloc[0]]
-
-    def numeric(s: str) -> bool:
-        try:
-            float(s)
-        except ValueError:
-            return False
-        return True
-
-    has_header = not all(numeric(v) for v in first)
-    if has_header:
-        names = [v.lower() for v in first]
-        data = raw.iloc[1:]
-        if len(names) == 1:
-            col, field = 0, first[0]
-        else:
-            hit = [k for k, nm in enumerate(names) if nm in COLUMN_NAMES]
-            if not hit:
-                raise InputError(f"no response-time column (one of {', '.join(COLUMN_NAMES)})",
-                                 file=path)
-            col, field = hit[0], first[hit[0]]
-    else:
-        if raw.shape[1] != 1:
-            raise InputError("several columns but no header naming the response-time column",
-                             file=path)
-        data, col, field = raw, 0, "seconds"
+    data, col, field = _response_column(raw, path)
     values = []
     for row, v in enumerate(data.iloc[:, col].tolist(), start=1):
         s = str(v).strip()
@@ -252,3 +227,29 @@ def read_response_times(
     out = np.asarray(values, dtype=np.float64)
     out.setflags(write=False)
     return out
+
+
+def _response_column(raw: pd.DataFrame, path: Path) -> tuple[pd.DataFrame, int, str]:
+    """The data rows, the response-time column and its name, header or not."""
+    first = [str(v).strip() for v in raw.iloc[0]]
+
+    def numeric(s: str) -> bool:
+        try:
+            float(s)
+        except ValueError:
+            return False
+        return True
+
+    if all(numeric(v) for v in first):  # no header
+        if raw.shape[1] != 1:
+            raise InputError("several columns but no header naming the response-time column",
+                             file=path)
+        return raw, 0, "seconds"
+    names = [v.lower() for v in first]
+    if len(names) == 1:
+        return raw.iloc[1:], 0, first[0]
+    hit = [k for k, nm in enumerate(names) if nm in COLUMN_NAMES]
+    if not hit:
+        raise InputError(f"no response-time column (one of {', '.join(COLUMN_NAMES)})",
+                         file=path)
+    return raw.iloc[1:], hit[0], first[hit[0]]

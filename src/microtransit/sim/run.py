@@ -69,12 +69,10 @@ def scenario_response_times(scenario: Scenario) -> FloatArray | None:
         return None
     from microtransit.demand import default_response_times, read_response_times
 
-    if scenario.driver.response_times_file:
-        times = read_response_times(scenario.driver.response_times_file)
-    else:
-        times = default_response_times()
-    # every driver responds within the threshold Delta (paper Section 3.2.1)
-    return np.minimum(times, scenario.driver.response_threshold_s)
+    delta = scenario.driver.response_threshold_s  # every response within Delta (Section 3.2.1)
+    if scenario.driver.response_times_file:  # a value above Delta is refused, naming its row
+        return read_response_times(scenario.driver.response_times_file, threshold_s=delta)
+    return np.minimum(default_response_times(), delta)
 
 
 def simulate(
