@@ -443,10 +443,31 @@ class Engine:
         if self.park_anywhere:  # no repositioning: idle vehicles wait where they are
             return 0, 0
         idle = self.idle_stops
+        parked, moving = self._idle_vehicles(t_tau, t_next)
+        if not moving:
+            return 0, 0
+        seen = np.asarray(self.arrival_order[: self.next_arrival], dtype=np.int64)
+        t_req = self.requests.t_request[seen]
+        pickup_idle = self._pickup_idle()[seen]
+        targets = self.rebalancer.rebalance(t_now=t_tau, idle_stops=idle, moving=moving,
+                                            parked=parked, t_request=t_req,
+                                            pickup_idle=pickup_idle)
+        relocations = 0
+        for vid in sorted(targets):
+            v = self.vehicles[vid]
+            target = int(targets[vid])
+            if target != v.target:
+                relocations += 1
+                self._retarget(v, target, t_tau, t_next)
+        return len(moving), relocations
+
+    def _idle_vehicles(self, t_tau: float, t_next: float) -> tuple[IntArray, list[IdleVehicle]]:
+        """The rebalancer's input: idle vehicles parked at each idle stop, and
+        ``V_idle_hat`` with every vehicle's travel times to the idle stops from ``t_next``."""
+        idle = self.idle_stops
         idle_pos = {int(s): k for k, s in enumerate(idle)}
         parked = np.zeros(len(idle), dtype=np.int64)
         moving: list[IdleVehicle] = []
-        by_vid: dict[int, Vehicle] = {}
         commit_s = self.scenario.rebalance.commit_s
         for v in self.vehicles:
             if not v.is_idle:
@@ -472,40 +493,26 @@ class Engine:
                 times = times + COMMIT_PENALTY_S
                 times[idle_pos[v.target]] -= COMMIT_PENALTY_S
             moving.append(IdleVehicle(vid=v.vid, times_to_idle=times, target=v.target))
-            by_vid[v.vid] = v
-        if not moving:
-            return 0, 0
-        seen = np.asarray(self.arrival_order[: self.next_arrival], dtype=np.int64)
-        t_req = self.requests.t_request[seen]
-        pickup_idle = self._pickup_idle()[seen]
-        targets = self.rebalancer.rebalance(t_now=t_tau, idle_stops=idle, moving=moving,
-                                            parked=parked, t_request=t_req,
-                                            pickup_idle=pickup_idle)
-        relocations = 0
-        for vid in sorted(targets):
-            target = int(targets[vid])
-            v = by_vid[vid]
-            if target == v.target:
-                continue
-            relocations += 1
-            v.target = target
-            v.target_at = t_tau
-            if v.drive is not None:
-                if self.reroute:
-                    if target != v.drive.leg.end_stop:
-                        self._reroute(v, target, t_next, "relocate")
-                elif target != v.drive.leg.end_stop and self._needs_response(v, t_next):
-                    # a human driver told a new idle stop on the way responds after a
-                    # sampled delay, and drives on from the end of its leg
-                    v.respond_at = t_next + self._draw_delay(v.vid, t_next)
-                continue
-            v.free_at = max(v.free_at, t_next)
-            if target == v.stop:
-                v.respond_at = None  # told to stay: nothing to respond to
-            elif self._needs_response(v, t_next):
-                v.respond_at = t_next + self._draw_delay(v.vid, t_next)
-        return len(moving), relocations
+        return parked, moving
 
+    def _retarget(self, v: Vehicle, target: int, t_tau: float, t_next: float) -> None:
+        """Send idle vehicle ``v`` to idle stop ``target`` from ``t_next``."""
+        v.target = target
+        v.target_at = t_tau
+        if v.drive is not None:
+            if self.reroute:
+                if target != v.drive.leg.end_stop:
+                    self._reroute(v, target, t_next, "relocate")
+            elif target != v.drive.leg.end_stop and self._needs_response(v, t_next):
+                # a human driver told a new idle stop on the way responds after a sampled
+                # delay, and drives on from the end of its leg
+                v.respond_at = t_next + self._draw_delay(v.vid, t_next)
+            return
+        v.free_at = max(v.free_at, t_next)
+        if target == v.stop:
+            v.respond_at = None  # told to stay: nothing to respond to
+        elif self._needs_response(v, t_next):
+            v.respond_at = t_next + self._draw_delay(v.vid, t_next)
 
 def start_stops(rule: str, fleet: int, idle_stops: IntArray, times: FloatArray) -> list[int]:
     """Where each vehicle starts the day.
