@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from microtransit.config import SFLS, Scenario
-from microtransit.experiments.grids import PAPER_FLEETS
+from microtransit.paper import PAPER_FLEETS
 from microtransit.sim import run_scenario
 
 
