@@ -116,8 +116,11 @@ def test_findings_directions_on_hand_made_numbers() -> None:
     assert found["SFL II waits below SFL I"].verdict == "reproduced"
     assert found["SFL II waits below SFL I"].ours == "holds in 2 of 2 zone x fleet cells"
     assert found["SFL IV waits below SFL III"].verdict == "not reproduced"  # 1 of 2
+    # the failing series is named, as a reader finds it in the wait tables
     assert found["Waits fall with fleet size"].ours == (
-        "holds in 3 of 4 zone x SFL x ridership series")
+        "holds in 3 of 4 zone x SFL x ridership series; not in belvedere SFL IV 1x")
+    assert found["SFL IV waits below SFL III"].ours == (
+        "holds in 1 of 2 zone x fleet cells; not in belvedere 4 shuttles")
     assert found["Waits fall with fleet size"].verdict == "mostly"
     assert found["Belvedere: mean wait, SFL I/II, base ridership"].ours == "15.0-17.0 min"
     assert found["Belvedere: mean wait, SFL I/II, base ridership"].verdict == "differs"

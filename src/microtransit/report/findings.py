@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -44,7 +45,10 @@ class Finding:
     kind: str  # "direction" or "level"
 
 
-def _direction(topic: str, paper: str, held: int, total: int, what: str) -> Finding:
+def _direction(topic: str, paper: str, held: int, total: int, failing: list[str],
+               what: str) -> Finding:
+    """A direction finding: reproduced when it holds in every group; the groups where it
+    does not are named, so a reader can look them up in the tables."""
     if total == 0:
         return Finding(topic, paper, "no comparable runs", NOT_CHECKED, "direction")
     if held == total:
@@ -53,7 +57,26 @@ def _direction(topic: str, paper: str, held: int, total: int, what: str) -> Find
         verdict = MOSTLY
     else:
         verdict = NOT_REPRODUCED
-    return Finding(topic, paper, f"holds in {held} of {total} {what}", verdict, "direction")
+    ours = f"holds in {held} of {total} {what}"
+    if failing and held:
+        shown = "; ".join(failing[:MAX_NAMED])
+        more = f" and {len(failing) - MAX_NAMED} more" if len(failing) > MAX_NAMED else ""
+        ours += f"; not in {shown}{more}"
+    return Finding(topic, paper, ours, verdict, "direction")
+
+
+#: Groups named where a direction finding fails (the rest counted).
+MAX_NAMED = 6
+
+
+def _label(by: list[str], key: Any) -> str:
+    """A group as a reader finds it in the tables: "belvedere, SFL II, 3x, 4 shuttles"."""
+    keys = key if isinstance(key, tuple) else (key,)
+    parts = []
+    for col, k in zip(by, keys, strict=True):
+        parts.append({"sfl": f"SFL {k}", "ridership": f"{k}x",
+                      "fleet": f"{k} shuttles"}.get(col, str(k)))
+    return " ".join(parts)
 
 
 def _level(topic: str, paper: str, ours: float | None, target: float | tuple[float, float],
@@ -78,32 +101,40 @@ def _range_level(topic: str, paper: str, values: pd.Series, target: tuple[float,
 
 
 def count_monotone(stats: pd.DataFrame, by: list[str], along: str, metric: str, *,
-                   decreasing: bool) -> tuple[int, int]:
-    """In how many groups ``by`` is ``metric`` strictly monotone along ``along``
-    (groups with fewer than two values along it are not counted)."""
+                   decreasing: bool) -> tuple[int, int, list[str]]:
+    """In how many groups ``by`` is ``metric`` strictly monotone along ``along`` (groups
+    with fewer than two values along it are not counted): held, counted, the failing."""
     held = total = 0
-    for _, g in stats.groupby(by, observed=True):
+    failing: list[str] = []
+    for key, g in stats.groupby(by, observed=True):
         vals = g.sort_values(along)[metric].to_numpy(dtype=float)
         if len(vals) < 2 or np.isnan(vals).any():
             continue
         total += 1
         d = np.diff(vals)
-        held += bool(np.all(d < 0) if decreasing else np.all(d > 0))
-    return held, total
+        ok = bool(np.all(d < 0) if decreasing else np.all(d > 0))
+        held += ok
+        if not ok:
+            failing.append(_label(by, key))
+    return held, total, failing
 
 
 def count_pairs(stats: pd.DataFrame, by: list[str], better: Callable[[Mapping[str, float]], bool],
-                metric: str, needs: tuple[str, ...]) -> tuple[int, int]:
+                metric: str, needs: tuple[str, ...]) -> tuple[int, int, list[str]]:
     """In how many groups ``by`` does ``better({sfl: metric})`` hold (groups having every
-    SFL in ``needs``)."""
+    SFL in ``needs``): held, counted, the failing."""
     held = total = 0
-    for _, g in stats.groupby(by, observed=True):
+    failing: list[str] = []
+    for key, g in stats.groupby(by, observed=True):
         vals = {str(s): float(v) for s, v in zip(g["sfl"], g[metric], strict=True)}
         if not all(s in vals for s in needs):
             continue
         total += 1
-        held += bool(better(vals))
-    return held, total
+        ok = bool(better(vals))
+        held += ok
+        if not ok:
+            failing.append(_label(by, key))
+    return held, total, failing
 
 
 def check_findings(
@@ -265,5 +296,7 @@ def balance_finding(km: pd.DataFrame) -> Finding:
     found = _direction("Balanced use of the fleet", "under any scenario, all shuttles "
                        "exhibit relatively similar travel distances (here: in every zone and "
                        f"fleet, median coefficient of variation below {BALANCE_CV:g})",
-                       held, len(by_group), "zone x fleet groups")
+                       held, len(by_group),
+                       [f"{z} {f} shuttles" for (z, f), v in by_group.items()
+                        if not v < BALANCE_CV], "zone x fleet groups")
     return Finding(found.topic, found.paper, ours, found.verdict, found.kind)
