@@ -46,6 +46,7 @@ from microtransit.dispatch.types import (
     DayContext,
     DispatchResult,
     DispatchStats,
+    RequestTable,
     VehicleState,
     Visit,
 )
@@ -138,6 +139,60 @@ def without_movable(vc: VehicleContext, movable: Sequence[int], limit: int | Non
 REMOVAL_BASES = 3
 
 
+def _column(rows: frozenset[int], vid: int, codes: Codes, cost: float) -> Column:
+    """A master column: the route with the requests of ``rows`` it picks up."""
+    return Column(vid, codes, cost, pending_in(codes, rows))
+
+
+def _penalties(requests: RequestTable, t_epoch: float, pend: Sequence[int],
+               params: DispatchParams, stats: DispatchStats) -> list[float]:
+    """The penalty of leaving each pending request unserved; counts the capped ones in
+    ``stats.penalty_capped``."""
+    pens = []
+    for n in pend:
+        g, capped = penalty(t_epoch, float(requests.t_request[n]), params,
+                            direct_s=float(requests.direct_s[n]))
+        pens.append(g)
+        stats.penalty_capped += capped
+    return pens
+
+
+def _incumbent(master: MasterProblem, vehicles: Sequence[VehicleState],
+               vcs: Sequence[VehicleContext], ins_plans: Sequence[Codes],
+               ins_costs: Sequence[float | None], progress: _Progress, rows: frozenset[int],
+               ) -> Selection:
+    """The best integer solution before column generation: keep every plan, or the greedy
+    insertion's plans (added to ``master`` as columns); kept in ``progress.best``."""
+    best = master.selection(progress.keep)
+    progress.best = best
+    # the greedy insertion solution: good first columns, and an integer solution the
+    # final answer is never worse than
+    ins_sel = dict(progress.keep)
+    for k, (v, codes, cost) in enumerate(zip(vehicles, ins_plans, ins_costs, strict=True)):
+        if cost is not None and codes != vcs[k].keep:
+            col = _column(rows, v.vid, codes, cost)
+            master.add([col])
+            ins_sel[v.vid] = col
+    insertion_best = master.selection(ins_sel)
+    if insertion_best.objective < best.objective:
+        best = progress.best = insertion_best
+    return best
+
+
+def _pricing_pools(vcs: Sequence[VehicleContext], pend: Sequence[int], movable: Sequence[int],
+                   movers: dict[int, list[int]], k: int | None) -> list[list[int]]:
+    """Per vehicle, the requests pricing may add: the pending ones of :func:`pools`, and
+    each movable request for its owner (to re-order) and the ``k`` vehicles of ``movers``
+    that reach it sooner."""
+    pool = pools(vcs, pend, k)
+    owner = {n: pos for pos, vc in enumerate(vcs) for n in vc.movable}
+    for n in movable:
+        ranked = sorted((reach_bound(vcs[pos], n), pos) for pos in movers[n])
+        for pos in sorted([owner[n], *(pos for _lb, pos in ranked[:k])]):
+            pool[pos].append(n)
+    return pool
+
+
 class ColumnGenerationDispatcher:
     """RTDARS column-generation dispatcher (implements :class:`Dispatcher`).
 
@@ -203,16 +258,14 @@ class ColumnGenerationDispatcher:
     # ------------------------------------------------------------------------------------
     def _solve(self, day: Day, t_epoch: float, vehicles: list[VehicleState], pend: list[int],
                t0: float, progress: _Progress) -> DispatchResult:
+        """One epoch: first columns, column generation, then the MIP over the columns.
+
+        ``progress`` is filled as the epoch goes, so the fallback can use what was built.
+        """
         P, opts = self.params, self.pricing
         stats = progress.stats
-        requests = day.requests
         ctx = day.context(P, vehicles)
-        pens = []
-        for n in pend:
-            g, capped = penalty(t_epoch, float(requests.t_request[n]), P,
-                                direct_s=float(requests.direct_s[n]))
-            pens.append(g)
-            stats.penalty_capped += capped
+        pens = _penalties(day.requests, t_epoch, pend, P, stats)
         vcs = [ctx.vehicle(v) for v in vehicles]
         # the greedy insertion solution (with its relocate pass over every movable
         # request): good first columns, and an integer solution the final answer is never
@@ -229,71 +282,95 @@ class ColumnGenerationDispatcher:
                                movable)
         progress.master = master
         rows = frozenset(pend) | frozenset(movable)
+        bases = self._initial_columns(day, vehicles, vcs, master, progress, rows, every)
+        best = _incumbent(master, vehicles, vcs, ins_plans, ins_costs, progress, rows)
 
-        def column(vid: int, codes: Codes, cost: float) -> Column:
-            return Column(vid, codes, cost, pending_in(codes, rows))
+        budget = P.time_limit_s
+        cg_deadline = t0 + max(budget - P.mip_time_limit_s, 0.5 * budget)
+        pool = _pricing_pools(vcs, pend, movable, movers, opts.vehicles_per_request)
+        converged, pi, mu = self._generate_columns(master, vehicles, vcs, bases, pool, rows,
+                                                   cg_deadline, stats)
+        stats.lp_iterations = master.lp_iterations
+        stats.columns = len(master.columns)
+        self.last_duals = (pi, mu)
+        self.last_columns = list(master.columns)
 
-        # initial columns: keep the plan, and the cheapest orderings of the mandatory visits
+        status, sel = self._final_selection(master, best, progress, t0 + budget)
+        stats.objective = sel.objective
+        stats.status = "optimal" if converged and status == "optimal" else "time_limit"
+        return self._result(vehicles, sel, stats)
+
+    def _initial_columns(self, day: Day, vehicles: Sequence[VehicleState],
+                         vcs: Sequence[VehicleContext], master: MasterProblem,
+                         progress: _Progress, rows: frozenset[int], every: bool,
+                         ) -> dict[int, list[tuple[float, Codes]]]:
+        """Per vehicle, the base routes of pricing, each also a first column of ``master``:
+        keep the plan, the cheapest orderings of the mandatory visits, and the plan without
+        its movable requests. Records each "keep the plan" column in ``progress.keep``."""
+        opts = self.pricing
         bases: dict[int, list[tuple[float, Codes]]] = {}
         orders_next: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
         for v, vc in zip(vehicles, vcs, strict=True):
-            keep_cost = vc.run(vc.keep)
-            if keep_cost is None:  # inconsistent state: keep it anyway, priced as it is
-                ev = evaluate_route(v, v.plan, requests, day.times, P)
-                log.warning("vehicle %d: current plan infeasible (%s)", v.vid, ev.reason)
-                keep_cost = ev.cost
-            progress.keep[v.vid] = column(v.vid, vc.keep, keep_cost)
+            keep_cost = self._keep_cost(day, v, vc)
+            progress.keep[v.vid] = _column(rows, v.vid, vc.keep, keep_cost)
             okey = _state_key(v)
-            orders_hit = self._orders.get(okey)
-            if orders_hit is None:
-                orders, complete = vc.orderings(opts.ordering_node_limit, opts.ordering_bases)
-                if not complete and vc.run(vc.keep) is not None:
-                    better = vc.improve(vc.keep)
-                    if better is not None:
-                        orders = sorted({*orders, better})
-            else:
-                orders = orders_hit
-            orders_next[okey] = orders
+            orders = orders_next[okey] = self._mandatory_orderings(vc, okey)
             vb = [(keep_cost, vc.keep)]
             vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
             vb += without_movable(vc, vc.movable, None if every else REMOVAL_BASES)
             bases[v.vid] = vb
-            master.add([column(v.vid, codes, cost) for cost, codes in vb])
+            master.add([_column(rows, v.vid, codes, cost) for cost, codes in vb])
         self._orders = orders_next  # only states seen this epoch can come back
-        best = master.selection(progress.keep)
-        progress.best = best
-        # the greedy insertion solution: good first columns, and an integer solution the
-        # final answer is never worse than
-        ins_sel = dict(progress.keep)
-        for k, (v, codes, cost) in enumerate(zip(vehicles, ins_plans, ins_costs, strict=True)):
-            if cost is not None and codes != vcs[k].keep:
-                col = column(v.vid, codes, cost)
-                master.add([col])
-                ins_sel[v.vid] = col
-        insertion_best = master.selection(ins_sel)
-        if insertion_best.objective < best.objective:
-            best = progress.best = insertion_best
+        return bases
 
-        budget = P.time_limit_s
-        cg_deadline = t0 + max(budget - P.mip_time_limit_s, 0.5 * budget)
-        converged = False
+    def _keep_cost(self, day: Day, v: VehicleState, vc: VehicleContext) -> float:
+        """The cost of keeping the vehicle's plan; an infeasible plan (an inconsistent
+        state) is kept anyway, priced as it is, with a warning."""
+        keep_cost = vc.run(vc.keep)
+        if keep_cost is None:
+            ev = evaluate_route(v, v.plan, day.requests, day.times, self.params)
+            log.warning("vehicle %d: current plan infeasible (%s)", v.vid, ev.reason)
+            keep_cost = ev.cost
+        return keep_cost
+
+    def _mandatory_orderings(self, vc: VehicleContext, okey: tuple[object, ...],
+                             ) -> list[tuple[float, Codes]]:
+        """The cheapest orderings of the vehicle's mandatory visits (cached by state key
+        ``okey`` from the last epoch); when the enumeration hits its node limit, the
+        relocate search's improvement of the plan is added."""
+        orders_hit = self._orders.get(okey)
+        if orders_hit is not None:
+            return orders_hit
+        orders, complete = vc.orderings(self.pricing.ordering_node_limit,
+                                        self.pricing.ordering_bases)
+        if not complete and vc.run(vc.keep) is not None:
+            better = vc.improve(vc.keep)
+            if better is not None:
+                orders = sorted({*orders, better})
+        return orders
+
+    def _generate_columns(self, master: MasterProblem, vehicles: Sequence[VehicleState],
+                          vcs: Sequence[VehicleContext],
+                          bases: dict[int, list[tuple[float, Codes]]], pool: list[list[int]],
+                          rows: frozenset[int], deadline: float, stats: DispatchStats,
+                          ) -> tuple[bool, dict[int, float], dict[int, float]]:
+        """Loop LP -> pricing until no new column, ``max_cg_iterations`` or ``deadline``.
+
+        Each vehicle is priced from its bases and the columns the LP uses. Returns
+        (converged, the last duals of the requests, of the vehicles).
+        """
+        P, opts = self.params, self.pricing
         known: dict[int, set[Codes]] = {v.vid: set() for v in vehicles}
         for c in master.columns:
             known[c.vid].add(c.codes)
         memo: PricingMemo = {}
-        pool = pools(vcs, pend, opts.vehicles_per_request)
-        owner = {n: k for k, vc in enumerate(vcs) for n in vc.movable}
-        for n in movable:  # its owner (to re-order) and the vehicles that reach it sooner
-            ranked = sorted((reach_bound(vcs[k], n), k) for k in movers[n])
-            for k in sorted([owner[n], *(k for _lb, k in ranked[:opts.vehicles_per_request])]):
-                pool[k].append(n)
         pi: dict[int, float] = {}
         mu: dict[int, float] = {}
         while True:
             now = self.clock()
-            if stats.cg_iterations >= P.max_cg_iterations or now >= cg_deadline:
-                break
-            _obj, pi, mu, values = master.solve_lp(cg_deadline - now)
+            if stats.cg_iterations >= P.max_cg_iterations or now >= deadline:
+                return False, pi, mu
+            _obj, pi, mu, values = master.solve_lp(deadline - now)
             stats.cg_iterations += 1
             new: list[Column] = []
             used: dict[int, list[tuple[float, Codes]]] = {v.vid: [] for v in vehicles}
@@ -304,32 +381,30 @@ class ColumnGenerationDispatcher:
                 vbases = bases[v.vid] + sorted(used[v.vid])
                 new += price_vehicle(vc, vbases, sorted(rows), pi, mu[v.vid], P, opts,
                                      known[v.vid], memo, vpool)
-                if self.clock() >= cg_deadline:
+                if self.clock() >= deadline:
                     break
             if not new:
-                converged = True
-                break
+                return True, pi, mu
             master.add(new)
             for c in new:
                 known[c.vid].add(c.codes)
-        stats.lp_iterations = master.lp_iterations
-        stats.columns = len(master.columns)
-        self.last_duals = (pi, mu)
-        self.last_columns = list(master.columns)
 
+    def _final_selection(self, master: MasterProblem, best: Selection, progress: _Progress,
+                         end: float) -> tuple[str, Selection]:
+        """The MIP over the generated columns, started from the better of the master's
+        greedy selection and ``best``, within the time left before ``end``; a time-out
+        incumbent worse than that start is replaced by it. Returns (status, selection)."""
         start = master.greedy(progress.keep)
         if best.objective < start.objective:
             start = best
         progress.best = start
-        remaining = t0 + budget - self.clock()
-        mip_limit = max(min(P.mip_time_limit_s, remaining), 0.05)
+        remaining = end - self.clock()
+        mip_limit = max(min(self.params.mip_time_limit_s, remaining), 0.05)
         status, sel = master.solve_mip(mip_limit, start)
         if sel.objective > start.objective + 1e-6:  # a time-out incumbent worse than greedy
             sel, status = start, "time_limit"
         progress.best = sel
-        stats.objective = sel.objective
-        stats.status = "optimal" if converged and status == "optimal" else "time_limit"
-        return self._result(vehicles, sel, stats)
+        return status, sel
 
     def _result(self, vehicles: Sequence[VehicleState], sel: Selection,
                 stats: DispatchStats) -> DispatchResult:
