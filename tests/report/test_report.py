@@ -198,3 +198,15 @@ def test_report_out_never_replaces_foreign_files(tmp_path: Path, fake_sweep: Pat
         build_report(fake_sweep, out_dir=rep)
     assert (rep / "notes.md").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep", "thesis"]
+
+
+def test_findings_not_reproduced_carry_the_measured_reason() -> None:
+    from microtransit.report.findings import Finding
+    from microtransit.report.html import _why_html
+
+    ok = Finding("SFL IV drives the fewest km", "p", "o", "reproduced", "direction")
+    bad = Finding("SFL IV drives the fewest km", "p", "o", "not reproduced", "direction")
+    assert _why_html([ok]) == ""
+    page = _why_html([bad])
+    assert "relocation km than SFL III" in page
+    assert page.count("<li>") == 1

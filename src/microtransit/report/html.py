@@ -321,7 +321,43 @@ def _findings_html(findings: list[Finding]) -> str:
             "than half); levels are <i>close</i> within 25% of the paper's value. Our demand "
             "and networks are stand-ins for the pilot's, so levels are expected to differ.</p>"
             "<table class='findings'><tr><th>finding</th><th>paper</th><th>ours</th>"
-            f"<th>verdict</th></tr>{rows}</table>")
+            f"<th>verdict</th></tr>{rows}</table>" + _why_html(findings))
+
+
+#: What our measurements say about findings that can differ (docs/experiments.md,
+#: "Fidelity"), shown under the findings table for those not reproduced in this sweep.
+WHY_DIFFERENT: dict[str, str] = {
+    "saturat": "Our 3x days hold the paper's trip counts (117 and 246), and their busiest "
+    "hour 22 and 51 trips, yet our smallest fleets drive only 57-65% of the day: our trips "
+    "are short (5.5 min direct on average, posted speeds x 1.3). With travel 2.0-2.6 x free "
+    "flow, or 2-minute stops, Belvedere's 3 shuttles reach a p95 wait of 40-67 min and West "
+    "Atlanta's 5 reach 53-85 min (benchmarks/bench_saturation.py), the paper's 53.05 and "
+    "37.13. The paper's congestion fit used pilot GPS traces that are not public; we keep "
+    "the documented stand-in rather than tune it to this one number.",
+    "300 km": "The same short travel times let a busy shuttle cover more km in a day: "
+    "with a slower network the same hours of driving stay under 300 km.",
+    "SFL IV drives": "SFL IV moves the idle stops each shift to the shift's most frequent "
+    "pickup stops, and every shuttle relocates there at 06:00 and 13:00; in our stand-in "
+    "demand those stops are far from the zone's idle stops, so SFL IV drives more "
+    "relocation km than SFL III (Belvedere 1,799 against 1,227 km over the grid at seed 0).",
+    "95th percentile wait": "Levels depend on the stand-in demand and network (see the "
+    "3x saturation note): our waits are shorter because our trips are.",
+}
+
+
+def _why_html(findings: list[Finding]) -> str:
+    notes: list[tuple[str, str]] = []
+    for f in findings:
+        if f.verdict in ("reproduced", "not checked"):
+            continue
+        for key, text in WHY_DIFFERENT.items():
+            if key in f.topic and text not in (n for _, n in notes):
+                notes.append((f.topic, text))
+    if not notes:
+        return ""
+    items = "".join(f"<li><b>{html.escape(t)}</b>: {html.escape(n)}</li>" for t, n in notes)
+    return ("<h3>Why some findings differ (measured)</h3><ul class='why'>" + items + "</ul>"
+            "<p>Details and tables: docs/experiments.md, \"Fidelity\".</p>")
 
 
 def _figures_html(figs: list[tuple[str, Path]], out: Path) -> str:
