@@ -342,33 +342,20 @@ def plan_fleets(
     """
     t0 = time.perf_counter()
     target = target or Target()
-    levels = [str(s).upper() for s in sfls]
-    bad = [s for s in levels if s not in SFLS]
-    if bad or not levels or len(set(levels)) != len(levels):
-        raise InputError(f"SFLs must be distinct levels among {', '.join(SFLS)}, not "
-                         f"{','.join(map(str, sfls)) or 'none'}", field="sfl")
-    if seeds < 1:
-        raise InputError("must be at least 1", field="seeds")
-    if max_fleet < 1:
-        raise InputError("must be at least 1", field="max_fleet")
-    if start < 1:
-        raise InputError("must be at least 1", field="start")
-    changes: dict[str, Any] = {"zone": zone, "ridership": ridership, "seed": 0}
-    if requests is not None:
-        changes.update(requests_file=str(requests), ridership=1)
-    try:
-        base = (base or Scenario()).replace(**changes)
-    except (TypeError, ValueError) as exc:
-        raise InputError(str(exc)) from None
+    levels = _plan_levels(sfls)
+    for name, value in (("seeds", seeds), ("max_fleet", max_fleet), ("start", start)):
+        if value < 1:
+            raise InputError("must be at least 1", field=name)
+    base = _plan_base(base, zone, ridership, requests)
     run = run or run_function(data_dir)
     executor = executor or SerialExecutor()
     results: dict[str, dict[str, Any]] = {}  # run summaries by scenario hash
     known = dict(cache or {})
     simulated = reused = 0
+    demand_field = "requests" if requests is not None else "ridership"
 
     def scenarios(sfl: str, fleet: int) -> list[Scenario]:
-        sc = base.replace(sfl=sfl, fleet=fleet, seed=0)
-        return [sc.replace(seed=k) for k in range(seeds)] if is_stochastic(sc) else [sc]
+        return _seed_scenarios(base, sfl, fleet, seeds)
 
     searches: dict[str, FleetSearch] = {levels[0]: FleetSearch(start, max_fleet)}
     evaluations: dict[str, list[Evaluation]] = {s: [] for s in levels}
@@ -380,33 +367,13 @@ def plan_fleets(
         probes = {s: f for s, srch in searches.items() if (f := srch.next()) is not None}
         if not probes:
             break
-        todo: list[Scenario] = []
-        for s, f in probes.items():
-            for sc in scenarios(s, f):
-                h = scenario_hash(sc)
-                if h in results:
-                    continue
-                if h in known:
-                    results[h] = dict(known[h])
-                    reused += 1
-                else:
-                    todo.append(sc)
-        for sc, summary, error in executor.imap_unordered(run, todo):
-            if error is not None:
-                raise error
-            assert summary is not None
-            results[scenario_hash(sc)] = {k: summary[k] for k in RUN_FIELDS}
-            simulated += 1
+        todo, hits = _reuse_known([sc for s, f in probes.items() for sc in scenarios(s, f)],
+                                  results, known)
+        reused += hits
+        simulated += _simulate(executor, run, todo, results)
         for s, f in probes.items():
             runs = [results[scenario_hash(sc)] for sc in scenarios(s, f)]
-            if any(int(r["requests"]) == 0 for r in runs):
-                raise InputError("the demand has no requests: there is nothing to plan for",
-                                 field="requests" if requests is not None else "ridership")
-            values = tuple(float(r[target.field]) for r in runs)
-            value = target.aggregate(values)
-            ev = Evaluation(s, f, values, value, target.meets(value),
-                            float(np.mean([float(r["users"]) for r in runs])),
-                            int(runs[0]["requests"]))
+            ev = _evaluate(s, f, runs, target, demand_field)
             searches[s].record(f, ev.meets)
             evaluations[s].append(ev)
             if on_evaluation is not None:
@@ -415,6 +382,80 @@ def plan_fleets(
                      sum(len(scenarios(s, e.fleet)) for e in evaluations[s])) for s in levels]
     return Plan(base, target, seeds, max_fleet, tuple(hourly), plans, simulated, reused,
                 time.perf_counter() - t0, results)
+
+
+def _plan_levels(sfls: Sequence[str]) -> list[str]:
+    """The SFLs to plan, upper-cased; InputError unless distinct known levels."""
+    levels = [str(s).upper() for s in sfls]
+    bad = [s for s in levels if s not in SFLS]
+    if bad or not levels or len(set(levels)) != len(levels):
+        raise InputError(f"SFLs must be distinct levels among {', '.join(SFLS)}, not "
+                         f"{','.join(map(str, sfls)) or 'none'}", field="sfl")
+    return levels
+
+
+def _plan_base(base: Scenario | None, zone: str, ridership: int,
+               requests: str | Path | None) -> Scenario:
+    """The scenario every run of the plan varies (SFL, fleet, seed) on: ``base`` with the
+    demand (zone x ridership, or a request file) and seed 0."""
+    changes: dict[str, Any] = {"zone": zone, "ridership": ridership, "seed": 0}
+    if requests is not None:
+        changes.update(requests_file=str(requests), ridership=1)
+    try:
+        return (base or Scenario()).replace(**changes)
+    except (TypeError, ValueError) as exc:
+        raise InputError(str(exc)) from None
+
+
+def _seed_scenarios(base: Scenario, sfl: str, fleet: int, seeds: int) -> list[Scenario]:
+    """The runs of one (SFL, fleet): seeds ``0..seeds-1`` if the SFL is random, else seed 0."""
+    sc = base.replace(sfl=sfl, fleet=fleet, seed=0)
+    return [sc.replace(seed=k) for k in range(seeds)] if is_stochastic(sc) else [sc]
+
+
+def _reuse_known(wanted: Sequence[Scenario], results: dict[str, dict[str, Any]],
+                 known: Mapping[str, Mapping[str, Any]]) -> tuple[list[Scenario], int]:
+    """The ``wanted`` scenarios neither in ``results`` nor in ``known`` (to simulate), and
+    how many were in ``known`` (copied into ``results``)."""
+    reused = 0
+    left: list[Scenario] = []
+    for sc in wanted:
+        h = scenario_hash(sc)
+        if h in results:
+            continue
+        if h in known:
+            results[h] = dict(known[h])
+            reused += 1
+        else:
+            left.append(sc)
+    return left, reused
+
+
+def _simulate(executor: Executor, run: RunSummary, todo: Sequence[Scenario],
+              results: dict[str, dict[str, Any]]) -> int:
+    """Run ``todo`` on ``executor`` into ``results`` (the plan's fields); returns how many
+    ran. The first failed run's error is raised."""
+    simulated = 0
+    for sc, summary, error in executor.imap_unordered(run, todo):
+        if error is not None:
+            raise error
+        assert summary is not None
+        results[scenario_hash(sc)] = {k: summary[k] for k in RUN_FIELDS}
+        simulated += 1
+    return simulated
+
+
+def _evaluate(sfl: str, fleet: int, runs: Sequence[Mapping[str, Any]], target: Target,
+              demand_field: str) -> Evaluation:
+    """One (SFL, fleet) against ``target``, from its seeds' run summaries; InputError
+    (naming ``demand_field``) if the demand has no requests."""
+    if any(int(r["requests"]) == 0 for r in runs):
+        raise InputError("the demand has no requests: there is nothing to plan for",
+                         field=demand_field)
+    values = tuple(float(r[target.field]) for r in runs)
+    value = target.aggregate(values)
+    return Evaluation(sfl, fleet, values, value, target.meets(value),
+                      float(np.mean([float(r["users"]) for r in runs])), int(runs[0]["requests"]))
 
 
 # --- the plan directory ------------------------------------------------------------------------
