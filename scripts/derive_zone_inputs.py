@@ -34,7 +34,8 @@ from microtransit.config import zone_service_hours
 from microtransit.demand.nyc import TRIP_COLUMNS, TRIPS_DIR, nyc_trip_files, trip_file_name
 from microtransit.paths import SHIPPED_DATA, SHIPPED_MANIFEST, is_shipped
 from microtransit.paths import data_dir as resolve_data_dir
-from microtransit.zone import ZONE_NAMES, Zone, ZoneParams, build_zone, read_zone, save_zone
+from microtransit.zone import ZONE_NAMES, Zone, ZoneParams, build_zone
+from microtransit.zone.cache import read_zone, save_zone
 from microtransit.zone.catalog import INPUTS
 from microtransit.zone.shipped import DERIVATION, DERIVE_COMMAND, SHIPPED_FORMAT, ZONES_DIR
 

@@ -15,10 +15,9 @@ from microtransit.dispatch import (
     InsertionDispatcher,
     MIPOutcome,
     PricingOptions,
-    evaluate_route,
-    penalty,
 )
-from microtransit.dispatch.routes import decode_all
+from microtransit.dispatch.master import penalty
+from microtransit.dispatch.routes import decode_all, evaluate_route
 from microtransit.dispatch.types import DispatchResult, VehicleState, Visit
 from microtransit.errors import SolverError
 

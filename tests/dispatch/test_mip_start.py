@@ -18,13 +18,8 @@ import numpy as np
 import pytest
 
 from microtransit.config import DispatchParams
-from microtransit.dispatch import (
-    ColumnGenerationDispatcher,
-    HighsSolver,
-    MIPOutcome,
-    penalty,
-)
-from microtransit.dispatch.master import Column, MasterProblem
+from microtransit.dispatch import ColumnGenerationDispatcher, HighsSolver, MIPOutcome
+from microtransit.dispatch.master import Column, MasterProblem, penalty
 from microtransit.dispatch.ortools_backend import OrToolsSolver
 from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import VehicleState, Visit

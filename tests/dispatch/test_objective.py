@@ -13,14 +13,9 @@ import numpy as np
 import pytest
 
 from microtransit.config import DispatchParams
-from microtransit.dispatch import (
-    ColumnGenerationDispatcher,
-    InsertionDispatcher,
-    RouteContext,
-    evaluate_route,
-    penalty,
-)
-from microtransit.dispatch.routes import encode_all
+from microtransit.dispatch import ColumnGenerationDispatcher, InsertionDispatcher
+from microtransit.dispatch.master import penalty
+from microtransit.dispatch.routes import RouteContext, encode_all, evaluate_route
 from microtransit.dispatch.types import VehicleState, Visit
 
 from .bruteforce import all_routes, optimum

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import shapely
 
-from microtransit.zone import RoadGraph, grid_zone, stop_tables, zone_from_graph
+from microtransit.zone import RoadGraph, grid_zone, zone_from_graph
+from microtransit.zone.network import stop_tables
 
 
 def random_graph(seed: int, n: int = 25, extra: int = 60) -> tuple[RoadGraph, nx.DiGraph]:

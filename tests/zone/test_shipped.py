@@ -27,10 +27,9 @@ from microtransit.zone import (
     build_zone,
     grid_zone,
     load_zone,
-    read_zone,
-    save_zone,
 )
 from microtransit.zone import cache as zone_cache
+from microtransit.zone.cache import read_zone, save_zone
 from microtransit.zone.shipped import DERIVATION, SHIPPED_FORMAT
 
 REPO = Path(__file__).resolve().parents[2]

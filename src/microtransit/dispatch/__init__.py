@@ -1,19 +1,17 @@
-"""Dispatch: route evaluation, RTDARS column generation (HiGHS), insertion baseline."""
+"""Dispatch: RTDARS column generation (HiGHS), the insertion baseline, and the protocol a
+dispatcher of one's own implements (docs/dispatch.md, "Writing your own dispatcher").
+
+The master problem, pricing and route evaluation are internals of
+:mod:`microtransit.dispatch.master`, :mod:`~microtransit.dispatch.pricing` and
+:mod:`~microtransit.dispatch.routes`; the LP/MIP backend interface (``LPSolver``) is public
+so that another solver can be plugged in.
+"""
 
 from microtransit.dispatch.cg import ColumnGenerationDispatcher
 from microtransit.dispatch.insertion import InsertionDispatcher
-from microtransit.dispatch.master import (
-    Column,
-    HighsSolver,
-    LPOutcome,
-    LPSolver,
-    MasterProblem,
-    MIPOutcome,
-    penalty,
-)
-from microtransit.dispatch.ortools_backend import SOLVERS, OrToolsSolver, solver_factory
+from microtransit.dispatch.master import HighsSolver, LPOutcome, LPSolver, MIPOutcome
+from microtransit.dispatch.ortools_backend import SOLVERS, solver_factory
 from microtransit.dispatch.pricing import PricingOptions
-from microtransit.dispatch.routes import RouteContext, RouteEval, evaluate_route
 from microtransit.dispatch.types import (
     DayContext,
     Dispatcher,
@@ -26,7 +24,6 @@ from microtransit.dispatch.types import (
 
 __all__ = [
     "SOLVERS",
-    "Column",
     "ColumnGenerationDispatcher",
     "DayContext",
     "DispatchResult",
@@ -37,15 +34,9 @@ __all__ = [
     "LPOutcome",
     "LPSolver",
     "MIPOutcome",
-    "MasterProblem",
-    "OrToolsSolver",
     "PricingOptions",
     "RequestTable",
-    "RouteContext",
-    "RouteEval",
     "VehicleState",
     "Visit",
-    "evaluate_route",
-    "penalty",
     "solver_factory",
 ]
