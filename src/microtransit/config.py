@@ -14,6 +14,7 @@ from typing import Any, Literal, TypeVar
 
 import tomli_w
 
+from microtransit import paper
 from microtransit.errors import InputError
 from microtransit.schema import SettingError, check_fields, setting, toml_repr
 
@@ -22,11 +23,10 @@ HOUR = 3600.0
 SFL = Literal["I", "II", "III", "IV"]
 SFLS: tuple[SFL, ...] = ("I", "II", "III", "IV")
 
-#: Q_shuttle, persons per shuttle (the paper's Table "Relevant Experimental Parameters");
-#: the one default every module uses.
-CAPACITY = 6
-#: Service hours of the MARTA Reach pilot zones, 06:00-19:00 (paper Section 4).
-SERVICE_HOURS: tuple[float, float] = (6 * HOUR, 19 * HOUR)
+#: Q_shuttle, persons per shuttle: the one default every module uses (microtransit.paper).
+CAPACITY = paper.CAPACITY
+#: Service hours of the MARTA Reach pilot zones, 06:00-19:00 (microtransit.paper).
+SERVICE_HOURS: tuple[float, float] = paper.SERVICE_HOURS
 #: Zones whose service hours differ: the nyc-midtown taxi mornings are 06:00-09:00.
 ZONE_SERVICE_HOURS: dict[str, tuple[float, float]] = {"nyc-midtown": (6 * HOUR, 9 * HOUR)}
 
@@ -41,9 +41,9 @@ class DispatchParams:
     """RTDARS / RTDARS-SAV column generation (docs/design.md §5)."""
 
     # l, paper (Riley et al. 2019)
-    epoch_s: float = setting(30.0, "float", lo=1.0, hi=3600.0, unit="s")
+    epoch_s: float = setting(paper.EPOCH_S, "float", lo=1.0, hi=3600.0, unit="s")
     # delta, the penalty scale, paper
-    delta_s: float = setting(420.0, "float", lo=0.0, lo_open=True, hi=1e6, unit="s")
+    delta_s: float = setting(paper.DELTA_S, "float", lo=0.0, lo_open=True, hi=1e6, unit="s")
     # g_n never above this: keeps the LP well conditioned
     penalty_cap: float = setting(1e6, "float", lo=0.0, lo_open=True, hi=1e12)
     capacity: int = setting(CAPACITY, "int", lo=1, hi=100, unit="persons")  # Q_shuttle
@@ -164,7 +164,8 @@ class RebalanceParams:
     """MPC rebalancing of idle shuttles (docs/design.md §7)."""
 
     enabled: bool = setting(True, "bool")
-    window_s: float = setting(HOUR, "float", lo=60.0, hi=86400.0, unit="s")  # L
+    window_s: float = setting(paper.REBALANCE_WINDOW_S, "float", lo=60.0, hi=86400.0,
+                              unit="s")  # L
     mode: Literal["paper", "parked-aware"] = setting("paper", "choice",
                                                      choices=("paper", "parked-aware"))
     # where an idle vehicle may wait: only at idle stops (the paper), or "anywhere" (it
@@ -188,7 +189,8 @@ class RebalanceParams:
 class DriverParams:
     """Human driver response (docs/design.md §6)."""
 
-    response_threshold_s: float = setting(300.0, "float", lo=0.0, hi=86400.0, unit="s")  # Delta
+    response_threshold_s: float = setting(paper.RESPONSE_THRESHOLD_S, "float", lo=0.0,
+                                          hi=86400.0, unit="s")  # Delta
     # a CSV of seconds; None = the shipped default set
     response_times_file: str | None = setting(None, "str", optional=True)
 

@@ -38,6 +38,19 @@ PAPER_TRIPS: dict[str, dict[int, int]] = {
     "west-atlanta": {1: 82, 2: 164, 3: 246},
 }
 
+# --- model parameters (table "Relevant Experimental Parameters", Section 4.3) -------------
+
+#: Epoch length ``l`` (s), after Riley et al. (2019).
+EPOCH_S = 30.0
+#: Penalty scale ``delta`` of the unserved penalty ``g_n`` (s).
+DELTA_S = 420.0
+#: Shuttle capacity ``Q_shuttle`` (persons).
+CAPACITY = 6
+#: MPC demand window ``L`` (s).
+REBALANCE_WINDOW_S = 3600.0
+#: Service hours of the pilot zones (s after midnight), 06:00-19:00.
+SERVICE_HOURS: tuple[float, float] = (6 * 3600.0, 19 * 3600.0)
+
 # --- driver response times (Section 4.2 "Pilot Driver Behavior Sampling"; Section 4.3) -----
 
 #: Observed response times of idle drivers in August 2022.
