@@ -18,6 +18,8 @@ def _load_zone(name: str, data: Path | None) -> Zone:
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``demand`` command to ``app`` (called by :mod:`microtransit.cli`)."""
+
     @app.command()
     def demand(
         zone: str = typer.Argument(..., help="belvedere | west-atlanta | nyc-midtown"),

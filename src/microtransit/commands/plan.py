@@ -29,6 +29,8 @@ def _fmt(value: float | None, spec: str = "{:.2f}") -> str:
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``plan`` command to ``app`` (called by :mod:`microtransit.cli`)."""
+
     @app.command()
     def plan(
         zone: str = typer.Option(

@@ -9,6 +9,8 @@ from rich.console import Console
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``report`` command to ``app`` (called by :mod:`microtransit.cli`)."""
+
     @app.command()
     def report(
         sweep_dir: Path = typer.Argument(..., help="A directory written by 'microtransit sweep'."),

@@ -76,6 +76,8 @@ def _dispatch_params(base: DispatchParams, preset: str | None, **options: Any) -
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``run`` command to ``app`` (called by :mod:`microtransit.cli`)."""
+
     @app.command()
     def run(
         zone: str | None = typer.Option(

@@ -28,6 +28,8 @@ def _eta(p: SweepProgress) -> str:
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``sweep`` command to ``app`` (called by :mod:`microtransit.cli`)."""
+
     @app.command()
     def sweep(
         grid: str = typer.Argument(..., help="'paper' (the 72 scenarios) or a grid TOML file."),

@@ -47,6 +47,8 @@ def _print_counts(zone_name: str, counts: dict[str, object]) -> None:
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``zone build`` and ``zone show`` commands to ``app`` as the ``zone``
+    group (called by :mod:`microtransit.cli`)."""
     zone_app = typer.Typer(help="Build and inspect service zones.", no_args_is_help=True)
 
     @zone_app.command("build")
