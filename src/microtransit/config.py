@@ -263,20 +263,27 @@ class Scenario:
         return self.sfl == "IV"
 
     def replace(self, **changes: Any) -> Scenario:
+        """A copy with ``changes`` applied, validated again (a bad value raises
+        :class:`~microtransit.schema.SettingError` or ValueError)."""
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
+        """The scenario as nested plain dicts, unset (None) fields left out, as TOML writes it."""
         return _drop_none(dataclasses.asdict(self))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, file: str | Path | None = None) -> Scenario:
+        """Build a scenario from nested dicts (a parsed TOML); any unknown key or bad value is
+        one :class:`~microtransit.errors.InputError` naming ``file`` and the key."""
         return _from_dict(cls, data, file=file)
 
     def to_toml(self) -> str:
+        """The scenario as TOML text, as a run's ``config.toml`` holds it."""
         return tomli_w.dumps(self.to_dict())
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
+        """Read a scenario TOML (e.g. a run's ``config.toml``); errors as :meth:`from_dict`."""
         return cls.from_dict(read_toml(path), file=path)
 
 

@@ -164,6 +164,7 @@ class Demand:
     @classmethod
     def from_requests(cls, zone: str, requests: Sequence[Request], *,
                       day: str | None = None) -> Demand:
+        """The day of ``requests``, given in any order (sorted when built)."""
         return cls(zone, tuple(r.request_id for r in requests),
                    tuple(r.user_id for r in requests),
                    np.asarray([r.passengers for r in requests], dtype=np.int64),
