@@ -229,6 +229,8 @@ class ColumnGenerationDispatcher:
         self._orders: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
 
     def prepare(self, day: DayContext) -> None:
+        """Take the day (:meth:`Dispatcher.prepare`); forget the previous day's cached
+        mandatory orderings and last duals and columns."""
         self._day = Day(day)
         self._orders = {}  # orderings computed on another day's requests and times
         self.last_duals, self.last_columns = None, []
@@ -240,6 +242,13 @@ class ColumnGenerationDispatcher:
         vehicles: Sequence[VehicleState],
         pending: Sequence[int],
     ) -> DispatchResult:
+        """Plan one epoch by column generation, docs/design.md §5 (:meth:`Dispatcher.dispatch`).
+
+        Never raises: on any error the epoch falls back to the best known integer solution,
+        at worst every vehicle keeping its plan (§5.7, ``stats.status = "fallback"``).
+        ``stats.solve_s`` is the epoch's wall time in seconds; :attr:`last_duals` and
+        :attr:`last_columns` keep the final LP's duals and the generated columns.
+        """
         day = prepared(self._day)
         t0 = self.clock()
         progress = _Progress()

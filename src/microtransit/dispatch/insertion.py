@@ -41,6 +41,7 @@ class InsertionDispatcher:
         self._day: Day | None = None
 
     def prepare(self, day: DayContext) -> None:
+        """Take the day (:meth:`Dispatcher.prepare`)."""
         self._day = Day(day)
 
     def dispatch(
@@ -50,6 +51,8 @@ class InsertionDispatcher:
         vehicles: Sequence[VehicleState],
         pending: Sequence[int],
     ) -> DispatchResult:
+        """Insert the pending requests greedily (:meth:`Dispatcher.dispatch`); never raises:
+        on an error every vehicle keeps its plan (``stats.status = "fallback"``)."""
         day = prepared(self._day)
         t0 = self.clock()
         try:

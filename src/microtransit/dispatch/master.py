@@ -66,6 +66,13 @@ class Column:
 
 @dataclass(frozen=True)
 class LPOutcome:
+    """What :meth:`LPSolver.solve_lp` returns.
+
+    ``col_value`` and ``row_dual`` hold one value per column and per row in the order they
+    were added (empty unless ``ok``); ``iterations`` counts simplex iterations;
+    ``message`` is the solver's status when the LP was not solved.
+    """
+
     ok: bool
     objective: float
     col_value: list[float]
@@ -76,6 +83,13 @@ class LPOutcome:
 
 @dataclass(frozen=True)
 class MIPOutcome:
+    """What :meth:`LPSolver.solve_mip` returns.
+
+    ``status`` is "optimal", "time_limit" (an integer solution not proven optimal) or
+    "failed" (no solution: ``col_value`` is None). ``objective`` is recomputed from
+    ``col_value`` (``cost . value``), never the solver's own report.
+    """
+
     status: str  # "optimal" | "time_limit" | "failed"
     objective: float
     col_value: list[float] | None
@@ -88,14 +102,37 @@ class LPSolver(Protocol):
     Rows and columns are only ever appended; every column has bounds ``[0, inf)``.
     """
 
-    def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None: ...
+    def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None:
+        """Append rows ``lower <= a x <= upper`` with no entries yet (the master's rows are
+        equalities, ``1 = 1``); raises SolverError if the backend refuses."""
+        ...
 
     def add_columns(self, cost: Sequence[float], starts: Sequence[int], index: Sequence[int],
-                    value: Sequence[float]) -> None: ...
+                    value: Sequence[float]) -> None:
+        """Append columns in compressed sparse column form: column ``j`` costs ``cost[j]``
+        and has ``value[k]`` in row ``index[k]`` for ``k`` from ``starts[j]`` up to the next
+        column's start (the last column: up to ``len(index)``)."""
+        ...
 
-    def solve_lp(self, time_limit_s: float) -> LPOutcome: ...
+    def solve_lp(self, time_limit_s: float) -> LPOutcome:
+        """Solve the LP relaxation of the model so far within ``time_limit_s`` seconds,
+        from the last basis where the backend can.
 
-    def solve_mip(self, time_limit_s: float, start: Sequence[float] | None) -> MIPOutcome: ...
+        Duals follow HiGHS's ``row_dual`` convention (reduced cost ``c - A^T y``), which
+        pricing reads as ``pi_n`` and ``mu_v`` (docs/design.md §5.6). A time-out or any
+        non-optimal status is ``ok=False``, not an exception.
+        """
+        ...
+
+    def solve_mip(self, time_limit_s: float, start: Sequence[float] | None) -> MIPOutcome:
+        """Solve the model with every column integer within ``time_limit_s`` seconds,
+        from ``start`` (one value per column, a feasible integer solution) when given.
+
+        The LP model is left as it was (the MIP runs on a copy). With a start, a
+        time-out still returns an incumbent (``"time_limit"``), so the final answer is
+        never worse than the start (docs/design.md §5.7).
+        """
+        ...
 
 
 def _new_highs() -> object:
@@ -143,6 +180,7 @@ class HighsSolver:
         self.objective_mismatches = 0  # MIP runs whose reported objective was inconsistent
 
     def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None:
+        """Append rows ``lower <= a x <= upper`` with no entries yet."""
         n = len(lower)
         st = self._h.addRows(n, np.asarray(lower, dtype=np.float64),  # type: ignore[attr-defined]
                              np.asarray(upper, dtype=np.float64), 0, np.zeros(n, dtype=np.int32),
@@ -151,6 +189,7 @@ class HighsSolver:
 
     def add_columns(self, cost: Sequence[float], starts: Sequence[int], index: Sequence[int],
                     value: Sequence[float]) -> None:
+        """Append columns in compressed sparse column form (as :meth:`LPSolver.add_columns`)."""
         n = len(cost)
         st = self._h.addCols(  # type: ignore[attr-defined]
             n, np.asarray(cost, dtype=np.float64), np.zeros(n), np.full(n, self._hs.kHighsInf),
@@ -164,6 +203,8 @@ class HighsSolver:
             raise SolverError(f"HiGHS {what} failed")
 
     def solve_lp(self, time_limit_s: float) -> LPOutcome:
+        """Re-solve the LP relaxation from the last basis, within ``time_limit_s`` seconds
+        of wall time; a non-optimal status comes back as ``ok=False``, not as an error."""
         h = self._h
         # HiGHS's run clock accumulates over runs of one object: the limit is absolute
         h.setOptionValue("time_limit", float(h.getRunTime() + max(time_limit_s, 1e-3)))  # type: ignore[attr-defined]
@@ -297,9 +338,12 @@ class MasterProblem:
 
     @property
     def n_x(self) -> int:
+        """The number of unserved columns ``x_n`` (one per pending request); the route columns
+        follow them."""
         return len(self.pending)
 
     def has(self, vid: int, codes: tuple[int, ...]) -> bool:
+        """Whether vehicle ``vid``'s route ``codes`` is already a column."""
         return (vid, codes) in self.keys
 
     def add(self, columns: Sequence[Column]) -> int:
@@ -337,6 +381,7 @@ class MasterProblem:
         return out.objective, pi, mu, out.col_value[self.n_x:]
 
     def start_vector(self, sel: Selection) -> list[float]:
+        """``sel`` as a MIP start: one 0/1 value per column (``x_n`` first, then the routes)."""
         chosen = {(c.vid, c.codes) for c in sel.chosen.values()}
         x = [1.0 if n in sel.unserved else 0.0 for n in self.pending]
         return x + [1.0 if (c.vid, c.codes) in chosen else 0.0 for c in self.columns]

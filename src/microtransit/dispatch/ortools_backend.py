@@ -85,12 +85,15 @@ class OrToolsSolver:
         return s
 
     def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None:
+        """Append rows ``lower <= a x <= upper`` to the GLOP model (bounds kept for the MIP)."""
         for lo, up in zip(lower, upper, strict=True):
             self._rows.append(self._lp.RowConstraint(float(lo), float(up), ""))
             self._bounds.append((float(lo), float(up)))
 
     def add_columns(self, cost: Sequence[float], starts: Sequence[int], index: Sequence[int],
                     value: Sequence[float]) -> None:
+        """Append columns in compressed sparse column form (as :meth:`LPSolver.add_columns`),
+        kept for the MIP too; raises SolverError for a row that does not exist."""
         n = len(cost)
         if len(starts) != n:
             raise SolverError("OR-Tools add_columns: starts and cost differ in length")
@@ -112,6 +115,8 @@ class OrToolsSolver:
         self.n_cols += n
 
     def solve_lp(self, time_limit_s: float) -> LPOutcome:
+        """Re-solve on GLOP from its last basis (presolve off, incremental), within
+        ``time_limit_s`` seconds rounded up to whole milliseconds."""
         pw, lp = self._pw, self._lp
         lp.SetTimeLimit(_ms(time_limit_s))
         prm = pw.MPSolverParameters()
@@ -127,6 +132,13 @@ class OrToolsSolver:
                          [float(c.dual_value()) for c in self._rows], iterations)
 
     def solve_mip(self, time_limit_s: float, start: Sequence[float] | None) -> MIPOutcome:
+        """Solve a fresh SCIP or CBC model of the same rows and columns, every column
+        integer, within ``time_limit_s`` seconds.
+
+        A feasible ``start`` is a hint; when the solver returns nothing better by the time
+        limit, the start itself comes back as the "time_limit" incumbent (CBC ignores hints).
+        The objective is recomputed from the solution (:class:`MIPOutcome`).
+        """
         pw = self._pw
         m = self._new(self.mip_solver)
         inf = m.infinity()

@@ -43,6 +43,7 @@ class RequestTable:
         return len(self.pickup)
 
     def stop_of(self, visit: Visit) -> int:
+        """The zone stop of ``visit``: the request's pickup stop, or its drop-off stop."""
         return int(self.pickup[visit.request] if visit.pickup else self.dropoff[visit.request])
 
 
@@ -93,6 +94,7 @@ class VehicleState:
 
     @property
     def is_idle(self) -> bool:
+        """Nobody on board and no planned visit (the paper's ``V_idle``, docs/design.md §4)."""
         return not self.plan and not self.onboard
 
 
