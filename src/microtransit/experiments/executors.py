@@ -39,7 +39,15 @@ class Executor(Protocol):
 
     def imap_unordered(
         self, fn: Callable[[T], R], items: Iterable[T]
-    ) -> Iterator[tuple[T, R | None, BaseException | None]]: ...
+    ) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        """Call ``fn`` on every item and yield ``(item, result, error)`` as each finishes,
+        in completion order, in the calling process.
+
+        Exactly one of ``result`` and ``error`` is None: an exception raised by ``fn`` is
+        yielded, never raised, so one failed item does not stop the others. Completion
+        order may differ from run to run.
+        """
+        ...
 
 
 class SerialExecutor:
@@ -51,6 +59,7 @@ class SerialExecutor:
     def imap_unordered(
         self, fn: Callable[[T], R], items: Iterable[T]
     ) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        """Call ``fn`` on each item in turn; an exception becomes that item's ``error``."""
         for item in items:
             try:
                 result = fn(item)
@@ -105,6 +114,8 @@ class ProcessExecutor:
     def imap_unordered(
         self, fn: Callable[[T], R], items: Iterable[T]
     ) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        """Run ``fn`` in spawned worker processes, at most ``2 * workers`` items in flight,
+        yielding in completion order."""
         ctx = multiprocessing.get_context("spawn")
         pending: dict[Future[R], T] = {}
         it = iter(items)
@@ -155,6 +166,11 @@ class DaskExecutor:
     def imap_unordered(
         self, fn: Callable[[T], R], items: Iterable[T]
     ) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        """Submit every item to the cluster (a fresh ``LocalCluster`` unless ``scheduler``
+        was given), yield in completion order, and close what was opened.
+
+        Raises :class:`~microtransit.errors.InputError` when the scheduler cannot be reached.
+        """
         from distributed import Client, LocalCluster, as_completed
 
         cluster: Any = None

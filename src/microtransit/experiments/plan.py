@@ -90,10 +90,12 @@ class Target:
 
     @property
     def field(self) -> str:
+        """The run summary field the metric is read from (seconds), e.g. ``wait_p95_s``."""
         return METRICS[self.metric]
 
     @property
     def label(self) -> str:
+        """The target in words, e.g. ``p95 wait <= 15 min (on every seed)``."""
         agg = "on every seed" if self.over == "every" else "mean over seeds"
         return f"{METRIC_LABELS[self.metric]} <= {self.minutes:g} min ({agg})"
 
@@ -141,6 +143,7 @@ class FleetSearch:
 
     @property
     def done(self) -> bool:
+        """Whether the search is over (no fleet left to evaluate)."""
         return self.next() is None
 
     @property
@@ -149,6 +152,12 @@ class FleetSearch:
         return self.hi if self.done else None
 
     def next(self) -> int | None:
+        """The fleet to evaluate next, or None when done.
+
+        First ``start``; then galloping (steps 1, 2, 4, ...) up from the largest miss until a
+        fleet meets, or down from a meeting fleet until one misses; then bisection of
+        ``(lo, hi)``. Done when ``hi - lo <= 1`` or ``max_fleet`` misses.
+        """
         if not self.probes:
             return self.start
         if self.hi is None:  # gallop up
@@ -161,6 +170,8 @@ class FleetSearch:
         return (self.lo + self.hi) // 2
 
     def record(self, fleet: int, meets: bool) -> None:
+        """Record whether ``fleet`` met the target; it must lie strictly inside ``(lo, hi)``
+        (ValueError otherwise)."""
         if not (self.lo < fleet and (self.hi is None or fleet < self.hi)):
             raise ValueError(f"fleet {fleet} is outside the open bracket ({self.lo}, {self.hi})")
         galloping = self.hi is None or not self._missed
@@ -184,10 +195,12 @@ class SflPlan:
     runs: int  # simulations this SFL needed (cached ones included)
 
     def at(self, fleet: int | None) -> Evaluation | None:
+        """The evaluation of ``fleet`` (None when it was not evaluated)."""
         return next((e for e in self.evaluations if e.fleet == fleet), None)
 
     @property
     def found(self) -> Evaluation | None:
+        """The evaluation of the fleet found (None when no fleet met the target)."""
         return self.at(self.fleet)
 
     @property
@@ -250,6 +263,9 @@ class Plan:
         return pd.DataFrame(rows)
 
     def to_dict(self) -> dict[str, Any]:
+        """The content of plan.json: the base scenario, target, search settings, and per
+        SFL the fleet found, its cost per user at the paper's hourly costs (paper Section
+        4.8) and every evaluation; then the timing."""
         return {
             "scenario": self.base.to_dict(),
             "target": {"metric": self.target.metric, "minutes": self.target.minutes,

@@ -226,20 +226,25 @@ class ResultStore:
     # --- paths -----------------------------------------------------------------------------
     @property
     def runs_dir(self) -> Path:
+        """``DIR/runs``: one directory per finished run."""
         return self.root / "runs"
 
     @property
     def failed_dir(self) -> Path:
+        """``DIR/failed``: one JSON record per failed run."""
         return self.root / "failed"
 
     def run_dir(self, scenario: Scenario) -> Path:
+        """Where ``scenario``'s finished run lives (``runs/<key>``, :func:`run_key`)."""
         return self.runs_dir / run_key(scenario)
 
     # --- state -----------------------------------------------------------------------------
     def is_done(self, scenario: Scenario) -> bool:
+        """Whether ``scenario`` has a finished run (its ``summary.json`` exists)."""
         return (self.run_dir(scenario) / SUMMARY).is_file()
 
     def finished_keys(self) -> list[str]:
+        """The keys of the finished runs, sorted."""
         if not self.runs_dir.is_dir():
             return []
         return sorted(p.name for p in self.runs_dir.iterdir() if (p / SUMMARY).is_file())
@@ -261,6 +266,8 @@ class ResultStore:
         return out
 
     def summary(self, key: str) -> dict[str, Any]:
+        """The ``summary.json`` of run ``key``; a damaged one is an
+        :class:`~microtransit.errors.InputError` naming the file."""
         path = self.runs_dir / key / SUMMARY
         try:
             with open(path, encoding="utf-8") as fh:
@@ -273,6 +280,7 @@ class ResultStore:
         return data
 
     def summaries(self) -> Iterator[tuple[str, dict[str, Any]]]:
+        """``(key, summary)`` of every finished run, by key."""
         for key in self.finished_keys():
             yield key, self.summary(key)
 
@@ -305,6 +313,7 @@ class ResultStore:
 
     # --- the sweep's own files -------------------------------------------------------------
     def write_grid(self, scenarios: Sequence[Scenario]) -> None:
+        """Write ``sweep.json``: the grid's scenarios with their keys (atomically)."""
         self.root.mkdir(parents=True, exist_ok=True)
         _write_json(
             self.root / "sweep.json",

@@ -58,6 +58,7 @@ class SweepProgress:
 
     @property
     def finished(self) -> int:
+        """Runs of this invocation finished so far, done or failed."""
         return self.done + self.failed
 
     @property
