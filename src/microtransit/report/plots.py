@@ -26,10 +26,12 @@ RIDERSHIP_LABELS = {1: "base (1x)", 2: "2x", 3: "3x"}
 
 
 def zone_title(zone: str) -> str:
+    """The zone's name in figure titles (``west-atlanta`` -> ``West Atlanta``)."""
     return ZONE_TITLES.get(zone, zone)
 
 
 def new_figure(width: float = 6.4, height: float = 4.2) -> Figure:
+    """An empty figure of ``width`` x ``height`` inches on its own Agg canvas (no pyplot)."""
     fig = Figure(figsize=(width, height), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
     return fig

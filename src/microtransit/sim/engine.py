@@ -152,6 +152,12 @@ class Engine:
 
     # ----- the day ----------------------------------------------------------------------
     def run(self) -> DayLog:
+        """Simulate the day epoch by epoch (docs/simulation.md "One epoch") until every
+        request is dropped off and every vehicle parked; returns the day's log.
+
+        Raises :class:`~microtransit.errors.MicrotransitError` if that has not happened
+        :data:`MAX_OVERTIME_S` seconds after the end of service.
+        """
         wall0 = time.perf_counter()
         # what is fixed for the day is given once; each epoch then passes only its own state
         self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))

@@ -73,6 +73,9 @@ class EventLog:
 
     def epoch(self, epoch: int, t: float, pending: int, stats: DispatchStats, *,
               idle_moving: int, relocations: int, reassigned: int = 0) -> None:
+        """Record one row of the ``epochs`` table: the epoch's start ``t`` (seconds), the
+        requests still pending after dispatch, the dispatcher's statistics, and the idle
+        vehicles not at an idle stop (``V_idle_hat``) and relocations of the rebalancer."""
         self.epochs.append((epoch, t, pending, stats.columns, stats.lp_iterations,
                             stats.cg_iterations, stats.solve_s, stats.objective, stats.status,
                             stats.fallback_reason, stats.penalty_capped, idle_moving, relocations,
@@ -80,12 +83,16 @@ class EventLog:
 
     # ----- tables ------------------------------------------------------------------------
     def legs_frame(self) -> pd.DataFrame:
+        """The ``legs`` table (:data:`LEG_COLUMNS`): one row per driven leg, times in seconds
+        since midnight, ``distance_m`` in metres."""
         df = pd.DataFrame(self.legs, columns=LEG_COLUMNS)
         return df.astype({"vehicle_id": "int64", "onboard_passengers": "int64",
                           "onboard_requests": "int64", "t_depart": "float64",
                           "t_arrive": "float64", "distance_m": "float64"})
 
     def epochs_frame(self) -> pd.DataFrame:
+        """The ``epochs`` table (:data:`EPOCH_COLUMNS`): one row per epoch, ``solve_s`` in
+        seconds of wall time."""
         df = pd.DataFrame(self.epochs, columns=EPOCH_COLUMNS)
         return df.astype({"epoch": "int64", "pending": "int64", "columns": "int64",
                           "lp_iterations": "int64", "cg_iterations": "int64",
@@ -95,6 +102,9 @@ class EventLog:
 
     def trips_frame(self, requests: RequestTable, request_id: tuple[str, ...],
                     user_id: tuple[str, ...]) -> pd.DataFrame:
+        """The ``trips`` table (:data:`TRIP_COLUMNS`): one row per request, in ``requests``
+        order, stop ids as in the files; times in seconds since midnight (NaN when not
+        reached), ``vehicle_id`` -1 when never assigned."""
         z = self.zone
         return pd.DataFrame({
             "request_id": list(request_id),

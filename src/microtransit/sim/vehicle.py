@@ -19,9 +19,11 @@ class Drive:
 
     @property
     def t_arrive(self) -> float:
+        """When the leg ends, seconds since midnight."""
         return self.t0 + self.leg.duration_s
 
     def position(self, t: float) -> Position:
+        """Where the vehicle is at time ``t`` (seconds since midnight), clamped to the leg."""
         return self.leg.position(t - self.t0)
 
 
@@ -46,8 +48,11 @@ class Vehicle:
 
     @property
     def is_idle(self) -> bool:
+        """Nobody on board and no planned visit (``V_idle``, docs/design.md §4); it may still
+        be driving to an idle stop."""
         return not self.plan and not self.onboard
 
     @property
     def moving(self) -> bool:
+        """Whether the vehicle is driving a leg."""
         return self.drive is not None
