@@ -63,6 +63,8 @@ INPUTS: dict[str, tuple[str, ...]] = {
 
 
 def check_zone_name(name: str) -> None:
+    """Raise :class:`~microtransit.errors.InputError` (field ``zone``) unless ``name`` is a
+    built-in zone or a zone spec file (``.toml``)."""
     if name not in ZONE_NAMES and not is_spec_path(name):
         raise InputError(f"unknown zone {name!r}; choose one of {', '.join(ZONE_NAMES)} "
                          "or a zone spec file (.toml)", field="zone")

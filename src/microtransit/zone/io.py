@@ -46,10 +46,12 @@ class RoadNetwork:
 
     @property
     def n_nodes(self) -> int:
+        """Number of road nodes."""
         return len(self.node_lat)
 
     @property
     def n_edges(self) -> int:
+        """Number of directed edges."""
         return len(self.tail)
 
 

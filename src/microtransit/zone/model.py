@@ -41,18 +41,22 @@ class Leg:
 
     @property
     def duration_s(self) -> float:
+        """Congested seconds to drive the whole leg."""
         return float(self.cum_s[-1])
 
     @property
     def distance_m(self) -> float:
+        """Metres of the whole leg."""
         return float(self.cum_m[-1])
 
     @property
     def start_stop(self) -> int:
+        """The stop the leg starts at, or -1 when it starts at a position (a re-route)."""
         return int(self.stops[0])
 
     @property
     def end_stop(self) -> int:
+        """The stop the leg ends at (every leg ends at a stop)."""
         return int(self.stops[-1])
 
     def position(self, elapsed_s: float) -> Position:
@@ -83,10 +87,12 @@ class Position:
 
     @property
     def at_end(self) -> bool:
+        """Whether the position is the leg's end."""
         return self.elapsed_s >= self.leg.duration_s
 
     @property
     def remaining_s(self) -> float:
+        """Seconds of driving left to the leg's end stop."""
         return self.leg.duration_s - self.elapsed_s
 
 
@@ -130,10 +136,12 @@ class Zone:
     # ----- stops -------------------------------------------------------------------
     @property
     def n_stops(self) -> int:
+        """Number of stops."""
         return len(self.stop_id)
 
     @cached_property
     def stop_index(self) -> dict[str, int]:
+        """Stop id -> stop index."""
         return {s: i for i, s in enumerate(self.stop_id)}
 
     @cached_property
@@ -142,6 +150,8 @@ class Zone:
         return self.congested(self.ff_s)
 
     def congested(self, ff: FloatArray) -> FloatArray:
+        """Congested seconds ``a + b * f`` of free-flow seconds ``ff`` (docs/design.md §2); a
+        zero time (a stop to itself) stays zero."""
         ff = np.asarray(ff, dtype=np.float64)
         return np.where(ff > 0, self.congestion_a_s + self.congestion_b * ff, 0.0)
 
@@ -312,5 +322,6 @@ class Zone:
         return out
 
     def straight_line_m(self, i: int, j: int) -> float:
+        """Great-circle (haversine) distance in metres between stops ``i`` and ``j``."""
         return float(haversine_m(self.stop_lat[i], self.stop_lon[i], self.stop_lat[j],
                                  self.stop_lon[j]))

@@ -62,10 +62,12 @@ class RoadGraph:
 
     @property
     def n_nodes(self) -> int:
+        """Number of road nodes."""
         return len(self.node_lat)
 
     @property
     def n_edges(self) -> int:
+        """Number of directed edges."""
         return len(self.tail)
 
     def matrix(self, weight: str = "time") -> csr_matrix:

@@ -107,13 +107,17 @@ class ZoneParams:
         return np.asarray(table[np.asarray(road_class, dtype=np.int64)], dtype=np.float64)
 
     def replace(self, **changes: Any) -> ZoneParams:
+        """A copy with ``changes`` applied, validated again."""
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
+        """Every parameter as a plain dict, as the zone cache and a zone's metadata record it."""
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, file: str | Path | None = None) -> ZoneParams:
+        """Build from a dict (a parsed TOML); an unknown key or bad value is one
+        :class:`~microtransit.errors.InputError` naming ``file`` and the key."""
         known = {f.name for f in dataclasses.fields(cls)}
         for key in data:
             if key not in known:
@@ -128,4 +132,5 @@ class ZoneParams:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ZoneParams:
+        """Read a ZoneParams TOML (``zone build --params``); errors as :meth:`from_dict`."""
         return cls.from_dict(read_toml(path), file=path)

@@ -35,6 +35,7 @@ class LocalProjection:
     lon0: float
 
     def xy(self, lat: Any, lon: Any) -> tuple[FloatArray, FloatArray]:
+        """Metres east and north of the origin, for arrays of latitudes and longitudes."""
         lat = np.asarray(lat, dtype=np.float64)
         lon = np.asarray(lon, dtype=np.float64)
         x = np.radians(lon - self.lon0) * EARTH_R * np.cos(np.radians(self.lat0))
@@ -42,6 +43,8 @@ class LocalProjection:
         return x, y
 
     def latlon(self, x: Any, y: Any) -> tuple[FloatArray, FloatArray]:
+        """Latitudes and longitudes of points ``x`` metres east and ``y`` metres north (the
+        inverse of :meth:`xy`)."""
         lat = self.lat0 + np.degrees(np.asarray(y) / EARTH_R)
         lon = self.lon0 + np.degrees(np.asarray(x) / (EARTH_R * np.cos(np.radians(self.lat0))))
         return np.asarray(lat, dtype=np.float64), np.asarray(lon, dtype=np.float64)
