@@ -107,22 +107,7 @@ def evaluate_route(
     reasons: list[str] = []
     if load > params.capacity:
         reasons.append(f"on-board load {load} above capacity {params.capacity}")
-
-    seen: set[tuple[int, bool]] = set()
-    for v in visits:
-        key = (v.request, v.pickup)
-        if key in seen:
-            reasons.append(f"visit {v} appears twice")
-        seen.add(key)
-    missing = [v for v in vehicle.plan if (v.request, v.pickup) not in seen]
-    missing += [Visit(n, False) for n in onboard if (n, False) not in seen]
-    if missing:
-        reasons.append(f"mandatory visit {missing[0]} missing")
-    for v in visits:
-        if v.pickup and v.request in onboard:
-            reasons.append(f"pickup of on-board request {v.request}")
-        if v.pickup and (v.request, False) not in seen:
-            reasons.append(f"request {v.request} picked up but not dropped off")
+    reasons += _visit_set_violations(vehicle, visits, onboard)
 
     stop = int(vehicle.origin_stop)
     arr = free = float(vehicle.t_ready)
@@ -164,6 +149,30 @@ def evaluate_route(
         free = arr + dwell
         out.append(arr)
     return RouteEval(not reasons, cost, tuple(out), free, max_load, reasons[0] if reasons else "")
+
+
+def _visit_set_violations(vehicle: VehicleState, visits: Sequence[Visit],
+                          onboard: dict[int, float]) -> list[str]:
+    """What is wrong with ``visits`` as a set, whatever the order: duplicates, missing
+    mandatory visits (the plan's, the on-board drop-offs), pickups of on-board requests,
+    pickups without their drop-off."""
+    reasons: list[str] = []
+    seen: set[tuple[int, bool]] = set()
+    for v in visits:
+        key = (v.request, v.pickup)
+        if key in seen:
+            reasons.append(f"visit {v} appears twice")
+        seen.add(key)
+    missing = [v for v in vehicle.plan if (v.request, v.pickup) not in seen]
+    missing += [Visit(n, False) for n in onboard if (n, False) not in seen]
+    if missing:
+        reasons.append(f"mandatory visit {missing[0]} missing")
+    for v in visits:
+        if v.pickup and v.request in onboard:
+            reasons.append(f"pickup of on-board request {v.request}")
+        if v.pickup and (v.request, False) not in seen:
+            reasons.append(f"request {v.request} picked up but not dropped off")
+    return reasons
 
 
 # ----- fast evaluation on codes ---------------------------------------------------------
@@ -349,13 +358,21 @@ class VehicleContext:
         hit = self._insertions.get(key)
         if hit is not None:
             return hit
-        p, d = 2 * n, 2 * n + 1
-        L = len(codes)
         if states is None:
             states = self.prefix_states(codes)
-        if len(states) < L + 1:
-            self._insertions[key] = []
-            return []  # the base route itself is infeasible
+        if len(states) < len(codes) + 1:
+            out: list[tuple[float, int, int]] = []  # the base route itself is infeasible
+        else:
+            out = self._scan_insertions(codes, n, states)
+        self._insertions[key] = out
+        return out
+
+    def _scan_insertions(self, codes: Codes, n: int, states: list[State],
+                         ) -> list[tuple[float, int, int]]:
+        """:meth:`insertions` of ``n`` into a feasible route with prefix ``states``: each
+        pickup position ``i``, then each drop-off position ``j`` along the way."""
+        p, d = 2 * n, 2 * n + 1
+        L = len(codes)
         # the base route's suffixes, for the shifted-suffix shortcut (not when the route
         # already visits n: then the full run rejects the duplicate)
         tail = None if (p in codes or d in codes) else self._tail(codes, states)
@@ -365,7 +382,7 @@ class VehicleContext:
         limit_n, sd = limit[n], stop_of[d]
         base_cost = states[L][4]
         out: list[tuple[float, int, int]] = []
-        step, run = self.step, self.run
+        step, rerun = self.step, self._rerun
         for i in range(L + 1):
             st = step(states[i], p)
             if st is None:
@@ -375,12 +392,10 @@ class VehicleContext:
             stop, arr, free, load, cost, pt = st
             t_pick = arr
             for j in range(i, L + 1):
-                # drop-off right here, then the rest of the base route
-                if sd == stop:
-                    h_d, a_d = 0.0, arr
-                else:
-                    h_d = T[stop][sd]
-                    a_d = free + h_d
+                # drop-off right here (at the same stop: within the current dwell), then
+                # the rest of the base route
+                h_d = 0.0 if sd == stop else T[stop][sd]
+                a_d = arr if sd == stop else free + h_d
                 if a_d - t_pick <= limit_n:
                     cost_d = cost + wd * h_d + wr * (a_d - t_pick)
                     if j == L:
@@ -394,12 +409,9 @@ class VehicleContext:
                         # every later pickup and every drop-off of a request picked up
                         # before j delayed by delta
                         s_j = stop_of[codes[j]]
-                        if sd == s_j:
-                            h_j, a_new = 0.0, a_d
-                        else:
-                            h_j = T[sd][s_j]
-                            a_new = a_d + dwell + h_j
-                        delta = a_new - states[j + 1][1]
+                        same = sd == s_j  # then the drop-off shares codes[j]'s dwell
+                        h_j = 0.0 if same else T[sd][s_j]
+                        delta = (a_d if same else a_d + dwell + h_j) - states[j + 1][1]
                         if delta >= 0.0:
                             picked = 0.0  # their pickup times now (moved when after i)
                             for a_k, m in tail[1][j]:
@@ -412,13 +424,11 @@ class VehicleContext:
                                             + wd * (h_j - tail[3][j]) + delta * tail[2][j]
                                             + wr * (tail[4][j] - picked), i, j))
                         else:  # only without the triangle inequality
-                            c = run(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt), j)
-                            if c is not None:
-                                out.append((c, i, j))
+                            out += rerun(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt),
+                                         i, j)
                     else:
-                        c = run(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt), j)
-                        if c is not None:
-                            out.append((c, i, j))
+                        out += rerun(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt),
+                                     i, j)
                 if j == L:
                     break
                 # then visit codes[j]; later drop-offs stay infeasible once the load, a
@@ -433,25 +443,28 @@ class VehicleContext:
                 m = c >> 1
                 if c & 1:
                     q_m = pt.get(m)
-                    if q_m is None or arr - q_m > limit[m]:
+                    if q_m is None or arr - q_m > limit[m] or arr - t_pick > limit_n:
                         break
                     load -= pax[m]
                     cost += wr * (arr - q_m)
                 else:
                     tr = treq[m]
-                    if tr > arr:
-                        arr = tr
+                    arr = tr if tr > arr else arr  # a pickup never happens before its request
                     load += pax[m]
-                    if load > cap or m in pt:
+                    if load > cap or m in pt or arr - t_pick > limit_n:
                         break
                     pt[m] = arr
                     cost += ww * (arr - tr)
                 free = arr + dwell
-                if arr - t_pick > limit_n:
-                    break
         out.sort()
-        self._insertions[key] = out
         return out
+
+    def _rerun(self, codes: Codes, state: State, i: int, j: int,
+               ) -> list[tuple[float, int, int]]:
+        """The insertion ``(cost, i, j)`` whose drop-off left ``state``, by running the rest
+        of the base route ``codes[j:]`` in full; empty if infeasible."""
+        c = self.run(codes, state, j)
+        return [] if c is None else [(c, i, j)]
 
     def _tail(self, codes: Codes, states: list[State],
               ) -> TailTables:
