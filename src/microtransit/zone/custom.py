@@ -88,7 +88,7 @@ class CustomZoneSpec:
         return ZoneParams(**{**default, **self.params, **explicit})
 
 
-def read_custom_spec(path: str | Path) -> CustomZoneSpec:
+def read_custom_spec(path: str | Path) -> CustomZoneSpec:  # noqa: C901 (split pending)
     """Read and validate a zone spec TOML file.
 
     Raises
