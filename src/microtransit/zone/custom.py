@@ -88,7 +88,7 @@ class CustomZoneSpec:
         return ZoneParams(**{**default, **self.params, **explicit})
 
 
-def read_custom_spec(path: str | Path) -> CustomZoneSpec:  # noqa: C901 (split pending)
+def read_custom_spec(path: str | Path) -> CustomZoneSpec:
     """Read and validate a zone spec TOML file.
 
     Raises
@@ -100,87 +100,102 @@ def read_custom_spec(path: str | Path) -> CustomZoneSpec:  # noqa: C901 (split p
     path = Path(path)
     data = read_toml(path)
     spec_file = path.resolve()
-    base = spec_file.parent
-
-    def fail(message: str, field: str) -> InputError:
-        return InputError(message, file=path, field=field)
-
+    r = _SpecReader(path, spec_file.parent)
     for key in data:
         if key not in _TOP_FIELDS:
-            raise fail(f"unknown field (expected one of {', '.join(_TOP_FIELDS)})", key)
-
-    def required(key: str, table: dict[str, Any] = data, prefix: str = "") -> Any:
-        if key not in table:
-            raise fail("missing field", prefix + key)
-        return table[key]
-
-    def file_field(value: Any, field: str) -> Path:
-        if not isinstance(value, str) or not value.strip():
-            raise fail(f"must be a file path (a string), got {value!r}", field)
-        p = Path(value).expanduser()
-        p = p if p.is_absolute() else base / p
-        if not p.is_file():
-            raise fail(f"file not found: {p}", field)
-        return p
-
-    name = required("name")
-    if not isinstance(name, str) or not _NAME_RE.match(name):
-        raise fail(f"must be a name of letters, digits, '.', '_' or '-', got {name!r}", "name")
-    if name in BUILTIN_NAMES:
-        raise fail(f"{name!r} is a built-in zone; choose another name", "name")
-    polygon = file_field(required("polygon"), "polygon")
-    stops = file_field(data["stops"], "stops") if "stops" in data else None
-
-    total = required("target_total_stops")
+            raise r.fail(f"unknown field (expected one of {', '.join(_TOP_FIELDS)})", key)
+    name = r.name(r.required("name", data))
+    polygon = r.file_field(r.required("polygon", data), "polygon")
+    stops = r.file_field(data["stops"], "stops") if "stops" in data else None
+    total = r.required("target_total_stops", data)
     if isinstance(total, bool) or not isinstance(total, int) or total < 1:
-        raise fail(f"must be a positive integer, got {total!r}", "target_total_stops")
-
-    hints_raw = required("idle_stops")
-    if not isinstance(hints_raw, list) or not hints_raw:
-        raise fail("must be a non-empty list of {name, lat, lon} tables", "idle_stops")
-    hints: list[tuple[str, float, float]] = []
-    for k, h in enumerate(hints_raw):
-        where = f"idle_stops[{k}]"
-        if not isinstance(h, dict):
-            raise fail("must be a table {name = ..., lat = ..., lon = ...}", where)
-        for key in h:
-            if key not in _HINT_FIELDS:
-                raise fail("unknown field (expected name, lat, lon)", f"{where}.{key}")
-        hint_name = h.get("name", f"idle stop {k + 1}")
-        if not isinstance(hint_name, str):
-            raise fail(f"must be a string, got {hint_name!r}", f"{where}.name")
-        coords = []
-        for key, lim in (("lat", 90.0), ("lon", 180.0)):
-            v = required(key, h, where + ".")
-            if isinstance(v, bool) or not isinstance(v, int | float) or not abs(v) <= lim:
-                raise fail(f"must be a number within +-{lim:g}, got {v!r}", f"{where}.{key}")
-            coords.append(float(v))
-        hints.append((hint_name, coords[0], coords[1]))
+        raise r.fail(f"must be a positive integer, got {total!r}", "target_total_stops")
+    hints = r.idle_stop_hints(r.required("idle_stops", data))
     if len(hints) > total:
-        raise fail(f"{len(hints)} idle stops but target_total_stops is {total}", "idle_stops")
-
-    network = required("network")
-    if not isinstance(network, dict):
-        raise fail("must be a table with osm_xml, or nodes_csv and edges_csv", "network")
-    for key in network:
-        if key not in _NETWORK_FIELDS:
-            raise fail(f"unknown field (expected one of {', '.join(_NETWORK_FIELDS)})",
-                       f"network.{key}")
-    osm_xml = nodes_csv = edges_csv = None
-    if "osm_xml" in network:
-        if "nodes_csv" in network or "edges_csv" in network:
-            raise fail("give osm_xml or nodes_csv + edges_csv, not both", "network")
-        osm_xml = file_field(network["osm_xml"], "network.osm_xml")
-    elif "nodes_csv" in network or "edges_csv" in network:
-        nodes_csv = file_field(required("nodes_csv", network, "network."), "network.nodes_csv")
-        edges_csv = file_field(required("edges_csv", network, "network."), "network.edges_csv")
-    else:
-        raise fail("needs osm_xml, or nodes_csv and edges_csv", "network")
-
+        raise r.fail(f"{len(hints)} idle stops but target_total_stops is {total}", "idle_stops")
+    osm_xml, nodes_csv, edges_csv = r.network(r.required("network", data))
     params = _read_params(data.get("params", {}), path)
     return CustomZoneSpec(spec_file, hashlib.sha256(spec_file.read_bytes()).hexdigest(), name,
                           polygon, stops, total, tuple(hints), osm_xml, nodes_csv, edges_csv,
                           params)
+
+
+class _SpecReader:
+    """The checks of one spec file's fields, each error naming the file and the field."""
+
+    def __init__(self, path: Path, base: Path) -> None:
+        self.path = path
+        self.base = base  # relative file paths are relative to the spec file
+
+    def fail(self, message: str, field: str) -> InputError:
+        return InputError(message, file=self.path, field=field)
+
+    def required(self, key: str, table: dict[str, Any], prefix: str = "") -> Any:
+        if key not in table:
+            raise self.fail("missing field", prefix + key)
+        return table[key]
+
+    def file_field(self, value: Any, field: str) -> Path:
+        if not isinstance(value, str) or not value.strip():
+            raise self.fail(f"must be a file path (a string), got {value!r}", field)
+        p = Path(value).expanduser()
+        p = p if p.is_absolute() else self.base / p
+        if not p.is_file():
+            raise self.fail(f"file not found: {p}", field)
+        return p
+
+    def name(self, name: Any) -> str:
+        if not isinstance(name, str) or not _NAME_RE.match(name):
+            raise self.fail(f"must be a name of letters, digits, '.', '_' or '-', got {name!r}",
+                            "name")
+        if name in BUILTIN_NAMES:
+            raise self.fail(f"{name!r} is a built-in zone; choose another name", "name")
+        return name
+
+    def idle_stop_hints(self, raw: Any) -> list[tuple[str, float, float]]:
+        if not isinstance(raw, list) or not raw:
+            raise self.fail("must be a non-empty list of {name, lat, lon} tables", "idle_stops")
+        return [self._hint(k, h) for k, h in enumerate(raw)]
+
+    def _hint(self, k: int, h: Any) -> tuple[str, float, float]:
+        where = f"idle_stops[{k}]"
+        if not isinstance(h, dict):
+            raise self.fail("must be a table {name = ..., lat = ..., lon = ...}", where)
+        for key in h:
+            if key not in _HINT_FIELDS:
+                raise self.fail("unknown field (expected name, lat, lon)", f"{where}.{key}")
+        hint_name = h.get("name", f"idle stop {k + 1}")
+        if not isinstance(hint_name, str):
+            raise self.fail(f"must be a string, got {hint_name!r}", f"{where}.name")
+        coords = []
+        for key, lim in (("lat", 90.0), ("lon", 180.0)):
+            v = self.required(key, h, where + ".")
+            if isinstance(v, bool) or not isinstance(v, int | float) or not abs(v) <= lim:
+                raise self.fail(f"must be a number within +-{lim:g}, got {v!r}",
+                                f"{where}.{key}")
+            coords.append(float(v))
+        return hint_name, coords[0], coords[1]
+
+    def network(self, network: Any) -> tuple[Path | None, Path | None, Path | None]:
+        """``(osm_xml, nodes_csv, edges_csv)``: one OSM file, or a node and an edge table."""
+        if not isinstance(network, dict):
+            raise self.fail("must be a table with osm_xml, or nodes_csv and edges_csv",
+                            "network")
+        for key in network:
+            if key not in _NETWORK_FIELDS:
+                raise self.fail(f"unknown field (expected one of {', '.join(_NETWORK_FIELDS)})",
+                                f"network.{key}")
+        if "osm_xml" in network:
+            if "nodes_csv" in network or "edges_csv" in network:
+                raise self.fail("give osm_xml or nodes_csv + edges_csv, not both", "network")
+            return self.file_field(network["osm_xml"], "network.osm_xml"), None, None
+        if "nodes_csv" in network or "edges_csv" in network:
+            nodes = self.file_field(self.required("nodes_csv", network, "network."),
+                                    "network.nodes_csv")
+            edges = self.file_field(self.required("edges_csv", network, "network."),
+                                    "network.edges_csv")
+            return None, nodes, edges
+        raise self.fail("needs osm_xml, or nodes_csv and edges_csv", "network")
 
 
 def _read_params(raw: Any, path: Path) -> dict[str, Any]:
