@@ -14,7 +14,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -282,6 +282,3 @@ def synthetic_history(
     return hist
 
 
-def with_targets(cal: Calibration, trips: int, users: int) -> Calibration:
-    """A calibration with other base-day targets (e.g. for a zone of another size)."""
-    return replace(cal, base_trips=trips, base_users=users)

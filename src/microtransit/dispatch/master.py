@@ -342,10 +342,6 @@ class MasterProblem:
         follow them."""
         return len(self.pending)
 
-    def has(self, vid: int, codes: tuple[int, ...]) -> bool:
-        """Whether vehicle ``vid``'s route ``codes`` is already a column."""
-        return (vid, codes) in self.keys
-
     def add(self, columns: Sequence[Column]) -> int:
         """Append the columns not already in the model; returns how many were new."""
         new = [c for c in columns if (c.vid, c.codes) not in self.keys]
