@@ -280,5 +280,3 @@ def synthetic_history(
     hist = pd.concat(frames, ignore_index=True)
     log.debug("synthetic history for %s: %d days, %d trips", zone.name, len(counts), len(hist))
     return hist
-
-
