@@ -31,6 +31,8 @@ def main() -> None:
     ap.add_argument("--sfls", default=",".join(SFLS))
     ap.add_argument("--commit-s", type=float, default=None,
                     help="RebalanceParams.commit_s (relocation hysteresis)")
+    ap.add_argument("--move-parked", action="store_true",
+                    help="RebalanceParams.move_parked (parked shuttles join V_idle_hat)")
     ap.add_argument("--out", default=None, help="CSV of every run")
     args = ap.parse_args()
     rows = []
@@ -46,6 +48,9 @@ def main() -> None:
                     if args.commit_s is not None:
                         sc = sc.replace(rebalance=dataclasses.replace(
                             sc.rebalance, commit_s=args.commit_s))
+                    if args.move_parked:
+                        sc = sc.replace(rebalance=dataclasses.replace(
+                            sc.rebalance, move_parked=True))
                     res = run_scenario(sc)
                     s = res.summary
                     legs = res.legs

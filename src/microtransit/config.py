@@ -177,6 +177,10 @@ class RebalanceParams:
     # least commit_s after it was set, unless the counts leave no room there (0: the
     # paper, every target re-decided each epoch)
     commit_s: float = setting(0.0, "float", lo=0.0, hi=86400.0, unit="s")
+    # may a shuttle parked at an idle stop be sent to another one that needs it more? The
+    # paper moves only V_idle_hat (idle and not at an idle stop); with move_parked, parked
+    # shuttles join it (staying costs them nothing), so the counts cover the idle fleet
+    move_parked: bool = setting(False, "bool")
 
     def __post_init__(self) -> None:
         check_fields(self, "rebalance")

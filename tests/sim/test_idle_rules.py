@@ -131,3 +131,25 @@ def test_a_committed_relocation_target_is_kept(street, commit_s):
         assert to_8 < 1000.0
         assert (to_0 >= COMMIT_PENALTY_S) == (commit_s > 0)
     assert res.summary["audit"] == "passed"
+
+
+@pytest.mark.parametrize("move_parked", [False, True])
+def test_parked_shuttles_move_only_with_move_parked(street, move_parked):
+    # Three shuttles: 0 and 2 parked at idle stop 0, 1 at idle stop 8. The only demand is
+    # at stop 8. The paper moves only V_idle_hat (idle, not at an idle stop), so the parked
+    # shuttles stay; with rebalance.move_parked they join it and follow the demand.
+    from microtransit.config import RebalanceParams
+
+    rec = RecordingRebalancer()
+    sc = Scenario(zone="grid", fleet=3, sfl="II",
+                  rebalance=RebalanceParams(move_parked=move_parked))
+    res = simulate(street, make_demand([(8, 6, T0)]), sc, rebalancer=rec)
+    moved = res.legs[(res.legs.kind == "relocate") & (res.legs.from_stop == "s0")]
+    if move_parked:
+        assert sorted(moved.vehicle_id) == [0, 2]
+        assert set(moved.to_stop) == {"s8"}
+        assert any({0, 2} <= set(m) for _, m, _ in rec.calls)  # parked ones were offered
+    else:
+        assert moved.empty
+        assert all(not ({0, 2} & set(m)) for _, m, _ in rec.calls)
+    assert res.summary["audit"] == "passed"

@@ -462,7 +462,8 @@ class Engine:
         for vid in sorted(targets):
             v = self.vehicles[vid]
             target = int(targets[vid])
-            if target != v.target:
+            current = v.stop if v.target is None and v.drive is None else v.target
+            if target != current:  # (a parked shuttle told to stay is not relocated)
                 relocations += 1
                 self._retarget(v, target, t_tau, t_next)
         return len(moving), relocations
@@ -475,6 +476,7 @@ class Engine:
         parked = np.zeros(len(idle), dtype=np.int64)
         moving: list[IdleVehicle] = []
         commit_s = self.scenario.rebalance.commit_s
+        move_parked = self.scenario.rebalance.move_parked  # parked shuttles join V_idle_hat
         for v in self.vehicles:
             if not v.is_idle:
                 continue
@@ -486,7 +488,7 @@ class Engine:
                 times = (v.drive.t_arrive - t_next) + self.times[end, idle]
             elif v.drive is not None:
                 times = self.zone.times_from(v.drive.position(t_next))[idle]
-            elif v.stop in idle_pos and v.target in (None, v.stop):
+            elif v.stop in idle_pos and v.target in (None, v.stop) and not move_parked:
                 parked[idle_pos[v.stop]] += 1
                 continue
             else:
