@@ -54,18 +54,23 @@ TailTables = tuple[list[bool], list[list[tuple[float, int]]], list[float], list[
 
 
 def encode(visit: Visit) -> int:
+    """The code of ``visit``: ``2 n`` for the pickup of request ``n``, ``2 n + 1`` for
+    its drop-off."""
     return 2 * visit.request + (0 if visit.pickup else 1)
 
 
 def decode(code: int) -> Visit:
+    """The visit of ``code`` (the inverse of :func:`encode`)."""
     return Visit(code >> 1, not (code & 1))
 
 
 def encode_all(visits: Iterable[Visit]) -> Codes:
+    """:func:`encode` of each visit, as a tuple of codes."""
     return tuple(2 * v.request + (0 if v.pickup else 1) for v in visits)
 
 
 def decode_all(codes: Iterable[int]) -> tuple[Visit, ...]:
+    """:func:`decode` of each code, as a tuple of visits."""
     return tuple(Visit(c >> 1, not (c & 1)) for c in codes)
 
 
@@ -214,6 +219,7 @@ class RouteContext:
         self.wd = float(params.drive_weight)
 
     def vehicle(self, v: VehicleState) -> VehicleContext:
+        """The evaluator of vehicle ``v``'s routes in this epoch."""
         return VehicleContext(self, v)
 
 
@@ -260,6 +266,8 @@ class VehicleContext:
         self._tails: dict[Codes, TailTables] = {}
 
     def hop(self, stop: int, s: int) -> float:
+        """Congested seconds from ``stop`` to stop ``s``; ``stop = -1`` is the vehicle's
+        mid-leg origin (``origin_times``)."""
         return self.ctx.T[stop][s] if stop >= 0 else self.origin_row[s]
 
     def run(self, codes: Sequence[int], state: State | None = None, i0: int = 0) -> float | None:
@@ -344,6 +352,7 @@ class VehicleContext:
         return out
 
     def has_insertions(self, codes: Codes, n: int) -> bool:
+        """Whether :meth:`insertions` of request ``n`` into ``codes`` is memoized."""
         return (codes, n) in self._insertions
 
     def insertions(
