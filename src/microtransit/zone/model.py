@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from microtransit._types import FloatArray, IntArray
-from microtransit.zone.network import RoadGraph, StopTables, haversine_m
+from microtransit.zone.network import RoadGraph, StopTables
 
 STOP_KINDS = ("station", "bus", "new")
 
@@ -48,11 +48,6 @@ class Leg:
     def distance_m(self) -> float:
         """Metres of the whole leg."""
         return float(self.cum_m[-1])
-
-    @property
-    def start_stop(self) -> int:
-        """The stop the leg starts at, or -1 when it starts at a position (a re-route)."""
-        return int(self.stops[0])
 
     @property
     def end_stop(self) -> int:
@@ -160,12 +155,6 @@ class Zone:
         """For every stop, the idle stop closest to it by travel time (``p_n^idle``)."""
         t = self.time_s[:, self.idle_stops]
         return np.asarray(self.idle_stops[np.argmin(t, axis=1)], dtype=np.int64)
-
-    def with_idle_stops(self, idle_stops: IntArray) -> Zone:
-        """The same zone with other idle stops (SFL IV moves them per shift)."""
-        from dataclasses import replace
-
-        return replace(self, idle_stops=np.asarray(idle_stops, dtype=np.int64))
 
     # ----- legs and positions ----------------------------------------------------------
     def leg(self, i: int, j: int) -> Leg:
@@ -320,8 +309,3 @@ class Zone:
             out["network_edges"] = self.graph.n_edges
             out["network_km"] = float(self.graph.length_m.sum() / 1000.0)
         return out
-
-    def straight_line_m(self, i: int, j: int) -> float:
-        """Great-circle (haversine) distance in metres between stops ``i`` and ``j``."""
-        return float(haversine_m(self.stop_lat[i], self.stop_lon[i], self.stop_lat[j],
-                                 self.stop_lon[j]))

@@ -88,30 +88,6 @@ class RoadGraph:
             raise KeyError("edge_lookup asked for an edge that is not in the graph")
         return self.length_m[idx], self.time_s[idx]
 
-    def strongly_connected_mask(self) -> NDArray[np.bool_]:
-        """Nodes of the largest strongly connected component."""
-        from scipy.sparse.csgraph import connected_components
-
-        _, labels = connected_components(self.matrix(), directed=True, connection="strong")
-        largest = np.bincount(labels).argmax()
-        return np.asarray(labels == largest)
-
-    def subgraph(self, mask: NDArray[np.bool_]) -> tuple[RoadGraph, IntArray]:
-        """The graph induced by ``mask``; also returns old -> new node index (-1 if dropped)."""
-        remap = np.full(self.n_nodes, -1, dtype=np.int64)
-        remap[mask] = np.arange(int(mask.sum()))
-        keep = mask[self.tail] & mask[self.head]
-        sub = RoadGraph(
-            node_lat=self.node_lat[mask],
-            node_lon=self.node_lon[mask],
-            tail=remap[self.tail[keep]],
-            head=remap[self.head[keep]],
-            length_m=self.length_m[keep],
-            time_s=self.time_s[keep],
-        )
-        return sub, remap
-
-
 @dataclass(frozen=True, eq=False)
 class StopTables:
     """Shortest free-flow paths from every road node to every stop.
