@@ -98,10 +98,9 @@ def check_plans(res: DispatchResult, vehicles, pending, req, params) -> None:
 CASES = [(seed, 4, False) for seed in range(4)] + [(seed, 3, True) for seed in range(4)]
 
 
-@pytest.mark.parametrize(("seed", "n_pending", "busy"), CASES)
-def test_cg_reaches_brute_force_optimum(seed, n_pending, busy):
-    params, req, vehicles, pending, t_epoch = random_case(seed, n_pending, busy=busy)
-    params = generous(params, n_pending)
+def cg_against_brute_force(params, req, vehicles, pending, t_epoch):  # type: ignore[no-untyped-def]
+    """Column generation with exhaustive pricing on a case, checked against the brute-force
+    optimum; returns the dispatcher, its result, every vehicle's routes and the optimum."""
     d = ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE)
     res = dispatch_once(
         d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
@@ -111,6 +110,14 @@ def test_cg_reaches_brute_force_optimum(seed, n_pending, busy):
     best = optimum(vehicles, pending, req, T3, params, t_epoch, routes)
     assert res.stats.objective == pytest.approx(best, abs=1e-6)
     assert plan_objective(res, vehicles, pending, req, params, t_epoch) == pytest.approx(best)
+    return d, res, routes, best
+
+
+@pytest.mark.parametrize(("seed", "n_pending", "busy"), CASES)
+def test_cg_reaches_brute_force_optimum(seed, n_pending, busy):
+    params, req, vehicles, pending, t_epoch = random_case(seed, n_pending, busy=busy)
+    params = generous(params, n_pending)
+    d, _, routes, _ = cg_against_brute_force(params, req, vehicles, pending, t_epoch)
 
     # LP optimality at the end of column generation: no route of any vehicle has a
     # negative reduced cost with respect to the final duals

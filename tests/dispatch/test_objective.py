@@ -18,14 +18,21 @@ from microtransit.dispatch.master import penalty
 from microtransit.dispatch.routes import RouteContext, encode_all, evaluate_route
 from microtransit.dispatch.types import VehicleState, Visit
 
-from .bruteforce import all_routes, optimum
+from .bruteforce import optimum
 from .helpers import (
     assert_no_negative_reduced_cost,
     dispatch_once,
     grid_times,
     make_requests,
 )
-from .test_cg import EXHAUSTIVE, check_plans, generous, plan_objective, random_case
+from .test_cg import (
+    EXHAUSTIVE,
+    cg_against_brute_force,
+    check_plans,
+    generous,
+    plan_objective,
+    random_case,
+)
 
 T3 = grid_times(3, 3)
 P0, D0, P1, D1 = Visit(0, True), Visit(0, False), Visit(1, True), Visit(1, False)
@@ -148,15 +155,7 @@ def test_cg_reaches_weighted_brute_force_optimum(seed, n_pending, busy, w, rule,
     params, req, vehicles, pending, t_epoch = case_with(seed, n_pending, busy, w, rule,
                                                         unserved_s)
     params = generous(params, n_pending)
-    d = ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE)
-    res = dispatch_once(
-        d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
-    assert res.stats.status == "optimal"
-    check_plans(res, vehicles, pending, req, params)
-    routes = [all_routes(v, pending, req, T3, params) for v in vehicles]
-    best = optimum(vehicles, pending, req, T3, params, t_epoch, routes)
-    assert res.stats.objective == pytest.approx(best, abs=1e-6)
-    assert plan_objective(res, vehicles, pending, req, params, t_epoch) == pytest.approx(best)
+    d, _, routes, best = cg_against_brute_force(params, req, vehicles, pending, t_epoch)
 
     # the final duals price every route of every vehicle non-negatively
     assert_no_negative_reduced_cost(d, vehicles, routes)
