@@ -7,12 +7,13 @@ Usage (from the repository root, with the raw data beside the checkout)::
 Builds belvedere, west-atlanta and nyc-midtown from the raw data with the default zone
 parameters (no cache), writes each as a compact bundle to
 ``src/microtransit/data/zones/<zone>.npz`` and checks that reading it back gives the
-built zone bit for bit; writes the nyc-midtown taxi mornings with the columns the demand
-reader uses to ``nyc_midtown_taxi/trips/*.csv.gz`` (every row kept, after checking that
-all lie in the zone's service hours: dropping one would renumber the requests); and
-writes ``shipped.json`` (formats, derivation, parameters, sha256 of every source and
-output) and ``PROVENANCE.md``. A bundle whose content has not changed is left as it is
-(a rewrite would differ only in zip timestamps). Never copies a raw file.
+built zone bit for bit; maps each nyc-midtown taxi morning to the zone's requests (as
+:mod:`microtransit.demand.nyc` does) and writes them as a request file,
+``nyc_midtown_mornings/<date>.csv.gz``, checking that it reads back as the same requests
+(no taxi trip is shipped, only the requests derived from them); and writes
+``shipped.json`` (formats, derivation, parameters, sha256 of every source and output) and
+``PROVENANCE.md``. A bundle whose content has not changed is left as it is (a rewrite
+would differ only in zip timestamps). Never copies a raw file.
 """
 
 from __future__ import annotations
@@ -28,18 +29,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from microtransit.config import zone_service_hours
-from microtransit.demand.nyc import TRIP_COLUMNS, TRIPS_DIR, nyc_trip_files, trip_file_name
+from microtransit.demand.io import read_requests
+from microtransit.demand.nyc import MORNINGS_DIR, nyc_requests, nyc_trip_files, trip_file_name
 from microtransit.paths import SHIPPED_DATA, SHIPPED_MANIFEST, is_shipped
 from microtransit.paths import data_dir as resolve_data_dir
 from microtransit.zone import ZONE_NAMES, Zone, ZoneParams, build_zone
 from microtransit.zone.cache import read_zone, save_zone
 from microtransit.zone.catalog import INPUTS
 from microtransit.zone.shipped import DERIVATION, DERIVE_COMMAND, SHIPPED_FORMAT, ZONES_DIR
-
-KEEP_COLUMNS = (*TRIP_COLUMNS, "p_node", "d_node")  # dtime is never read
 
 # Where each raw source came from and its terms (the shared data's PROVENANCE.md).
 SOURCES = [
@@ -123,7 +122,9 @@ def write_zone(name: str, raw: Path, out: Path, extra: dict[str, Any]) -> Path:
     path = out / ZONES_DIR / f"{name}.npz"
     if path.is_file():
         try:
-            if same_zone(read_zone(path), built):
+            with np.load(path, allow_pickle=False) as npz:
+                recorded = json.loads(str(npz["doc"])).get("extra")
+            if recorded == extra and same_zone(read_zone(path), built):
                 print(f"{name}: unchanged ({path.stat().st_size:,} bytes)")
                 return path
         except Exception as exc:  # an old or damaged bundle is rewritten
@@ -135,30 +136,32 @@ def write_zone(name: str, raw: Path, out: Path, extra: dict[str, Any]) -> Path:
     return path
 
 
-def write_trips(raw: Path, out: Path) -> list[Path]:
-    lo, hi = zone_service_hours("nyc-midtown")
-    folder = out / TRIPS_DIR
+def write_mornings(raw: Path, out: Path) -> tuple[list[Path], dict[str, str]]:
+    """Each morning's requests (the zone's stops, request times) as a gzipped request file;
+    returns the files and ``date -> the taxi file it was derived from``."""
+    zone = build_zone("nyc-midtown", data_dir=raw)
+    service = zone_service_hours("nyc-midtown")
+    folder = out / MORNINGS_DIR
     folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    for src in nyc_trip_files(raw).values():
-        df = pd.read_csv(src, dtype=str, keep_default_na=False, na_filter=False)
-        t = pd.to_datetime(df["ptime"], format="%Y-%m-%d %H:%M:%S")
-        s = (t - t.dt.normalize()).dt.total_seconds()
-        if not ((s >= lo) & (s <= hi)).all():
-            raise SystemExit(f"{src}: trips outside the service hours; shipping a clipped "
-                             "file would renumber the requests")
-        text = df[list(KEEP_COLUMNS)].to_csv(index=False, lineterminator="\n")
+    written, sources = [], {}
+    for date, src in nyc_trip_files(raw).items():
+        demand, _ = nyc_requests(zone, raw, day_file=src, service=service)
+        text = demand.to_frame(zone).to_csv(index=False, lineterminator="\n")
         buf = io.BytesIO()
         with gzip.GzipFile(fileobj=buf, mode="wb", mtime=0, filename="") as gz:  # reproducible
             gz.write(text.encode("utf-8"))
-        path = folder / (trip_file_name(src) + ".gz")
+        path = folder / f"{date}.csv.gz"
         path.write_bytes(buf.getvalue())
-        back = pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False)
-        if not back.equals(df[list(KEEP_COLUMNS)]):
-            raise SystemExit(f"{path}: does not read back as {src}")
-        print(f"trips: wrote {path} ({path.stat().st_size:,} bytes, {len(df)} trips)")
+        back = read_requests(path, zone, service=service)
+        for f in ("request_id", "user_id", "passengers", "pickup", "dropoff", "t_request",
+                  "kind", "day"):
+            if not np.array_equal(np.asarray(getattr(back, f), dtype=object),
+                                  np.asarray(getattr(demand, f), dtype=object)):
+                raise SystemExit(f"{path}: does not read back as the requests of {src} ({f})")
+        print(f"mornings: wrote {path} ({path.stat().st_size:,} bytes, {len(demand)} requests)")
         written.append(path)
-    return written
+        sources[date] = trip_file_name(src)
+    return written, sources
 
 
 def provenance(doc: dict[str, Any]) -> str:
@@ -178,9 +181,10 @@ inputs"). No raw file is copied here.
   graph cropped to the zone polygon plus the crop buffer, the stops on its nodes, their
   ids, names and kinds, the polygon and the build's meta, but not the shortest-path
   tables, which loading recomputes; for nyc-midtown the 168 x 168 stop-to-stop matrices);
-- `nyc_midtown_taxi/trips/*.csv.gz`: the three nyc-midtown mornings' taxi trips, columns
-  `{", ".join(KEEP_COLUMNS)}` (the ones the demand reader uses), every row of the raw
-  file (all lie in the zone and in the 06:00-09:00 service hours).
+- `nyc_midtown_mornings/<date>.csv.gz`: the three nyc-midtown mornings as requests of the
+  zone (request id, pickup and drop-off stop, request time, one passenger each), derived
+  from the taxi trips by mapping each trip's ends to the nearest zone stops
+  (`microtransit.demand.nyc`); no trip record (coordinates, taxi ids) is shipped.
 
 Derived by `{doc["command"]}` (derivation {doc["derivation"]}, shipped format
 {doc["format"]}); that script refreshes them and states the check it makes.
@@ -237,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
                for r in rels}
     extra = {"derivation": DERIVATION, "command": DERIVE_COMMAND}
     outputs: list[Path] = [write_zone(name, raw, out, extra) for name in ZONE_NAMES]
-    outputs += write_trips(raw, out)
+    mornings, morning_sources = write_mornings(raw, out)
+    outputs += mornings
     doc: dict[str, Any] = {
         "format": SHIPPED_FORMAT,
         "derivation": DERIVATION,
@@ -249,8 +254,8 @@ def main(argv: list[str] | None = None) -> int:
         "outputs": {str(p.relative_to(out)): {"bytes": p.stat().st_size, "sha256": sha256(p)}
                     for p in outputs},
     }
-    doc["zones"]["nyc-midtown"]["demand"] = [str(p.relative_to(out)) for p in outputs
-                                             if p.name.endswith(".csv.gz")]
+    doc["zones"]["nyc-midtown"]["demand"] = [str(p.relative_to(out)) for p in mornings]
+    doc["zones"]["nyc-midtown"]["mornings"] = morning_sources
     (out / SHIPPED_MANIFEST).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     (out / "PROVENANCE.md").write_text(provenance(doc), encoding="utf-8")
     total = sum(v["bytes"] for v in doc["outputs"].values())

@@ -16,7 +16,7 @@ import pytest
 from microtransit import paths
 from microtransit.config import Scenario
 from microtransit.demand import load_demand, nyc_trip_files
-from microtransit.demand.nyc import resolve_day_file
+from microtransit.demand.nyc import shipped_mornings
 from microtransit.errors import InputError
 from microtransit.paths import SHIPPED_DATA, SHIPPED_MANIFEST, is_shipped
 from microtransit.sim.run import run_scenario
@@ -96,12 +96,12 @@ def test_without_raw_data_the_shipped_inputs_are_used(no_raw: None, tmp_path: Pa
         paths.data_dir(tmp_path / "missing")
     z = load_zone("nyc-midtown")
     assert (z.n_stops, len(z.idle_stops), z.graph) == (168, 4, None)
-    mornings = nyc_trip_files(paths.data_dir())
+    mornings = shipped_mornings(paths.data_dir())
     assert list(mornings) == ["2013-01-02", "2013-01-03", "2013-01-04"]
-    # a gzipped morning is named as the .csv it was derived from
-    assert resolve_day_file(SHIPPED_DATA, "taxiDataDAR_manhattan_midtown_2_0") == \
-        mornings["2013-01-03"]
+    # a morning is found by its date, or by the taxi file it was derived from
+    by_name = load_demand(z, day="taxiDataDAR_manhattan_midtown_2_0")
     d = load_demand(z, day="2013-01-03")
+    assert by_name.request_id == d.request_id
     assert d.day == "2013-01-03"
     assert d.n_requests > 2500
     assert 6 * 3600 <= d.t_request.min() <= d.t_request.max() <= 9 * 3600
@@ -211,7 +211,7 @@ def test_shipped_zone_is_the_raw_build(raw_data: Path, name: str) -> None:
 @pytest.mark.data
 def test_shipped_mornings_are_the_raw_demand(raw_data: Path) -> None:
     zone = read_zone(SHIPPED_DATA / "zones" / "nyc-midtown.npz")
-    assert list(nyc_trip_files(SHIPPED_DATA)) == list(nyc_trip_files(raw_data))
+    assert list(shipped_mornings(SHIPPED_DATA)) == list(nyc_trip_files(raw_data))
     for day in nyc_trip_files(raw_data):
         a = load_demand(zone, day=day, data_dir=raw_data)
         b = load_demand(zone, day=day, data_dir=SHIPPED_DATA)

@@ -6,11 +6,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from microtransit.demand.model import Demand
-from microtransit.demand.nyc import NYC_SERVICE, nyc_requests
+from microtransit.demand.nyc import NYC_SERVICE, nyc_requests, shipped_morning
 from microtransit.demand.scaling import DEFAULT_TOLERANCE_S, scale_ridership
 from microtransit.demand.synthetic import BASE_DAY, synthetic_history
 from microtransit.errors import InputError
 from microtransit.paths import data_dir as resolve_data_dir
+from microtransit.paths import is_shipped
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -50,8 +51,15 @@ def load_demand(
         if ridership != 1:
             raise InputError("nyc-midtown mornings are real taxi demand; ridership must be 1",
                              field="ridership")
-        demand, _ = nyc_requests(zone, resolve_data_dir(data_dir), day_file=day,
+        root = resolve_data_dir(data_dir)
+        if is_shipped(root):  # the mornings as requests, derived from the taxi trips
+            from microtransit.demand.io import read_requests
+            from microtransit.zone.shipped import manifest
+
+            sources = manifest(root)["zones"][NYC_ZONE].get("mornings", {})
+            return read_requests(shipped_morning(root, day, sources), zone,
                                  service=NYC_SERVICE)
+        demand, _ = nyc_requests(zone, root, day_file=day, service=NYC_SERVICE)
         return demand
     hist = synthetic_history(zone, seed=seed) if history is None else history
     base = BASE_DAY if day is None else day

@@ -6,8 +6,11 @@ drop-off are the zone stops nearest (great-circle distance) to the trip's pickup
 drop-off points, the request time is the pickup time, the group is one passenger and the
 user is the trip itself (taxi records carry no rider identity). Trips whose two ends map
 to the same stop are dropped and counted, as are trips outside the 06:00-09:00 service.
-A trip file may be gzipped (``*.csv.gz``, as the package's shipped inputs are, docs/zones.md
-"Shipped inputs"); it is named as the ``.csv`` it was derived from.
+A trip file may be gzipped (``*.csv.gz``); it is named as the ``.csv`` it was derived from.
+
+The package's shipped inputs (docs/zones.md, "Shipped inputs") hold no taxi trips: they
+hold each morning's requests as this module maps them, one request file a morning
+(``nyc_midtown_mornings/<date>.csv.gz``), read by :func:`shipped_morning`.
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ if TYPE_CHECKING:
 log = logging.getLogger("microtransit")
 
 TRIPS_DIR = Path("nyc_midtown_taxi") / "trips"
+#: Where the shipped inputs keep the mornings' requests (request-file schema, gzipped).
+MORNINGS_DIR = Path("nyc_midtown_mornings")
 NYC_SERVICE = zone_service_hours("nyc-midtown")  # 06:00-09:00, defined in config
 TRIP_COLUMNS = ("id", "ptime", "plat", "plong", "dlat", "dlong")
 
@@ -91,6 +96,31 @@ def resolve_day_file(data_dir: str | Path, day: str | None) -> Path:
     for f in files.values():
         if day in (trip_file_name(f), Path(trip_file_name(f)).stem, f.name):
             return f
+    raise InputError(f"no nyc-midtown morning {day!r}; available: {', '.join(files)}",
+                     field="day")
+
+
+def shipped_mornings(root: str | Path) -> dict[str, Path]:
+    """The mornings of the shipped inputs in ``root``: ``{date: request file}``, by date."""
+    folder = Path(root) / MORNINGS_DIR
+    files = {p.name.removesuffix(".csv.gz"): p for p in sorted(folder.glob("*.csv.gz"))}
+    if not files:
+        raise InputError("no nyc-midtown mornings in the shipped inputs", file=folder)
+    return files
+
+
+def shipped_morning(root: str | Path, day: str | None,
+                    sources: dict[str, str] | None = None) -> Path:
+    """A shipped morning by date, or by the name or stem of the taxi file it was derived
+    from (``sources``: date -> that name, from the manifest); ``None`` = the first."""
+    files = shipped_mornings(root)
+    if day is None:
+        return next(iter(files.values()))
+    if day in files:
+        return files[day]
+    for date, name in (sources or {}).items():
+        if day in (name, Path(name).stem) and date in files:
+            return files[date]
     raise InputError(f"no nyc-midtown morning {day!r}; available: {', '.join(files)}",
                      field="day")
 

@@ -9,9 +9,9 @@ package ships what the raw data is turned into (docs/zones.md, "Shipped inputs")
   but not the stop-centred shortest-path tables, which loading recomputes with the code
   that built them (:func:`~microtransit.zone.assemble.zone_from_graph`), so the loaded
   zone is the raw-built zone, bit for bit;
-- ``nyc_midtown_taxi/trips/*.csv.gz``: the nyc-midtown mornings' taxi trips, the columns
-  :mod:`microtransit.demand.nyc` reads, every row as in the raw file (they all lie in the
-  zone and the service hours);
+- ``nyc_midtown_mornings/<date>.csv.gz``: the nyc-midtown mornings as the zone's requests
+  (a request file each), mapped from the taxi trips by :mod:`microtransit.demand.nyc`; no
+  trip record is shipped;
 - ``shipped.json``: the manifest (formats, derivation version, the zone parameters used,
   the sha256 of every source and output file) and ``PROVENANCE.md`` (sources, licences).
 
@@ -35,7 +35,7 @@ from microtransit.zone.params import ZoneParams
 SHIPPED_FORMAT = 1
 # Bump when a change to zone building changes what a built-in zone holds, and re-derive
 # the shipped inputs (python scripts/derive_zone_inputs.py) in the same commit.
-DERIVATION = 1
+DERIVATION = 2  # 2: the nyc-midtown mornings as requests, not trips
 DERIVE_COMMAND = "python scripts/derive_zone_inputs.py --data ../shared/data"
 ZONES_DIR = "zones"
 REFRESH = f"refresh them with `{DERIVE_COMMAND}`"
