@@ -24,6 +24,9 @@ def register(app: typer.Typer) -> None:
     def demand(
         zone: str = typer.Argument(..., help="belvedere | west-atlanta | nyc-midtown"),
         ridership: int = typer.Option(1, min=1, max=3, help="Base day x 1, 2 or 3."),
+        scale: int | None = typer.Option(
+            None, min=1, help="nyc-midtown only: K x the 2013-01-03 morning's trips, drawn "
+            "from all mornings with replacement and jittered up to 5 min (docs/demand.md)."),
         day: str | None = typer.Option(
             None, help="A day of the history (YYYY-MM-DD; nyc-midtown: a morning's date)."),
         seed: int = typer.Option(0, help="Seed of the synthetic history and of sampling."),
@@ -35,18 +38,31 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Write the requests of a scenario's day and print a summary."""
         from microtransit.demand import load_demand, read_history, write_requests
+        from microtransit.demand.load import NYC_ZONE, nyc_scaled_morning
+        from microtransit.errors import InputError
         from microtransit.outputs import check_output_file
 
+        if scale is not None:
+            if zone != NYC_ZONE:
+                raise InputError(f"--scale applies to {NYC_ZONE} only (the Atlanta zones "
+                                 "scale with --ridership)", field="--scale")
+            if history is not None or ridership != 1:
+                raise InputError("--scale cannot be given with --history or --ridership",
+                                 field="--scale")
         check_output_file(out, force=force)  # before any work
 
         z = _load_zone(zone, data)
-        hist = read_history(history, z) if history is not None else None
-        d = load_demand(z, ridership=ridership, day=day, data_dir=data, seed=seed,
-                        history=hist)
+        if scale is not None:
+            d = nyc_scaled_morning(z, scale, seed=seed, day=day, data_dir=data)
+        else:
+            hist = read_history(history, z) if history is not None else None
+            d = load_demand(z, ridership=ridership, day=day, data_dir=data, seed=seed,
+                            history=hist)
         write_requests(d, z, out)
         s = d.summary()
         console = Console()
-        table = Table(title=f"{zone} {s['day'] or ''} x{ridership}", show_header=False)
+        level = f"x{scale} (scaled)" if scale is not None else f"x{ridership}"
+        table = Table(title=f"{zone} {s['day'] or ''} {level}", show_header=False)
         table.add_row("trips", str(s["trips"]))
         table.add_row("users (persons)", str(s["users"]))
         table.add_row("station / direct trips",
