@@ -13,7 +13,6 @@ from microtransit.demand import Demand, read_requests
 from microtransit.demand.city_scale import scale_mornings
 from microtransit.errors import InputError
 from microtransit.paths import SHIPPED_DATA
-from microtransit.zone import grid_zone
 
 SERVICE = (21600.0, 32400.0)
 
@@ -64,14 +63,16 @@ def test_counts_stops_times(mornings: dict[str, Demand]) -> None:
         assert r.t_request == int(r.t_request)  # whole seconds, as the taxi times
         assert r.source_day == src.request_id[:4] + "-" + src.request_id[4:6] + "-" + \
             src.request_id[6:8]
-    assert d.t_request.min() >= SERVICE[0] and d.t_request.max() <= SERVICE[1]
+    assert d.t_request.min() >= SERVICE[0]
+    assert d.t_request.max() <= SERVICE[1]
 
 
 def test_seeded(mornings: dict[str, Demand]) -> None:
     a = scale_mornings(mornings, 20, seed=11, service=SERVICE)
     b = scale_mornings(mornings, 20, seed=11, service=SERVICE)
     c = scale_mornings(mornings, 20, seed=12, service=SERVICE)
-    assert a.request_id == b.request_id and np.array_equal(a.t_request, b.t_request)
+    assert a.request_id == b.request_id
+    assert np.array_equal(a.t_request, b.t_request)
     assert not (a.request_id == c.request_id and np.array_equal(a.t_request, c.t_request))
 
 
@@ -103,11 +104,13 @@ def test_cli_on_the_shipped_mornings(tmp_path: Path) -> None:
     assert one.read_bytes() == plain.read_bytes()
     d = read_requests(three, zone, service=SERVICE)  # validates stops and the window
     assert d.n_requests == 3 * 3192
-    assert d.pickup.max() < zone.n_stops and d.dropoff.max() < zone.n_stops
+    assert d.pickup.max() < zone.n_stops
+    assert d.dropoff.max() < zone.n_stops
 
 
 def test_cli_refuses_scale_elsewhere(tmp_path: Path) -> None:
     out = tmp_path / "x.csv"
     res = CliRunner().invoke(app, ["demand", "belvedere", "--scale", "2", "--out", str(out)])
     assert isinstance(res.exception, InputError)  # main() turns it into exit code 2
-    assert "--scale" in str(res.exception) and not out.exists()
+    assert "--scale" in str(res.exception)
+    assert not out.exists()
