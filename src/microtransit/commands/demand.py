@@ -38,7 +38,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Write the requests of a scenario's day and print a summary."""
         from microtransit.demand import load_demand, read_history, write_requests
-        from microtransit.demand.load import NYC_ZONE, nyc_scaled_morning
+        from microtransit.demand.city_scale import NYC_ZONE, nyc_scaled_morning
         from microtransit.errors import InputError
         from microtransit.outputs import check_output_file
 

@@ -16,16 +16,25 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from microtransit.demand.model import Demand
+from microtransit.demand.nyc import NYC_SERVICE, nyc_requests, nyc_trip_files, shipped_mornings
 from microtransit.errors import InputError
+from microtransit.paths import data_dir as resolve_data_dir
+from microtransit.paths import is_shipped
+
+if TYPE_CHECKING:
+    from microtransit.zone.model import Zone
 
 log = logging.getLogger("microtransit")
 
 #: The morning that is scaled, and whose trip count ``K`` multiplies.
 BASE_MORNING = "2013-01-03"
+NYC_ZONE = "nyc-midtown"
 #: Largest shift of a sampled trip's request time, either way.
 JITTER_S = 300
 
@@ -107,3 +116,27 @@ def scale_mornings(
         base_day,
         (base_day,) * n0 + tuple(days[pool_day[i]] for i in pick),
     )
+
+
+def nyc_mornings(zone: Zone, data_dir: str | Path | None = None) -> dict[str, Demand]:
+    """Every nyc-midtown morning as requests, ``{date: demand}`` by date: the shipped
+    request files, or the raw taxi trips mapped to the stops (the same requests)."""
+    root = resolve_data_dir(data_dir)
+    if is_shipped(root):
+        from microtransit.demand.io import read_requests
+
+        return {day: read_requests(path, zone, service=NYC_SERVICE)
+                for day, path in shipped_mornings(root).items()}
+    return {day: nyc_requests(zone, root, day_file=path, service=NYC_SERVICE)[0]
+            for day, path in nyc_trip_files(root).items()}
+
+
+def nyc_scaled_morning(zone: Zone, scale: int, *, seed: int = 0, day: str | None = None,
+                       data_dir: str | Path | None = None) -> Demand:
+    """``scale`` times the nyc-midtown morning ``day`` (default 2013-01-03), filled with trips
+    of all mornings drawn with replacement and jittered (:func:`scale_mornings`)."""
+    if zone.name != NYC_ZONE:
+        raise InputError(f"--scale applies to the nyc-midtown mornings, not {zone.name}",
+                         field="scale")
+    return scale_mornings(nyc_mornings(zone, data_dir), scale, seed=seed,
+                          base_day=BASE_MORNING if day is None else day, service=NYC_SERVICE)

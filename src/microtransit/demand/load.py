@@ -5,15 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from microtransit.demand.city_scale import BASE_MORNING, scale_mornings
 from microtransit.demand.model import Demand
-from microtransit.demand.nyc import (
-    NYC_SERVICE,
-    nyc_requests,
-    nyc_trip_files,
-    shipped_morning,
-    shipped_mornings,
-)
+from microtransit.demand.nyc import NYC_SERVICE, nyc_requests, shipped_morning
 from microtransit.demand.scaling import DEFAULT_TOLERANCE_S, scale_ridership
 from microtransit.demand.synthetic import BASE_DAY, synthetic_history
 from microtransit.errors import InputError
@@ -74,28 +67,3 @@ def load_demand(
         raise InputError(f"day {base} is not in the history of {zone.name}", field="day")
     return scale_ridership(hist, zone, ridership, base_day=base, tolerance_s=tolerance_s,
                            seed=seed)
-
-
-def nyc_mornings(zone: Zone, data_dir: str | Path | None = None) -> dict[str, Demand]:
-    """Every nyc-midtown morning as requests, ``{date: demand}`` by date: the shipped
-    request files, or the raw taxi trips mapped to the stops (the same requests)."""
-    root = resolve_data_dir(data_dir)
-    if is_shipped(root):
-        from microtransit.demand.io import read_requests
-
-        return {day: read_requests(path, zone, service=NYC_SERVICE)
-                for day, path in shipped_mornings(root).items()}
-    return {day: nyc_requests(zone, root, day_file=path, service=NYC_SERVICE)[0]
-            for day, path in nyc_trip_files(root).items()}
-
-
-def nyc_scaled_morning(zone: Zone, scale: int, *, seed: int = 0, day: str | None = None,
-                       data_dir: str | Path | None = None) -> Demand:
-    """``scale`` times the nyc-midtown morning ``day`` (default 2013-01-03), filled with trips
-    of all mornings drawn with replacement and jittered
-    (:func:`~microtransit.demand.city_scale.scale_mornings`)."""
-    if zone.name != NYC_ZONE:
-        raise InputError(f"--scale applies to the nyc-midtown mornings, not {zone.name}",
-                         field="scale")
-    return scale_mornings(nyc_mornings(zone, data_dir), scale, seed=seed,
-                          base_day=BASE_MORNING if day is None else day, service=NYC_SERVICE)
