@@ -241,6 +241,40 @@ def test_run_config_then_preset_flag(tmp_path, data_dir):
     assert sc.dispatch == DispatchParams(capacity=4)
 
 
+@pytest.mark.data
+@pytest.mark.parametrize(("flag", "enabled", "mode", "park"), [
+    ("paper", True, "paper", "idle-stops"),
+    ("parked-aware", True, "parked-aware", "idle-stops"),
+    ("off", False, "parked-aware", "idle-stops"),
+    ("stay", False, "parked-aware", "anywhere"),
+])
+def test_run_rebalance_flag_keeps_the_configs_rebalance_table(tmp_path, data_dir, stops3,
+                                                              flag, enabled, mode, park):
+    # issue 16 item 8: --rebalance overrides what it names (enabled, mode, park), never
+    # the commit_s, move_parked and window_s the --config file gives
+    cfg = tmp_path / "in.toml"
+    cfg.write_text("fleet = 2\nsfl = \"II\"\nservice_start_s = 25000\nservice_end_s = 26800\n"
+                   "[rebalance]\nmode = \"parked-aware\"\ncommit_s = 300\nmove_parked = true\n"
+                   "window_s = 1800\n")
+    day = tmp_path / "day.csv"  # one request: a short day
+    a, b, _ = stops3
+    day.write_text("request_id,user_id,passengers,pickup_stop,dropoff_stop,t_request\n"
+                   f"q1,u1,1,{a},{b},25200\n")
+    config, sc = cli_run(tmp_path, data_dir, "--config", str(cfg), "--requests", str(day),
+                         "--rebalance", flag)
+    assert sc.rebalance == RebalanceParams(enabled=enabled, mode=mode, park=park,
+                                           commit_s=300.0, move_parked=True, window_s=1800.0)
+    assert config["rebalance"]["commit_s"] == 300.0
+    assert config["rebalance"]["move_parked"] is True
+
+
+@pytest.fixture(scope="module")
+def stops3(data_dir):
+    from microtransit.zone import load_zone
+
+    return load_zone("belvedere", data_dir=data_dir).stop_id[:3]
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (["--preset", "best"], "preset"),
     (["--ride-weight", "-1"], "--ride-weight"),

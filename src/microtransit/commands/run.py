@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from microtransit.config import DispatchParams, RebalanceParams, Scenario
+from microtransit.config import DispatchParams, Scenario
 from microtransit.errors import InputError
 from microtransit.outputs import check_output_dir
 from microtransit.schema import SettingError, toml_repr
@@ -144,8 +144,10 @@ def register(app: typer.Typer) -> None:
             if rebalance not in ("paper", "parked-aware", "off", "stay"):
                 raise InputError("must be paper, parked-aware, off or stay", field="--rebalance")
             on = rebalance in ("paper", "parked-aware")
-            changes["rebalance"] = RebalanceParams(
-                enabled=on, window_s=base.rebalance.window_s,
+            # an override of the config's [rebalance] table: only what --rebalance names
+            # changes (window_s, commit_s, move_parked given in --config are kept)
+            changes["rebalance"] = dataclasses.replace(
+                base.rebalance, enabled=on,
                 mode=rebalance if on else base.rebalance.mode,  # type: ignore[arg-type]
                 park="anywhere" if rebalance == "stay" else "idle-stops")
         changes["dispatch"] = _dispatch_params(
