@@ -100,6 +100,16 @@ OTHER_CASES: dict[str, tuple[tuple[str, ...], str]] = {
     "plan-executor": (("plan", "--executor", "threads"), "field 'executor'"),
     "plan-workers-zero": (("plan", "--workers", "0"), "'--workers'"),
     "plan-zone-unknown": (("plan", "--zone", "atlantis"), "unknown zone"),
+    # issue 16 item 11: a numpy traceback, a silent hang, a traceback
+    "demand-seed-negative": (("demand", "belvedere", "--seed", "-1", "--out", "d.csv"),
+                             "field '--seed'"),
+    "demand-seed-too-big": (("demand", "belvedere", "--seed", str(2**32), "--out", "d.csv"),
+                            "field '--seed'"),
+    "plan-seeds-huge": (("plan", "--seeds", "5000000000"), "field '--seeds'"),
+    "plan-seeds-too-many": (("plan", "--seeds", "1001"), "field '--seeds'"),
+    "plan-max-fleet-and-start-huge": (("plan", "--max-fleet", "20000", "--start", "20000"),
+                                      "field '--max-fleet'"),
+    "plan-start-huge": (("plan", "--start", "20000"), "field '--start'"),
 }
 
 

@@ -37,11 +37,20 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, help="Replace an existing file at --out."),
     ) -> None:
         """Write the requests of a scenario's day and print a summary."""
+        from microtransit.config import Scenario
         from microtransit.demand import load_demand, read_history, write_requests
         from microtransit.demand.city_scale import NYC_ZONE, nyc_scaled_morning
         from microtransit.errors import InputError
         from microtransit.outputs import check_output_file
+        from microtransit.schema import SettingError, rule_of, toml_repr
 
+        seed_rule = rule_of(Scenario, "seed")  # the scenario's own: what numpy's generators take
+        assert seed_rule is not None
+        try:
+            seed_rule.check("--seed", seed)
+        except SettingError as exc:
+            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
+                             field="--seed") from None
         if scale is not None:
             if zone != NYC_ZONE:
                 raise InputError(f"--scale applies to {NYC_ZONE} only (the Atlanta zones "

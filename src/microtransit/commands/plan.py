@@ -70,6 +70,7 @@ def register(app: typer.Typer) -> None:
             Evaluation,
             Target,
             check_plan_dir,
+            check_search_bounds,
             plan_fleets,
             read_plan_cache,
             write_plan,
@@ -84,9 +85,9 @@ def register(app: typer.Typer) -> None:
             flag = ("--metric" if "metric" in str(exc) else "--over" if "over" in str(exc)
                     else "--target-min")
             raise InputError(str(exc), field=flag) from None
-        for flag, value in (("--seeds", seeds), ("--max-fleet", max_fleet), ("--start", start)):
-            if value < 1:
-                raise InputError(f"must be at least 1, not {value}", field=flag)
+        check_search_bounds(seeds=seeds, max_fleet=max_fleet, start=start,
+                            flags={"seeds": "--seeds", "max_fleet": "--max-fleet",
+                                   "start": "--start"})
         levels = [s.strip().upper() for s in sfl.split(",") if s.strip()]
         if not levels or any(s not in SFLS for s in levels) or len(set(levels)) != len(levels):
             raise InputError(f"must be distinct levels among {','.join(SFLS)}, not {sfl!r}",

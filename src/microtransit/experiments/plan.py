@@ -32,8 +32,11 @@ The search
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
+import logging
 import math
+import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -50,6 +53,9 @@ from microtransit.experiments.grids import is_stochastic
 from microtransit.experiments.store import scenario_hash
 from microtransit.metrics.summary import cost_per_user, cost_per_user_cents
 from microtransit.paper import DAILY_SERVICE_HOURS, HOURLY_COSTS
+from microtransit.schema import rule_of
+
+log = logging.getLogger("microtransit")
 
 #: KPIs a target may bound: option name -> summary field (seconds).
 METRICS: dict[str, str] = {
@@ -65,6 +71,13 @@ METRIC_LABELS = {"wait_p95": "p95 wait", "wait_mean": "mean wait", "wait_max": "
 RUN_FIELDS = ("requests", "users", *METRICS.values())
 #: The paper's estimate of a six-seat minivan shuttle's hourly cost, $35 to $50 (Sec. 4.8).
 PLAN_HOURLY: tuple[int, ...] = (35, 50)
+#: The most seeds a plan takes: each is one simulated day per SFL I fleet evaluated.
+MAX_SEEDS = 1000
+#: The largest fleet a scenario may have (Scenario.fleet's bound): the plan's fleet bound.
+MAX_FLEET = int(getattr(rule_of(Scenario, "fleet"), "hi", 0))
+#: runs.json's layout: ``{"format": 2, "sha256": <of the runs' canonical JSON>, "runs":
+#: {scenario hash: the RUN_FIELDS of its summary}}`` (1, the bare mapping, had no checksum).
+CACHE_FORMAT = 2
 
 RunSummary = Callable[[Scenario], Mapping[str, Any]]
 
@@ -299,6 +312,17 @@ def run_summary(scenario: Scenario, *, data_dir: str | None = None) -> dict[str,
     return {k: s[k] for k in (*RUN_FIELDS, "wall_s")}
 
 
+def day_counts(scenario: Scenario, *, data_dir: str | None = None) -> tuple[int, int]:
+    """``(requests, users)`` of the scenario's day of requests, from the demand itself
+    (what a cached run of that scenario must show)."""
+    from microtransit.sim.run import scenario_demand
+    from microtransit.zone import load_zone
+
+    demand = scenario_demand(scenario, load_zone(scenario.zone, data_dir=data_dir),
+                             data_dir=data_dir)
+    return len(demand.request_id), int(demand.passengers.sum())
+
+
 def run_function(data_dir: str | Path | None = None) -> RunSummary:
     """:func:`run_summary` bound to a data directory (picklable, for worker processes)."""
     return functools.partial(run_summary, data_dir=None if data_dir is None else str(data_dir))
@@ -359,14 +383,18 @@ def plan_fleets(
     t0 = time.perf_counter()
     target = target or Target()
     levels = _plan_levels(sfls)
-    for name, value in (("seeds", seeds), ("max_fleet", max_fleet), ("start", start)):
-        if value < 1:
-            raise InputError("must be at least 1", field=name)
+    check_search_bounds(seeds=seeds, max_fleet=max_fleet, start=start)
     base = _plan_base(base, zone, ridership, requests)
+    default_run = run is None
     run = run or run_function(data_dir)
     executor = executor or SerialExecutor()
     results: dict[str, dict[str, Any]] = {}  # run summaries by scenario hash
-    known = dict(cache or {})
+    known = trusted_runs(cache or {}, source="the cache given")
+    # (requests, users) per day of requests: a cached run must show its day's counts, from
+    # the demand itself with the default simulator, else from the first run of that day
+    counts: dict[tuple[Any, ...], tuple[int, int]] = {}
+    truth = (functools.partial(day_counts, data_dir=None if data_dir is None else str(data_dir))
+             if default_run and known else None)
     simulated = reused = 0
     demand_field = "requests" if requests is not None else "ridership"
 
@@ -384,9 +412,9 @@ def plan_fleets(
         if not probes:
             break
         todo, hits = _reuse_known([sc for s, f in probes.items() for sc in scenarios(s, f)],
-                                  results, known)
+                                  results, known, counts, truth)
         reused += hits
-        simulated += _simulate(executor, run, todo, results)
+        simulated += _simulate(executor, run, todo, results, counts)
         for s, f in probes.items():
             runs = [results[scenario_hash(sc)] for sc in scenarios(s, f)]
             ev = _evaluate(s, f, runs, target, demand_field)
@@ -398,6 +426,18 @@ def plan_fleets(
                      sum(len(scenarios(s, e.fleet)) for e in evaluations[s])) for s in levels]
     return Plan(base, target, seeds, max_fleet, tuple(hourly), plans, simulated, reused,
                 time.perf_counter() - t0, results)
+
+
+def check_search_bounds(*, seeds: int, max_fleet: int, start: int,
+                        flags: Mapping[str, str] | None = None) -> None:
+    """InputError (naming the argument, or its flag in ``flags``) unless ``1 <= seeds <=
+    MAX_SEEDS`` and ``1 <= max_fleet, start <= MAX_FLEET``."""
+    for name, value, hi in (("seeds", seeds, MAX_SEEDS), ("max_fleet", max_fleet, MAX_FLEET),
+                            ("start", start, MAX_FLEET)):
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= hi:
+            what = " (the largest fleet a scenario may have)" if hi == MAX_FLEET else ""
+            raise InputError(f"must be an integer from 1 to {hi}{what}, not {value!r}",
+                             field=(flags or {}).get(name, name))
 
 
 def _plan_levels(sfls: Sequence[str]) -> list[str]:
@@ -429,34 +469,130 @@ def _seed_scenarios(base: Scenario, sfl: str, fleet: int, seeds: int) -> list[Sc
     return [sc.replace(seed=k) for k in range(seeds)] if is_stochastic(sc) else [sc]
 
 
+def _demand_of(sc: Scenario) -> tuple[Any, ...]:
+    """What fixes a scenario's day of requests (runs sharing it have equal counts)."""
+    return (sc.zone, sc.ridership, sc.day, sc.requests_file, sc.demand_seed_used,
+            sc.service_window)
+
+
 def _reuse_known(wanted: Sequence[Scenario], results: dict[str, dict[str, Any]],
-                 known: Mapping[str, Mapping[str, Any]]) -> tuple[list[Scenario], int]:
+                 known: Mapping[str, Mapping[str, Any]],
+                 counts: dict[tuple[Any, ...], tuple[int, int]],
+                 truth: Callable[[Scenario], tuple[int, int]] | None = None,
+                 ) -> tuple[list[Scenario], int]:
     """The ``wanted`` scenarios neither in ``results`` nor in ``known`` (to simulate), and
-    how many were in ``known`` (copied into ``results``)."""
+    how many were in ``known`` (copied into ``results``).
+
+    A known run that does not fit its scenario is not reused (a warning, and it is simulated
+    again): more users than its shuttles' seats could carry per request, or request and
+    user counts unlike its day's (``counts``, by :func:`_demand_of`: from ``truth``, the
+    demand itself, when given; else from the first run of that day reused or simulated).
+    """
     reused = 0
     left: list[Scenario] = []
     for sc in wanted:
         h = scenario_hash(sc)
         if h in results:
             continue
-        if h in known:
-            results[h] = dict(known[h])
+        entry = known.get(h)
+        if entry is not None and truth is not None and _demand_of(sc) not in counts:
+            counts[_demand_of(sc)] = truth(sc)
+        problem = None if entry is None else _misfit(sc, entry, counts)
+        if entry is not None and problem is None:
+            results[h] = dict(entry)
+            counts.setdefault(_demand_of(sc), (int(entry["requests"]), int(entry["users"])))
             reused += 1
-        else:
-            left.append(sc)
+            continue
+        if problem is not None:
+            log.warning("cached run %s (SFL %s, fleet %d, seed %d) not reused, simulated "
+                        "again: %s", h, sc.sfl, sc.fleet, sc.seed, problem)
+        left.append(sc)
     return left, reused
 
 
+def _misfit(sc: Scenario, entry: Mapping[str, Any],
+            counts: Mapping[tuple[Any, ...], tuple[int, int]]) -> str | None:
+    """Why a cached run's summary cannot be ``sc``'s (None: it can)."""
+    requests, users = int(entry["requests"]), int(entry["users"])
+    if users > requests * sc.dispatch.capacity:
+        return (f"{users} users in {requests} requests exceed dispatch.capacity = "
+                f"{sc.dispatch.capacity} per request")
+    seen = counts.get(_demand_of(sc))
+    if seen is not None and seen != (requests, users):
+        return (f"{requests} requests and {users} users, where its day of requests has "
+                f"{seen[0]} and {seen[1]}")
+    return None
+
+
+def cached_run_problem(value: object) -> str | None:
+    """Why a cached run summary (an entry of runs.json) cannot be trusted; None if it can.
+
+    Every field of :data:`RUN_FIELDS` must be there: ``requests`` and ``users`` integers
+    with ``requests <= users`` (every request has a rider), each KPI a finite number of
+    seconds >= 0 (null only for a day without requests), the mean and the 95th
+    percentile wait at most the largest.
+    """
+    if not isinstance(value, dict):
+        return "not a JSON object"
+    missing = [f for f in RUN_FIELDS if f not in value]
+    if missing:
+        return f"no {', '.join(missing)}"
+    for name in ("requests", "users"):
+        v = value[name]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            return f"{name} = {json.dumps(v)}: expected an integer >= 0"
+    if value["users"] < value["requests"]:
+        return f"users = {value['users']} below requests = {value['requests']}"
+    for name in METRICS.values():
+        v = value[name]
+        if v is None and value["requests"] == 0:
+            continue
+        if (isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+                or v < 0):
+            return f"{name} = {json.dumps(v)}: expected a finite number of seconds >= 0"
+    if value["requests"] and max(value["wait_mean_s"], value["wait_p95_s"]) > \
+            value["wait_max_s"] * (1 + 1e-9) + 1e-9:
+        return "a mean or 95th percentile wait above the largest wait"
+    return None
+
+
+def trusted_runs(runs: Mapping[Any, Any], *, source: str) -> dict[str, dict[str, Any]]:
+    """The entries of a run cache whose key is a scenario hash and whose summary passes
+    :func:`cached_run_problem`; the others are left out with one warning naming
+    ``source``, the count and the first entry's problem (they are simulated again)."""
+    out: dict[str, dict[str, Any]] = {}
+    bad: list[str] = []
+    for key, value in runs.items():
+        problem = (cached_run_problem(value) if isinstance(key, str)
+                   and re.fullmatch(r"[0-9a-f]{16}", key) else "not a scenario hash")
+        if problem is None:
+            out[key] = {f: value[f] for f in RUN_FIELDS}
+        else:
+            bad.append(f"{str(key)[:40]}: {problem}")
+    if bad:
+        log.warning("%s: %d cached run(s) not trusted, simulated again if needed (%s%s)",
+                    source, len(bad), bad[0], "; ..." if len(bad) > 1 else "")
+    return out
+
+
+def _runs_digest(runs: Mapping[str, Any]) -> str:
+    """sha256 of the runs' canonical JSON (a NaN an editor put in is hashed as ``NaN``)."""
+    text = json.dumps(runs, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def _simulate(executor: Executor, run: RunSummary, todo: Sequence[Scenario],
-              results: dict[str, dict[str, Any]]) -> int:
-    """Run ``todo`` on ``executor`` into ``results`` (the plan's fields); returns how many
-    ran. The first failed run's error is raised."""
+              results: dict[str, dict[str, Any]],
+              counts: dict[tuple[Any, ...], tuple[int, int]]) -> int:
+    """Run ``todo`` on ``executor`` into ``results`` (the plan's fields) and ``counts``;
+    returns how many ran. The first failed run's error is raised."""
     simulated = 0
     for sc, summary, error in executor.imap_unordered(run, todo):
         if error is not None:
             raise error
         assert summary is not None
         results[scenario_hash(sc)] = {k: summary[k] for k in RUN_FIELDS}
+        counts.setdefault(_demand_of(sc), (int(summary["requests"]), int(summary["users"])))
         simulated += 1
     return simulated
 
@@ -486,19 +622,35 @@ def check_plan_dir(out: str | Path, *, force: bool = False) -> Path:
 
 
 def read_plan_cache(out: str | Path) -> dict[str, dict[str, Any]]:
-    """Run summaries by scenario hash from an earlier plan in ``out`` (empty if none)."""
+    """Run summaries by scenario hash from an earlier plan in ``out`` (empty if none).
+
+    Nothing in ``runs.json`` is taken on trust: a file that is unreadable, of another
+    format, or whose checksum no longer matches its runs (edited since the plan wrote it)
+    is ignored whole, and an entry failing :func:`cached_run_problem` is left out, each
+    with a warning; what is ignored is simulated again (it only costs time).
+    """
     from microtransit.outputs import read_marker
 
     marker = read_marker(Path(out)) if Path(out).is_dir() else None
     path = Path(out) / "runs.json"
     if marker is None or marker["kind"] != "plan" or not path.is_file():
         return {}
+    why = ""
+    runs: Any = None
     try:
-        data = json.loads(path.read_text())
-        return {str(k): dict(v) for k, v in data.items()
-                if all(f in v for f in RUN_FIELDS)}
-    except (ValueError, AttributeError, TypeError):
-        return {}  # an unreadable cache only costs reruns
+        data = json.loads(path.read_text(encoding="utf-8"))
+        runs = data.get("runs") if isinstance(data, dict) else None
+        if not isinstance(data, dict) or data.get("format") != CACHE_FORMAT or \
+                not isinstance(runs, dict):
+            why = f"not a format {CACHE_FORMAT} run cache"
+        elif data.get("sha256") != _runs_digest(runs):
+            why = "its checksum does not match its runs (edited since the plan wrote it)"
+    except (OSError, ValueError) as exc:  # unreadable, not UTF-8 JSON
+        why = f"unreadable ({type(exc).__name__})"
+    if why or not isinstance(runs, dict):
+        log.warning("%s: %s; its runs are simulated again", path, why)
+        return {}
+    return trusted_runs(runs, source=str(path))
 
 
 def write_plan(plan: Plan, out: str | Path, *, force: bool = False) -> Path:
@@ -513,8 +665,10 @@ def write_plan(plan: Plan, out: str | Path, *, force: bool = False) -> Path:
         plan.evaluations_table().to_csv(tmp / "evaluations.csv", index=False)
         (tmp / "plan.json").write_text(
             json.dumps(json_safe(plan.to_dict()), indent=2, sort_keys=True) + "\n")
+        runs = json_safe(plan.runs)
+        cache = {"format": CACHE_FORMAT, "sha256": _runs_digest(runs), "runs": runs}
         (tmp / "runs.json").write_text(  # the rerun cache: read_plan_cache
-            json.dumps(json_safe(plan.runs), indent=1, sort_keys=True) + "\n")
+            json.dumps(cache, indent=1, sort_keys=True) + "\n")
         (tmp / "plan.html").write_text(plan_html(plan), encoding="utf-8")
     return Path(out)
 
