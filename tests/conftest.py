@@ -17,3 +17,14 @@ def data_dir() -> Path:
         return resolve_data_dir()
     except InputError as exc:
         pytest.skip(f"shared data not available: {exc}")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _output_key(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """Sign the outputs tests write with a key of their own, not the user's
+    (microtransit.outputs.key_path); subprocesses inherit it through the environment."""
+    import os
+
+    from microtransit.outputs import KEY_ENV
+
+    os.environ.setdefault(KEY_ENV, str(tmp_path_factory.mktemp("key") / "output.key"))

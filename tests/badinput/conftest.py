@@ -184,3 +184,15 @@ def finished_sweep(tmp_path_factory: pytest.TempPathFactory, data_dir: Path,
                            "serial", "--data", str(data_dir)])
     assert code == 0, err
     return root / "sw"
+
+
+@pytest.fixture(scope="session")
+def finished_run(tmp_path_factory: pytest.TempPathFactory, data_dir: Path,
+                 _zone_cache: Path) -> Path:
+    """A run directory written by the real ``microtransit run`` (belvedere, 3 shuttles,
+    SFL II); cases copy it into their working directory."""
+    root = tmp_path_factory.mktemp("run")
+    code, err, _ = invoke(["run", "--quiet", "--zone", "belvedere", "--fleet", "3", "--sfl",
+                           "II", "--data", str(data_dir), "--out", str(root / "run")])
+    assert code == 0, err
+    return root / "run"

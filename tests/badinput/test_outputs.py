@@ -96,7 +96,9 @@ def test_directory_output_refused(refuse: Refuse, work: Path, command: str, case
 EARLIER_CASES: dict[str, tuple[str, Setup, tuple[str, ...], str]] = {
     "run-rerun-no-force": ("run", _marked("run"), (), "pass --force"),
     "run-rerun-force-foreign": ("run", _marked("run", foreign=True), ("--force",), "notes.txt"),
-    "run-legacy-no-force": ("run", _legacy_run, (), "pass --force"),
+    # no marker: not proven the tool's, even with --force (issue: old-format outputs)
+    "run-legacy-no-force": ("run", _legacy_run, (), "to rerun it"),
+    "run-legacy-force": ("run", _legacy_run, ("--force",), "did not write"),
     "run-into-sweep": ("run", _marked("sweep"), ("--force",), "is a sweep directory"),
     "run-into-plan": ("run", _marked("plan"), ("--force",), "is a plan directory"),
     "plan-rerun-no-force": ("plan", _marked("plan"), (), "pass --force"),
@@ -116,18 +118,16 @@ def test_earlier_output_kept(refuse: Refuse, work: Path, case: str) -> None:
 
 
 def test_real_earlier_run_with_a_foreign_file_is_kept(refuse: Refuse, work: Path,
-                                                      finished_sweep: Path) -> None:
+                                                      finished_run: Path) -> None:
     """A run directory the tool really wrote, plus someone's file: --force refuses it."""
-    run_dir = next((finished_sweep / "runs").iterdir())
-    shutil.copytree(run_dir, work / "prev")
+    shutil.copytree(finished_run, work / "prev")
     (work / "prev" / "analysis.ipynb").write_text("{}\n")
     refuse("run", "--quiet", "--out", "prev", "--force", says="analysis.ipynb")
 
 
 def test_real_earlier_run_without_force(refuse: Refuse, work: Path,
-                                        finished_sweep: Path) -> None:
-    run_dir = next((finished_sweep / "runs").iterdir())
-    shutil.copytree(run_dir, work / "prev")
+                                        finished_run: Path) -> None:
+    shutil.copytree(finished_run, work / "prev")
     refuse("run", "--quiet", "--out", "prev", says="pass --force")
 
 

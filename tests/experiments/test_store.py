@@ -9,7 +9,7 @@ import pytest
 from microtransit.config import Scenario
 from microtransit.errors import MicrotransitError
 from microtransit.experiments import ResultStore, run_sweep
-from microtransit.experiments.store import Task, execute, run_key, scenario_hash
+from microtransit.experiments.store import Task, _make_run_tmp, execute, run_key, scenario_hash
 from microtransit.outputs import write_marker
 
 from .standin import fake_run
@@ -58,13 +58,17 @@ def test_a_run_dying_midway_leaves_nothing_in_runs(tmp_path: Path) -> None:
 
 
 def test_stale_temp_dirs_are_removed_and_runs_redone(tmp_path: Path) -> None:
-    stale = tmp_path / ".tmp" / "belvedere-f3-I-r1-s0-xxxx.123.abcd" / "run"
+    write_marker(tmp_path, "sweep", files=())  # as the killed sweep left it
+    stale = _make_run_tmp(tmp_path, "belvedere-f3-I-r1-s0-xxxx") / "run"
     stale.mkdir(parents=True)
     (stale / "summary.json").write_text("{}")
-    write_marker(tmp_path, "sweep")  # as the killed sweep left it
+    drafts = tmp_path / ".tmp" / "my_drafts"  # someone else's, in .tmp/: never removed
+    drafts.mkdir()
+    (drafts / "chapter2.tex").write_text("\\chapter{Two}\n")
     res = run_sweep([Scenario(fleet=3)], tmp_path, run_fn=fake_run)
     assert res.done == 1
-    assert list((tmp_path / ".tmp").iterdir()) == []
+    assert list((tmp_path / ".tmp").iterdir()) == [drafts]
+    assert (drafts / "chapter2.tex").read_text() == "\\chapter{Two}\n"
 
 
 def test_failures_are_recorded_and_do_not_stop_the_sweep(tmp_path: Path) -> None:

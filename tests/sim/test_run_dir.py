@@ -10,6 +10,7 @@ import pytest
 
 from microtransit.config import Scenario
 from microtransit.errors import InputError
+from microtransit.outputs import file_entry, read_marker, sign
 from microtransit.sim import simulate, write_run
 from microtransit.zone import grid_zone
 
@@ -30,8 +31,11 @@ def test_run_directory_round_trip(tmp_path, result):
         "trips.parquet"]
     marker = json.loads((out / ".microtransit").read_text())
     assert marker["kind"] == "run"
-    assert marker["files"] == ["config.toml", "epochs.parquet", "legs.parquet", "summary.json",
-                               "trips.parquet"]
+    assert sorted(marker["files"]) == ["config.toml", "epochs.parquet", "legs.parquet",
+                                      "summary.json", "trips.parquet"]
+    for name, entry in marker["files"].items():  # each file's size and hash, signed
+        assert entry == file_entry(out / name)
+    assert read_marker(out) is not None
     pd.testing.assert_frame_equal(pd.read_parquet(out / "trips.parquet"), result.trips)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "legs.parquet"), result.legs)
     summary = json.loads((out / "summary.json").read_text())
@@ -47,9 +51,15 @@ def test_rewrite_needs_force_and_keeps_foreign_files(tmp_path, result):
     write_run(result, out)
     with pytest.raises(InputError, match="pass --force"):
         write_run(result, out)
-    (out / "trips.parquet").write_bytes(b"stale")
-    write_run(result, out, force=True)  # the tool's own files: replaced
+    write_run(result, out, force=True)  # the tool's own files, unchanged: replaced
     pd.testing.assert_frame_equal(pd.read_parquet(out / "trips.parquet"), result.trips)
+    (out / "trips.parquet").write_bytes(b"edited")  # changed since the tool wrote it: kept
+    with pytest.raises(InputError, match=r"changed since \(trips.parquet\)"):
+        write_run(result, out, force=True)
+    assert (out / "trips.parquet").read_bytes() == b"edited"
+    (out / "trips.parquet").unlink()
+    result.trips.to_parquet(out / "trips.parquet", index=False)  # as written: replaceable
+    write_run(result, out, force=True)
     (out / "notes.txt").write_text("someone's notes")
     with pytest.raises(InputError, match="did not write"):
         write_run(result, out, force=True)
@@ -75,11 +85,14 @@ def test_stale_temp_of_a_dead_writer_is_removed(tmp_path, result):
     stale = tmp_path / ".run.abcd1234"
     stale.mkdir()
     (stale / "trips.parquet").write_bytes(b"partial")
-    (stale / ".microtransit-tmp").write_text(f"{socket.gethostname()} 999999999\n")
-    foreign = tmp_path / ".run.keepme"  # no tag: not the tool's, left alone
+    tag = {"host": socket.gethostname(), "pid": 999999999, "target": "run"}
+    (stale / ".microtransit-tmp").write_text(json.dumps({**tag, "mac": sign(tag)}))
+    stale.rename(tmp_path / ".run.mt-new-abcd1234")  # signed, its writer gone: removed
+    foreign = tmp_path / ".run.mt-new-keepme"  # no tag: not the tool's, left alone
     foreign.mkdir()
+    (foreign / "x").write_text("x")
     write_run(result, tmp_path / "run")
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.keepme", "run"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.mt-new-keepme", "run"]
 
 
 def test_failed_write_leaves_nothing(tmp_path, result, monkeypatch):

@@ -231,3 +231,55 @@ def test_main_job_on_shipped_inputs_matches_the_raw_data(raw_data: Path, tmp_pat
     b = run_scenario(sc, data_dir=SHIPPED_DATA).summary
     assert {k: v for k, v in a.items() if k not in TIMING} == \
         {k: v for k, v in b.items() if k not in TIMING}
+
+
+# --------------------------------------------------------------------------------------
+# Shipped files are checked against the manifest's sums before use
+
+
+@pytest.fixture
+def shipped_copy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    monkeypatch.setenv(paths.CACHE_ENV, str(tmp_path / "cache"))
+    copy = tmp_path / "shipped"
+    shutil.copytree(SHIPPED_DATA, copy)
+    return copy
+
+
+def test_a_bundle_copied_over_another_is_refused(shipped_copy: Path) -> None:
+    """West Atlanta's bundle under belvedere's name must not run as belvedere."""
+    zones = shipped_copy / "zones"
+    shutil.copy(zones / "west-atlanta.npz", zones / "belvedere.npz")
+    with pytest.raises(InputError, match="differs from what was shipped") as info:
+        load_zone("belvedere", data_dir=shipped_copy)
+    assert info.value.file is not None
+    assert str(info.value.file).endswith("belvedere.npz")
+
+
+def test_garbage_inside_a_bundle_is_one_clear_error(shipped_copy: Path) -> None:
+    path = shipped_copy / "zones" / "nyc-midtown.npz"
+    data = bytearray(path.read_bytes())
+    data[1000:5096] = bytes(range(256)) * 16  # 4 kB of garbage inside the zip
+    path.write_bytes(bytes(data))
+    with pytest.raises(InputError, match="differs from what was shipped"):
+        load_zone("nyc-midtown", data_dir=shipped_copy)
+
+
+def test_an_edited_morning_is_refused(shipped_copy: Path) -> None:
+    """A swapped morning (2013-01-04's requests under 2013-01-03's name) is caught."""
+    mornings = shipped_copy / "nyc_midtown_mornings"
+    shutil.copy(mornings / "2013-01-04.csv.gz", mornings / "2013-01-03.csv.gz")
+    zone = load_zone("nyc-midtown", data_dir=shipped_copy)
+    with pytest.raises(InputError, match="differs from what was shipped") as info:
+        load_demand(zone, day="2013-01-03", data_dir=shipped_copy)
+    assert str(info.value.file).endswith("2013-01-03.csv.gz")
+    load_demand(zone, day="2013-01-02", data_dir=shipped_copy)  # the others still load
+
+
+def test_a_damaged_cache_bundle_is_rebuilt_not_a_traceback(tmp_path: Path) -> None:
+    path = tmp_path / "z.npz"
+    save_zone(grid_zone(3, 3), path)
+    data = bytearray(path.read_bytes())
+    data[200:4296] = b"\x00" * 4096
+    path.write_bytes(bytes(data))
+    with pytest.raises(InputError, match="not a zone bundle"):
+        read_zone(path)

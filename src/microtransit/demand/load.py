@@ -54,11 +54,12 @@ def load_demand(
         root = resolve_data_dir(data_dir)
         if is_shipped(root):  # the mornings as requests, derived from the taxi trips
             from microtransit.demand.io import read_requests
-            from microtransit.zone.shipped import manifest
+            from microtransit.zone.shipped import manifest, verified_file
 
             sources = manifest(root)["zones"][NYC_ZONE].get("mornings", {})
-            return read_requests(shipped_morning(root, day, sources), zone,
-                                 service=NYC_SERVICE)
+            morning = shipped_morning(root, day, sources)
+            verified_file(root, morning.relative_to(root).as_posix())
+            return read_requests(morning, zone, service=NYC_SERVICE)
         demand, _ = nyc_requests(zone, root, day_file=day, service=NYC_SERVICE)
         return demand
     hist = synthetic_history(zone, seed=seed) if history is None else history

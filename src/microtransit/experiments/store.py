@@ -40,7 +40,16 @@ import pandas as pd
 
 from microtransit.config import Scenario
 from microtransit.errors import InputError, MicrotransitError
-from microtransit.outputs import read_marker, write_marker
+from microtransit.outputs import (
+    TAG,
+    check_output_dir,
+    matches_marker,
+    read_marker,
+    sign,
+    update_marker,
+    verifies,
+    write_marker,
+)
 
 log = logging.getLogger("microtransit")
 
@@ -50,8 +59,6 @@ log = logging.getLogger("microtransit")
 RunFunction = Callable[[Scenario, Path], Mapping[str, Any]]
 
 SUMMARY = "summary.json"
-#: What a sweep directory holds (its marker lists these; see :mod:`microtransit.outputs`).
-SWEEP_FILES = ("sweep.json", "runs", "failed", ".tmp", ".lock", "report")
 CONFIG = "config.toml"
 TIMING_KEYS = frozenset({"wall_s"})
 
@@ -132,8 +139,7 @@ def execute(task: Task) -> Outcome:
     final = root / "runs" / task.key
     if (final / SUMMARY).is_file():
         return Outcome(task.key, ok=True, wall_s=0.0, skipped=True)
-    tmp = root / ".tmp" / f"{task.key}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
-    tmp.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _make_run_tmp(root, task.key)
     out_dir = tmp / "run"
     t0 = time.perf_counter()
     scenario = Scenario.from_dict(task.scenario)
@@ -156,8 +162,7 @@ def execute(task: Task) -> Outcome:
             if not (final / SUMMARY).is_file():
                 raise
             log.info("run %s was finished by another worker", task.key)
-        with contextlib.suppress(FileNotFoundError):
-            (root / "failed" / f"{task.key}.json").unlink()
+        _remove_failure_record(root, task.key)
         return Outcome(task.key, ok=True, wall_s=time.perf_counter() - t0)
     except LeaseLostError as exc:
         return Outcome(task.key, ok=False, wall_s=time.perf_counter() - t0, error=str(exc))
@@ -173,15 +178,50 @@ def execute(task: Task) -> Outcome:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _make_run_tmp(root: Path, key: str) -> Path:
+    """``.tmp/<key>.<pid>.<hex>/``, tagged (signed) so that only the tool removes it."""
+    tmp = root / ".tmp" / f"{key}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+    tmp.mkdir(parents=True)
+    tag: dict[str, Any] = {"host": socket.gethostname(), "pid": os.getpid(), "run": tmp.name}
+    tag["mac"] = sign(tag)
+    try:
+        (tmp / TAG).write_text(json.dumps(tag, sort_keys=True) + "\n", encoding="utf-8")
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)  # just made, holding at most that tag
+        raise
+    return tmp
+
+
+def _is_own_tmp(p: Path) -> bool:
+    """Whether ``.tmp/`` entry ``p`` is a run in flight the tool made (its signed tag)."""
+    try:
+        tag = json.loads((p / TAG).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return verifies(tag) and tag.get("run") == p.name
+
+
 def record_failure(
     root: Path, key: str, scenario: Mapping[str, Any], error: str, tb: str, wall_s: float
 ) -> None:
-    """Write ``failed/<key>.json`` atomically."""
+    """Write ``failed/<key>.json`` atomically, signed so a later success may remove it."""
     (root / "failed").mkdir(parents=True, exist_ok=True)
-    _write_json(
-        root / "failed" / f"{key}.json",
-        {"key": key, "scenario": dict(scenario), "error": error, "traceback": tb, "wall_s": wall_s},
-    )
+    record: dict[str, Any] = _jsonable({"key": key, "scenario": dict(scenario), "error": error,
+                                        "traceback": tb, "wall_s": wall_s})
+    record["mac"] = sign(record)
+    _write_json(root / "failed" / f"{key}.json", record)
+
+
+def _remove_failure_record(root: Path, key: str) -> None:
+    """Drop ``failed/<key>.json`` after a success, only if it is the tool's record."""
+    path = root / "failed" / f"{key}.json"
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    if isinstance(record, dict) and record.get("key") == key and verifies(record):
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
 
 
 def _write_json(path: Path, obj: Any) -> None:
@@ -313,12 +353,20 @@ class ResultStore:
 
     # --- the sweep's own files -------------------------------------------------------------
     def write_grid(self, scenarios: Sequence[Scenario]) -> None:
-        """Write ``sweep.json``: the grid's scenarios with their keys (atomically)."""
+        """Write ``sweep.json``: the grid's scenarios with their keys (atomically), and
+        record it in the marker. A ``sweep.json`` the marker does not record as the tool's
+        (someone else's, or edited) is refused, not overwritten."""
         self.root.mkdir(parents=True, exist_ok=True)
+        path = self.root / "sweep.json"
+        marker = read_marker(self.root)
+        if (path.exists() or path.is_symlink()) and (
+                marker is None or not matches_marker(self.root, "sweep.json", marker)):
+            raise InputError("was not written by microtransit or changed since; not "
+                             "overwritten (move it away, or give a new --out)", file=path)
         _write_json(
-            self.root / "sweep.json",
-            {"runs": [{"key": run_key(s), "scenario": s.to_dict()} for s in scenarios]},
+            path, {"runs": [{"key": run_key(s), "scenario": s.to_dict()} for s in scenarios]},
         )
+        update_marker(self.root, "sweep", ["sweep.json"])
 
     def read_grid(self) -> list[Scenario]:
         """The last grid written by :meth:`write_grid` (empty if none)."""
@@ -338,15 +386,42 @@ class ResultStore:
                              file=path) from None
 
     def clean_tmp(self) -> int:
-        """Remove runs left in flight by a killed sweep; return how many."""
+        """Remove runs left in flight by a killed sweep; return how many.
+
+        Called under the sweep's lock, so no run of this directory is in flight. Only
+        entries the tool provably made (a signed tag naming the entry) are removed; anything
+        else in ``.tmp/`` is left alone, with a warning.
+        """
         tmp = self.root / ".tmp"
-        if not tmp.is_dir():
+        if tmp.is_symlink() or not tmp.is_dir():
             return 0
         n = 0
-        for p in tmp.iterdir():
-            shutil.rmtree(p, ignore_errors=True)
-            n += 1
+        for p in sorted(tmp.iterdir()):
+            if p.is_dir() and not p.is_symlink() and _is_own_tmp(p):
+                shutil.rmtree(p)
+                n += 1
+            else:
+                log.warning("%s was not made by microtransit; left alone", p)
         return n
+
+    def remove_if_unused(self) -> None:
+        """Remove a sweep directory this process just made and that holds no run: only its
+        own entries (marker, lock, empty ``runs/``, ``failed/``, ``.tmp/``, the recorded
+        ``sweep.json``) are removed; anything else keeps the directory."""
+        marker = read_marker(self.root)
+        if marker is None or marker["kind"] != "sweep":
+            return
+        if (self.root / "sweep.json").is_file() and matches_marker(self.root, "sweep.json",
+                                                                     marker):
+            (self.root / "sweep.json").unlink()
+        for name in ("runs", "failed", ".tmp"):
+            with contextlib.suppress(OSError):
+                (self.root / name).rmdir()  # only when empty
+        for name in (".lock", ".microtransit"):
+            with contextlib.suppress(FileNotFoundError):
+                (self.root / name).unlink()
+        with contextlib.suppress(OSError):
+            self.root.rmdir()
 
     @contextlib.contextmanager
     def lock(self) -> Iterator[str]:
@@ -360,9 +435,10 @@ class ResultStore:
         MicrotransitError
             If another sweep holds it.
         """
+        check_output_dir(self.root, "sweep")  # new, empty, or a sweep the tool proves it wrote
         self.root.mkdir(parents=True, exist_ok=True)
-        if read_marker(self.root) is None:
-            write_marker(self.root, "sweep", files=SWEEP_FILES)
+        if read_marker(self.root) is None:  # new or empty (just checked)
+            write_marker(self.root, "sweep", files=())
         with open(self.root / ".lock", "a+") as fh:
             try:
                 fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import logging
-import shutil
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
@@ -126,7 +125,7 @@ def run_sweep(
         # a sweep that failed to start (an unreachable scheduler, a full disk) leaves
         # nothing behind in a directory it created
         if created and not store.finished_keys() and not store.failures():
-            shutil.rmtree(store.root, ignore_errors=True)
+            store.remove_if_unused()
         raise
 
 

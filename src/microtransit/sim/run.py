@@ -146,13 +146,13 @@ def run_scenario(
     from microtransit.zone import load_zone
 
     if out_dir is not None:
-        check_output_dir(out_dir, "run", force=force)
+        check_output_dir(out_dir, "run", force=force, flag="out_dir")
 
     zone = load_zone(scenario.zone, data_dir=data_dir)
     demand = scenario_demand(scenario, zone, data_dir=data_dir)
     result = simulate(zone, demand, scenario, progress=progress)
     if out_dir is not None:
-        write_run(result, out_dir, force=force)
+        write_run(result, out_dir, force=force, flag="out_dir")
     return result
 
 
@@ -181,13 +181,14 @@ def json_safe(value: Any) -> Any:
     return value
 
 
-def write_run(result: RunResult, out_dir: str | Path, *, force: bool = False) -> Path:
+def write_run(result: RunResult, out_dir: str | Path, *, force: bool = False,
+              flag: str = "--out") -> Path:
     """Write trips/legs/epochs parquet, summary.json and config.toml, all or nothing.
 
     ``out_dir`` must be new, empty, or (with ``force``) an earlier run directory holding
     only the tool's files (:mod:`microtransit.outputs`); anything else is refused.
     """
-    with output_dir(out_dir, "run", force=force) as tmp:
+    with output_dir(out_dir, "run", force=force, flag=flag) as tmp:
         result.trips.to_parquet(tmp / "trips.parquet", index=False)
         result.legs.to_parquet(tmp / "legs.parquet", index=False)
         result.epochs.to_parquet(tmp / "epochs.parquet", index=False)

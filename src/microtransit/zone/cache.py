@@ -21,6 +21,7 @@ import hashlib
 import json
 import logging
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -130,7 +131,7 @@ def read_zone(path: str | Path) -> Zone:
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
         raise InputError(f"not a zone bundle: {exc}", file=path) from None
     try:
         doc = json.loads(str(arrays.pop("doc")))

@@ -24,6 +24,7 @@ fails if the shipped bundle differs, so they cannot silently rot.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -63,6 +64,44 @@ def manifest(root: str | Path) -> dict[str, Any]:
     return doc
 
 
+#: Files already verified in this process: (path, size, mtime_ns) -> True.
+_verified: dict[tuple[str, int, int], bool] = {}
+
+
+def verified_file(root: str | Path, rel: str) -> Path:
+    """``root/rel``, after checking its size and sha256 against the manifest (once per file
+    and process: a later change of the file is checked again).
+
+    Raises
+    ------
+    InputError
+        If the manifest does not list the file, or the file is missing or differs from
+        what was shipped (a bundle copied over another, an edited morning, damage).
+    """
+    doc = manifest(root)
+    path = Path(root) / rel
+    want = (doc.get("outputs") or {}).get(rel)
+    if not isinstance(want, dict):
+        raise InputError("not listed in the shipped-inputs manifest", file=path)
+    try:
+        st = path.stat()
+    except OSError:
+        raise InputError("a shipped input is missing", file=path) from None
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if key in _verified:
+        return path
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    if st.st_size != want.get("bytes") or h.hexdigest() != want.get("sha256"):
+        raise InputError(f"differs from what was shipped (size or sha256 does not match "
+                         f"{Path(root) / SHIPPED_MANIFEST}); reinstall the package or "
+                         f"{REFRESH}", file=path)
+    _verified[key] = True
+    return path
+
+
 def _json_form(value: Any) -> Any:
     return json.loads(json.dumps(value))
 
@@ -80,6 +119,7 @@ def zone_file(root: str | Path, name: str, params: ZoneParams | None = None) -> 
     path = Path(root) / ZONES_DIR / f"{name}.npz"
     if name not in doc.get("zones", {}) or not path.is_file():
         raise InputError(f"the shipped inputs hold no zone {name!r}", file=path)
+    verified_file(root, f"{ZONES_DIR}/{name}.npz")
     want = _json_form((params or ZoneParams()).to_dict())
     if want != doc.get("params"):
         changed = sorted(k for k in want if want[k] != (doc.get("params") or {}).get(k))
