@@ -34,9 +34,11 @@ from the day's requests, not taken from the engine. The rules:
    (the most frequent pickup stops, ties by total travel time to the shift's pickups, then
    stop index, filled from the zone's idle stops); an engine schedule, when given, must
    be an optimal choice under that rule.
-8. *Idle vehicles only at idle stops* (docs/design.md §2): no vehicle stands longer than a
-   dwell, two epochs and the largest response delay at a stop that is not an idle stop
-   (of the recomputed schedule), and every vehicle ends the day at an idle stop; off with
+8. *Idle vehicles only at idle stops* (docs/design.md §2): at a stop that is not an idle
+   stop (of the recomputed schedule) no vehicle stands longer than a dwell, two epochs and
+   the largest response delay without a pickup or drop-off there (from its arrival, from
+   each such stop event, to its departure: a shuttle serving riders who keep arriving at a
+   stop is working, not waiting), and every vehicle ends the day at an idle stop; off with
    ``park = "anywhere"``.
 """
 
@@ -113,7 +115,7 @@ def audit_run(
         problems += _check_claimed_schedule(zone, trips, scenario, roads, idle_schedule,
                                             day_end)
     if scenario.rebalance.park != "anywhere":
-        problems += _check_idle(zone, stands, ctx, schedule, day_end)
+        problems += _check_idle(zone, trips, stands, ctx, schedule, day_end)
     return problems
 
 
@@ -863,9 +865,31 @@ def _idle_set_at(schedule: Sequence[tuple[float, set[int]]], t: float) -> set[in
     return current
 
 
-def _check_idle(zone: Zone, stands: dict[int, list[_Stand]], ctx: _Context,
-                schedule: Sequence[tuple[float, set[int]]], day_end: float) -> list[str]:
+def _stop_events(trips: pd.DataFrame) -> dict[int, list[tuple[str, float]]]:
+    """Each vehicle's pickups and drop-offs as ``(stop, t)``, in time order."""
+    out: dict[int, list[tuple[str, float]]] = {}
+    for vid, tv in trips.groupby("vehicle_id"):
+        events = [(str(s), float(t)) for s, t in zip(tv["pickup_stop"], tv["t_pickup"],
+                                                     strict=True) if np.isfinite(t)]
+        events += [(str(s), float(t)) for s, t in zip(tv["dropoff_stop"], tv["t_dropoff"],
+                                                      strict=True) if np.isfinite(t)]
+        out[int(vid)] = sorted(events, key=lambda e: e[1])
+    return out
+
+
+def _longest_without_event(st: _Stand, events: list[tuple[str, float]]) -> float:
+    """The longest time of stand ``st`` without a pickup or drop-off at its stop: between
+    its arrival, its stop events and its departure."""
+    marks = [st.a] + [t for s, t in events if s == st.stop and st.a - TOL <= t <= st.b + TOL]
+    marks.append(st.b)
+    return max(b - a for a, b in pairwise(marks))
+
+
+def _check_idle(zone: Zone, trips: pd.DataFrame, stands: dict[int, list[_Stand]],
+                ctx: _Context, schedule: Sequence[tuple[float, set[int]]],
+                day_end: float) -> list[str]:
     out = []
+    events = _stop_events(trips)
     for vid, sv in stands.items():
         for st in sv:
             s = zone.stop_index[st.stop]
@@ -876,9 +900,17 @@ def _check_idle(zone: Zone, stands: dict[int, list[_Stand]], ctx: _Context,
                 continue
             if st.b - st.a <= ctx.max_stand_s + TOL:
                 continue
+            # a long stand is judged by its longest stretch without a stop event: a
+            # vehicle picking up riders as they arrive stands long and never waits
+            waited = _longest_without_event(st, events.get(vid, []))
+            if waited <= ctx.max_stand_s + TOL:
+                continue
             if s in _idle_set_at(schedule, st.a) or s in _idle_set_at(schedule, st.b):
                 continue
             if np.isinf(st.a) and ctx.scenario.dispatch.fleet_start == "spread":
                 continue  # the fleet starts over all stops (docs/design.md §4)
-            out.append(f"vehicle {vid} stood {st.b - st.a:.0f} s at {st.stop}, not an idle stop")
+            detail = "" if waited == st.b - st.a else \
+                f" ({waited:.0f} s without a pickup or drop-off)"
+            out.append(f"vehicle {vid} stood {st.b - st.a:.0f} s at {st.stop}{detail}, "
+                       "not an idle stop")
     return out
