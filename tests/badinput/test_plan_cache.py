@@ -2,9 +2,13 @@
 or edited: never a traceback, never a KPI taken on trust (issue 16 item 11).
 
 The earlier plan is written by the real CLI on a two-request day (SFLs II and I, fleets
-1 and 2, a target no fleet meets: six runs). Each case damages its ``runs.json``, reruns
-with ``--force`` and must get exit 0, a warning naming ``runs.json`` or the cached run,
-the entries it could not trust simulated again, and the very plan the untouched runs give.
+1 and 2, a target no fleet meets: six runs). A ``runs.json`` edited after the plan was
+written no longer matches the plan's signed marker, so ``--force`` refuses the directory
+before any work (docs/simulation.md "Where the tool writes"). Behind that, the cache is
+still not trusted: each case damages ``runs.json`` and re-signs the marker (as a bug of
+the tool, or another version, would write it), reruns with ``--force`` and must get exit
+0, a warning naming ``runs.json`` or the cached run, the entries it could not trust
+simulated again, and the very plan the untouched runs give.
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ from typing import Any
 
 import pytest
 
-from .conftest import invoke
+from microtransit.outputs import update_marker
+
+from .conftest import Refuse, invoke
 
 Runs = dict[str, dict[str, Any]]
 
@@ -118,6 +124,7 @@ def test_a_damaged_cache_is_not_trusted(earlier_plan: Path, data_dir: Path, work
         new = {**cache, "runs": cache["runs"]}
         _all_waits_zero(new["runs"])
     (out / "runs.json").write_text(json.dumps(new))
+    update_marker(out, "plan", ["runs.json"])
     code, err, stdout = invoke([*_plan_args(earlier_plan, out, data_dir), "--force"])
     assert "Traceback" not in err, err
     assert code == 0, err
@@ -132,7 +139,20 @@ def test_unreadable_cache_bytes(earlier_plan: Path, data_dir: Path, work: Path) 
     out = work / "p"
     shutil.copytree(earlier_plan / "p", out)
     (out / "runs.json").write_bytes(b"\xff\xfe\x00garbage{")
+    update_marker(out, "plan", ["runs.json"])
     code, err, stdout = invoke([*_plan_args(earlier_plan, out, data_dir), "--force"])
     assert code == 0, err
     assert "runs.json: unreadable" in err, err
     assert "6 runs simulated, 0 reused" in stdout
+
+
+def test_an_edited_cache_stops_the_replace(earlier_plan: Path, data_dir: Path, work: Path,
+                                           refuse: Refuse) -> None:
+    """Edited by hand after the plan was written: the plan directory is not the tool's as
+    it was, so it is refused up front, naming the file, and nothing is simulated."""
+    out = work / "p"
+    shutil.copytree(earlier_plan / "p", out)
+    cache = json.loads((out / "runs.json").read_text())
+    _all_waits_zero(cache["runs"])
+    (out / "runs.json").write_text(json.dumps(cache))
+    refuse(*_plan_args(earlier_plan, out, data_dir), "--force", says="runs.json")
