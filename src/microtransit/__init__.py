@@ -45,7 +45,7 @@ _LAZY: dict[str, str] = {
     "run_sweep": "microtransit.experiments.sweep",
     "paper_grid": "microtransit.experiments.grids",
     "grid_from_toml": "microtransit.experiments.grids",
-    "plan_fleets": "microtransit.experiments.plan",
+    "plan_fleets": "microtransit.experiments.fleet_sizing",
     "build_report": "microtransit.report.html",
 }
 
@@ -74,8 +74,8 @@ if TYPE_CHECKING:
     from microtransit.config import DispatchParams, DriverParams, RebalanceParams, Scenario
     from microtransit.demand.io import read_requests
     from microtransit.demand.load import load_demand
+    from microtransit.experiments.fleet_sizing import plan_fleets
     from microtransit.experiments.grids import grid_from_toml, paper_grid
-    from microtransit.experiments.plan import plan_fleets
     from microtransit.experiments.sweep import run_sweep
     from microtransit.report.html import build_report
     from microtransit.sim.run import RunResult, run_scenario, simulate

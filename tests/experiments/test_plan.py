@@ -17,7 +17,7 @@ import pytest
 from microtransit.config import Scenario
 from microtransit.demand.model import Demand
 from microtransit.errors import InputError
-from microtransit.experiments.plan import (
+from microtransit.experiments.fleet_sizing import (
     FleetSearch,
     Target,
     check_plan_dir,

@@ -66,7 +66,7 @@ def register(app: typer.Typer) -> None:
         """Find, for each SFL, the smallest fleet whose runs meet the target; write
         plan.csv, plan.json and plan.html into OUT."""
         from microtransit.experiments import make_executor
-        from microtransit.experiments.plan import (
+        from microtransit.experiments.fleet_sizing import (
             Evaluation,
             Target,
             check_plan_dir,

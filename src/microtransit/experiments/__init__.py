@@ -15,13 +15,13 @@ from microtransit.experiments.executors import (
     SerialExecutor,
     make_executor,
 )
+from microtransit.experiments.fleet_sizing import Plan, Target, plan_fleets
 from microtransit.experiments.grids import (
     expand_seeds,
     grid_from_dict,
     grid_from_toml,
     paper_grid,
 )
-from microtransit.experiments.plan import Plan, Target, plan_fleets
 from microtransit.experiments.store import Outcome, ResultStore, RunFunction
 from microtransit.experiments.sweep import SweepProgress, SweepResult, run_sweep
 
