@@ -85,10 +85,11 @@ class DispatchParams:
     # "never" (the paper), "sav" (only at SFL III/IV), "always"
     reassign: Literal["never", "sav", "always"] = setting(
         "never", "choice", choices=("never", "sav", "always"))
-    # where the fleet starts: round-robin over the idle stops (the paper) or spread evenly
-    # over all stops
-    fleet_start: Literal["idle-stops", "spread"] = setting(
-        "idle-stops", "choice", choices=("idle-stops", "spread"))
+    # where the fleet starts: round-robin over the idle stops (the paper), spread evenly
+    # over all stops, or "index": vehicle v at stop floor(v * stops / fleet) (other tools'
+    # even start, e.g. FleetPy's)
+    fleet_start: Literal["idle-stops", "spread", "index"] = setting(
+        "idle-stops", "choice", choices=("idle-stops", "spread", "index"))
     # the order vehicles are offered to the dispatcher, which breaks ties between equally
     # good ones by it: "least-used" (fewest km so far first; the default: the paper says
     # nothing of ties, and its shuttles drive similar distances) or "index" (vehicle id)

@@ -285,7 +285,19 @@ def test_start_stops_spread_invariants(rows, cols, idle):
     assert twice == start_stops("spread", n, idle_arr, times) * 2 + [idle[0]]
 
 
-@pytest.mark.parametrize("rule", ["idle-stops", "spread"])
+def test_start_stops_index_by_hand():
+    # vehicle v at stop floor(v * stops / fleet), whatever the idle stops
+    times = np.asarray(grid_zone(4, 4).time_s)  # 16 stops
+    idle = np.array([15])
+    assert start_stops("index", 5, idle, times) == [0, 3, 6, 9, 12]
+    assert start_stops("index", 1, idle, times) == [0]
+    assert start_stops("index", 16, idle, times) == list(range(16))
+    # more vehicles than stops: floor(v * 16 / 20) = 0 0 1 2 3 4 4 5 6 7 8 8 9 ...
+    assert start_stops("index", 20, idle, times) == [
+        0, 0, 1, 2, 3, 4, 4, 5, 6, 7, 8, 8, 9, 10, 11, 12, 12, 13, 14, 15]
+
+
+@pytest.mark.parametrize("rule", ["idle-stops", "spread", "index"])
 def test_engine_starts_the_fleet_where_the_rule_says(rule, demand_of, append_dispatcher):
     zone = grid_zone(4, 4, idle_stops=(0, 15))
     sc = scenario(fleet=3, dispatch=DispatchParams(fleet_start=rule))
@@ -294,6 +306,8 @@ def test_engine_starts_the_fleet_where_the_rule_says(rule, demand_of, append_dis
     assert [v.stop for v in eng.vehicles] == expect
     if rule == "idle-stops":
         assert expect == [0, 15, 0]
+    elif rule == "index":
+        assert expect == [0, 5, 10]  # floor(v * 16 / 3)
     else:
         assert expect[0] == 0
         assert len(set(expect)) == 3

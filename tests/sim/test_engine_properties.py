@@ -95,7 +95,7 @@ def cases(draw: st.DrawFn, sfl: SFL, dispatcher: DispatcherName) -> Case:
         solver=draw(st.sampled_from(BACKENDS)),
         latency=draw(st.sampled_from(["epoch", "none"])),
         reassign=draw(st.sampled_from(["never", "sav", "always"])),
-        fleet_start=draw(st.sampled_from(["idle-stops", "spread"])),
+        fleet_start=draw(st.sampled_from(["idle-stops", "spread", "index"])),
         # at least the dwell: a request alone must fit its ride-time limit (see
         # test_unservable_request_fails_loudly)
         ride_slack_s=draw(st.sampled_from([30.0, 600.0])),

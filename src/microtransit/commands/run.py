@@ -109,7 +109,8 @@ def register(app: typer.Typer) -> None:
             None, help="never (paper) | sav (SFL III/IV) | always: may assigned requests "
             "move to another vehicle before pickup?"),
         fleet_start: str | None = typer.Option(
-            None, "--start", help="idle-stops (paper) | spread: where the fleet starts the day"),
+            None, "--start", help="idle-stops (paper) | spread | index: where the fleet "
+            "starts the day (see docs/dispatch.md)"),
         day: str | None = typer.Option(None, help="A day of the zone's history (YYYY-MM-DD)."),
         requests: Path | None = typer.Option(None, help="A request file (CSV or Parquet)."),
         config: Path | None = typer.Option(None, help="A scenario TOML, e.g. a run's config.toml; "

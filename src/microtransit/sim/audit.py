@@ -907,7 +907,7 @@ def _check_idle(zone: Zone, trips: pd.DataFrame, stands: dict[int, list[_Stand]]
                 continue
             if s in _idle_set_at(schedule, st.a) or s in _idle_set_at(schedule, st.b):
                 continue
-            if np.isinf(st.a) and ctx.scenario.dispatch.fleet_start == "spread":
+            if np.isinf(st.a) and ctx.scenario.dispatch.fleet_start in ("spread", "index"):
                 continue  # the fleet starts over all stops (docs/design.md §4)
             detail = "" if waited == st.b - st.a else \
                 f" ({waited:.0f} s without a pickup or drop-off)"

@@ -134,8 +134,8 @@ class Engine:
         else:
             self.response_times = np.zeros(0)
         start = self.service_start_s
-        # Vehicles start spread round-robin over the idle stops in force at the start of
-        # service (for SFL IV, those of the first shift), or spread over all stops.
+        # Vehicles start round-robin over the idle stops in force at the start of service
+        # (for SFL IV, those of the first shift), or over all stops (start_stops).
         self._apply_idle_stops(start)
         starts = start_stops(self.params.fleet_start, scenario.fleet, self.idle_stops,
                              self.times)
@@ -529,10 +529,14 @@ def start_stops(rule: str, fleet: int, idle_stops: IntArray, times: FloatArray) 
     ``"spread"``: over all stops, in farthest-point order by travel time (the first idle
     stop, then repeatedly the stop farthest from those already chosen, ties by index),
     round-robin when the fleet outnumbers the stops.
+    ``"index"``: vehicle ``v`` at stop ``floor(v * stops / fleet)`` of the zone's stop order,
+    the even start of other simulators (FleetPy's), so that runs can be matched to theirs.
     """
     if rule == "idle-stops":
         return [int(idle_stops[v % len(idle_stops)]) for v in range(fleet)]
     n_stops = times.shape[0]
+    if rule == "index":
+        return [v * n_stops // fleet for v in range(fleet)]
     sym = np.minimum(times, times.T)
     order = [int(idle_stops[0])]
     dist = sym[order[0]].copy()
