@@ -197,7 +197,6 @@ def cli_run(tmp_path, data_dir, *args):
     return config, Scenario.from_toml(out / "config.toml")
 
 
-@pytest.mark.data
 def test_run_preset_service_writes_its_config(tmp_path, data_dir):
     config, sc = cli_run(tmp_path, data_dir, "--preset", "service")
     d = config["dispatch"]
@@ -207,7 +206,6 @@ def test_run_preset_service_writes_its_config(tmp_path, data_dir):
     assert sc.rebalance == RebalanceParams()
 
 
-@pytest.mark.data
 def test_run_flags_override_the_preset(tmp_path, data_dir):
     config, sc = cli_run(tmp_path, data_dir, "--preset", "service", "--ride-weight", "2",
                          "--latency", "epoch", "--reassign", "always", "--start", "idle-stops",
@@ -218,7 +216,6 @@ def test_run_flags_override_the_preset(tmp_path, data_dir):
     assert config["dispatch"]["preset"] == "service"
 
 
-@pytest.mark.data
 def test_run_rebalance_stay_parks_anywhere(tmp_path, data_dir):
     config, sc = cli_run(tmp_path, data_dir, "--rebalance", "stay", "--sfl", "III")
     assert config["rebalance"]["park"] == "anywhere"
@@ -230,7 +227,6 @@ def test_run_rebalance_stay_parks_anywhere(tmp_path, data_dir):
     assert '"audit": "passed"' in summary
 
 
-@pytest.mark.data
 def test_run_config_then_preset_flag(tmp_path, data_dir):
     # a config with the service preset, then --preset paper: the paper's values, the
     # config's other settings

@@ -75,12 +75,12 @@ def test_day_selection_and_errors(three_stops: Zone, tmp_path: Path) -> None:
 
 
 @pytest.mark.data
-def test_real_mornings(shared_data: Path) -> None:
-    zone = load_real_zone("nyc-midtown", shared_data)
-    mornings = nyc_trip_files(shared_data)
+def test_real_mornings(raw_data: Path) -> None:
+    zone = load_real_zone("nyc-midtown", raw_data)
+    mornings = nyc_trip_files(raw_data)
     assert len(mornings) == 3
     for day in mornings:
-        d, s = nyc_requests(zone, shared_data, day_file=day)
+        d, s = nyc_requests(zone, raw_data, day_file=day)
         assert s.kept + s.dropped_same_stop + s.dropped_outside_service == s.trips
         assert d.n_requests == s.kept > 2500
         assert d.t_request.min() >= 6 * 3600

@@ -1,4 +1,4 @@
-"""Exact counts on the real study zones (needs the shared data and the zone builders)."""
+"""Exact counts on the real study zones (raw data or the shipped inputs)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from .conftest import load_real_zone
 EXPECTED = {"belvedere": (39, 43, 78, 117), "west-atlanta": (82, 89, 164, 246)}
 
 
-@pytest.mark.data
 @pytest.mark.parametrize("name", ["belvedere", "west-atlanta"])
 def test_paper_counts(shared_data: Path, name: str) -> None:
     zone = load_real_zone(name, shared_data)

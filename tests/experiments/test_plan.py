@@ -296,7 +296,6 @@ def test_refuses_an_existing_directory_that_is_not_a_plan(
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
 
 
-@pytest.mark.data
 def test_plan_cli_on_belvedere(tmp_path: Path, data_dir: Path, monkeypatch: pytest.MonkeyPatch,
                                capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "plan"

@@ -18,7 +18,7 @@ from microtransit.report import write_tracks_map
 
 from .helpers import snapshot
 
-pytestmark = [pytest.mark.data, pytest.mark.slow]
+pytestmark = pytest.mark.slow
 
 GRID = [Scenario(zone="belvedere", fleet=3, sfl="I", seed=1),
         Scenario(zone="belvedere", fleet=3, sfl="III")]

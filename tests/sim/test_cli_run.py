@@ -15,7 +15,6 @@ from microtransit.zone import load_zone
 CLI = [sys.executable, "-m", "microtransit.cli"]
 
 
-@pytest.mark.data
 def test_run_belvedere_base_day(tmp_path, data_dir):
     out = tmp_path / "run"
     proc = subprocess.run([*CLI, "run", "--zone", "belvedere", "--fleet", "4", "--sfl", "I",

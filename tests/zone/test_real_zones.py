@@ -1,4 +1,5 @@
-"""The three built-in zones on the shared data (skipped without it)."""
+"""The three built-in zones, on the raw data where it is beside the checkout, else on the
+shipped inputs (the same zones: tests/zone/test_shipped.py)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,6 @@ import pytest
 import shapely
 
 from microtransit.zone import load_zone
-
-pytestmark = pytest.mark.data
 
 
 @pytest.mark.parametrize(("name", "total", "idle", "stations"),

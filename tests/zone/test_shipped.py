@@ -18,7 +18,7 @@ from microtransit.config import Scenario
 from microtransit.demand import load_demand, nyc_trip_files
 from microtransit.demand.nyc import shipped_mornings
 from microtransit.errors import InputError
-from microtransit.paths import SHIPPED_DATA, SHIPPED_MANIFEST, is_shipped
+from microtransit.paths import SHIPPED_DATA, SHIPPED_MANIFEST
 from microtransit.sim.run import run_scenario
 from microtransit.zone import (
     ZONE_NAMES,
@@ -65,18 +65,6 @@ def assert_same_zone(got: Zone, want: Zone) -> None:
     plain = [{k: v for k, v in z.meta.items() if not isinstance(v, np.ndarray)}
              for z in (got, want)]
     assert json.dumps(plain[0], sort_keys=True) == json.dumps(plain[1], sort_keys=True)
-
-
-@pytest.fixture
-def raw_data() -> Path:
-    """The raw data directory; skips the test when only the shipped inputs are there."""
-    try:
-        path = paths.data_dir()
-    except InputError as exc:
-        pytest.skip(f"raw data not available: {exc}")
-    if is_shipped(path):
-        pytest.skip("raw data not available (only the shipped inputs)")
-    return path
 
 
 @pytest.fixture
