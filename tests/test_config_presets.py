@@ -288,3 +288,23 @@ def test_bad_dispatch_flags_exit_2_with_one_line(tmp_path, args, message):
     assert message in lines[0]
     assert "Traceback" not in proc.stderr
     assert not out.exists()
+
+
+def test_a_request_file_is_the_whole_day_wherever_the_scenario_comes_from(tmp_path):
+    # issue 16 item 9: one rule in Scenario, for TOML, grids, the CLI and the API alike
+    from microtransit.schema import SettingError
+
+    day = Scenario(requests_file="day.csv")
+    # ridership = 1 is what every run of a request file records in its config.toml, so
+    # those files still read back, unchanged
+    written = tmp_path / "config.toml"
+    written.write_text(day.to_toml())
+    assert "ridership = 1" in written.read_text()
+    assert Scenario.from_toml(written) == day
+    for changes, key in (({"ridership": 3}, "ridership"), ({"day": "2022-08-31"}, "day"),
+                         ({"ridership": 2, "day": "2022-08-31"}, "ridership")):
+        with pytest.raises(SettingError, match="requests_file is the whole day") as info:
+            day.replace(**changes)
+        assert info.value.key == key
+        with pytest.raises(SettingError):  # the file added to a scaled or dated day
+            Scenario(**changes).replace(requests_file="day.csv")

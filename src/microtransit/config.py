@@ -203,6 +203,11 @@ class DriverParams:
         check_fields(self, "driver")
 
 
+#: What ``ridership`` and ``day`` accept beside a ``requests_file`` (``{}``: the value).
+WHOLE_DAY = ("{} (requests_file is the whole day: ridership and day cannot be given "
+             "with it)")
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One simulated day: zone, fleet, functionality level, demand and seed."""
@@ -237,6 +242,13 @@ class Scenario:
         if not start < end:
             raise ValueError(f"service_start_s ({start:g}) must be before service_end_s "
                              f"({end:g})")
+        if self.requests_file is not None:
+            # a request file is the whole day: nothing may scale it or pick another day
+            # (ridership = 1, the default, is what every run of a file records)
+            if self.ridership != 1:
+                raise SettingError("ridership", self.ridership, WHOLE_DAY.format("1 or nothing"))
+            if self.day is not None:
+                raise SettingError("day", self.day, WHOLE_DAY.format("nothing"))
 
     @property
     def service_window(self) -> tuple[float, float]:

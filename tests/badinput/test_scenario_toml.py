@@ -89,6 +89,13 @@ HAND: dict[str, tuple[str, tuple[str, ...]]] = {
     "requests-file-missing": ('requests_file = "nope.csv"\n', ("nope.csv", "not found")),
     "day-not-in-history": ('day = "1999-01-01"\n', ("field 'day'",)),
     "response-times-missing": ('[driver]\nresponse_times_file = "nope.csv"\n', ("nope.csv",)),
+    # issue 16 item 9: a request file is the whole day, in a TOML too
+    "requests-and-ridership": ('requests_file = "day.csv"\nridership = 3\n',
+                               ("field 'ridership'", "requests_file is the whole day")),
+    "requests-and-day": ('requests_file = "day.csv"\nday = "2022-08-31"\n',
+                         ("field 'day'", "requests_file is the whole day")),
+    "requests-ridership-and-day": ('requests_file = "day.csv"\nridership = 2\n'
+                                   'day = "2022-08-31"\n', ("field 'ridership'",)),
 }
 
 
@@ -121,3 +128,45 @@ def test_config_missing(refuse: Refuse, work: Path) -> None:
 
 def test_config_empty_path(refuse: Refuse, work: Path) -> None:
     refuse("run", "--quiet", "--config", "", "--out", "r")
+
+
+#: issue 16 item 9: the request file and the ridership or day from two places
+#: (file, then flags): the one line names where each came from.
+WHOLE_DAY: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
+    "run-config-requests-flag-ridership": (
+        'requests_file = "day.csv"\n', ("run", "--ridership", "2"),
+        ("field '--ridership'", "requests_file is the whole day")),
+    "run-config-requests-flag-day": (
+        'requests_file = "day.csv"\n', ("run", "--day", "2022-08-31"), ("field '--day'",)),
+    "run-config-ridership-flag-requests": (
+        "ridership = 3\n", ("run", "--requests", "day.csv"),
+        ("scenario.toml", "field 'ridership'", "--requests")),
+    "run-config-day-flag-requests": (
+        'day = "2022-08-31"\n', ("run", "--requests", "day.csv"),
+        ("scenario.toml", "field 'day'", "--requests")),
+    "plan-config-ridership-flag-requests": (
+        "ridership = 2\n", ("plan", "--requests", "day.csv"),
+        ("scenario.toml", "field 'ridership'", "--requests")),
+    "plan-config-day-flag-requests": (
+        'day = "2022-08-31"\n', ("plan", "--requests", "day.csv"),
+        ("scenario.toml", "field 'day'")),
+    "plan-config-requests-flag-ridership": (
+        'requests_file = "day.csv"\n', ("plan", "--ridership", "2"),
+        ("field '--ridership'", "requests_file is the whole day")),
+    "plan-config-requests-and-day": (
+        'requests_file = "day.csv"\nday = "2022-08-31"\n', ("plan",),
+        ("scenario.toml", "field 'day'")),
+}
+
+
+@pytest.mark.parametrize("case", list(WHOLE_DAY))
+def test_a_request_file_is_the_whole_day(refuse: Refuse, work: Path, data_dir: Path,
+                                         stops: tuple[str, str, str], case: str) -> None:
+    text, (command, *flags), says = WHOLE_DAY[case]
+    a, b, _ = stops
+    Path("day.csv").write_text("request_id,user_id,passengers,pickup_stop,dropoff_stop,"
+                               f"t_request\nq1,u1,1,{a},{b},25200\n")
+    Path("scenario.toml").write_text(text)
+    extra = ("--executor", "serial") if command == "plan" else ("--quiet",)
+    refuse(command, "--config", "scenario.toml", *flags, "--out", "r", "--data", data_dir,
+           *extra, says=says)

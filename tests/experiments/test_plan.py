@@ -147,6 +147,8 @@ def test_cache_reuses_every_run() -> None:
 @pytest.mark.parametrize(("kwargs", "field"), [
     ({"sfls": ["V"]}, "sfl"), ({"sfls": ["I", "I"]}, "sfl"), ({"seeds": 0}, "seeds"),
     ({"max_fleet": 0}, "max_fleet"), ({"start": 0}, "start"),
+    ({"seeds": 1001}, "seeds"), ({"max_fleet": 10_001}, "max_fleet"),
+    ({"requests": "day.csv", "ridership": 2}, "ridership"),  # was silently 1
 ])
 def test_bad_arguments(kwargs: dict[str, Any], field: str) -> None:
     with pytest.raises(InputError) as exc:

@@ -9,8 +9,10 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from microtransit.commands.run import check_whole_day
 from microtransit.config import SFLS, Scenario
 from microtransit.errors import InputError
+from microtransit.schema import SettingError, toml_repr
 
 
 def _hourly(text: str) -> tuple[int, ...]:
@@ -98,11 +100,19 @@ def register(app: typer.Typer) -> None:
         hourly_costs = _hourly(hourly)
         check_plan_dir(out, force=force)
         base = Scenario.from_toml(config) if config else Scenario()
+        if requests is not None:
+            check_whole_day(base, config)
         changes: dict[str, Any] = {"zone": zone}
         if dispatcher is not None:
             changes["dispatcher"] = dispatcher
+        if ridership is not None:  # checked against the --config file's requests_file now
+            changes["ridership"] = ridership
         try:
             base = base.replace(**changes)
+        except SettingError as exc:
+            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
+                             field={"ridership": "--ridership", "dispatcher": "--dispatcher"}
+                             .get(exc.key, exc.key)) from None
         except (TypeError, ValueError) as exc:
             raise InputError(str(exc)) from None
         data_path = data if is_spec_path(zone) else data_dir(data)

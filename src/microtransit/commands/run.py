@@ -75,6 +75,16 @@ def _dispatch_params(base: DispatchParams, preset: str | None, **options: Any) -
     return params
 
 
+def check_whole_day(base: Scenario, config: Path | None) -> None:
+    """Refuse ``--requests`` over a ``--config`` file that sets ``ridership`` or ``day``
+    (a request file is the whole day), naming the file and the keys."""
+    keys = [k for k, given in (("ridership", base.ridership != 1), ("day", base.day is not None))
+            if given]
+    if keys:
+        raise InputError(f"a request file (--requests) is the whole day: {' and '.join(keys)} "
+                         "cannot be given with it", file=config, field=keys[0])
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``run`` command to ``app`` (called by :mod:`microtransit.cli`)."""
 
@@ -140,6 +150,7 @@ def register(app: typer.Typer) -> None:
             if clash:
                 raise InputError(f"a request file is the whole day: {' and '.join(clash)} "
                                  "cannot be given with it", field="--requests")
+            check_whole_day(base, config)
             changes["requests_file"] = str(requests)
         if rebalance is not None:
             if rebalance not in ("paper", "parked-aware", "off", "stay"):

@@ -461,7 +461,10 @@ def _plan_base(base: Scenario | None, zone: str, ridership: int,
     demand (zone x ridership, or a request file) and seed 0."""
     changes: dict[str, Any] = {"zone": zone, "ridership": ridership, "seed": 0}
     if requests is not None:
-        changes.update(requests_file=str(requests), ridership=1)
+        if ridership != 1:
+            raise InputError("a request file is the whole day: ridership cannot be given "
+                             "with it", field="ridership")
+        changes.update(requests_file=str(requests))
     try:
         return (base or Scenario()).replace(**changes)
     except (TypeError, ValueError) as exc:
