@@ -170,13 +170,30 @@ def test_report_writes_nothing_when_its_inputs_are_damaged(tmp_path: Path,
     sweep = tmp_path / "sweep"
     shutil.copytree(fake_sweep, sweep)
     shutil.rmtree(sweep / "report", ignore_errors=True)
-    key = sorted((sweep / "runs").iterdir())[0]
-    text = (key / "summary.json").read_text()
-    (key / "summary.json").write_text(text[: len(text) // 2])  # truncated
+    (sweep / "sweep.json").write_text('{"runs": [')  # truncated
     before = _tree(sweep)
-    with pytest.raises(InputError, match="not a run summary"):
+    with pytest.raises(InputError, match="not a sweep grid"):
         build_report(sweep)
     assert _tree(sweep) == before
+
+
+def test_a_damaged_run_is_left_out_of_the_report(tmp_path: Path, fake_sweep: Path,
+                                                 caplog: pytest.LogCaptureFixture) -> None:
+    # a truncated summary.json no longer stops the report: that run is left out, named
+    # (issue 16 item 12; tests/badinput/test_report.py has the tampered values)
+    import shutil
+
+    sweep = tmp_path / "sweep"
+    shutil.copytree(fake_sweep, sweep)
+    shutil.rmtree(sweep / "report", ignore_errors=True)
+    key = sorted((sweep / "runs").iterdir())[0]
+    text = (key / "summary.json").read_text()
+    (key / "summary.json").write_text(text[: len(text) // 2])
+    with caplog.at_level("WARNING", logger="microtransit"):
+        rep = build_report(sweep, out_dir=tmp_path / "rep")
+    assert any(key.name in r.getMessage() for r in caplog.records)
+    page = rep.html.read_text()
+    assert f"<code>{key.name}</code>: summary.json not a run summary" in page
 
 
 def test_report_out_never_replaces_foreign_files(tmp_path: Path, fake_sweep: Path) -> None:

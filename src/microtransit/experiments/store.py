@@ -40,6 +40,7 @@ import pandas as pd
 
 from microtransit.config import Scenario
 from microtransit.errors import InputError, MicrotransitError
+from microtransit.experiments.results import LeftOut, run_problem, warn_left_out
 from microtransit.outputs import (
     TAG,
     check_output_dir,
@@ -324,21 +325,72 @@ class ResultStore:
         for key in self.finished_keys():
             yield key, self.summary(key)
 
+    def run_scenario(self, key: str, summary: Mapping[str, Any]) -> dict[str, Any]:
+        """The scenario table of finished run ``key``: its summary's ``scenario``, else its
+        ``config.toml``. InputError (naming the file) if there is none, or if it is not the
+        scenario whose hash the run's key ends with (edited after the run)."""
+        data = summary.get("scenario")
+        file = self.runs_dir / key / (SUMMARY if data is not None else CONFIG)
+        if data is None:
+            try:
+                with open(file, "rb") as fh:
+                    data = tomllib.load(fh)
+            except (OSError, ValueError) as exc:  # missing, not UTF-8, not TOML
+                raise InputError(f"no scenario ({type(exc).__name__})", file=file) from None
+            return data
+        if not isinstance(data, dict):
+            raise InputError("its scenario is not a table", file=file)
+        Scenario.from_dict(data, file=file)  # a bad value named first, then an edit
+        try:
+            same = scenario_hash(data) == key.rsplit("-", 1)[-1]
+        except (TypeError, ValueError):  # NaN or a non-JSON value in it
+            same = False
+        if not same:
+            raise InputError("its scenario is not the one the run's directory name was made "
+                             "from (edited after the run)", file=file)
+        return data
+
     def load_summaries(self) -> pd.DataFrame:
-        """One row per finished run: scenario fields flattened (``zone``, ``fleet``, ``sfl``,
-        ``ridership``, ``seed``, ``rebalance_mode``, ...) beside the summary metrics.
+        """The runs taken as results, as :meth:`load_results` gives them (the runs left out
+        get a warning each)."""
+        return self.load_results()[0]
+
+    def load_results(self, *, warn: bool = True) -> tuple[pd.DataFrame, list[LeftOut]]:
+        """One row per finished run taken as a result: scenario fields flattened (``zone``,
+        ``fleet``, ``sfl``, ``ridership``, ``seed``, ``rebalance_mode``, ...) beside the
+        summary metrics; and the finished runs left out, with why.
+
+        Every finished run is checked by :func:`~microtransit.experiments.results.run_problem`
+        (its summary against the schema, its tables readable); one that fails is left out
+        with a warning naming it (unless not ``warn``: then the caller says it, with
+        :func:`~microtransit.experiments.results.warn_left_out`), and never enters a
+        table or figure.
 
         Raises
         ------
         InputError
-            If the directory holds no finished run.
+            If the directory holds no finished run, or none that can be used.
         """
-        rows = []
-        for key, s in self.summaries():
-            scenario = s.get("scenario")
-            if not isinstance(scenario, dict):
-                with open(self.runs_dir / key / CONFIG, "rb") as fh:
-                    scenario = tomllib.load(fh)
+        rows: list[dict[str, Any]] = []
+        left_out: list[LeftOut] = []
+        for key in self.finished_keys():
+            run_dir = self.runs_dir / key
+            try:
+                s = self.summary(key)
+            except InputError as exc:  # truncated, garbage, unreadable
+                left_out.append(LeftOut(key, f"summary.json {exc.reason}"))
+                continue
+            try:
+                scenario = self.run_scenario(key, s)
+            except InputError as exc:
+                where = Path(exc.file or key).name + (f", field '{exc.field}'" if exc.field
+                                                      else "")
+                left_out.append(LeftOut(key, f"{where}: {exc.reason}"))
+                continue
+            problem = run_problem(run_dir, s, scenario)
+            if problem is not None:
+                left_out.append(LeftOut(key, problem))
+                continue
             row: dict[str, Any] = {"key": key, "scenario": scenario}
             for k, v in scenario.items():
                 if isinstance(v, dict):
@@ -347,9 +399,15 @@ class ResultStore:
                     row[k] = v
             row.update({k: v for k, v in s.items() if k != "scenario"})
             rows.append(row)
+        if not rows and left_out:
+            first = left_out[0]
+            raise InputError(f"no run can be used: all {len(left_out)} finished runs are left "
+                             f"out ({first.key}: {first.reason})", file=self.runs_dir)
         if not rows:
             raise InputError("no finished run in this sweep directory", file=self.runs_dir)
-        return pd.DataFrame(rows)
+        if warn:
+            warn_left_out(left_out)
+        return pd.DataFrame(rows), left_out
 
     # --- the sweep's own files -------------------------------------------------------------
     def write_grid(self, scenarios: Sequence[Scenario]) -> None:

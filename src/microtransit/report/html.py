@@ -8,6 +8,7 @@ import base64
 import datetime as dt
 import html
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import pandas as pd
 from microtransit._atomic import atomic_write, atomic_write_text
 from microtransit.config import Scenario
 from microtransit.errors import InputError, MicrotransitError
+from microtransit.experiments.results import LeftOut, warn_left_out
 from microtransit.experiments.store import ResultStore, run_key
 from microtransit.outputs import check_output_dir, output_dir
 from microtransit.paper import COST_TABLES, DAILY_SERVICE_HOURS, EMPTY_KM_TABLE, ZONES
@@ -122,20 +124,27 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
         raise InputError("not a sweep directory (no runs/ in it)", file=store.root)
     if map_run is not None and not (store.runs_dir / map_run).is_dir():
         raise InputError("no such run in the sweep", file=store.runs_dir, field=map_run)
-    summaries = store.load_summaries()  # every input read before anything is written
+    # every input read before anything is written; a run whose summary or tables fail
+    # their checks is left out with a warning (microtransit.experiments.results)
+    summaries, left_out = store.load_results(warn=False)
+    bad_map = next((lo for lo in left_out if lo.key == map_run), None)
+    if bad_map is not None:
+        raise InputError(f"left out of the results: {bad_map.reason}", file=store.runs_dir,
+                         field=bad_map.key)
+    warn_left_out(left_out)
     store.read_grid()  # a damaged sweep.json is refused now, not after the figures
     final = Path(out_dir) if out_dir is not None else store.root / "report"
     # a report is made from its sweep alone, so an earlier one is replaced without --force
     # (never a directory holding anything else: microtransit.outputs)
     check_output_dir(final, "report", force=True)
     with output_dir(final, "report", force=True) as tmp:
-        report = _write_report(store, summaries, tmp, map_run)
+        report = _write_report(store, summaries, tmp, map_run, left_out)
     log.info("report written to %s", final / "report.html")
     return report.moved(tmp, final)
 
 
 def _write_report(store: ResultStore, summaries: pd.DataFrame, out: Path,
-                  map_run: str | None) -> Report:
+                  map_run: str | None, left_out: Sequence[LeftOut] = ()) -> Report:
     """Write the report into ``out`` (a fresh directory)."""
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / "tables").mkdir(parents=True, exist_ok=True)
@@ -228,7 +237,7 @@ def _write_report(store: ResultStore, summaries: pd.DataFrame, out: Path,
         sections.append(_map_html(key, report.map, drawn))
 
     # --- runs ----------------------------------------------------------------------------
-    sections.insert(0, _overview_html(store, runs, variant))
+    sections.insert(0, _overview_html(store, runs, variant, left_out))
     page = _page("microtransit sweep report", sections)
     atomic_write_text(report.html, page)
     return report
@@ -278,7 +287,8 @@ def _map_html(key: str, map_file: Path, drawn: str) -> str:
             'style="width:100%;height:600px;border:1px solid #ccc"></iframe>')
 
 
-def _overview_html(store: ResultStore, runs: pd.DataFrame, variant: str) -> str:
+def _overview_html(store: ResultStore, runs: pd.DataFrame, variant: str,
+                   left_out: Sequence[LeftOut] = ()) -> str:
     grid = store.read_grid()
     finished = set(runs["key"])
     missing = [s for s in grid if run_key(s) not in finished]
@@ -289,8 +299,8 @@ def _overview_html(store: ResultStore, runs: pd.DataFrame, variant: str) -> str:
         f"<li>directory: <code>{html.escape(str(store.root))}</code></li>",
         f"<li>{len(runs)} finished runs over "
         f"{runs.groupby(['zone', 'fleet', 'sfl', 'ridership']).ngroups} scenarios; "
-        f"{len(failures)} failed; {len(missing)} of the last grid's "
-        f"{len(grid)} runs not finished</li>",
+        f"{len(failures)} failed; {len(left_out)} left out (below); {len(missing)} of the "
+        f"last grid's {len(grid)} runs not finished</li>",
         f"<li>variant reported: <b>{html.escape(variant)}</b></li>",
     ]
     if len(walls):
@@ -299,6 +309,12 @@ def _overview_html(store: ResultStore, runs: pd.DataFrame, variant: str) -> str:
     lines.append(f"<li>report built {dt.datetime.now().isoformat(timespec='seconds')}</li></ul>")
     lines.append("<p>Contents: <a href='#findings'>findings</a> · <a href='#figures'>figures</a> · "
                  "<a href='#tables'>tables</a> · <a href='#map'>map</a></p>")
+    if left_out:
+        lines.append("<h3>Runs left out</h3><p>Finished, but their summary or tables fail "
+                     "the checks of docs/experiments.md (\"The report\"): in no table or "
+                     "figure.</p><ul>" + "".join(
+                         f"<li><code>{html.escape(lo.key)}</code>: {html.escape(lo.reason)}</li>"
+                         for lo in left_out) + "</ul>")
     if failures:
         lines.append("<h3>Failed runs</h3><ul>" + "".join(
             f"<li><code>{html.escape(f['key'])}</code>: {html.escape(f['error'])}</li>"
