@@ -29,6 +29,9 @@ RUN_CASES: dict[str, tuple[tuple[str, ...], str]] = {
     "drive-weight-inf": (("--drive-weight", "inf"), "field '--drive-weight'"),
     "wait-weight-huge": (("--wait-weight", "1e9"), "field '--wait-weight'"),
     "weights-all-zero": (("--wait-weight", "0"), "field '--wait-weight'"),
+    # issue 16 item 10: in range, but no request is ever worth serving (was: 24 s, then
+    # "fleet too small")
+    "wait-weight-priced-out": (("--wait-weight", "1000"), "field 'dispatch.wait_weight'"),
     "wait-weight-word": (("--wait-weight", "much"), "'--wait-weight'"),
     "fleet-zero": (("--fleet", "0"), "'--fleet'"),
     "fleet-negative": (("--fleet", "-3"), "'--fleet'"),

@@ -89,6 +89,13 @@ HAND: dict[str, tuple[str, tuple[str, ...]]] = {
     "requests-file-missing": ('requests_file = "nope.csv"\n', ("nope.csv", "not found")),
     "day-not-in-history": ('day = "1999-01-01"\n', ("field 'day'",)),
     "response-times-missing": ('[driver]\nresponse_times_file = "nope.csv"\n', ("nope.csv",)),
+    # issue 16 item 10: in range, but the day can never finish: refused before it
+    "epoch-an-hour": ("[dispatch]\nepoch_s = 3600\n",
+                      ("field 'dispatch.epoch_s'", "ever worth serving")),
+    "capacity-below-the-groups": ("[dispatch]\ncapacity = 1\n",
+                                  ("field 'dispatch.capacity'", "up to 2 riders")),
+    "capacity-below-the-3x-groups": ("ridership = 3\n[dispatch]\ncapacity = 2\n",
+                                     ("field 'dispatch.capacity'", "riders")),
     # issue 16 item 9: a request file is the whole day, in a TOML too
     "requests-and-ridership": ('requests_file = "day.csv"\nridership = 3\n',
                                ("field 'ridership'", "requests_file is the whole day")),

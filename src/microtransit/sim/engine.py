@@ -40,6 +40,12 @@ from microtransit.dispatch.types import (
     Visit,
 )
 from microtransit.errors import InputError, MicrotransitError
+from microtransit.sim.feasibility import (
+    check_capacity,
+    check_serving_pays,
+    price_setting,
+    price_text,
+)
 from microtransit.sim.log import EventLog
 from microtransit.sim.vehicle import Drive, Vehicle
 from microtransit.zone.model import Zone
@@ -70,6 +76,7 @@ def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTabl
     d = np.asarray(demand.dropoff, dtype=np.int64)
     direct = zone.time_s[p, d]
     params = scenario.dispatch
+    check_capacity(demand, params)  # a generated day's groups (request files: when read)
     max_ride = np.maximum(params.ride_factor * direct, direct + params.ride_slack_s)
     # a ride lasts at least the boarding dwell plus the direct trip: a request whose limit
     # is shorter can never be served (a short trip when ride_slack_s < dwell_s)
@@ -123,6 +130,10 @@ class Engine:
         self.idle_stops: IntArray = np.asarray(zone.idle_stops, dtype=np.int64)
         self.idle_schedule: list[tuple[float, tuple[int, ...]]] = []
         self.service_start_s, self.service_end_s = scenario.service_window
+        # requests never worth serving at these prices; all of them: refused before the day
+        self.never_worth = check_serving_pays(
+            self.requests, self.params, service_start_s=self.service_start_s,
+            t_limit_s=self.service_end_s + MAX_OVERTIME_S)
         self.shifts = shift_windows(self.service_start_s, self.service_end_s)
         self.shift_applied = -1
         seeds = np.random.SeedSequence(scenario.seed).spawn(2)
@@ -170,7 +181,7 @@ class Engine:
             if t_tau > t_limit:
                 raise MicrotransitError(
                     f"day did not finish by {t_limit / 3600:.1f} h: {self.n - self.dropped} "
-                    "requests not dropped off (fleet too small or a dispatch error)")
+                    f"requests not dropped off; {self._why_unfinished()}")
             self._apply_idle_stops(t_tau)
             # the decision time: the next epoch start under the paper's latency (the
             # vehicles move on while the dispatcher thinks), else the epoch start
@@ -192,6 +203,22 @@ class Engine:
                 break
         return DayLog(self.log, self.requests, self.idle_schedule,
                       time.perf_counter() - wall0, self.log.responses)
+
+    def _why_unfinished(self) -> str:
+        """The likely setting behind a day that did not finish, for its error."""
+        left = np.isnan(self.log.t_dropoff)
+        priced_out = int((left & self.never_worth).sum())
+        if priced_out:
+            return (f"{priced_out} of them never cost less to serve than to leave unserved "
+                    f"({price_text(self.params)}): change dispatch."
+                    f"{price_setting(self.params)} or use dispatch.penalty_rule = \"service\"")
+        idle = sum(v.is_idle and not v.plan and v.drive is None for v in self.vehicles)
+        if self.unassigned and idle:
+            return (f"{len(self.unassigned)} of them were left unassigned with {idle} shuttle(s) "
+                    f"idle: the dispatcher priced them out ({price_text(self.params)}); check "
+                    "those dispatch settings")
+        return (f"fleet = {self.scenario.fleet} shuttle(s) too small for the day, or a dispatch "
+                "error")
 
     def _finished(self) -> bool:
         if self.next_arrival < self.n or self.unassigned or self.dropped < self.n:
