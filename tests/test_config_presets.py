@@ -237,7 +237,6 @@ def test_run_config_then_preset_flag(tmp_path, data_dir):
     assert sc.dispatch == DispatchParams(capacity=4)
 
 
-@pytest.mark.data
 @pytest.mark.parametrize(("flag", "enabled", "mode", "park"), [
     ("paper", True, "paper", "idle-stops"),
     ("parked-aware", True, "parked-aware", "idle-stops"),
