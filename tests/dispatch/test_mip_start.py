@@ -19,7 +19,7 @@ import pytest
 
 from microtransit.config import DispatchParams
 from microtransit.dispatch import ColumnGenerationDispatcher, HighsSolver, MIPOutcome
-from microtransit.dispatch.master import Column, MasterProblem, penalty
+from microtransit.dispatch.master import Column, MasterProblem, objective_mismatch, penalty
 from microtransit.dispatch.ortools_backend import OrToolsSolver
 from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import VehicleState, Visit
@@ -142,9 +142,21 @@ def test_mip_from_the_start_returns_a_consistent_optimum(factory):
         float(costs() @ np.array(out.col_value)) + ties, rel=1e-9, abs=1e-9)
     assert out.objective == pytest.approx(MIP_OPTIMUM + ties, abs=1e-6)
     if isinstance(solver, HighsSolver):
-        # highspy 1.16 misprices this start with presolve; the retry is visible
-        retried = "objective mismatch" in out.message
-        assert solver.objective_mismatches == int(retried)
+        # whether HiGHS misprices this start with presolve (the highspy 1.16 release of the
+        # reproduction did; 1.16.1 does not), seen on a run of its own: then, and only
+        # then, solve_mip counts it, says so and re-solves (the other path: the
+        # monkeypatched tests below)
+        probe = factory()
+        final_master(probe)
+        lp = probe._h.getLp()
+        first, reported = probe._run_mip(lp, np.asarray(lp.col_cost_, dtype=np.float64), 5.0,
+                                         START, presolve=True)
+        assert first.col_value is not None
+        mispriced = objective_mismatch(reported, first.objective)
+        assert solver.objective_mismatches == int(mispriced)
+        assert ("objective mismatch" in out.message) == mispriced
+        if mispriced:
+            assert "re-solved with presolve off" in out.message
 
 
 def test_master_solve_mip_from_the_start(factory):
