@@ -396,19 +396,25 @@ def test_paper_preset_is_the_default(sfl, demand_of):
 
 
 @pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
-@pytest.mark.parametrize("variant", ["service", "service-always"])
+@pytest.mark.parametrize("reassign", ["always", "sav"])
 @pytest.mark.parametrize("sfl", SFLS)
-def test_service_options_work_at_every_sfl(sfl, variant, dispatcher, demand_of):
-    dispatch = DispatchParams.from_preset("service")
-    if variant == "service-always":  # re-assignment with human drivers too
-        dispatch = dataclasses.replace(dispatch, reassign="always")
+def test_service_options_work_at_every_sfl(sfl, reassign, dispatcher, demand_of):
+    # the service preset (reassign = "always": human drivers' requests may move too), and
+    # with reassign = "sav" (only SAVs' requests move: none at SFL I and II)
+    dispatch = DispatchParams.from_preset("service", reassign=reassign)
+    assert dispatch.reassigns(sfl) == (reassign == "always" or sfl in ("III", "IV"))
     res = grid_run(sfl, dispatch, demand_of, dispatcher=dispatcher)  # rebalancing on
     check_served_once(res)
     assert res.summary["requests"] == 14
     assert res.summary["fallbacks"] == 0
     assert res.scenario.rebalance.enabled
     if not dispatch.reassigns(sfl):
+        # no request moved: each was picked up by the vehicle it was first assigned to
         assert res.epochs.reassigned.sum() == 0
+    if sfl == "I":
+        # human drivers' response delays make a move worth it on this day: one request
+        # moves when they may (golden), so the two settings run different days
+        assert res.epochs.reassigned.sum() == (1 if reassign == "always" else 0)
     # the day ends with every vehicle at an idle stop in force then (rebalancing on)
     final_idle = {f"s{s}" for s in res.summary["idle_schedule"][-1][1]}
     for _vid, legs in res.legs.groupby("vehicle_id"):
