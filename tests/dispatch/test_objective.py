@@ -18,7 +18,7 @@ from microtransit.dispatch.master import penalty
 from microtransit.dispatch.routes import RouteContext, encode_all, evaluate_route
 from microtransit.dispatch.types import VehicleState, Visit
 
-from .bruteforce import optimum
+from .bruteforce import all_routes, optimum
 from .helpers import (
     assert_no_negative_reduced_cost,
     dispatch_once,
@@ -181,24 +181,105 @@ def test_cg_reaches_weighted_brute_force_optimum(seed, n_pending, busy, w, rule,
 # ----- the service penalty rule ---------------------------------------------------------------
 
 
+def metric_times(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Random asymmetric travel times that obey the triangle inequality, as a road
+    network's shortest paths do (Floyd-Warshall over random direct times)."""
+    t = rng.uniform(20.0, 400.0, size=(n, n))
+    np.fill_diagonal(t, 0.0)
+    for k in range(n):
+        t = np.minimum(t, t[:, [k]] + t[[k], :])
+    return t
+
+
+def next_epoch_case(rng: np.random.Generator, params: DispatchParams):
+    """A request ``n`` seen at ``t_epoch`` and one vehicle as it will be at the next epoch
+    start: anywhere, ready then or later, with up to one rider on board and one assigned
+    request (its plan feasible). Returns None when the drawn plan is not."""
+    times = metric_times(rng, 6)
+    t_epoch = float(rng.uniform(20_000.0, 40_000.0))
+    t_next = t_epoch + params.epoch_s
+    trips, plan, onboard = [], [], []
+    if rng.random() < 0.5:  # a rider on board, picked up at most 10 min ago
+        a, b = rng.choice(6, size=2, replace=False)
+        t_pick = t_epoch - float(rng.uniform(0.0, 600.0))
+        trips.append((int(a), int(b), int(rng.integers(1, 3)), t_pick - 60.0))
+        onboard.append((len(trips) - 1, t_pick))
+        plan.append(Visit(len(trips) - 1, False))
+    if rng.random() < 0.5:  # an assigned request not yet picked up
+        a, b = rng.choice(6, size=2, replace=False)
+        trips.append((int(a), int(b), int(rng.integers(1, 3)),
+                      t_epoch - float(rng.uniform(0.0, 900.0))))
+        k = len(trips) - 1
+        plan = [Visit(k, True), *plan, Visit(k, False)] if rng.random() < 0.5 else \
+            [*plan, Visit(k, True), Visit(k, False)]
+    a, b = rng.choice(6, size=2, replace=False)
+    trips.append((int(a), int(b), int(rng.integers(1, 3)),
+                  t_epoch - float(rng.exponential(600.0))))
+    n = len(trips) - 1
+    req = make_requests(times, trips, params)
+    v = VehicleState(0, int(rng.integers(6)), t_next + float(rng.choice([0.0, 45.0, 200.0])),
+                     onboard=tuple(onboard), plan=tuple(plan))
+    if not evaluate_route(v, list(v.plan), req, times, params).feasible:
+        return None
+    return times, req, v, n, t_epoch
+
+
 @pytest.mark.parametrize("params", [
     DispatchParams(penalty_rule="service"),
     DispatchParams.from_preset("service"),
     weighted(0.5, 2.0, 0.3, penalty_rule="service", unserved_s=0.0, epoch_s=20.0, dwell_s=10.0),
     weighted(0.0, 0.0, 1.0, penalty_rule="service", unserved_s=60.0),
 ])
-def test_service_penalty_never_cheaper_than_serving_next_epoch(params):
+def test_deferring_is_never_cheaper_than_serving_next_epoch(params):
+    # The service rule's g_n (less its fixed unserved_s) claims to be a lower bound on what
+    # serving n at the next epoch costs. By brute force over every route of a vehicle as
+    # it will be then: the cheapest route serving n costs at least that much more than the
+    # cheapest route without it (whatever else the vehicle carries or must do), so
+    # leaving n this epoch never looks cheaper than serving it next epoch can be.
     rng = np.random.default_rng(7)
-    for _ in range(500):
-        t_epoch = float(rng.uniform(0.0, 50_000.0))
-        t_request = t_epoch - float(rng.exponential(600.0))
-        direct = float(rng.uniform(0.0, 1500.0))
-        g, capped = penalty(t_epoch, t_request, params, direct_s=direct)
-        least = (params.wait_weight * (t_epoch + params.epoch_s - t_request)
-                 + params.ride_weight * (direct + params.dwell_s))
+    checked = served = 0
+    while checked < 150:
+        case = next_epoch_case(rng, params)
+        if case is None:
+            continue
+        times, req, v, n, t_epoch = case
+        checked += 1
+        best: dict[tuple[int, ...], float] = {}
+        for cost, sub, _ in all_routes(v, [n], req, times, params):
+            best[sub] = min(best.get(sub, np.inf), cost)
+        assert () in best  # the current plan is always a route
+        if (n,) not in best:
+            continue  # n does not fit this vehicle next epoch
+        served += 1
+        g, capped = penalty(t_epoch, float(req.t_request[n]), params,
+                            direct_s=float(req.direct_s[n]))
         assert not capped
-        assert g >= least - 1e-9
-        assert g == pytest.approx(least + params.unserved_s)
+        assert best[(n,)] - best[()] >= g - params.unserved_s - 1e-6
+    assert served >= 100
+
+
+@pytest.mark.parametrize("params", [
+    DispatchParams(penalty_rule="service"),
+    DispatchParams.from_preset("service"),
+    weighted(0.0, 0.0, 1.0, penalty_rule="service", unserved_s=60.0),
+])
+def test_the_bound_is_met_by_an_empty_vehicle_at_the_pickup(params):
+    # the bound cannot be raised: an empty vehicle standing at n's pickup, ready at the
+    # next epoch start, serves n for exactly the bound plus the driving it must do
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        times = metric_times(rng, 6)
+        a, b = (int(x) for x in rng.choice(6, size=2, replace=False))
+        t_epoch = float(rng.uniform(20_000.0, 40_000.0))
+        req = make_requests(times, [(a, b, 1, t_epoch - float(rng.exponential(600.0)))],
+                            params)
+        v = VehicleState(0, a, t_epoch + params.epoch_s)
+        costs = {sub: cost for cost, sub, _ in all_routes(v, [0], req, times, params)}
+        g, _ = penalty(t_epoch, float(req.t_request[0]), params,
+                       direct_s=float(req.direct_s[0]))
+        bound = g - params.unserved_s
+        assert costs[(0,)] - costs[()] == pytest.approx(
+            bound + params.drive_weight * times[a, b], abs=1e-6)
 
 
 def test_service_penalty_is_the_cheapest_route_next_epoch_plus_unserved():
