@@ -21,10 +21,11 @@ import pandas as pd
 import pytest
 
 from microtransit.config import DispatchParams, RebalanceParams, Scenario
+from microtransit.demand import load_demand
 from microtransit.errors import AuditError
 from microtransit.sim import simulate
 from microtransit.sim.audit import assert_valid_run, audit_run
-from microtransit.zone import grid_zone
+from microtransit.zone import grid_zone, load_zone
 
 T0 = 6 * 3600.0
 ROWS = [(4, 8, T0 + 5), (4, 8, T0 + 115), (4, 8, T0 + 145), (4, 8, T0 + 175)]
@@ -86,3 +87,27 @@ def test_the_rule_still_catches_waiting_between_riders(demand_of):
     assert problems == ["vehicle 0 stood 181 s at s4 (91 s without a pickup or drop-off), "
                         "not an idle stop"]
     assert np.isclose(trips.t_pickup.iloc[2] - trips.t_pickup.iloc[1], 91.0)
+
+
+def test_nyc_midtown_2013_01_02_the_stand_that_failed(data_dir):
+    # The morning's first 40 minutes (447 requests): what happens before 06:40 depends
+    # only on requests asked for before then, so the run of the issue is reproduced up to
+    # there: vehicle 38 stands 120 s at 42435663 and picks up riders at 06:35:33, 06:36:03,
+    # 06:36:33 and 06:37:03 (a rider asked for during each dwell), leaving with four
+    zone = load_zone("nyc-midtown", data_dir=data_dir)
+    day = load_demand(zone, day="2013-01-02", data_dir=data_dir)
+    demand = day.select(np.flatnonzero(np.asarray(day.t_request) < T0 + 2400))
+    assert len(demand) == 447
+    sc = Scenario(zone="nyc-midtown", day="2013-01-02", fleet=100, sfl="II", seed=0,
+                  dispatch=DispatchParams.from_preset("service"),
+                  rebalance=RebalanceParams(enabled=False))
+    res = simulate(zone, demand, sc, audit=False)
+    legs = res.legs[res.legs.vehicle_id == 38].reset_index(drop=True)
+    k = int(np.flatnonzero((legs.to_stop == "42435663") & (legs.t_arrive > T0 + 2100))[0])
+    arrive, leave = legs.t_arrive[k], legs.t_depart[k + 1]
+    assert leave - arrive == pytest.approx(120.0)
+    assert legs.onboard_requests[k + 1] == 4
+    trips = res.trips[(res.trips.vehicle_id == 38) & (res.trips.pickup_stop == "42435663")
+                      & (res.trips.t_pickup.between(arrive, leave))]
+    assert np.allclose(np.sort(trips.t_pickup.to_numpy()) - arrive, [0.0, 30.0, 60.0, 90.0])
+    assert audit_run(zone, res.trips, res.legs, scenario=sc) == []

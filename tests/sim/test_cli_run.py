@@ -47,7 +47,6 @@ def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
     assert not out.exists()
 
 
-@pytest.mark.data
 def test_run_start_index_puts_vehicle_v_at_stop_v_stops_over_fleet(tmp_path, data_dir):
     # --start index: vehicle v starts at stop floor(v * stops / fleet) (FleetPy's even start)
     zone = load_zone("belvedere", data_dir=data_dir)
