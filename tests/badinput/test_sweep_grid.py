@@ -25,6 +25,8 @@ GRIDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "seeds-zero": ("seeds = 0\n" + GOOD_PRODUCT, ("field 'seeds'",)),
     "seeds-word": ('seeds = "ten"\n' + GOOD_PRODUCT, ("field 'seeds'",)),
     "seeds-bool": ("seeds = true\n" + GOOD_PRODUCT, ("field 'seeds'",)),
+    # as plan --seeds (issue 16 item 11): billions of seeds enumerated for hours, silently
+    "seeds-huge": ("seeds = 5000000000\n" + GOOD_PRODUCT, ("field 'seeds'", "1 to 1000")),
     "base-not-table": ("base = 3\n" + GOOD_PRODUCT, ("field 'base'",)),
     "base-bad-value": ("[base]\nfleet = 0\n" + GOOD_PRODUCT, ("field 'base'",)),
     "base-unknown": ("[base]\nfleets = 3\n" + GOOD_PRODUCT, ("field 'base.fleets'",)),
@@ -106,7 +108,12 @@ def test_out_holds_foreign_files(refuse: Refuse, work: Path) -> None:
                  "--scheduler needs --executor dask", id="scheduler-with-process"),
     pytest.param(("--workers", "0"), "--workers", id="zero-workers"),
     pytest.param(("--seeds", "0"), "--seeds", id="zero-seeds"),
+    pytest.param(("--seeds", "5000000000"), "field '--seeds'", id="huge-seeds"),
 ])
 def test_bad_sweep_flags(refuse: Refuse, work: Path, flags: tuple[str, ...], says: str) -> None:
     Path("grid.toml").write_text(GOOD_PRODUCT)
     refuse("sweep", "grid.toml", "--out", "sw", *flags, says=says)
+
+
+def test_paper_sweep_huge_seeds(refuse: Refuse, work: Path) -> None:
+    refuse("sweep", "paper", "--out", "sw", "--seeds", "5000000000", says="field '--seeds'")

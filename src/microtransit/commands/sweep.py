@@ -8,6 +8,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from microtransit.errors import InputError
 from microtransit.experiments import (
     SweepProgress,
     grid_from_toml,
@@ -15,7 +16,7 @@ from microtransit.experiments import (
     paper_grid,
     run_sweep,
 )
-from microtransit.experiments.grids import DEFAULT_SEEDS, describe
+from microtransit.experiments.grids import DEFAULT_SEEDS, MAX_SEEDS, describe
 from microtransit.outputs import check_output_dir
 
 
@@ -44,6 +45,9 @@ def register(app: typer.Typer) -> None:
         data: Path | None = typer.Option(None, help="Shared data directory."),
     ) -> None:
         """Run every scenario of GRID not yet finished in OUT (failed runs are retried)."""
+        if seeds is not None and seeds > MAX_SEEDS:
+            raise InputError(f"must be an integer from 1 to {MAX_SEEDS}, not {seeds}",
+                             field="--seeds")
         check_output_dir(out, "sweep")  # before reading the grid or starting workers
         scenarios = (paper_grid(seeds or DEFAULT_SEEDS) if grid == "paper"
                      else grid_from_toml(grid, seeds=seeds))

@@ -49,7 +49,7 @@ import pandas as pd
 from microtransit.config import SFLS, Scenario
 from microtransit.errors import InputError
 from microtransit.experiments.executors import Executor, SerialExecutor
-from microtransit.experiments.grids import is_stochastic
+from microtransit.experiments.grids import MAX_SEEDS, is_stochastic
 from microtransit.experiments.store import scenario_hash
 from microtransit.metrics.summary import cost_per_user, cost_per_user_cents
 from microtransit.paper import DAILY_SERVICE_HOURS, HOURLY_COSTS
@@ -71,8 +71,6 @@ METRIC_LABELS = {"wait_p95": "p95 wait", "wait_mean": "mean wait", "wait_max": "
 RUN_FIELDS = ("requests", "users", *METRICS.values())
 #: The paper's estimate of a six-seat minivan shuttle's hourly cost, $35 to $50 (Sec. 4.8).
 PLAN_HOURLY: tuple[int, ...] = (35, 50)
-#: The most seeds a plan takes: each is one simulated day per SFL I fleet evaluated.
-MAX_SEEDS = 1000
 #: The largest fleet a scenario may have (Scenario.fleet's bound): the plan's fleet bound.
 MAX_FLEET = int(getattr(rule_of(Scenario, "fleet"), "hi", 0))
 #: runs.json's layout: ``{"format": 2, "sha256": <of the runs' canonical JSON>, "runs":

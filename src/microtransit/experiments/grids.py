@@ -34,6 +34,9 @@ from microtransit.errors import InputError
 from microtransit.paper import PAPER_FLEETS, RIDERSHIP_LEVELS
 
 DEFAULT_SEEDS = 10
+#: The most seeds SFL I is replicated over, in a grid or a plan: each seed is a simulated
+#: day (more is a typing slip that would enumerate runs for hours, not a study).
+MAX_SEEDS = 1000
 
 
 def is_stochastic(scenario: Scenario) -> bool:
@@ -46,8 +49,8 @@ def expand_seeds(scenarios: Iterable[Scenario], seeds: int) -> list[Scenario]:
 
     Duplicates (by their dict) are dropped, keeping the first occurrence.
     """
-    if seeds < 1:
-        raise ValueError("seeds must be at least 1")
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
+        raise ValueError(f"seeds must be an integer from 1 to {MAX_SEEDS}, not {seeds!r}")
     out: list[Scenario] = []
     for sc in scenarios:
         if is_stochastic(sc):
@@ -124,8 +127,9 @@ def grid_from_dict(
         raise InputError("unknown grid key", file=file, field=sorted(unknown)[0])
     if seeds is None:
         seeds = data.get("seeds", 1)
-        if not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1:
-            raise InputError("seeds must be a positive integer", file=file, field="seeds")
+        if not isinstance(seeds, int) or isinstance(seeds, bool) or not 1 <= seeds <= MAX_SEEDS:
+            raise InputError(f"seeds must be an integer from 1 to {MAX_SEEDS}", file=file,
+                             field="seeds")
     base = data.get("base", {})
     if not isinstance(base, dict):
         raise InputError("must be a table", file=file, field="base")
