@@ -120,3 +120,18 @@ def test_the_paper_settings_price_every_request_in() -> None:
     for p in (DispatchParams(), DispatchParams.from_preset("service")):
         assert not never_worth_serving(req, p, service_start_s=T0,
                                        t_limit_s=T0 + 25 * 3600).any()
+
+
+def test_a_day_the_fleet_cannot_carry_names_the_fleet_and_slow_visits() -> None:
+    zone = grid_zone(3, 3)
+    # nine requests at the end of a 15-minute service, one shuttle, 2 minutes of overtime
+    day = make_demand([(k % 9, (k + 4) % 9, T0 + 840 + k) for k in range(9)])
+    sc = Scenario(zone="grid", fleet=1, sfl="II", dispatcher="insertion", service_start_s=T0,
+                  service_end_s=T0 + 900)
+    with patch.object(engine, "MAX_OVERTIME_S", 120.0):
+        with pytest.raises(MicrotransitError, match=r"fleet = 1 shuttle\(s\) too small") as err:
+            simulate(zone, day, sc)
+        assert "dwell_s" not in str(err.value)
+        slow = sc.replace(dispatch=DispatchParams(dwell_s=600.0))
+        with pytest.raises(MicrotransitError, match=r"dispatch.dwell_s = 600 s"):
+            simulate(zone, day, slow)

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from microtransit._types import FloatArray, IntArray
-from microtransit.config import Scenario
+from microtransit.config import DispatchParams, Scenario
 from microtransit.control import IdleVehicle, MPCRebalancer, Rebalancer, shift_idle_stops
 from microtransit.control.idle_stops import shift_windows
 from microtransit.demand.model import Demand
@@ -217,8 +217,10 @@ class Engine:
             return (f"{len(self.unassigned)} of them were left unassigned with {idle} shuttle(s) "
                     f"idle: the dispatcher priced them out ({price_text(self.params)}); check "
                     "those dispatch settings")
-        return (f"fleet = {self.scenario.fleet} shuttle(s) too small for the day, or a dispatch "
-                "error")
+        slow = ("" if self.params.dwell_s <= DispatchParams().dwell_s else
+                f", or stop visits too long (dispatch.dwell_s = {self.params.dwell_s:g} s)")
+        return (f"fleet = {self.scenario.fleet} shuttle(s) too small for the day{slow}, or a "
+                "dispatch error")
 
     def _finished(self) -> bool:
         if self.next_arrival < self.n or self.unassigned or self.dropped < self.n:
