@@ -215,7 +215,9 @@ def _spec_with(town: Path, old: str, new: str) -> Path:
     ("target_total_stops = 10", "target_total_stops = 1", "idle_stops"),
     ('{name = "Station", lat = ', '{name = "Station", lat = "N"}, {lat = ', "idle_stops[0].lat"),
     ('{name = "Depot", lat', '{nam = "Depot", lat', "idle_stops[1].nam"),
-    ('osm_xml = "area.osm"', 'osm = "area.osm"', "network.osm"),
+    ('osm_xml = "area.osm"', 'osm_pbf = "area.osm"', "network.osm_pbf"),
+    ('osm_xml = "area.osm"', 'osm = "gtfs/stops.txt"', "network.osm"),  # not an extract
+    ('osm_xml = "area.osm"', 'osm = "area.osm"\nosm_xml = "area.osm"', "network"),
     ('osm_xml = "area.osm"', 'nodes_csv = "area.osm"', "network.edges_csv"),
     ('osm_xml = "area.osm"', 'osm_xml = 3', "network.osm_xml"),
     ("congestion_b = 1.5", "congestion_b = -1.0", "params.congestion_b"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 from rich.console import Console
@@ -46,6 +47,47 @@ def _print_counts(zone_name: str, counts: dict[str, object]) -> None:
     Console().print(table)
 
 
+def _print_extract_report(meta: dict[str, Any], tolerance_m: float) -> None:
+    """What reading an OSM extract cut and dropped, the speeds, and the far stops."""
+    r = meta.get("network_report")
+    if not isinstance(r, dict):
+        return
+    console = Console()
+    dropped = ", ".join(f"{k} {v}" for k, v in sorted(r["dropped"].items(),
+                                                      key=lambda kv: -kv[1]))
+    console.print(
+        f"OSM extract {r['file']}: {r['ways_kept']} of {r['highway_ways']} highway ways kept "
+        f"({r['bus_service_ways']} service roads, {r['busways']} busways); "
+        f"{r['ways_cut_at_edge']} cut at the extract's edge ({r['missing_node_refs']} missing "
+        f"nodes), {r['ways_beyond_edge']} wholly beyond it; not roads for a shuttle: "
+        f"{dropped or 'none'}", highlight=False)
+    console.print(
+        f"dropped from {r['edges_read']} directed edges: {r['edges_beyond_service_area']} "
+        f"beyond the service area + crop buffer ({r['km_beyond_service_area']:.1f} km), "
+        f"{r['edges_not_strongly_connected']} not strongly connected to the rest "
+        f"({r['km_not_strongly_connected']:.1f} km)", highlight=False)
+    unparsed = r.get("maxspeed_unparsed") or {}
+    console.print(
+        f"speeds: {r['maxspeed_edges']} edges from maxspeed, {r['default_speed_edges']} at "
+        "their class's [params] speed"
+        + (f"; maxspeed values not understood: {', '.join(unparsed)}" if unparsed else ""),
+        highlight=False)
+    speed_km = meta.get("speed_km") or {}
+    console.print("km of road by km/h: " + ", ".join(
+        f"{k}: {v:.1f}" for k, v in sorted(speed_km.items(), key=lambda kv: float(kv[0]))),
+        highlight=False)
+    far = meta.get("far_stops") or []
+    if far:
+        table = Table(title=f"{len(far)} stops farther than the snap tolerance "
+                            f"({tolerance_m:g} m) from every road: joined by access links")
+        for col in ("stop_id", "stop_name", "to road (m)", "access link (m)"):
+            table.add_column(col)
+        for f in far:
+            table.add_row(str(f["stop_id"]), str(f["stop_name"]), f"{f['snap_m']:.0f}",
+                          f"{f['access_m']:.0f}")
+        console.print(table)
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``zone build`` and ``zone show`` commands to ``app`` as the ``zone``
     group (called by :mod:`microtransit.cli`)."""
@@ -65,6 +107,7 @@ def register(app: typer.Typer) -> None:
         p = _params(params)
         z = load_zone(zone, data_dir=data, params=p, rebuild=rebuild)
         _print_counts(z.name, zone_counts(z))
+        _print_extract_report(z.meta, float(z.meta.get("params", {}).get("snap_tolerance_m", 25.0)))
         Console().print(f"cached at {cache_path(zone, data_dir=data, params=p)}")
 
     @zone_app.command("show")
@@ -86,6 +129,7 @@ def register(app: typer.Typer) -> None:
 
         z = load_zone(zone, data_dir=data, params=_params(params))
         _print_counts(z.name, zone_counts(z))
+        _print_extract_report(z.meta, float(z.meta.get("params", {}).get("snap_tolerance_m", 25.0)))
         if map_file is not None:
             write_zone_map(z, map_file)
             Console().print(f"wrote {map_file}")

@@ -125,8 +125,15 @@ def build_network_zone(
     params: ZoneParams,
     *,
     meta: dict[str, Any] | None = None,
+    network_report: dict[str, Any] | None = None,
 ) -> Zone:
     """Build a zone on a road network by the recipe in the module docstring.
+
+    Every existing stop farther than ``snap_tolerance_m`` from every road is logged as a
+    warning. With ``network_report`` (an OSM extract's, :class:`~microtransit.zone.osm.
+    ExtractReport`), the zone's ``meta`` also records what cropping and the largest
+    strongly connected part dropped (``network_report``), those far stops (``far_stops``)
+    and the edges' speeds (``speed_km``: km of road by free-flow km/h).
 
     Raises
     ------
@@ -137,11 +144,13 @@ def build_network_zone(
     c = poly.centroid
     proj = LocalProjection(float(c.y), float(c.x))
     poly_xy = proj.geometry(poly)
-    net = largest_scc(crop(network, poly_xy, proj, params.crop_buffer_m))
+    cropped = crop(network, poly_xy, proj, params.crop_buffer_m)
+    net = largest_scc(cropped)
     if net.n_edges == 0:
         raise InputError(f"zone {name!r}: no connected roads near the polygon")
     n_original = net.n_nodes
     snapped = snap_stops(net, existing.lat, existing.lon, params, proj)
+    far = _far_stops(name, existing, snapped.snap_m, snapped.access_m, params)
     big = snapped.network
     # candidate road nodes for new stops: original nodes inside the polygon that touch a
     # road that is not limited access (classes 3..7)
@@ -177,7 +186,7 @@ def build_network_zone(
                                      for _ in range(spec.target_idle))
     idle = nearest_distinct(stop_lat, stop_lon, hints, spec.target_idle)
     graph = RoadGraph.from_edges(big.node_lat, big.node_lon, big.tail, big.head,
-                                 big.length_m, params.speed_mps(big.road_class))
+                                 big.length_m, big.speed_mps(params))
     # edge classes aligned with the graph's (deduplicated) edges, for maps and stats
     key_in = big.tail * big.n_nodes + big.head
     key_out = graph.tail * graph.n_nodes + graph.head
@@ -202,6 +211,10 @@ def build_network_zone(
                        "Commission; stops: MARTA",
         "params": params.to_dict(),
     }
+    if network_report is not None:
+        info["network_report"] = {**network_report, **_dropped(network, cropped, net)}
+        info["far_stops"] = far
+        info["speed_km"] = _speed_km(graph)
     info.update(meta or {})
     zone = zone_from_graph(name, graph, stop_node, stop_ids=ids, idle_stops=idle,
                            stop_names=names, stop_kinds=kinds,
@@ -211,6 +224,46 @@ def build_network_zone(
     log.info("zone %s: %d stops (%d existing, %d new), %d nodes", name, zone.n_stops,
              n_existing, len(new_nodes), graph.n_nodes)
     return zone
+
+
+def _far_stops(name: str, existing: ExistingStops, snap_m: FloatArray, access_m: FloatArray,
+               params: ZoneParams) -> list[dict[str, Any]]:
+    """The stops beyond the snap tolerance, each warned about once."""
+    out = []
+    for k in np.flatnonzero(snap_m > params.snap_tolerance_m):
+        row = {"stop_id": existing.stop_id[k], "stop_name": existing.stop_name[k],
+               "snap_m": round(float(snap_m[k]), 1), "access_m": round(float(access_m[k]), 1)}
+        log.warning("zone %s: stop %s (%s) is %.0f m from the nearest road (snap tolerance "
+                    "%.0f m): joined by an access link of %.0f m", name, row["stop_id"],
+                    row["stop_name"], row["snap_m"], params.snap_tolerance_m, row["access_m"])
+        out.append(row)
+    return out
+
+
+def _dropped(full: RoadNetwork, cropped: RoadNetwork, kept: RoadNetwork) -> dict[str, Any]:
+    """Edges and km dropped by the crop to the service area and by the largest strongly
+    connected part (counted on directed edges)."""
+    def km(net: RoadNetwork) -> float:
+        return float(net.length_m.sum() / 1000.0)
+
+    return {"edges_read": full.n_edges,
+            "edges_beyond_service_area": full.n_edges - cropped.n_edges,
+            "km_beyond_service_area": round(km(full) - km(cropped), 3),
+            "edges_not_strongly_connected": cropped.n_edges - kept.n_edges,
+            "km_not_strongly_connected": round(km(cropped) - km(kept), 3),
+            "nodes_not_strongly_connected": cropped.n_nodes - kept.n_nodes,
+            "edges_kept": kept.n_edges}
+
+
+def _speed_km(graph: RoadGraph) -> dict[str, float]:
+    """Km of directed road by free-flow speed (km/h, rounded to 0.1)."""
+    moving = graph.time_s > 0  # a stop split at a road node leaves zero-length pieces
+    length = graph.length_m[moving]
+    kmh = np.round(length / graph.time_s[moving] * 3.6, 1)
+    out: dict[str, float] = {}
+    for v in np.unique(kmh):
+        out[f"{v:g}"] = round(float(length[kmh == v].sum() / 1000.0), 3)
+    return out
 
 
 def _coverage_gap(x: FloatArray, y: FloatArray, proj: LocalProjection, lat: FloatArray,

@@ -1,7 +1,9 @@
 """An agency's own zone, described by a small TOML spec (docs/zones.md, "Your own zone").
 
 The spec names a polygon (GeoJSON), optionally a GTFS ``stops.txt``, a target stop count,
-idle-stop hints, a road network (an OSM XML extract, or an OSMnx node/edge CSV pair) and
+idle-stop hints, a road network (an OpenStreetMap extract as downloaded, ``.osm.pbf``,
+``.osm`` or ``.osm.xml``, read by :mod:`microtransit.zone.osm`; or an OSMnx node/edge CSV
+pair) and
 optional :class:`~microtransit.zone.params.ZoneParams` overrides. Relative paths resolve
 against the spec file's directory. The zone is built by the same recipe as the built-in
 road-network zones (:func:`~microtransit.zone.build.build_network_zone`).
@@ -33,9 +35,10 @@ from microtransit.zone.io import (
     _read_json,
     read_gtfs_stops,
     read_osm_csv,
-    read_osm_extract,
+    read_osm_network,
 )
 from microtransit.zone.model import Zone
+from microtransit.zone.osm import check_suffix, is_osm_file, read_osm_stops
 from microtransit.zone.params import ZoneParams
 
 log = logging.getLogger("microtransit")
@@ -45,7 +48,8 @@ BUILTIN_NAMES = ("belvedere", "west-atlanta", "nyc-midtown")  # = catalog.ZONE_N
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 _TOP_FIELDS = ("name", "polygon", "stops", "target_total_stops", "idle_stops", "network",
                "params")
-_NETWORK_FIELDS = ("osm_xml", "nodes_csv", "edges_csv")
+# `osm_xml` is the older name of `osm` (any extract, not only XML); both are accepted
+_NETWORK_FIELDS = ("osm", "osm_xml", "nodes_csv", "edges_csv")
 _HINT_FIELDS = ("name", "lat", "lon")
 
 
@@ -65,7 +69,7 @@ class CustomZoneSpec:
     stops: Path | None
     target_total: int
     idle_hints: tuple[tuple[str, float, float], ...]  # (name, lat, lon)
-    osm_xml: Path | None
+    osm: Path | None  # an OSM extract ([network] osm, or its older name osm_xml)
     nodes_csv: Path | None
     edges_csv: Path | None
     params: dict[str, Any]  # the [params] overrides
@@ -73,7 +77,7 @@ class CustomZoneSpec:
     @property
     def files(self) -> list[Path]:
         """The files the spec references (for the cache key)."""
-        files = [self.polygon, self.stops, self.osm_xml, self.nodes_csv, self.edges_csv]
+        files = [self.polygon, self.stops, self.osm, self.nodes_csv, self.edges_csv]
         return [f for f in files if f is not None]
 
     def zone_params(self, params: ZoneParams | None = None) -> ZoneParams:
@@ -113,10 +117,10 @@ def read_custom_spec(path: str | Path) -> CustomZoneSpec:
     hints = r.idle_stop_hints(r.required("idle_stops", data))
     if len(hints) > total:
         raise r.fail(f"{len(hints)} idle stops but target_total_stops is {total}", "idle_stops")
-    osm_xml, nodes_csv, edges_csv = r.network(r.required("network", data))
+    osm, nodes_csv, edges_csv = r.network(r.required("network", data))
     params = _read_params(data.get("params", {}), path)
     return CustomZoneSpec(spec_file, hashlib.sha256(spec_file.read_bytes()).hexdigest(), name,
-                          polygon, stops, total, tuple(hints), osm_xml, nodes_csv, edges_csv,
+                          polygon, stops, total, tuple(hints), osm, nodes_csv, edges_csv,
                           params)
 
 
@@ -177,25 +181,32 @@ class _SpecReader:
         return hint_name, coords[0], coords[1]
 
     def network(self, network: Any) -> tuple[Path | None, Path | None, Path | None]:
-        """``(osm_xml, nodes_csv, edges_csv)``: one OSM file, or a node and an edge table."""
+        """``(osm, nodes_csv, edges_csv)``: one OSM extract, or a node and an edge table."""
         if not isinstance(network, dict):
-            raise self.fail("must be a table with osm_xml, or nodes_csv and edges_csv",
+            raise self.fail("must be a table with osm, or nodes_csv and edges_csv",
                             "network")
         for key in network:
             if key not in _NETWORK_FIELDS:
                 raise self.fail(f"unknown field (expected one of {', '.join(_NETWORK_FIELDS)})",
                                 f"network.{key}")
-        if "osm_xml" in network:
+        osm_keys = [k for k in ("osm", "osm_xml") if k in network]
+        if len(osm_keys) == 2:
+            raise self.fail("give osm (or its older name osm_xml), not both", "network")
+        if osm_keys:
             if "nodes_csv" in network or "edges_csv" in network:
-                raise self.fail("give osm_xml or nodes_csv + edges_csv, not both", "network")
-            return self.file_field(network["osm_xml"], "network.osm_xml"), None, None
+                raise self.fail(f"give {osm_keys[0]} or nodes_csv + edges_csv, not both",
+                                "network")
+            key = f"network.{osm_keys[0]}"
+            osm = self.file_field(network[osm_keys[0]], key)
+            check_suffix(osm, field=key, spec=self.path)
+            return osm, None, None
         if "nodes_csv" in network or "edges_csv" in network:
             nodes = self.file_field(self.required("nodes_csv", network, "network."),
                                     "network.nodes_csv")
             edges = self.file_field(self.required("edges_csv", network, "network."),
                                     "network.edges_csv")
             return None, nodes, edges
-        raise self.fail("needs osm_xml, or nodes_csv and edges_csv", "network")
+        raise self.fail("needs osm, or nodes_csv and edges_csv", "network")
 
 
 def _read_params(raw: Any, path: Path) -> dict[str, Any]:
@@ -254,13 +265,15 @@ def read_polygon(path: str | Path) -> Any:
     return poly
 
 
-def read_spec_network(spec: CustomZoneSpec) -> RoadNetwork:
-    """The spec's road network: the OSM extract's drivable roads, or the OSMnx CSV pair."""
-    if spec.osm_xml is not None:
-        return read_osm_extract(spec.osm_xml)
+def read_spec_network(spec: CustomZoneSpec) -> tuple[RoadNetwork, dict[str, Any] | None]:
+    """The spec's road network and, for an OSM extract, the report of what reading it cut
+    and dropped: the extract's drivable roads, or the OSMnx CSV pair."""
+    if spec.osm is not None:
+        network, report = read_osm_network(spec.osm)
+        return network, report.to_dict()
     assert spec.nodes_csv is not None
     assert spec.edges_csv is not None
-    return read_osm_csv(spec.nodes_csv, spec.edges_csv)
+    return read_osm_csv(spec.nodes_csv, spec.edges_csv), None
 
 
 def _no_stops() -> ExistingStops:
@@ -293,17 +306,19 @@ def build_custom_zone(spec: CustomZoneSpec | str | Path, *,
         spec = read_custom_spec(spec)
     p = spec.zone_params(params)
     polygon = read_polygon(spec.polygon)
-    network = read_spec_network(spec)
+    network, network_report = read_spec_network(spec)
     ends = np.concatenate([network.tail, network.head])
     if not shapely.contains_xy(polygon, network.node_lon[ends], network.node_lat[ends]).any():
-        road_file = spec.osm_xml or spec.edges_csv
+        road_file = spec.osm or spec.edges_csv
         assert road_file is not None
         raise InputError(f"no road of {road_file.name} lies inside the polygon",
                          file=spec.path, field="polygon")
     existing = _no_stops()
     if spec.stops is not None:
         try:
-            existing = select_stops(read_gtfs_stops(spec.stops), polygon, file=spec.stops)
+            table = (read_osm_stops(spec.stops) if is_osm_file(spec.stops)
+                     else read_gtfs_stops(spec.stops))
+            existing = select_stops(table, polygon, file=spec.stops)
         except InputError as exc:
             if exc.field != "stop_lat" or exc.row is not None:
                 raise
@@ -311,8 +326,8 @@ def build_custom_zone(spec: CustomZoneSpec | str | Path, *,
                              file=spec.path, field="stops") from None
     zspec = ZoneSpec(spec.name, spec.name, polygon, spec.target_total, None,
                      len(spec.idle_hints), spec.idle_hints)
-    if spec.osm_xml is not None:
-        network_meta = f"OSM extract {spec.osm_xml.name}"
+    if spec.osm is not None:
+        network_meta = f"OSM extract {spec.osm.name}"
         attribution = "Road data: © OpenStreetMap contributors (ODbL)"
     else:
         assert spec.nodes_csv is not None
@@ -324,7 +339,8 @@ def build_custom_zone(spec: CustomZoneSpec | str | Path, *,
     meta: dict[str, Any] = {"network": network_meta, "spec": str(spec.path),
                             "attribution": attribution}
     try:
-        return build_network_zone(spec.name, network, zspec, existing, p, meta=meta)
+        return build_network_zone(spec.name, network, zspec, existing, p, meta=meta,
+                                  network_report=network_report)
     except InputError as exc:
         if exc.file is not None:
             raise

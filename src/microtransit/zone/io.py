@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import json
 import logging
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -20,8 +19,10 @@ from numpy.typing import NDArray
 
 from microtransit._types import FloatArray, IntArray
 from microtransit.errors import InputError
-from microtransit.zone.network import haversine_m
-from microtransit.zone.params import LOCAL_CLASS
+from microtransit.zone.params import LOCAL_CLASS, ZoneParams
+
+if TYPE_CHECKING:
+    from microtransit.zone.osm import ExtractReport
 
 log = logging.getLogger("microtransit")
 
@@ -35,6 +36,8 @@ class RoadNetwork:
 
     ``road_class`` is the GDOT ``F_SYSTEM`` code 1..7 (7 = local), 0 for access links.
     A two-way road is two edges. Parallel edges were reduced to the shortest.
+    ``speed_kmh`` is an edge's own free-flow speed (an OSM ``maxspeed``), NaN or None
+    where the class's ``[params]`` speed applies.
     """
 
     node_lat: FloatArray
@@ -43,6 +46,19 @@ class RoadNetwork:
     head: IntArray
     length_m: FloatArray
     road_class: NDArray[np.int8]
+    speed_kmh: FloatArray | None = None
+
+    def speeds_kmh(self) -> FloatArray:
+        """Every edge's own speed, NaN where the class default applies."""
+        if self.speed_kmh is None:
+            return np.full(self.n_edges, np.nan)
+        return np.asarray(self.speed_kmh, dtype=np.float64)
+
+    def speed_mps(self, params: ZoneParams) -> FloatArray:
+        """Free-flow speed of every edge in m/s: its own, else its class's."""
+        own = self.speeds_kmh() / 3.6
+        by_class = params.speed_mps(self.road_class)
+        return np.asarray(np.where(np.isnan(own), by_class, own), dtype=np.float64)
 
     @property
     def n_nodes(self) -> int:
@@ -240,99 +256,27 @@ def read_gdot_lines(paths: Sequence[str | Path]) -> ClassLines:
 
 
 def read_osm_extract(path: str | Path) -> RoadNetwork:
-    """Read the drivable roads of an OpenStreetMap XML (``.osm``) or PBF extract via osmnx.
+    """The drivable roads of an OpenStreetMap extract as downloaded (``.osm.pbf``,
+    ``.osm``, ``.osm.xml``), cut at the extract's edge (:mod:`microtransit.zone.osm`)."""
+    return read_osm_network(path)[0]
 
-    Keeps ways whose ``highway`` tag is a drivable class (motorway ... residential,
-    living_street, unclassified, road, links) and not closed to motor vehicles; every
-    OSM node of those ways is a graph node (no simplification), so edges are straight.
-    The road class comes from the ``highway`` tag. A PBF file needs the optional
-    ``osmium`` package, which converts it to XML first.
+
+def read_osm_network(path: str | Path) -> tuple[RoadNetwork, ExtractReport]:
+    """:func:`read_osm_extract` with the report of what was cut and dropped.
+
+    Every OSM node of a kept way is a graph node (no simplification), so edges are
+    straight; the road class and speed come from the way's tags.
+
+    Raises
+    ------
+    InputError
+        Naming the file: missing, not an OSM extract, unreadable, or without roads.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("file not found", file=path)
-    if path.suffix.lower() == ".pbf":
-        import tempfile
+    from microtransit.zone.osm import edge_arrays, read_osm_roads
 
-        with tempfile.TemporaryDirectory() as tmp:
-            xml = Path(tmp) / "extract.osm"
-            _pbf_to_xml(path, xml)
-            return _read_osm_xml(xml, shown_as=path)
-    return _read_osm_xml(path, shown_as=path)
-
-
-def _pbf_to_xml(pbf: Path, xml: Path) -> None:
-    try:
-        import osmium
-    except ImportError:
-        raise InputError("reading PBF needs the 'osmium' package (pip install osmium); "
-                         "or convert the extract to .osm XML", file=pbf) from None
-    try:
-        with osmium.SimpleWriter(str(xml)) as writer:
-            for obj in osmium.FileProcessor(str(pbf)):
-                writer.add(obj)
-    except RuntimeError as exc:
-        raise InputError(f"cannot read PBF: {exc}", file=pbf) from None
-
-
-# OSM highway tag -> GDOT-like class (links take the class of a collector ramp)
-_HIGHWAY_CLASS = {
-    "motorway": 1, "trunk": 2, "primary": 3, "secondary": 4, "tertiary": 5,
-    "motorway_link": 5, "trunk_link": 5, "primary_link": 5, "secondary_link": 5,
-    "tertiary_link": 5, "unclassified": 6, "residential": 7, "living_street": 7, "road": 7,
-}
-_NOT_DRIVABLE = {
-    "access": {"private", "no"},
-    "service": {"parking", "parking_aisle", "private", "emergency_access", "driveway"},
-    "area": {"yes"},
-    "motor_vehicle": {"no", "private"},
-}
-
-
-def _tag_values(value: Any) -> list[str]:
-    return [str(v) for v in value] if isinstance(value, list) else [str(value)]
-
-
-def _read_osm_xml(path: Path, *, shown_as: Path) -> RoadNetwork:
-    import osmnx as ox
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            graph = ox.graph_from_xml(path, simplify=False, retain_all=True)
-    except Exception as exc:  # osmnx raises many kinds for a bad file
-        raise InputError(f"cannot read OSM extract: {exc}", file=shown_as) from None
-    nodes = list(graph.nodes)
-    if not nodes:
-        raise InputError("the extract has no roads", file=shown_as)
-    index = {n: k for k, n in enumerate(nodes)}
-    lat = np.array([graph.nodes[n]["y"] for n in nodes], dtype=np.float64)
-    lon = np.array([graph.nodes[n]["x"] for n in nodes], dtype=np.float64)
-    tails, heads, lengths, classes = [], [], [], []
-    for u, v, data in graph.edges(data=True):
-        hw = _tag_values(data.get("highway", ""))
-        cls = min((_HIGHWAY_CLASS[h] for h in hw if h in _HIGHWAY_CLASS), default=None)
-        if cls is None:
-            continue
-        if any(set(_tag_values(data[t])) & bad for t, bad in _NOT_DRIVABLE.items() if t in data):
-            continue
-        length = data.get("length")
-        if length is None:
-            length = float(haversine_m(lat[index[u]], lon[index[u]], lat[index[v]],
-                                       lon[index[v]]))
-        tails.append(index[u])
-        heads.append(index[v])
-        lengths.append(float(length))
-        classes.append(cls)
-    if not tails:
-        raise InputError("the extract has no drivable roads", file=shown_as)
-    tail, head, length, cls_arr = _dedupe_shortest(
-        np.asarray(tails, dtype=np.int64), np.asarray(heads, dtype=np.int64),
-        np.asarray(lengths, dtype=np.float64), np.asarray(classes, dtype=np.int8))
-    used = np.zeros(len(nodes), dtype=bool)
-    used[tail] = used[head] = True
-    remap = np.cumsum(used) - 1
-    return RoadNetwork(lat[used], lon[used], remap[tail], remap[head], length, cls_arr)
+    roads = read_osm_roads(path)
+    lat, lon, tail, head, length, cls, speed = edge_arrays(roads)
+    return RoadNetwork(lat, lon, tail, head, length, cls.astype(np.int8), speed), roads.report
 
 
 # --------------------------------------------------------------------------------------

@@ -220,7 +220,7 @@ def classify_edges(net: RoadNetwork, lines: ClassLines, params: ZoneParams,
     new_cls[matched] = best[matched]
     log.info("road classes: %d of %d edges matched a GDOT line", int(matched.sum()), net.n_edges)
     return RoadNetwork(net.node_lat, net.node_lon, net.tail, net.head, net.length_m,
-                       new_cls.astype(np.int8))
+                       new_cls.astype(np.int8), net.speed_kmh)
 
 
 def join_networks(base: RoadNetwork, extra: RoadNetwork, *, join_m: float,
@@ -268,8 +268,9 @@ def induced(net: RoadNetwork, mask: NDArray[np.bool_]) -> RoadNetwork:
     remap = np.full(net.n_nodes, -1, dtype=np.int64)
     remap[mask] = np.arange(int(mask.sum()))
     keep = mask[net.tail] & mask[net.head]
+    speed = None if net.speed_kmh is None else net.speed_kmh[keep]
     return RoadNetwork(net.node_lat[mask], net.node_lon[mask], remap[net.tail[keep]],
-                       remap[net.head[keep]], net.length_m[keep], net.road_class[keep])
+                       remap[net.head[keep]], net.length_m[keep], net.road_class[keep], speed)
 
 
 def largest_scc(net: RoadNetwork) -> RoadNetwork:
@@ -346,6 +347,8 @@ def snap_stops(net: RoadNetwork, lat: FloatArray, lon: FloatArray, params: ZoneP
     heads = [net.head[~split_edge]]
     lens = [net.length_m[~split_edge]]
     clss = [net.road_class[~split_edge]]
+    own_speed = net.speeds_kmh()
+    speeds = [own_speed[~split_edge]]
     for e in np.flatnonzero(split_edge):
         s = int(pair_of_edge[e])
         u, v, length = int(net.tail[e]), int(net.head[e]), float(net.length_m[e])
@@ -357,6 +360,7 @@ def snap_stops(net: RoadNetwork, lat: FloatArray, lon: FloatArray, params: ZoneP
         heads.append(np.asarray(chain[1:], dtype=np.int64))
         lens.append(np.diff(fr) * length)
         clss.append(np.full(len(chain) - 1, net.road_class[e], dtype=np.int8))
+        speeds.append(np.full(len(chain) - 1, own_speed[e]))
     access = np.zeros(n_stops)
     access[off] = d_of_stop[off] * params.access_circuity
     a, b = split_node[off], stop_node[off]
@@ -364,12 +368,14 @@ def snap_stops(net: RoadNetwork, lat: FloatArray, lon: FloatArray, params: ZoneP
     heads += [b, a]
     lens += [access[off], access[off]]
     clss += [np.full(2 * n_off, ACCESS_CLASS, dtype=np.int8)]
+    speeds += [np.full(2 * n_off, np.nan)]  # access links: local-street speed
     out = RoadNetwork(np.concatenate([net.node_lat, *new_lat]),
                       np.concatenate([net.node_lon, *new_lon]),
                       np.concatenate(tails).astype(np.int64),
                       np.concatenate(heads).astype(np.int64),
                       np.concatenate(lens).astype(np.float64),
-                      np.concatenate(clss).astype(np.int8))
+                      np.concatenate(clss).astype(np.int8),
+                      None if net.speed_kmh is None else np.concatenate(speeds))
     return Snapped(out, stop_node, d_of_stop, access)
 
 
