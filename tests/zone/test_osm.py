@@ -222,3 +222,32 @@ def test_real_extract_in_the_cache_and_its_old_key_name(tmp_path: Path,
     assert again.stop_id == zone.stop_id
     assert np.array_equal(again.time_s, zone.time_s)
     assert again.meta["network_report"] == zone.meta["network_report"]
+
+
+def test_zone_show_prints_the_extract_report(tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    from typer.testing import CliRunner
+
+    from microtransit.cli import app
+
+    monkeypatch.setenv("MICROTRANSIT_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("COLUMNS", "200")
+    res = CliRunner().invoke(app, ["zone", "show", str(HELSINKI / "helsinki.toml")])
+    assert res.exit_code == 0, res.output
+    out = res.output
+    assert "885 of 2650 highway ways kept (158 service roads, 0 busways); 19 cut at the " \
+           "extract's edge (70 missing nodes)" in out
+    assert "273 not strongly connected to the rest (4.7 km)" in out
+    assert "2362 edges from maxspeed, 467 at their class's [params] speed" in out
+    assert "km of road by km/h: 5: 1.1, 10: 1.4, 20: 0.4, 30: 21.7, 40: 7.0, 40.2: 9.6" in out
+    assert "18 stops farther than the snap tolerance (25 m)" in out
+    assert "Elielinaukio, laituri 29" in out
+
+
+def test_map_legend_names_no_agency_for_an_own_zone(helsinki: object, tmp_path: Path) -> None:
+    from microtransit.zone.maps import write_zone_map
+
+    zone, _ = helsinki  # type: ignore[misc]
+    text = write_zone_map(zone, tmp_path / "h.html").read_text()
+    assert "MARTA" not in text
+    assert "existing bus stop" in text

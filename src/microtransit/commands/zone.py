@@ -1,4 +1,5 @@
-"""``microtransit zone build|show``: build a zone (cached) and print what it holds."""
+"""``microtransit zone build|show|stops``: build a zone (cached), print what it holds, list
+its stops."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from typing import Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from microtransit.zone.params import ZoneParams
@@ -60,22 +62,22 @@ def _print_extract_report(meta: dict[str, Any], tolerance_m: float) -> None:
         f"({r['bus_service_ways']} service roads, {r['busways']} busways); "
         f"{r['ways_cut_at_edge']} cut at the extract's edge ({r['missing_node_refs']} missing "
         f"nodes), {r['ways_beyond_edge']} wholly beyond it; not roads for a shuttle: "
-        f"{dropped or 'none'}", highlight=False)
+        f"{dropped or 'none'}", highlight=False, markup=False)
     console.print(
         f"dropped from {r['edges_read']} directed edges: {r['edges_beyond_service_area']} "
         f"beyond the service area + crop buffer ({r['km_beyond_service_area']:.1f} km), "
         f"{r['edges_not_strongly_connected']} not strongly connected to the rest "
-        f"({r['km_not_strongly_connected']:.1f} km)", highlight=False)
+        f"({r['km_not_strongly_connected']:.1f} km)", highlight=False, markup=False)
     unparsed = r.get("maxspeed_unparsed") or {}
     console.print(
         f"speeds: {r['maxspeed_edges']} edges from maxspeed, {r['default_speed_edges']} at "
         "their class's [params] speed"
         + (f"; maxspeed values not understood: {', '.join(unparsed)}" if unparsed else ""),
-        highlight=False)
+        highlight=False, markup=False)
     speed_km = meta.get("speed_km") or {}
     console.print("km of road by km/h: " + ", ".join(
         f"{k}: {v:.1f}" for k, v in sorted(speed_km.items(), key=lambda kv: float(kv[0]))),
-        highlight=False)
+        highlight=False, markup=False)
     far = meta.get("far_stops") or []
     if far:
         table = Table(title=f"{len(far)} stops farther than the snap tolerance "
@@ -83,7 +85,8 @@ def _print_extract_report(meta: dict[str, Any], tolerance_m: float) -> None:
         for col in ("stop_id", "stop_name", "to road (m)", "access link (m)"):
             table.add_column(col)
         for f in far:
-            table.add_row(str(f["stop_id"]), str(f["stop_name"]), f"{f['snap_m']:.0f}",
+            table.add_row(escape(str(f["stop_id"])), escape(str(f["stop_name"])),
+                          f"{f['snap_m']:.0f}",
                           f"{f['access_m']:.0f}")
         console.print(table)
 
@@ -134,4 +137,51 @@ def register(app: typer.Typer) -> None:
             write_zone_map(z, map_file)
             Console().print(f"wrote {map_file}")
 
+    @zone_app.command("stops")
+    def stops(
+        zone: str = typer.Argument(..., help=ZONE_HELP),
+        data: Path | None = typer.Option(None, help="Shared data directory."),
+        params: Path | None = typer.Option(None, help="ZoneParams TOML file."),
+        csv: Path | None = typer.Option(None, "--csv",
+                                        help="Also write the list as a CSV file."),
+        force: bool = typer.Option(False, help="Replace an existing file at --csv."),
+    ) -> None:
+        """List a zone's stops: id, name, kind, lat, lon, idle (new-NNN are virtual stops)."""
+        from microtransit._atomic import atomic_write_text
+        from microtransit.outputs import check_output_file
+        from microtransit.zone import load_zone
+
+        if csv is not None:
+            check_output_file(csv, force=force, flag="--csv")
+        z = load_zone(zone, data_dir=data, params=_params(params))
+        rows = stop_rows(z)
+        table = Table(title=f"zone {z.name}: {z.n_stops} stops")
+        for col in STOP_COLUMNS:
+            table.add_column(col, justify="right" if col in ("lat", "lon") else "left")
+        for row in rows:
+            table.add_row(*(escape(v) for v in row))
+        Console().print(table)
+        if csv is not None:
+            import io
+
+            import pandas as pd
+
+            buf = io.StringIO()
+            pd.DataFrame(rows, columns=list(STOP_COLUMNS)).to_csv(buf, index=False)
+            atomic_write_text(csv, buf.getvalue())
+            Console().print(f"wrote {csv}", highlight=False, markup=False)
+
     app.add_typer(zone_app, name="zone")
+
+
+STOP_COLUMNS = ("stop_id", "stop_name", "kind", "lat", "lon", "idle")
+
+
+def stop_rows(zone: Any) -> list[tuple[str, ...]]:
+    """One row of :data:`STOP_COLUMNS` per stop, in the zone's stop order (coordinates to
+    1e-6 degree, about 0.1 m; ``idle`` is ``yes`` for an idle stop)."""
+    idle = {int(i) for i in zone.idle_stops}
+    return [(str(zone.stop_id[k]), str(zone.stop_name[k]), str(zone.stop_kind[k]),
+             f"{float(zone.stop_lat[k]):.6f}", f"{float(zone.stop_lon[k]):.6f}",
+             "yes" if k in idle else "")
+            for k in range(zone.n_stops)]

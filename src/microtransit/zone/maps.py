@@ -7,6 +7,7 @@ roads are drawn from the zone's own graph, so the map reads without a tile backg
 
 from __future__ import annotations
 
+import html
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +62,9 @@ def roads_layer(zone: Zone, name: str = "roads") -> Any:
     return roads
 
 
+MARTA_ZONES = ("belvedere", "west-atlanta")
+
+
 def zone_map(zone: Zone, *, tiles: bool = True) -> Any:
     """A ``folium.Map`` of the zone (write it with :func:`write_zone_map`, which inlines
     Leaflet); ``tiles`` adds the OpenStreetMap tiles, which need the network."""
@@ -77,8 +81,10 @@ def zone_map(zone: Zone, *, tiles: bool = True) -> Any:
                                                   "fill": True, "fillOpacity": 0.03}
                        ).add_to(fmap)
     idle = set(int(i) for i in zone.idle_stops)
+    # the study zones' stops are MARTA's; an agency's own zone has its own
+    existing = "existing MARTA stop" if zone.name in MARTA_ZONES else "existing bus stop"
     groups = {k: folium.FeatureGroup(name=label) for k, label in
-              (("bus", "existing MARTA stops"), ("station", "rail stations"),
+              (("bus", existing + "s"), ("station", "rail stations"),
                ("new", "new virtual stops"))}
     for i in range(zone.n_stops):
         kind = zone.stop_kind[i]
@@ -100,13 +106,13 @@ def zone_map(zone: Zone, *, tiles: bool = True) -> Any:
     legend = "".join(
         f'<div><span style="display:inline-block;width:12px;height:12px;border-radius:6px;'
         f'background:{c};margin-right:6px"></span>{label}</div>'
-        for c, label in ((COLORS["bus"], "existing MARTA stop"), (COLORS["station"], "station"),
+        for c, label in ((COLORS["bus"], existing), (COLORS["station"], "station"),
                          (COLORS["new"], "new virtual stop"), (COLORS["idle"], "idle stop (ring)"),
                          ("#000000", "zone polygon")))
     fmap.get_root().html.add_child(folium.Element(
         '<div style="position:fixed;bottom:48px;left:12px;z-index:9999;background:white;'
-        f'padding:8px;border:1px solid #888;font:13px sans-serif"><b>{zone.name}</b>'
-        f'{legend}</div>'))
+        f'padding:8px;border:1px solid #888;font:13px sans-serif"><b>{html.escape(zone.name)}'
+        f'</b>{legend}</div>'))
     folium.LayerControl(collapsed=True).add_to(fmap)
     lats, lons = zone.stop_lat, zone.stop_lon
     fmap.fit_bounds([[float(lats.min()), float(lons.min())],
