@@ -24,7 +24,23 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report", "plan")
+COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report", "plan", "cache", "map")
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"microtransit {version('microtransit')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
+    """Simulate and optimize on-demand shuttle fleets (microtransit)."""
 
 for _name in COMMAND_MODULES:
     importlib.import_module(f"microtransit.commands.{_name}").register(app)

@@ -38,7 +38,7 @@ def register(app: typer.Typer) -> None:
         zone: str = typer.Option(
             "belvedere", help="belvedere | west-atlanta | nyc-midtown | SPEC.toml"),
         ridership: int | None = typer.Option(
-            None, min=1, max=3, help="Base day x 1, 2 or 3 [default: 1]."),
+            None, min=1, max=3, help="Base day x 1, 2 or 3 (default 1)."),
         requests: Path | None = typer.Option(None, help="A request file (CSV or Parquet)."),
         metric: str = typer.Option(
             "wait_p95", help="wait_p95 | wait_mean | wait_max | travel_p95 | travel_mean"),
@@ -51,7 +51,7 @@ def register(app: typer.Typer) -> None:
         max_fleet: int = typer.Option(30, help="Largest fleet tried."),
         start: int = typer.Option(4, help="Fleet the first SFL's search starts from."),
         hourly: str = typer.Option(
-            "35,50", help="Hourly shuttle costs for cost per user, $/h [paper Sec. 4.8]."),
+            "35,50", help="Hourly shuttle costs for cost per user, $/h (paper Sec. 4.8)."),
         dispatcher: str | None = typer.Option(
             None, help="cg (RTDARS column generation, default) | insertion"),
         config: Path | None = typer.Option(
@@ -68,6 +68,7 @@ def register(app: typer.Typer) -> None:
         """Find, for each SFL, the smallest fleet whose runs meet the target; write
         plan.csv, plan.json and plan.html into OUT."""
         from microtransit.experiments import make_executor
+        from microtransit.experiments.executors import workers_label
         from microtransit.experiments.fleet_sizing import (
             Evaluation,
             Target,
@@ -127,7 +128,7 @@ def register(app: typer.Typer) -> None:
         err = Console(stderr=True)
         err.print(f"planning {zone} ({'x' + str(ridership or 1) if requests is None else requests})"
                   f", SFL {','.join(levels)}: {target.label}, {seeds} seeds, fleets up to "
-                  f"{max_fleet}, on the {ex.name} executor ({ex.workers} workers)",
+                  f"{max_fleet}, on the {ex.name} executor ({workers_label(ex.workers)})",
                   highlight=False)
 
         def on_evaluation(e: Evaluation) -> None:

@@ -92,13 +92,13 @@ def register(app: typer.Typer) -> None:
     def run(
         zone: str | None = typer.Option(
             None, help="belvedere (default) | west-atlanta | nyc-midtown | SPEC.toml"),
-        fleet: int | None = typer.Option(None, min=1, help="Number of shuttles [default: 4]."),
+        fleet: int | None = typer.Option(None, min=1, help="Number of shuttles (default 4)."),
         sfl: str | None = typer.Option(
-            None, help="Shuttle functionality level I, II, III, IV [default: I]."),
+            None, help="Shuttle functionality level I, II, III, IV (default I)."),
         ridership: int | None = typer.Option(
-            None, min=1, max=3, help="Base day x 1, 2 or 3 [default: 1]."),
+            None, min=1, max=3, help="Base day x 1, 2 or 3 (default 1)."),
         seed: int | None = typer.Option(
-            None, help="Seed of the scenario's random generator [default: 0]."),
+            None, help="Seed of the scenario's random generator (default 0)."),
         dispatcher: str | None = typer.Option(
             None, help="cg (RTDARS column generation, default) | insertion"),
         rebalance: str | None = typer.Option(
@@ -108,11 +108,11 @@ def register(app: typer.Typer) -> None:
             None, help="Dispatch preset: paper (default, the paper's RTDARS) | service "
             "(see docs/dispatch.md)."),
         wait_weight: float | None = typer.Option(
-            None, help="Route cost weight of riders' waiting time [paper: 1]."),
+            None, help="Route cost weight of riders' waiting time (paper: 1)."),
         ride_weight: float | None = typer.Option(
-            None, help="Route cost weight of riders' in-vehicle time [paper: 0]."),
+            None, help="Route cost weight of riders' in-vehicle time (paper: 0)."),
         drive_weight: float | None = typer.Option(
-            None, help="Route cost weight of vehicle driving time [paper: 0]."),
+            None, help="Route cost weight of vehicle driving time (paper: 0)."),
         latency: str | None = typer.Option(
             None, help="epoch (paper: plans apply at the next epoch start) | none"),
         reassign: str | None = typer.Option(

@@ -16,6 +16,7 @@ from microtransit.experiments import (
     paper_grid,
     run_sweep,
 )
+from microtransit.experiments.executors import workers_label
 from microtransit.experiments.grids import DEFAULT_SEEDS, MAX_SEEDS, describe
 from microtransit.outputs import check_output_dir
 
@@ -54,7 +55,7 @@ def register(app: typer.Typer) -> None:
         ex = make_executor(executor, workers=workers, scheduler=scheduler)
         console = Console(stderr=True)
         console.print(f"{describe(scenarios)} on the {ex.name} executor "
-                      f"({ex.workers} workers) into {out}")
+                      f"({workers_label(ex.workers)}) into {out}")
         with Progress(
             TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
             TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),

@@ -227,3 +227,8 @@ def make_executor(
     if name == "dask":
         return DaskExecutor(workers, scheduler=scheduler)
     raise InputError(f"unknown executor {name!r} (choose {', '.join(EXECUTORS)})", field="executor")
+
+
+def workers_label(n: int) -> str:
+    """``"1 worker"``, ``"2 workers"``: an executor's worker count for messages."""
+    return f"{n} worker" + ("" if n == 1 else "s")

@@ -1,8 +1,10 @@
 """Zone bundles on disk: save, load, and the cache :func:`load_zone` keeps.
 
-A bundle is one uncompressed ``.npz`` file: every array of the zone (stops, matrices,
-road graph, stop tables, array-valued meta) plus one JSON document for the rest (ids,
-names, kinds, congestion, polygon as WKT, meta). No pickles. A compact bundle (the shipped
+A bundle is one ``.npz`` file: every array of the zone (stops, matrices, road graph,
+stop tables, array-valued meta) plus one JSON document for the rest (ids, names, kinds,
+congestion, polygon as WKT, meta). No pickles. Integer arrays are stored in the smallest
+type that holds them exactly and deflated; float arrays (travel times, distances) are
+stored as they are, since they barely compress. A compact bundle (the shipped
 inputs, :mod:`microtransit.zone.shipped`) is compressed, stores integer arrays in the
 smallest type that holds them exactly, and leaves out what a road-network zone's graph
 determines (the stop tables, matrices and stop coordinates), which reading recomputes.
@@ -10,9 +12,12 @@ determines (the stop tables, matrices and stop coordinates), which reading recom
 Cache key: SHA-256 of the zone name, the bundle format, the parameters, the size and
 modification time of every input file, and the source code of ``microtransit.zone``
 (so a changed builder rebuilds); a zone spec file (``.toml``) counts by its content, the
-files it references by size and modification time. Writes go to a temporary file in the
-cache directory and are moved into place with :func:`os.replace`, so a reader never sees
-half a bundle.
+files it references by size and modification time. The file name,
+``zone-<name>-<12 hex>.npz``, keys the same minus the code, so a new code version
+replaces its zone's bundle instead of adding one. :func:`cache_entries` lists the bundles
+the tool wrote and :func:`clear_cache` removes them (``microtransit cache list|clear``).
+Writes go to a temporary file in the cache directory and are moved into place with
+:func:`os.replace`, so a reader never sees half a bundle.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import json
 import logging
 import zipfile
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -113,14 +119,34 @@ def save_zone(zone: Zone, path: str | Path, *, cache_key: str = "", compact: boo
         dtypes = {k: str(a.dtype) for k, a in arrays.items() if _narrow(a).dtype != a.dtype}
         arrays = {k: _narrow(a) for k, a in arrays.items()}
         doc["compact"] = {"dtypes": dtypes}
+    else:
+        # lossless: integers in their smallest type, deflated; floats stored as they are
+        # (travel times and distances do not compress: 18.4 -> 17.4 MB with zlib)
+        dtypes = {k: str(a.dtype) for k, a in arrays.items() if _narrow(a).dtype != a.dtype}
+        arrays = {k: _narrow(a) for k, a in arrays.items()}
+        doc["dtypes"] = dtypes
     arrays["doc"] = np.array(json.dumps(doc))
-    save = np.savez_compressed if compact else np.savez
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:  # a handle: np.savez would append ".npz" to a name
-            save(fh, **arrays)  # type: ignore[arg-type]
+            if compact:
+                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+            else:
+                _write_npz(fh, arrays)
 
     return atomic_write(path, write)
+
+
+def _write_npz(fh: Any, arrays: dict[str, np.ndarray]) -> None:
+    """An ``.npz`` that :func:`numpy.load` reads: non-float members deflated, floats stored
+    (deflating them costs seconds and saves about 5 %)."""
+    with zipfile.ZipFile(fh, "w", allowZip64=True) as zf:
+        for name, arr in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = (zipfile.ZIP_STORED if arr.dtype.kind == "f"
+                                  else zipfile.ZIP_DEFLATED)
+            with zf.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(arr), allow_pickle=False)
 
 
 def read_zone(path: str | Path) -> Zone:
@@ -140,9 +166,9 @@ def read_zone(path: str | Path) -> Zone:
     if doc.get("format") != FORMAT:
         raise InputError(f"zone bundle format {doc.get('format')} is not {FORMAT}", file=path)
     compact = doc.get("compact")
-    if isinstance(compact, dict):
-        for key, dtype in compact.get("dtypes", {}).items():
-            arrays[key] = arrays[key].astype(dtype)
+    dtypes = compact.get("dtypes", {}) if isinstance(compact, dict) else doc.get("dtypes", {})
+    for key, dtype in dtypes.items():  # integers narrowed on writing
+        arrays[key] = arrays[key].astype(dtype)
     graph = None
     if "graph.tail" in arrays:
         graph = RoadGraph(**{f: arrays[f"graph.{f}"] for f in _GRAPH_FIELDS})
@@ -203,10 +229,12 @@ def _code_digest() -> str:
     return h.hexdigest()
 
 
-def cache_key(name: str, files: list[Path], params: ZoneParams, *, content: str = "") -> str:
+def cache_key(name: str, files: list[Path], params: ZoneParams, *, content: str = "",
+              code: str | None = None) -> str:
     """The cache key of zone ``name`` built from ``files`` with ``params``.
 
-    ``content`` is a digest of an input keyed by its content (a zone spec file).
+    ``content`` is a digest of an input keyed by its content (a zone spec file); ``code``
+    the digest of the zone code (default: this code's; ``""`` leaves it out).
     """
     stamp = []
     for f in files:
@@ -216,7 +244,7 @@ def cache_key(name: str, files: list[Path], params: ZoneParams, *, content: str 
             raise InputError("file not found", file=f) from None
         stamp.append([str(f.resolve()), st.st_size, st.st_mtime_ns])
     doc: dict[str, Any] = {"format": FORMAT, "zone": name, "params": params.to_dict(),
-                           "files": stamp, "code": _code_digest()}
+                           "files": stamp, "code": _code_digest() if code is None else code}
     if content:
         doc["content"] = content
     payload = json.dumps(doc, sort_keys=True)
@@ -225,19 +253,26 @@ def cache_key(name: str, files: list[Path], params: ZoneParams, *, content: str 
 
 def _zone_cache_name(name: str, data_dir: str | Path | None,
                      params: ZoneParams | None) -> tuple[str, str]:
-    """(file name, cache key) of zone ``name`` for these inputs and parameters."""
+    """(file name, cache key) of zone ``name`` for these inputs and parameters.
+
+    The file name keys the zone, its inputs and parameters but not the code, so a new
+    version of the code rebuilds the zone into the same file instead of a new one (the
+    key inside, which covers the code, tells the two apart).
+    """
     check_zone_name(name)
     if is_spec_path(name):  # keyed by the spec's content, its files and the parameters
         spec = read_custom_spec(name)
-        key = cache_key(f"spec:{spec.name}", spec.files, spec.zone_params(params),
-                        content=spec.digest)
-        return f"zone-{spec.name}-{key[:20]}.npz", key
+        p = spec.zone_params(params)
+        key = cache_key(f"spec:{spec.name}", spec.files, p, content=spec.digest)
+        slot = cache_key(f"spec:{spec.name}", spec.files, p, content=spec.digest, code="")
+        return f"zone-{spec.name}-{slot[:12]}.npz", key
     root = resolve_data_dir(data_dir)
     # shipped inputs: keyed by the shipped bundle, checked for these parameters
     files = [shipped.zone_file(root, name, params)] if is_shipped(root) else \
         input_files(name, root)
     key = cache_key(name, files, params or ZoneParams())
-    return f"zone-{name}-{key[:20]}.npz", key
+    slot = cache_key(name, files, params or ZoneParams(), code="")
+    return f"zone-{name}-{slot[:12]}.npz", key
 
 
 def cache_path(name: str, *, data_dir: str | Path | None = None,
@@ -315,3 +350,62 @@ def load_zone(name: str, *, data_dir: str | Path | None = None,
         else:
             log.info("cached zone %s at %s", name, path)
     return zone
+
+
+@dataclass(frozen=True)
+class CacheEntry:
+    """A zone bundle this tool wrote in the cache directory."""
+
+    path: Path
+    zone: str
+    bytes: int
+    modified: float  # POSIX time
+
+
+def _tool_bundle(path: Path) -> str | None:
+    """The zone name of a bundle :func:`save_zone` wrote for the cache, else None.
+
+    Checked from the file itself, not only its name: a readable ``.npz`` whose document
+    has this format, a zone name and a cache key.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            doc = json.loads(str(npz["doc"]))
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, zlib.error):
+        return None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        return None
+    name, key = doc.get("name"), doc.get("cache_key")
+    if not (isinstance(name, str) and isinstance(key, str) and len(key) == 64):
+        return None
+    return name
+
+
+def cache_entries(directory: str | Path | None = None) -> list[CacheEntry]:
+    """The zone bundles this tool wrote in ``directory`` (default: the cache directory),
+    by file name; any other file there is not one of them."""
+    root = Path(directory) if directory is not None else cache_dir(create=False)
+    if not root.is_dir():
+        return []
+    out = []
+    for path in sorted(root.glob("zone-*.npz")):
+        if not path.is_file() or path.is_symlink():
+            continue
+        zone = _tool_bundle(path)
+        if zone is not None:
+            st = path.stat()
+            out.append(CacheEntry(path, zone, st.st_size, st.st_mtime))
+    return out
+
+
+def clear_cache(directory: str | Path | None = None, *, zone: str | None = None
+                ) -> list[CacheEntry]:
+    """Remove the zone bundles this tool wrote (only those; of ``zone`` alone if given)
+    and return them. Nothing else in the directory is touched."""
+    removed = []
+    for entry in cache_entries(directory):
+        if zone is not None and entry.zone != zone:
+            continue
+        entry.path.unlink(missing_ok=True)
+        removed.append(entry)
+    return removed
