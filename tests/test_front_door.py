@@ -134,6 +134,23 @@ def test_import_is_light_and_names_load_on_use() -> None:
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
+def test_subpackages_are_attributes_right_after_import() -> None:
+    # README "Python": mt.zone, mt.demand, ... work without importing them first
+    code = (
+        "import sys\n"
+        "import microtransit as mt\n"
+        "names = ('zone', 'demand', 'dispatch', 'control', 'sim', 'metrics', 'experiments',\n"
+        "         'report', 'paper')\n"
+        "assert 'microtransit.report' not in sys.modules\n"
+        "for n in names:\n"
+        "    assert getattr(mt, n) is sys.modules['microtransit.' + n], n\n"
+        "    assert n in dir(mt)\n"
+        "assert mt.zone.load_zone is mt.load_zone\n"
+        "assert mt.demand.load_demand is mt.load_demand\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
 def test_front_door_names_are_the_subpackages_objects() -> None:
     from microtransit import config, errors, experiments, report, sim, zone
     from microtransit import demand as dem

@@ -82,7 +82,14 @@ if TYPE_CHECKING:
     from microtransit.zone.cache import load_zone
 
 
+# the subpackages and modules users reach as ``mt.zone`` etc. (imported on first access)
+_SUBMODULES = ("zone", "demand", "dispatch", "control", "sim", "metrics", "experiments",
+               "report", "paper", "config", "errors", "paths")
+
+
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f"microtransit.{name}")  # binds the attribute too
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'microtransit' has no attribute {name!r}")
@@ -92,4 +99,4 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))

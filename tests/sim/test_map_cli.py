@@ -37,7 +37,9 @@ def test_map_draws_every_leg_of_one_run(tmp_path: Path, monkeypatch: pytest.Monk
     assert "tile.openstreetmap.org" not in text  # --no-tiles: nothing from the network
     # an existing file is kept without --force; a directory that is no run is refused
     again = CliRunner().invoke(app, ["map", str(run), "--out", str(out)])
-    assert again.exit_code != 0 and "exists; pass --force" in str(again.exception)
+    assert again.exit_code != 0
+    assert "exists; pass --force" in str(again.exception)
     bad = CliRunner().invoke(app, ["map", str(tmp_path), "--out", str(tmp_path / "x.html")])
-    assert bad.exit_code != 0 and "not a run directory" in str(bad.exception)
+    assert bad.exit_code != 0
+    assert "not a run directory" in str(bad.exception)
     assert not (tmp_path / "x.html").exists()

@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 from microtransit.cli import app
 from microtransit.errors import InputError
 from microtransit.zone import ZONE_NAMES, ZoneParams, build_zone, cache_path, load_zone
-from microtransit.zone.io import read_osm_extract
 from microtransit.zone.maps import write_zone_map
+from microtransit.zone.osm import read_osm_extract
 
 HERE = Path(__file__).parent
 

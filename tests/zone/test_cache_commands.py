@@ -44,7 +44,8 @@ def test_bundles_deflate_integers_and_read_back_bit_identical(synth_data: Path,
     assert kinds["graph.tail.npy"] == zipfile.ZIP_DEFLATED
     assert kinds["tables.ff_to_stop.npy"] == zipfile.ZIP_STORED
     back = read_zone(path)
-    assert zone.tables is not None and back.tables is not None
+    assert zone.tables is not None
+    assert back.tables is not None
     assert back.tables.next_hop.dtype == zone.tables.next_hop.dtype
     for a, b in [(zone.tables.next_hop, back.tables.next_hop), (zone.time_s, back.time_s),
                  (zone.stop_node, back.stop_node), (zone.meta["edge_class"],
@@ -73,12 +74,14 @@ def test_list_and_clear_touch_only_the_tools_bundles(synth_data: Path, cache_tmp
     res = CliRunner().invoke(app, ["cache", "list"])
     assert res.exit_code == 0, res.output
     assert all(name in res.output for name in ours)
-    assert "2 bundles" in res.output and "zone-fake" not in res.output
+    assert "2 bundles" in res.output
+    assert "zone-fake" not in res.output
     removed = clear_cache(cache_tmp, zone="belvedere")
     assert [e.zone for e in removed] == ["belvedere"]
     res = CliRunner().invoke(app, ["cache", "clear"])
     assert res.exit_code == 0, res.output
     assert "removed 1 zone bundle" in res.output
     assert {p.name for p in cache_tmp.iterdir()} == foreign
-    assert (cache_tmp / "notes.txt").read_text() == "keep me" and outside.is_file()
+    assert (cache_tmp / "notes.txt").read_text() == "keep me"
+    assert outside.is_file()
     assert clear_cache(cache_tmp / "missing") == []

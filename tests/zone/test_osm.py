@@ -12,8 +12,13 @@ import pytest
 from microtransit.errors import InputError
 from microtransit.zone import load_zone
 from microtransit.zone.custom import build_custom_zone, read_custom_spec
-from microtransit.zone.io import read_osm_network
-from microtransit.zone.osm import parse_maxspeed, read_osm_stops, way_class, way_directions
+from microtransit.zone.osm import (
+    parse_maxspeed,
+    read_osm_network,
+    read_osm_stops,
+    way_class,
+    way_directions,
+)
 
 HELSINKI = Path(__file__).resolve().parents[2] / "examples" / "helsinki"
 
@@ -165,7 +170,8 @@ def test_real_extract_report(helsinki: object) -> None:
     # drivable ways have fewer than two consecutive nodes inside it
     assert (r["highway_ways"], r["ways_kept"], r["ways_cut_at_edge"], r["ways_beyond_edge"],
             r["missing_node_refs"]) == (2650, 885, 19, 32, 70)
-    assert r["dropped"]["footway"] == 1097 and r["dropped"]["service"] == 85
+    assert r["dropped"]["footway"] == 1097
+    assert r["dropped"]["service"] == 85
     assert r["bus_service_ways"] == 158
     # almost every edge is tagged: 30 and 40 km/h dominate the centre
     assert r["maxspeed_kmh"] == {"5": 42, "10": 75, "20": 54, "30": 1638, "40": 551, "50": 2}
@@ -182,7 +188,8 @@ def test_real_extract_speeds(helsinki: object) -> None:
     # tagged 30 km/h is most of the network; 40.2 is the local-street default (untagged
     # service roads and access links), nothing at Atlanta's 64.4 km/h arterial speed
     assert max(km, key=km.get) == "30"
-    assert "64.4" not in km and "56.3" not in km
+    assert "64.4" not in km
+    assert "56.3" not in km
     g = zone.graph
     assert g is not None
     kmh = g.length_m[g.time_s > 0] / g.time_s[g.time_s > 0] * 3.6
@@ -195,8 +202,10 @@ def test_real_extract_stops_and_far_stop_warnings(helsinki: object) -> None:
     zone, records = helsinki  # type: ignore[misc]
     spec = read_custom_spec(HELSINKI / "helsinki.toml")
     table = read_osm_stops(spec.osm)  # type: ignore[arg-type]
-    assert len(table.stop_id) == 92 and len(set(table.stop_id)) == 92
-    assert zone.meta["existing_stops"] == 60 and zone.n_stops == 80
+    assert len(table.stop_id) == 92
+    assert len(set(table.stop_id)) == 92
+    assert zone.meta["existing_stops"] == 60
+    assert zone.n_stops == 80
     far = zone.meta["far_stops"]
     # the Elielinaukio terminal bays: the terminal's one-way loop is cut off from the rest
     # of this extract's network (not strongly connected), so the bays hang on access links

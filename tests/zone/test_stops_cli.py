@@ -32,7 +32,9 @@ def test_zone_stops_lists_every_stop_with_the_virtual_ones(
                                                          for i in zone.idle_stops)
     assert df.lat.astype(float).to_numpy() == pytest.approx(zone.stop_lat, abs=1e-6)
     assert df.lon.astype(float).to_numpy() == pytest.approx(zone.stop_lon, abs=1e-6)
-    assert "new-015" in res.output and "Central Station" in res.output
+    assert "new-015" in res.output
+    assert "Central Station" in res.output
     # an existing file is not replaced without --force
     again = CliRunner().invoke(app, ["zone", "stops", str(EXAMPLE), "--csv", str(out)])
-    assert again.exit_code != 0 and "exists; pass --force" in str(again.exception)
+    assert again.exit_code != 0
+    assert "exists; pass --force" in str(again.exception)

@@ -35,10 +35,9 @@ from microtransit.zone.io import (
     _read_json,
     read_gtfs_stops,
     read_osm_csv,
-    read_osm_network,
 )
 from microtransit.zone.model import Zone
-from microtransit.zone.osm import check_suffix, is_osm_file, read_osm_stops
+from microtransit.zone.osm import check_suffix, is_osm_file, read_osm_network, read_osm_stops
 from microtransit.zone.params import ZoneParams
 
 log = logging.getLogger("microtransit")

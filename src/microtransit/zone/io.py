@@ -11,7 +11,7 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -20,9 +20,6 @@ from numpy.typing import NDArray
 from microtransit._types import FloatArray, IntArray
 from microtransit.errors import InputError
 from microtransit.zone.params import LOCAL_CLASS, ZoneParams
-
-if TYPE_CHECKING:
-    from microtransit.zone.osm import ExtractReport
 
 log = logging.getLogger("microtransit")
 
@@ -253,30 +250,6 @@ def read_gdot_lines(paths: Sequence[str | Path]) -> ClassLines:
                 coords.append(arr)
                 fsys.append(f)
     return ClassLines(coords, np.asarray(fsys, dtype=np.int64))
-
-
-def read_osm_extract(path: str | Path) -> RoadNetwork:
-    """The drivable roads of an OpenStreetMap extract as downloaded (``.osm.pbf``,
-    ``.osm``, ``.osm.xml``), cut at the extract's edge (:mod:`microtransit.zone.osm`)."""
-    return read_osm_network(path)[0]
-
-
-def read_osm_network(path: str | Path) -> tuple[RoadNetwork, ExtractReport]:
-    """:func:`read_osm_extract` with the report of what was cut and dropped.
-
-    Every OSM node of a kept way is a graph node (no simplification), so edges are
-    straight; the road class and speed come from the way's tags.
-
-    Raises
-    ------
-    InputError
-        Naming the file: missing, not an OSM extract, unreadable, or without roads.
-    """
-    from microtransit.zone.osm import edge_arrays, read_osm_roads
-
-    roads = read_osm_roads(path)
-    lat, lon, tail, head, length, cls, speed = edge_arrays(roads)
-    return RoadNetwork(lat, lon, tail, head, length, cls.astype(np.int8), speed), roads.report
 
 
 # --------------------------------------------------------------------------------------

@@ -31,15 +31,13 @@ from collections import Counter
 from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from microtransit.errors import InputError
+from microtransit.zone.io import RoadNetwork, StopTable
 from microtransit.zone.network import haversine_m
-
-if TYPE_CHECKING:
-    from microtransit.zone.io import StopTable
 
 # The endings a downloaded extract has; pyosmium picks the format from them.
 OSM_SUFFIXES = (".osm.pbf", ".pbf", ".osm", ".osm.xml", ".xml", ".osm.gz", ".osm.bz2")
@@ -304,6 +302,28 @@ def _add_way(obj: Any, tags: dict[str, str], cls: int, lat: dict[int, float],
             edges.append((a, b, cls, speed) if direction == "forward" else (b, a, cls, speed))
 
 
+def read_osm_extract(path: str | Path) -> RoadNetwork:
+    """The drivable roads of an OpenStreetMap extract as downloaded (``.osm.pbf``,
+    ``.osm``, ``.osm.xml``), cut at the extract's edge."""
+    return read_osm_network(path)[0]
+
+
+def read_osm_network(path: str | Path) -> tuple[RoadNetwork, ExtractReport]:
+    """:func:`read_osm_extract` with the report of what was cut and dropped.
+
+    Every OSM node of a kept way is a graph node (no simplification), so edges are
+    straight; the road class and speed come from the way's tags.
+
+    Raises
+    ------
+    InputError
+        Naming the file: missing, not an OSM extract, unreadable, or without roads.
+    """
+    roads = read_osm_roads(path)
+    lat, lon, tail, head, length, cls, speed = edge_arrays(roads)
+    return RoadNetwork(lat, lon, tail, head, length, cls.astype(np.int8), speed), roads.report
+
+
 def edge_arrays(roads: OsmRoads) -> tuple[np.ndarray, ...]:
     """``(lat, lon, tail, head, length_m, class, speed_kmh)`` with nodes numbered by
     first use; self-loops dropped, of parallel edges the shortest (then fastest) kept."""
@@ -342,8 +362,6 @@ def read_osm_stops(path: str | Path) -> StopTable:
         If the file is missing or unreadable, or holds no bus stop.
     """
     import osmium
-
-    from microtransit.zone.io import StopTable
 
     path = Path(path)
     if not path.is_file():
