@@ -196,5 +196,18 @@ def write_run(result: RunResult, out_dir: str | Path, *, force: bool = False,
             result.responses.to_parquet(tmp / "responses.parquet", index=False)
         (tmp / "summary.json").write_text(
             json.dumps(json_safe(result.summary), indent=2, sort_keys=True) + "\n")
-        (tmp / "config.toml").write_text(result.scenario.to_toml())
+        (tmp / "config.toml").write_text(rerunnable(result.scenario).to_toml())
     return Path(out_dir)
+
+
+def rerunnable(scenario: Scenario) -> Scenario:
+    """``scenario`` with its file paths (a zone spec, a request file) made absolute, so a
+    run's ``config.toml`` reruns from any directory (``run --config RUN/config.toml``)."""
+    from microtransit.zone.custom import is_spec_path
+
+    changes: dict[str, str] = {}
+    if is_spec_path(scenario.zone):
+        changes["zone"] = str(Path(scenario.zone).expanduser().resolve())
+    if scenario.requests_file:
+        changes["requests_file"] = str(Path(scenario.requests_file).expanduser().resolve())
+    return scenario.replace(**changes) if changes else scenario
