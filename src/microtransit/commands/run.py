@@ -22,14 +22,23 @@ def _clock(t: float) -> str:
     return f"{h:02d}:{rem // 60:02d}"
 
 
-def print_summary(console: Console, summary: dict[str, Any]) -> None:
-    """The headline numbers of a run as a small table."""
+#: A ride this many times its direct time on average earns the --preset service hint.
+RIDE_HINT_RATIO = 2.0
+
+
+def print_summary(console: Console, summary: dict[str, Any],
+                  scenario: Scenario | None = None) -> None:
+    """The headline numbers of a run as a small table, and a one-line hint when rides take
+    far longer than the direct trip under a route cost that ignores in-vehicle time."""
     table = Table(title="Run summary", show_header=False)
+    direct = summary.get("direct_mean_s", float("nan"))
+    ratio = summary["travel_mean_s"] / direct if direct and direct == direct else float("nan")
     rows = [
         ("requests / users", f"{summary['requests']} / {summary['users']}"),
         ("wait mean / p95 (min)",
          f"{summary['wait_mean_s'] / 60:.2f} / {summary['wait_p95_s'] / 60:.2f}"),
         ("travel mean (min)", f"{summary['travel_mean_s'] / 60:.2f}"),
+        ("ride / direct time (means)", f"{ratio:.2f}x" if ratio == ratio else "-"),
         ("km total / empty", f"{summary['km_total']:.1f} / {summary['empty_km']:.1f}"),
         ("km per shuttle", ", ".join(f"{k:.1f}" for k in summary["km_per_vehicle"])),
         ("ridesharing rate", f"{summary['ridesharing_rate']:.3f}"),
@@ -45,6 +54,11 @@ def print_summary(console: Console, summary: dict[str, Any]) -> None:
     for k, v in rows:
         table.add_row(k, v)
     console.print(table)
+    if (ratio >= RIDE_HINT_RATIO and scenario is not None
+            and scenario.dispatch.ride_weight == 0):
+        console.print(f"hint: rides take {ratio:.1f}x their direct time: this route cost "
+                      "weighs waiting only (the paper's); --preset service also weighs "
+                      "in-vehicle time (docs/dispatch.md)", highlight=False, markup=False)
 
 
 #: The flag that sets each scenario key, for error messages.
@@ -188,5 +202,5 @@ def register(app: typer.Typer) -> None:
 
             result = run_scenario(scenario, data_dir=data_path, out_dir=out, progress=progress,
                                   force=force)
-        print_summary(Console(), result.summary)
+        print_summary(Console(), result.summary, result.scenario)
         Console().print(f"run written to [bold]{out}[/]")
