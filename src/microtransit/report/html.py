@@ -305,7 +305,7 @@ def _overview_html(store: ResultStore, runs: pd.DataFrame, variant: str,
     ]
     if len(walls):
         lines.append(f"<li>simulation wall time per run: mean {walls.mean():.1f} s, "
-                     f"max {walls.max():.1f} s, total {walls.sum() / 60:.1f} min</li>")
+                     f"max {walls.max():.1f} s, total {duration(float(walls.sum()))}</li>")
     lines.append(f"<li>report built {dt.datetime.now().isoformat(timespec='seconds')}</li></ul>")
     lines.append("<p>Contents: <a href='#findings'>findings</a> · <a href='#figures'>figures</a> · "
                  "<a href='#tables'>tables</a> · <a href='#map'>map</a></p>")
@@ -387,6 +387,15 @@ def _figures_html(figs: list[tuple[str, Path]], out: Path) -> str:
                      f"<figcaption>{html.escape(caption)} (<a href='{rel}'>{rel}</a>)</figcaption>"
                      "</figure>")
     return '<h2 id="figures">Figures</h2>' + "".join(items)
+
+
+def duration(seconds: float) -> str:
+    """``"42 s"``, ``"3.5 min"``, ``"2.1 h"``: a wall time in the unit that shows it."""
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    if seconds < 3600:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def _table_html(df: pd.DataFrame) -> str:

@@ -106,7 +106,7 @@ class TimeSlider(MacroElement):
       own.forEach(function (g) { if (g.p[0][2] <= T) pos = at(g.p, T); });
       dots[i].setLatLng(pos);
     });
-    label.textContent = DATE + " " + hhmm(T);
+    label.textContent = (DATE ? DATE + " " : "") + hhmm(T);
   }
   var timer = null;
   function stop() { clearInterval(timer); timer = null; button.textContent = "\u25b6"; }
@@ -128,17 +128,17 @@ class TimeSlider(MacroElement):
 """)
 
     def __init__(self, data: dict[str, Any], day: folium.FeatureGroup,
-                 now: folium.FeatureGroup, date: dt.date) -> None:
+                 now: folium.FeatureGroup, date: dt.date | None) -> None:
         super().__init__()
         self._name = "TimeSlider"
         # "</" would end the script element early; JSON allows the escaped form.
         self.data_json = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-        self.date_json = json.dumps(date.isoformat())
+        self.date_json = json.dumps(None if date is None else date.isoformat())
         self.day, self.now = day, now
         self.trail, self.step = TRAIL_S, STEP_S
 
 
-def tracks_map(legs: pd.DataFrame, *, title: str = "", date: dt.date = DEFAULT_DATE,
+def tracks_map(legs: pd.DataFrame, *, title: str = "", date: dt.date | None = DEFAULT_DATE,
                file: str | Path | None = None, zone: Zone | None = None,
                tiles: bool = True) -> Any:
     """A ``folium.Map`` of vehicle tracks with a time slider (write it with
@@ -152,7 +152,7 @@ def tracks_map(legs: pd.DataFrame, *, title: str = "", date: dt.date = DEFAULT_D
     title
         Shown at the top of the map.
     date
-        Labels the slider.
+        Labels the slider (None: the time alone).
     file
         Only used to name the source in errors.
     zone
@@ -241,5 +241,23 @@ def write_tracks_map(run_dir: str | Path, out: str | Path, *, title: str | None 
     if not path.is_file():
         raise InputError("no legs.parquet in the run directory", file=path)
     m = tracks_map(pd.read_parquet(path), title=title or run_dir.name, file=path, zone=zone,
-                   tiles=tiles)
+                   tiles=tiles, date=run_date(run_dir))
     return atomic_write_text(out, render(m))
+
+
+def run_date(run_dir: str | Path) -> dt.date | None:
+    """The date a run's slider shows: its scenario's ``day``; none for a request file
+    (it may carry no date); else the base day of the zone's history (the paper's)."""
+    from microtransit.config import Scenario
+    from microtransit.errors import MicrotransitError
+
+    try:
+        scenario = Scenario.from_toml(Path(run_dir) / "config.toml")
+    except MicrotransitError:
+        return None
+    if scenario.day:
+        try:
+            return dt.date.fromisoformat(scenario.day)
+        except ValueError:
+            return None
+    return None if scenario.requests_file else DEFAULT_DATE

@@ -37,6 +37,11 @@ def new_figure(width: float = 6.4, height: float = 4.2) -> Figure:
     return fig
 
 
+def fleet_label(fleet: int) -> str:
+    """``"3 shuttles"``: a fleet size as a legend or title says it."""
+    return f"{fleet} shuttle" + ("" if int(fleet) == 1 else "s")
+
+
 def save(fig: Figure, path: str | Path) -> Path:
     """Write ``fig`` as PNG atomically (temporary name, then rename)."""
     return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
@@ -61,7 +66,7 @@ def plot_by_sfl(
         x = np.array([SFLS.index(str(s)) for s in g["sfl"]]) + (i - (len(fleets) - 1) / 2) * width
         sd_col = f"{metric}_pooled_sd_s" if f"{metric}_pooled_sd_s" in g else f"{metric}_sd_s"
         ax.errorbar(x, g[f"{metric}_mean_s"] / 60, yerr=g[sd_col] / 60, fmt=FLEET_MARKERS[i % 5],
-                    capsize=3, label=f"|V| = {fleet}")
+                    capsize=3, label=fleet_label(fleet))
     ax.set_xticks(range(len(SFLS)), [f"SFL {s}" for s in SFLS])
     word = "waiting" if metric == "wait" else "travel"
     ax.set_ylabel(f"average {word} time per trip (min)")
@@ -87,7 +92,7 @@ def plot_wait_by_ridership(
         x = g["ridership"].to_numpy(dtype=float) + (i - (len(fleets) - 1) / 2) * width
         sd_col = "wait_pooled_sd_s" if "wait_pooled_sd_s" in g else "wait_sd_s"
         ax.errorbar(x, g["wait_mean_s"] / 60, yerr=g[sd_col] / 60, fmt=FLEET_MARKERS[i % 5],
-                    capsize=3, label=f"|V| = {fleet}")
+                    capsize=3, label=fleet_label(fleet))
     rids = sorted(int(r) for r in z["ridership"].unique())
     ax.set_xticks(rids, [RIDERSHIP_LABELS.get(r, str(r)) for r in rids])
     ax.set_xlabel("ridership")
@@ -120,7 +125,7 @@ def plot_km_per_shuttle(km: pd.DataFrame, zone: str, *, fig: Figure | None = Non
             pts = g[(g["fleet"] == f) & (g["ridership"] == r)]["km"].to_numpy()
             x = j + rng.uniform(-0.18, 0.18, size=len(pts))
             ax.scatter(x, pts, s=12, alpha=0.6, color=f"C{fleets.index(f)}",
-                       label=f"|V| = {f}" if r == rids[0] else None)
+                       label=fleet_label(f) if r == rids[0] else None)
         ax.axhline(limit_km, color="grey", ls="--", lw=1)
         ax.set_xticks(range(len(combos)), [f"{f}\n{r}x" for f, r in combos], fontsize=7)
         ax.set_title(f"SFL {sfl}")
@@ -136,8 +141,9 @@ def plot_km_per_shuttle(km: pd.DataFrame, zone: str, *, fig: Figure | None = Non
 
 def plot_ridesharing(stats: pd.DataFrame, zone: str, *, fig: Figure | None = None) -> Figure:
     """Ridesharing rate (share of fleet km with more than one request on board), one panel
-    per fleet size, x = ridership, one series per SFL; error bars are the 95% CI over
-    seeds where there are several."""
+    per fleet size, x = ridership, one series per SFL; dots are the mean over seeds, bars
+    one standard deviation over seeds where there are several (a 95% CI of two or three
+    seeds spans most of the axis)."""
     z = stats[stats["zone"] == zone]
     fleets = sorted(z["fleet"].unique())
     fig = fig or new_figure(4 * max(1, len(fleets)), 3.6)
@@ -149,12 +155,13 @@ def plot_ridesharing(stats: pd.DataFrame, zone: str, *, fig: Figure | None = Non
             if s.empty:
                 continue
             x = s["ridership"].to_numpy(dtype=float) + (k - 1.5) * 0.12
-            ci = s["ridesharing_rate_ci"].fillna(0) * 100 if "ridesharing_rate_ci" in s else None
-            ax.errorbar(x, s["ridesharing_rate"] * 100, yerr=ci, fmt="o-", ms=4, capsize=2,
+            sd = (s["ridesharing_rate_seed_sd"].fillna(0) * 100
+                  if "ridesharing_rate_seed_sd" in s else None)
+            ax.errorbar(x, s["ridesharing_rate"] * 100, yerr=sd, fmt="o-", ms=4, capsize=2,
                         color=SFL_COLORS[sfl], label=f"SFL {sfl}")
         rids = sorted(int(r) for r in g["ridership"].unique())
         ax.set_xticks(rids, [RIDERSHIP_LABELS.get(r, str(r)) for r in rids])
-        ax.set_title(f"{zone_title(zone)}, |V| = {fleet}")
+        ax.set_title(f"{zone_title(zone)}, {fleet_label(fleet)}")
         ax.grid(axis="y", alpha=0.3)
         ax.set_ylim(bottom=0)
     axes[0].set_ylabel("ridesharing rate (% of km)")

@@ -66,7 +66,8 @@ def primary_variant(runs: pd.DataFrame) -> str:
 
 def scenario_stats(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per zone x fleet x SFL x ridership: each metric's mean over seeds
-    (``<metric>``), its 95% CI half-width (``<metric>_ci``), the seed count ``n``, and the
+    (``<metric>``), its 95% CI half-width (``<metric>_ci``), its standard deviation over
+    seeds (``<metric>_seed_sd``, ddof=1; NaN for one seed), the seed count ``n``, and the
     pooled trip-level standard deviation of wait and travel time over all seeds
     (``wait_pooled_sd_s``, ``travel_pooled_sd_s``; per-run sds are taken as ddof=1)."""
     runs = runs.copy()
@@ -83,6 +84,7 @@ def scenario_stats(runs: pd.DataFrame) -> pd.DataFrame:
             vals = g[m].astype(float).to_numpy()
             row[m] = float(np.mean(vals))
             row[f"{m}_ci"] = ci95(vals)
+            row[f"{m}_seed_sd"] = float(np.std(vals, ddof=1)) if len(vals) > 1 else math.nan
         for part in ("wait", "travel"):
             if {f"{part}_mean_s", f"{part}_sd_s", "requests"} <= set(g):
                 row[f"{part}_pooled_sd_s"] = pooled_sd(
@@ -161,7 +163,10 @@ def waits_table(stats: pd.DataFrame) -> pd.DataFrame:
     """Waiting time per zone x fleet x SFL x ridership, in minutes: mean, sd and 95th
     percentile (each the mean over seeds), the mean's 95% CI over seeds, and seeds ``n``."""
     out = stats[[*KEYS, "n"]].copy()
-    out["requests"] = stats["requests"]
+    requests = stats["requests"]
+    # a count when every seed's day has the same number of requests (SFL II-IV, the base day)
+    whole = bool(np.all(np.isclose(requests, np.round(requests))))
+    out["requests"] = np.round(requests).astype("Int64") if whole else requests
     out["wait_mean_min"] = stats["wait_mean_s"] / 60
     out["wait_mean_ci_min"] = stats["wait_mean_s_ci"] / 60
     out["wait_sd_min"] = stats["wait_sd_s"] / 60
