@@ -126,14 +126,17 @@ def build_network_zone(
     *,
     meta: dict[str, Any] | None = None,
     network_report: dict[str, Any] | None = None,
+    warn_far_stops: bool = False,
 ) -> Zone:
     """Build a zone on a road network by the recipe in the module docstring.
 
-    Every existing stop farther than ``snap_tolerance_m`` from every road is logged as a
-    warning. With ``network_report`` (an OSM extract's, :class:`~microtransit.zone.osm.
-    ExtractReport`), the zone's ``meta`` also records what cropping and the largest
-    strongly connected part dropped (``network_report``), those far stops (``far_stops``)
-    and the edges' speeds (``speed_km``: km of road by free-flow km/h).
+    Every existing stop farther than ``snap_tolerance_m`` from every road is logged, as a
+    warning with ``warn_far_stops`` (an agency's own zone; the study zones' far stations
+    are known and logged at info level). With ``network_report`` (an OSM extract's
+    :class:`~microtransit.zone.osm.ExtractReport`), the zone's ``meta`` also records
+    what cropping and the largest strongly connected part dropped (``network_report``),
+    those far stops (``far_stops``) and the edges' speeds (``speed_km``: km of road by
+    free-flow km/h).
 
     Raises
     ------
@@ -150,7 +153,8 @@ def build_network_zone(
         raise InputError(f"zone {name!r}: no connected roads near the polygon")
     n_original = net.n_nodes
     snapped = snap_stops(net, existing.lat, existing.lon, params, proj)
-    far = _far_stops(name, existing, snapped.snap_m, snapped.access_m, params)
+    far = _far_stops(name, existing, snapped.snap_m, snapped.access_m, params,
+                     level=logging.WARNING if warn_far_stops else logging.INFO)
     big = snapped.network
     # candidate road nodes for new stops: original nodes inside the polygon that touch a
     # road that is not limited access (classes 3..7)
@@ -227,13 +231,13 @@ def build_network_zone(
 
 
 def _far_stops(name: str, existing: ExistingStops, snap_m: FloatArray, access_m: FloatArray,
-               params: ZoneParams) -> list[dict[str, Any]]:
+               params: ZoneParams, *, level: int) -> list[dict[str, Any]]:
     """The stops beyond the snap tolerance, each warned about once."""
     out = []
     for k in np.flatnonzero(snap_m > params.snap_tolerance_m):
         row = {"stop_id": existing.stop_id[k], "stop_name": existing.stop_name[k],
                "snap_m": round(float(snap_m[k]), 1), "access_m": round(float(access_m[k]), 1)}
-        log.warning("zone %s: stop %s (%s) is %.0f m from the nearest road (snap tolerance "
+        log.log(level, "zone %s: stop %s (%s) is %.0f m from the nearest road (snap tolerance "
                     "%.0f m): joined by an access link of %.0f m", name, row["stop_id"],
                     row["stop_name"], row["snap_m"], params.snap_tolerance_m, row["access_m"])
         out.append(row)

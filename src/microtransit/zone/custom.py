@@ -339,7 +339,7 @@ def build_custom_zone(spec: CustomZoneSpec | str | Path, *,
                             "attribution": attribution}
     try:
         return build_network_zone(spec.name, network, zspec, existing, p, meta=meta,
-                                  network_report=network_report)
+                                  network_report=network_report, warn_far_stops=True)
     except InputError as exc:
         if exc.file is not None:
             raise
