@@ -9,7 +9,7 @@ import html
 import io
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,11 +19,27 @@ from microtransit.report.html import CSS
 from microtransit.report.plots import SFL_COLORS, new_figure, zone_title
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from microtransit.experiments.fleet_sizing import Evaluation, Plan
 
 
+# the seeds behind a point: open rings beside it, so the point does not hide them
+SEED_DX = 0.14
+SEED_STYLE: dict[str, Any] = {"marker": "o", "ls": "none", "ms": 4.5, "mfc": "white",
+                              "mew": 1.0, "alpha": 0.9, "zorder": 4}
+
+
 def plan_chart_png(plan: Plan) -> bytes:
-    """KPI against fleet per SFL (every evaluated fleet), with the target line."""
+    """:func:`plan_chart` as PNG bytes."""
+    buf = io.BytesIO()
+    plan_chart(plan).savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def plan_chart(plan: Plan) -> Figure:
+    """KPI against fleet per SFL (every evaluated fleet), with the target line; where a
+    point stands for several seeds (SFL I), each seed is an open ring beside it."""
     fig = new_figure(7.0, 3.8)
     ax = fig.add_subplot()
     target_min = plan.target.minutes
@@ -38,9 +54,12 @@ def plan_chart_png(plan: Plan) -> bytes:
         values += list(y)
         ax.plot(x, y, "-o", color=color, ms=5, lw=1.2, label=f"SFL {p.sfl}")
         if len(p.evaluations[0].values_s) > 1:  # the seeds behind SFL I's points
-            for xi, e in zip(x, p.evaluations, strict=True):
-                ax.plot([xi] * len(e.values_s), np.array(e.values_s) / 60, ".", color=color,
-                        alpha=0.35, ms=4)
+            for k, (xi, e) in enumerate(zip(x, p.evaluations, strict=True)):
+                seeds = np.array(e.values_s) / 60
+                ax.plot(np.full(len(seeds), xi + SEED_DX), seeds, color=color,
+                        mec=color, label=f"SFL {p.sfl}: each seed" if k == 0 else None,
+                        **SEED_STYLE)
+                values += list(seeds)
         found = p.found
         if found is not None:
             ax.plot([found.fleet + offsets[p.sfl]], [found.value_s / 60], "*", color=color,
@@ -55,11 +74,9 @@ def plan_chart_png(plan: Plan) -> bytes:
     ax.set_ylabel(f"{plan.target.metric_label} (min)")
     ax.xaxis.get_major_locator().set_params(integer=True)  # type: ignore[call-arg]
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncols=4, loc="lower center", bbox_to_anchor=(0.5, 1.0),
+    ax.legend(fontsize=8, ncols=5, loc="lower center", bbox_to_anchor=(0.5, 1.0),
               frameon=False)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    return fig
 
 
 def plan_html(plan: Plan) -> str:
@@ -108,7 +125,7 @@ def plan_html(plan: Plan) -> str:
         f"<figure class='wide'><img alt='KPI against fleet' src='data:image/png;base64,{chart}'>"
         f"<figcaption>{html.escape(t.metric_label)} against fleet for every evaluated "
         f"fleet (SFL I: the {'worst' if t.over == 'every' else 'mean'} of the seeds, small "
-        "dots the seeds); stars: the fleets found.</figcaption></figure>"
+        "rings the seeds); stars: the fleets found.</figcaption></figure>"
         f"<p class='note'>Cost per user = hourly cost x {DAILY_SERVICE_HOURS} h x fleet / users "
         "(the paper's Sec. 4.8, labour assumed equal across SFLs; $35-$50/h is its estimate "
         "for six-seat minivans). The search assumes one more shuttle never breaks a met "
