@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 from folium.plugins import Fullscreen
 
+from microtransit.config import Scenario
 from microtransit.offline import LEAFLET_VERSION, linked_resources, new_map, render
 from microtransit.report import write_tracks_map
 from microtransit.report.html import _map_html, _page
@@ -88,6 +89,8 @@ def _grid_run(tmp_path: Path) -> tuple[Zone, Path]:
     run = tmp_path / "run"
     run.mkdir()
     legs.to_parquet(run / "legs.parquet")
+    # the run's day labels the slider (a run from a request file has none to show)
+    (run / "config.toml").write_text(Scenario(day="2022-08-31").to_toml())
     return zone, run
 
 

@@ -28,7 +28,7 @@ def _print_counts(zone_name: str, counts: dict[str, object]) -> None:
             table.add_row(label, fmt.format(counts[key]))
 
     row("stops (total)", "stops")
-    row("existing stops (GTFS bus stops + stations)", "existing_stops")
+    row("existing stops (bus stops + stations)", "existing_stops")
     row("  of which rail stations", "stations")
     row("new virtual stops", "new_stops")
     row("idle stops", "idle_stops")

@@ -7,7 +7,9 @@ Road classes follow the GDOT functional classification (``F_SYSTEM``): 1 interst
 Default free-flow speeds are the usual posted limits of those classes in metro Atlanta
 (interstates 60 mph, freeways 55, principal arterials 40, minor arterials 35, collectors 30,
 local streets 25), in km/h. They are a stand-in for the routing engine the paper used
-(Graphhopper on OpenStreetMap).
+(Graphhopper on OpenStreetMap). An edge of an OpenStreetMap extract tagged with
+``maxspeed`` keeps its own speed; only untagged edges use these (docs/zones.md,
+"OpenStreetMap extracts", maps each OSM ``highway`` class to its key).
 
 Congestion (docs/design.md §2): a free-flow time ``f`` becomes ``a + b * f``. The paper fitted
 ``a`` and ``b`` by linear regression to pilot GPS traces that are not public. The defaults
