@@ -43,8 +43,8 @@ def main() -> None:
                 for rid in (int(r) for r in args.ridership.split(",")):
                     sc = Scenario(zone=zone, fleet=fleet, sfl=sfl, ridership=rid)
                     if args.vehicle_order is not None:
-                        sc = sc.replace(dispatch=dataclasses.replace(
-                            sc.dispatch, vehicle_order=args.vehicle_order))
+                        sc = sc.replace(engine=dataclasses.replace(
+                            sc.engine, vehicle_order=args.vehicle_order))
                     if args.commit_s is not None:
                         sc = sc.replace(rebalance=dataclasses.replace(
                             sc.rebalance, commit_s=args.commit_s))

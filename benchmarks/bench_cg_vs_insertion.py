@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 
 from microtransit._atomic import atomic_write_text
-from microtransit.config import DispatchParams, RebalanceParams, Scenario
+from microtransit.config import DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand import BASE_DAY, Demand, load_demand
 from microtransit.dispatch.types import (
     DayContext,
@@ -223,10 +223,10 @@ def case_scenario(case: Case, preset: str, end_s: float | None) -> Scenario:
         return Scenario(zone=case.zone, day=case.day, fleet=case.fleet,
                         sfl=case.sfl,  # type: ignore[arg-type]
                         service_end_s=NYC_END_S if end_s is None else end_s,
-                        dispatch=params,
+                        dispatch=params, engine=EngineParams.from_preset(preset),
                         rebalance=RebalanceParams(enabled=False, park="anywhere"))
     return Scenario(zone=case.zone, fleet=case.fleet, sfl=case.sfl,  # type: ignore[arg-type]
-                    dispatch=params)
+                    dispatch=params, engine=EngineParams.from_preset(preset))
 
 
 def nyc_window(demand: Demand, hours: float | None) -> tuple[Demand, float]:

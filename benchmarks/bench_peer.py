@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from microtransit._atomic import atomic_write_text
-from microtransit.config import DispatchParams, RebalanceParams, Scenario
+from microtransit.config import DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand import Demand, load_demand, nyc_trip_files
 from microtransit.paths import data_dir
 from microtransit.sim import simulate
@@ -128,11 +128,11 @@ def window(demand: Demand, hours: float | None) -> tuple[Demand, float]:
     return demand.select(np.flatnonzero(demand.t_request < end)), end
 
 
-def row_params(preset: str, reassign: str | None) -> DispatchParams:
-    params = DispatchParams() if preset == "paper" else DispatchParams.from_preset(preset)
+def row_params(preset: str, reassign: str | None) -> tuple[DispatchParams, EngineParams]:
+    engine = EngineParams.from_preset(preset)
     if reassign is not None:
-        params = dataclasses.replace(params, reassign=reassign)  # type: ignore[arg-type]
-    return params
+        engine = dataclasses.replace(engine, reassign=reassign)  # type: ignore[arg-type]
+    return DispatchParams.from_preset(preset), engine
 
 
 def row_label(name: str, reassign: str | None) -> str:
@@ -146,10 +146,10 @@ def run_row(zone: Zone, demand: Demand, *, name: str, day: str, fleet: int, sfl:
     """Simulate one row and return its numbers (or its error)."""
     dispatcher, preset = ROWS[name]
     sub, end = window(demand, hours)
-    params = row_params(preset, reassign)
+    params, engine = row_params(preset, reassign)
     scenario = Scenario(zone=ZONE, day=day, fleet=fleet, sfl=sfl,  # type: ignore[arg-type]
                         dispatcher=dispatcher,  # type: ignore[arg-type]
-                        service_end_s=end, dispatch=params,
+                        service_end_s=end, dispatch=params, engine=engine,
                         rebalance=RebalanceParams(enabled=False, park="anywhere"))
     row: dict[str, Any] = {
         "row": name, "label": row_label(name, reassign), "day": day, "fleet": fleet,

@@ -36,7 +36,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from microtransit._atomic import atomic_write
-from microtransit.config import DispatchParams, RebalanceParams, Scenario
+from microtransit.config import DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand import load_demand
 from microtransit.paths import data_dir
 from microtransit.sim import simulate
@@ -100,6 +100,7 @@ def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
         scenario = Scenario(zone=ZONE, day=args.day, fleet=args.fleet,
                             sfl=args.sfl, dispatcher=args.dispatcher, service_end_s=end,
                             dispatch=params,
+                            engine=EngineParams.from_preset(params.preset),
                             rebalance=RebalanceParams(enabled=False, park="anywhere"))
         m = round(end / 60.0)
         log(f"[{k}/{len(params_list)}] {args.dispatcher} {label}: {len(demand.t_request)} "

@@ -1,8 +1,9 @@
-"""Dispatch presets: values, overrides, TOML in and out, and the ``run`` command's flags."""
+"""Presets across tables, one way to override settings, renamed keys, TOML in and out, and
+the ``run`` command's flags (docs/dispatch.md "Beyond the paper")."""
 
 from __future__ import annotations
 
-import dataclasses
+import logging
 import math
 import subprocess
 import sys
@@ -12,21 +13,37 @@ import pytest
 from typer.testing import CliRunner
 
 from microtransit.cli import app
-from microtransit.config import PRESETS, DispatchParams, RebalanceParams, Scenario
+from microtransit.config import (
+    PRESETS,
+    RENAMED,
+    DispatchParams,
+    EngineParams,
+    PricingParams,
+    RebalanceParams,
+    Scenario,
+    flatten,
+)
 from microtransit.errors import InputError
 
-# the values docs/dispatch.md states for each preset
-SERVICE = {"wait_weight": 1.25, "ride_weight": 1.15, "drive_weight": 0.5,
-           "penalty_rule": "service", "latency": "none", "reassign": "always",
-           "fleet_start": "spread", "pricing_max_insertions": 2, "max_cg_iterations": 8}
-PAPER = {"wait_weight": 1.0, "ride_weight": 0.0, "drive_weight": 0.0,
-         "penalty_rule": "paper", "latency": "epoch", "reassign": "never",
-         "fleet_start": "idle-stops", "pricing_max_insertions": 3,
-         "max_cg_iterations": 50}
+# the values docs/dispatch.md states for each preset, by table
+SERVICE = {"dispatch.wait_weight": 1.25, "dispatch.ride_weight": 1.15,
+           "dispatch.drive_weight": 0.5, "dispatch.penalty_rule": "service",
+           "dispatch.max_cg_iterations": 8, "dispatch.pricing.max_insertions": 2,
+           "engine.latency": "none", "engine.reassign": "always", "engine.fleet_start": "spread"}
+PAPER = {"dispatch.wait_weight": 1.0, "dispatch.ride_weight": 0.0,
+         "dispatch.drive_weight": 0.0, "dispatch.penalty_rule": "paper",
+         "dispatch.max_cg_iterations": 50, "dispatch.pricing.max_insertions": 3,
+         "engine.latency": "epoch", "engine.reassign": "never",
+         "engine.fleet_start": "idle-stops"}
 
 
-def values(params: DispatchParams) -> dict[str, object]:
-    return {k: getattr(params, k) for k in SERVICE}
+def values(sc: Scenario) -> dict[str, object]:
+    flat = flatten(sc.to_dict())
+    return {k: flat[k] for k in SERVICE}
+
+
+def service(**overrides: object) -> Scenario:
+    return Scenario().with_overrides({"dispatch.preset": "service", **overrides})
 
 
 # ----- presets ----------------------------------------------------------------------------
@@ -34,52 +51,52 @@ def values(params: DispatchParams) -> dict[str, object]:
 
 def test_preset_tables():
     assert set(PRESETS) == {"paper", "service"}
-    assert PRESETS["service"] == SERVICE
-    assert PRESETS["paper"] == PAPER
+    assert flatten(PRESETS["service"]) == SERVICE
+    assert flatten(PRESETS["paper"]) == PAPER
 
 
-def test_from_preset_service_has_the_preset_values():
-    p = DispatchParams.from_preset("service")
-    assert p.preset == "service"
-    assert values(p) == SERVICE
-    # the fields no preset names keep their defaults
-    d = DispatchParams()
-    for f in dataclasses.fields(DispatchParams):
-        if f.name not in SERVICE and f.name != "preset":
-            assert getattr(p, f.name) == getattr(d, f.name), f.name
+def test_the_service_preset_has_its_values_and_nothing_else():
+    sc = service()
+    assert sc.dispatch.preset == "service"
+    assert values(sc) == SERVICE
+    default = flatten(Scenario().to_dict())
+    for k, v in flatten(sc.to_dict()).items():  # the keys no preset names keep their defaults
+        if k not in SERVICE and k != "dispatch.preset":
+            assert v == default[k], k
+    assert sc.dispatch == DispatchParams.from_preset("service")
+    assert sc.engine == EngineParams.from_preset("service")
 
 
 def test_overrides_win_over_the_preset():
-    p = DispatchParams.from_preset("service", ride_weight=2.0, latency="epoch", capacity=3)
-    assert (p.ride_weight, p.latency, p.capacity, p.preset) == (2.0, "epoch", 3, "service")
-    assert values(p) == {**SERVICE, "ride_weight": 2.0, "latency": "epoch"}
-    # an override is validated like any value
-    with pytest.raises(ValueError, match="ride_weight"):
-        DispatchParams.from_preset("service", ride_weight=-1.0)
+    sc = service(**{"dispatch.ride_weight": 2.0, "engine.latency": "epoch",
+                    "dispatch.capacity": 3})
+    assert (sc.dispatch.ride_weight, sc.engine.latency, sc.dispatch.capacity) == (2.0, "epoch", 3)
+    assert values(sc) == {**SERVICE, "dispatch.ride_weight": 2.0, "engine.latency": "epoch"}
+    with pytest.raises(InputError, match="ride_weight"):  # validated like any value
+        service(**{"dispatch.ride_weight": -1.0})
 
 
 def test_paper_preset_is_the_default():
-    assert DispatchParams.from_preset("paper") == DispatchParams()
+    assert Scenario().with_overrides({"dispatch.preset": "paper"}) == Scenario()
     assert DispatchParams().preset == "paper"
-    assert values(DispatchParams()) == PAPER
+    assert values(Scenario()) == PAPER
 
 
-def test_with_preset_keeps_the_other_fields():
-    base = DispatchParams(capacity=3, epoch_s=20.0, ride_weight=5.0)
-    p = base.with_preset("service")
-    assert values(p) == SERVICE
-    assert p.preset == "service"
-    assert (p.capacity, p.epoch_s) == (3, 20.0)
-    back = p.with_preset("paper")
-    assert back == DispatchParams(capacity=3, epoch_s=20.0)
+def test_a_preset_keeps_the_other_fields():
+    base = Scenario(dispatch=DispatchParams(capacity=3, epoch_s=20.0, ride_weight=5.0))
+    sc = base.with_overrides({"dispatch.preset": "service"})
+    assert values(sc) == SERVICE
+    assert (sc.dispatch.capacity, sc.dispatch.epoch_s) == (3, 20.0)
+    back = sc.with_overrides({"dispatch.preset": "paper"})
+    assert back == Scenario(dispatch=DispatchParams(capacity=3, epoch_s=20.0))
 
 
 @pytest.mark.parametrize("name", ["best", "", "Service"])
 def test_unknown_preset(name):
+    with pytest.raises(InputError, match="preset"):
+        Scenario().with_overrides({"dispatch.preset": name})
     with pytest.raises(ValueError, match="preset"):
         DispatchParams.from_preset(name)
-    with pytest.raises(ValueError, match="preset"):
-        DispatchParams().with_preset(name)
     with pytest.raises(ValueError, match="preset"):
         DispatchParams(preset=name)
 
@@ -87,19 +104,23 @@ def test_unknown_preset(name):
 def test_reassigns_by_sfl():
     table = {"never": (), "sav": ("III", "IV"), "always": ("I", "II", "III", "IV")}
     for rule, sfls in table.items():
-        p = DispatchParams(reassign=rule)
+        p = EngineParams(reassign=rule)
         assert [s for s in ("I", "II", "III", "IV") if p.reassigns(s)] == list(sfls)
 
 
-@pytest.mark.parametrize("kw", [
-    {"latency": "fast"}, {"reassign": "sometimes"}, {"fleet_start": "random"},
-    {"penalty_rule": "delta"}, {"ride_weight": -1.0}, {"wait_weight": math.nan},
-    {"drive_weight": math.inf}, {"ride_weight": True}, {"ride_weight": "1"},
-    {"unserved_s": -1.0}, {"wait_weight": 0.0, "ride_weight": 0.0, "drive_weight": 0.0},
+@pytest.mark.parametrize(("cls", "kw"), [
+    (EngineParams, {"latency": "fast"}), (EngineParams, {"reassign": "sometimes"}),
+    (EngineParams, {"fleet_start": "random"}), (DispatchParams, {"penalty_rule": "delta"}),
+    (DispatchParams, {"ride_weight": -1.0}), (DispatchParams, {"wait_weight": math.nan}),
+    (DispatchParams, {"drive_weight": math.inf}), (DispatchParams, {"ride_weight": True}),
+    (DispatchParams, {"ride_weight": "1"}), (DispatchParams, {"unserved_s": -1.0}),
+    (DispatchParams, {"wait_weight": 0.0, "ride_weight": 0.0, "drive_weight": 0.0}),
+    (PricingParams, {"beam_width": 0}), (PricingParams, {"eps": -1.0}),
+    (DispatchParams, {"pricing": {"beam_width": 3}}),
 ])
-def test_bad_values_raise(kw):
+def test_bad_values_raise(cls, kw):
     with pytest.raises(ValueError):
-        DispatchParams(**kw)
+        cls(**kw)
 
 
 def test_one_weight_alone_is_enough():
@@ -107,18 +128,68 @@ def test_one_weight_alone_is_enough():
         DispatchParams(**w)
 
 
+# ----- one way to override: values valid only together are taken together ----------------
+
+
+def test_overrides_apply_in_one_step():
+    """A zero wait weight with a positive ride weight: refused if applied one at a time
+    (no weight left above zero), valid together, as in one TOML table."""
+    sc = Scenario().with_overrides({"dispatch.wait_weight": 0.0, "dispatch.ride_weight": 1.0})
+    assert (sc.dispatch.wait_weight, sc.dispatch.ride_weight) == (0.0, 1.0)
+    sc = Scenario().with_overrides({"rebalance.park": "anywhere", "rebalance.enabled": False})
+    assert sc.rebalance == RebalanceParams(enabled=False, park="anywhere")
+    with pytest.raises(InputError, match="weight"):
+        Scenario().with_overrides({"dispatch.wait_weight": 0.0})
+
+
+def test_override_errors_are_named_in_the_callers_words():
+    with pytest.raises(InputError) as info:
+        Scenario().with_overrides({"engine.latency": "fast"}, names={"engine.latency": "--x"})
+    assert info.value.field == "--x"
+
+
+# ----- renamed keys: still read, with one line naming the new key --------------------------
+
+
+@pytest.mark.parametrize("old", sorted(RENAMED))
+def test_a_renamed_key_still_works_and_says_its_new_name(old, caplog):
+    new = RENAMED[old]
+    value = {"dispatch.latency": "none", "dispatch.reassign": "always",
+             "dispatch.fleet_start": "spread", "dispatch.vehicle_order": "index",
+             "dispatch.pricing_eps": 1e-5}.get(old, 2)
+    table, key = old.split(".")
+    with caplog.at_level(logging.WARNING, logger="microtransit"):
+        sc = Scenario.from_dict({table: {key: value}}, file="old.toml")
+    assert flatten(sc.to_dict())[new] == value
+    lines = [r.getMessage() for r in caplog.records]
+    assert lines == [f"old.toml: {old} is now {new} (read as such)"]
+
+
+def test_an_old_config_toml_reruns_identically():
+    """A config.toml of the last release (flat pricing keys, engine rules in [dispatch])."""
+    text = ('fleet = 3\n[dispatch]\npreset = "service"\nlatency = "none"\n'
+            'reassign = "always"\nfleet_start = "spread"\nvehicle_order = "least-used"\n'
+            "pricing_max_insertions = 2\npricing_candidates = 12\ncolumns_per_vehicle = 5\n"
+            "pricing_beam_width = 6\npricing_positions = 3\npricing_ordering_bases = 2\n"
+            "pricing_ordering_node_limit = 5000\npricing_eps = 1e-6\n"
+            "pricing_vehicles_per_request = 12\n")
+    assert Scenario.from_dict(tomllib.loads(text)) == service(fleet=3)
+
+
 # ----- TOML ---------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("dispatch", [
-    DispatchParams.from_preset("service"),
-    DispatchParams.from_preset("service", ride_weight=2.5, latency="epoch", capacity=4),
-    DispatchParams(preset="service"),  # the name of a preset, every value the paper's
-    DispatchParams(wait_weight=0.5, reassign="always", fleet_start="spread"),
+@pytest.mark.parametrize("sc", [
+    service(),
+    service(**{"dispatch.ride_weight": 2.5, "engine.latency": "epoch",
+               "dispatch.capacity": 4}),
+    Scenario(dispatch=DispatchParams(preset="service")),  # a preset's name, the paper's values
+    Scenario(dispatch=DispatchParams(wait_weight=0.5),
+             engine=EngineParams(reassign="always", fleet_start="spread")),
+    Scenario(dispatch=DispatchParams(pricing=PricingParams(beam_width=9, eps=1e-3))),
 ])
-def test_scenario_toml_round_trip(dispatch):
-    sc = Scenario(fleet=3, sfl="III", dispatch=dispatch,
-                  rebalance=RebalanceParams(enabled=False, park="anywhere"))
+def test_scenario_toml_round_trip(sc):
+    sc = sc.replace(fleet=3, sfl="III", rebalance=RebalanceParams(enabled=False, park="anywhere"))
     text = sc.to_toml()
     back = Scenario.from_dict(tomllib.loads(text))
     assert back == sc
@@ -131,42 +202,44 @@ def test_toml_preset_then_overrides(order):
     if order == "preset last":
         lines.reverse()
     sc = Scenario.from_dict(tomllib.loads("[dispatch]\n" + "\n".join(lines) + "\n"))
-    assert sc.dispatch == DispatchParams.from_preset("service", ride_weight=2.0)
-    assert values(sc.dispatch) == {**SERVICE, "ride_weight": 2.0}
-    assert sc.dispatch.preset == "service"
+    assert sc == service(**{"dispatch.ride_weight": 2.0})
+    assert values(sc) == {**SERVICE, "dispatch.ride_weight": 2.0}
 
 
 def test_toml_without_preset_is_the_paper_with_its_keys():
-    sc = Scenario.from_dict(tomllib.loads('[dispatch]\nlatency = "none"\n'))
-    assert sc.dispatch == DispatchParams(latency="none")
-    assert sc.dispatch.preset == "paper"
+    sc = Scenario.from_dict(tomllib.loads('[engine]\nlatency = "none"\n'))
+    assert sc.engine == EngineParams(latency="none")
+    assert sc.dispatch == DispatchParams()
 
 
 def test_toml_file_with_preset(tmp_path):
     path = tmp_path / "sc.toml"
-    path.write_text('fleet = 2\n[dispatch]\npreset = "service"\nreassign = "always"\n')
+    path.write_text('fleet = 2\n[dispatch]\npreset = "service"\n[engine]\nreassign = "sav"\n')
     sc = Scenario.from_toml(path)
-    assert sc.fleet == 2
-    assert sc.dispatch == DispatchParams.from_preset("service", reassign="always")
+    assert sc == service(fleet=2, **{"engine.reassign": "sav"})
 
 
 @pytest.mark.parametrize(("body", "word"), [
-    ('latency = "fast"', "latency"),
-    ("ride_weight = -1", "ride_weight"),
-    ("ride_weight = nan", "ride_weight"),
-    ("wait_weight = inf", "wait_weight"),
-    ("wait_weight = 0\nride_weight = 0\ndrive_weight = 0", "weight"),
-    ('preset = "best"', "preset"),
-    ('preset = "service"\nlatency = "fast"', "latency"),
-    ('reassign = "maybe"', "reassign"),
-    ('fleet_start = "corner"', "fleet_start"),
-    ('penalty_rule = "delta"', "penalty_rule"),
-    ('ride_weight = "1"', "ride_weight"),
-    ("unserved_s = -5.0", "unserved_s"),
+    ('[engine]\nlatency = "fast"', "latency"),
+    ("[dispatch]\nride_weight = -1", "ride_weight"),
+    ("[dispatch]\nride_weight = nan", "ride_weight"),
+    ("[dispatch]\nwait_weight = inf", "wait_weight"),
+    ("[dispatch]\nwait_weight = 0\nride_weight = 0\ndrive_weight = 0", "weight"),
+    ('[dispatch]\npreset = "best"', "preset"),
+    ('[dispatch]\npreset = "service"\n[engine]\nlatency = "fast"', "latency"),
+    ('[engine]\nreassign = "maybe"', "reassign"),
+    ('[engine]\nfleet_start = "corner"', "fleet_start"),
+    ('[dispatch]\npenalty_rule = "delta"', "penalty_rule"),
+    ('[dispatch]\nride_weight = "1"', "ride_weight"),
+    ("[dispatch]\nunserved_s = -5.0", "unserved_s"),
+    ("[dispatch.pricing]\nbeam_width = 0", "dispatch.pricing.beam_width"),
+    ("[dispatch.pricing]\nwidth = 3", "dispatch.pricing.width"),
+    ("[dispatch]\npricing = 3", "dispatch.pricing"),
+    ('[dispatch]\nlatency = "fast"', "engine.latency"),  # a renamed key, checked as the new
 ])
 def test_bad_toml_values_are_input_errors(tmp_path, body, word):
     path = tmp_path / "bad.toml"
-    path.write_text(f"[dispatch]\n{body}\n")
+    path.write_text(f"{body}\n")
     with pytest.raises(InputError, match=word) as info:
         Scenario.from_toml(path)
     assert info.value.file == str(path)
@@ -199,10 +272,10 @@ def cli_run(tmp_path, data_dir, *args):
 
 def test_run_preset_service_writes_its_config(tmp_path, data_dir):
     config, sc = cli_run(tmp_path, data_dir, "--preset", "service")
-    d = config["dispatch"]
-    assert d["preset"] == "service"
-    assert {k: d[k] for k in SERVICE} == SERVICE
+    assert config["dispatch"]["preset"] == "service"
+    assert {k: flatten(config)[k] for k in SERVICE} == SERVICE
     assert sc.dispatch == DispatchParams.from_preset("service")
+    assert sc.engine == EngineParams.from_preset("service")
     assert sc.rebalance == RebalanceParams()
 
 
@@ -211,8 +284,9 @@ def test_run_flags_override_the_preset(tmp_path, data_dir):
                          "--latency", "epoch", "--reassign", "always", "--start", "idle-stops",
                          "--drive-weight", "0", "--wait-weight", "3")
     assert sc.dispatch == DispatchParams.from_preset(
-        "service", ride_weight=2.0, latency="epoch", reassign="always",
-        fleet_start="idle-stops", drive_weight=0.0, wait_weight=3.0)
+        "service", ride_weight=2.0, drive_weight=0.0, wait_weight=3.0)
+    assert sc.engine == EngineParams(latency="epoch", reassign="always",
+                                     fleet_start="idle-stops")
     assert config["dispatch"]["preset"] == "service"
 
 
@@ -235,6 +309,7 @@ def test_run_config_then_preset_flag(tmp_path, data_dir):
     _config, sc = cli_run(tmp_path, data_dir, "--config", str(cfg), "--preset", "paper")
     assert sc.fleet == 2
     assert sc.dispatch == DispatchParams(capacity=4)
+    assert sc.engine == EngineParams()
 
 
 @pytest.mark.parametrize(("flag", "enabled", "mode", "park"), [

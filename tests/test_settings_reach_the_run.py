@@ -13,6 +13,7 @@ from microtransit.config import (
     SERVICE_HOURS,
     DispatchParams,
     DriverParams,
+    PricingParams,
     Scenario,
     zone_service_hours,
 )
@@ -77,15 +78,15 @@ def test_the_response_threshold_bounds_every_delay(tmp_path):
 
 
 def test_pricing_options_reach_the_dispatcher():
-    params = DispatchParams(pricing_beam_width=2, pricing_positions=1, pricing_ordering_bases=1,
-                            pricing_ordering_node_limit=50, pricing_eps=1e-4,
-                            pricing_vehicles_per_request=0)
+    """One source: the dispatcher reads ``[dispatch.pricing]`` itself, whoever makes it."""
+    from microtransit.dispatch import ColumnGenerationDispatcher
+
+    pricing = PricingParams(beam_width=2, positions=1, ordering_bases=1,
+                            ordering_node_limit=50, eps=1e-4, vehicles_per_request=0)
+    params = DispatchParams(pricing=pricing)
     sc = Scenario(dispatch=params)
-    d = make_dispatcher(sc)
-    opts = d.pricing  # type: ignore[attr-defined]
-    assert (opts.beam_width, opts.positions_per_insertion, opts.ordering_bases,
-            opts.ordering_node_limit, opts.eps, opts.vehicles_per_request) == (
-        2, 1, 1, 50, 1e-4, None)
+    assert make_dispatcher(sc).pricing == pricing  # type: ignore[attr-defined]
+    assert ColumnGenerationDispatcher(params).pricing == pricing
     # and a run's config.toml brings them back
     assert Scenario.from_dict(sc.to_dict()).dispatch == params
 

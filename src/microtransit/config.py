@@ -7,7 +7,9 @@ docs/design.md §1-§10; each field's comment says where a value comes from.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeVar
@@ -17,6 +19,8 @@ import tomli_w
 from microtransit import paper
 from microtransit.errors import InputError
 from microtransit.schema import SettingError, check_fields, setting, toml_repr
+
+log = logging.getLogger("microtransit")
 
 HOUR = 3600.0
 
@@ -34,6 +38,68 @@ ZONE_SERVICE_HOURS: dict[str, tuple[float, float]] = {"nyc-midtown": (6 * HOUR, 
 def zone_service_hours(zone: str) -> tuple[float, float]:
     """The service hours of a zone by name (:data:`SERVICE_HOURS` unless listed)."""
     return ZONE_SERVICE_HOURS.get(zone, SERVICE_HOURS)
+
+
+@dataclass(frozen=True)
+class PricingParams:
+    """Search limits of the pricing heuristic (``[dispatch.pricing]``), read by
+    :mod:`microtransit.dispatch.pricing` and :mod:`microtransit.dispatch.cg`."""
+
+    # new requests a priced route may add (search depth)
+    max_insertions: int = setting(3, "int", lo=1, hi=10)
+    # requests tried per vehicle, ranked by dual and proximity
+    candidates: int = setting(12, "int", lo=1, hi=10_000)
+    # negative columns added per vehicle per pricing round
+    columns_per_vehicle: int = setting(5, "int", lo=1, hi=10_000)
+    beam_width: int = setting(6, "int", lo=1, hi=1_000_000)  # partial routes kept per depth
+    # cheapest position pairs kept per (route, request)
+    positions: int = setting(3, "int", lo=1, hi=1_000_000)
+    # cheapest mandatory orderings used as bases, and the DFS budget enumerating them
+    ordering_bases: int = setting(2, "int", lo=1, hi=1_000_000)
+    ordering_node_limit: int = setting(5000, "int", lo=1, hi=10_000_000)
+    # a column enters when its reduced cost is below -eps
+    eps: float = setting(1e-6, "float", lo=0.0, hi=1.0)
+    # a pending request is a pricing candidate of this many vehicles that reach it first
+    # (0: all); a heuristic limit for large fleets that never binds on fleets up to 12
+    vehicles_per_request: int = setting(12, "int", lo=0, hi=100_000)
+
+    def __post_init__(self) -> None:
+        check_fields(self, "dispatch.pricing")
+
+
+@dataclass(frozen=True)
+class EngineParams:
+    """Rules of the epoch engine beyond the paper (``[engine]``; docs/dispatch.md "Beyond
+    the paper"), read by :mod:`microtransit.sim.engine` and the audit."""
+
+    # when a plan takes effect: "epoch" = at the next epoch start (the paper's l), "none" =
+    # at the decision time, the epoch start
+    latency: Literal["epoch", "none"] = setting("epoch", "choice", choices=("epoch", "none"))
+    # may a request assigned but not yet picked up move to another vehicle?
+    # "never" (the paper), "sav" (only at SFL III/IV), "always"
+    reassign: Literal["never", "sav", "always"] = setting(
+        "never", "choice", choices=("never", "sav", "always"))
+    # where the fleet starts: round-robin over the idle stops (the paper), spread evenly
+    # over all stops, or vehicle v at stop floor(v * stops / fleet) (other tools' setups)
+    fleet_start: Literal["idle-stops", "spread", "index"] = setting(
+        "idle-stops", "choice", choices=("idle-stops", "spread", "index"))
+    # the order vehicles are offered to the dispatcher, which breaks ties between equally
+    # good ones by it: "least-used" (fewest km so far first; the default: the paper says
+    # nothing of ties, and its shuttles drive similar distances) or "index" (vehicle id)
+    vehicle_order: Literal["least-used", "index"] = setting(
+        "least-used", "choice", choices=("least-used", "index"))
+
+    def __post_init__(self) -> None:
+        check_fields(self, "engine")
+
+    @classmethod
+    def from_preset(cls, name: str, **overrides: Any) -> EngineParams:
+        """The engine rules of preset ``name``, then ``overrides``."""
+        return cls(**{**_preset(name)["engine"], **overrides})
+
+    def reassigns(self, sfl: str) -> bool:
+        """Whether requests assigned but not picked up may move, at this SFL."""
+        return self.reassign == "always" or (self.reassign == "sav" and sfl in ("III", "IV"))
 
 
 @dataclass(frozen=True)
@@ -57,12 +123,6 @@ class DispatchParams:
     # the final MIP's own limit inside that budget
     mip_time_limit_s: float = setting(5.0, "float", lo=0.0, lo_open=True, hi=3600.0, unit="s")
     max_cg_iterations: int = setting(50, "int", lo=1, hi=100_000)
-    # new requests a priced route may add (search depth)
-    pricing_max_insertions: int = setting(3, "int", lo=1, hi=10)
-    # requests tried per vehicle, ranked by dual and proximity
-    pricing_candidates: int = setting(12, "int", lo=1, hi=10_000)
-    # negative columns added per vehicle per pricing round
-    columns_per_vehicle: int = setting(5, "int", lo=1, hi=10_000)
     # LP/MIP backend (the OR-Tools one needs the extra microtransit[ortools])
     solver: str = setting("highs", "choice", choices=("highs", "ortools"))
     # ----- beyond the paper (docs/dispatch.md "Beyond the paper") -----
@@ -78,86 +138,51 @@ class DispatchParams:
     penalty_rule: Literal["paper", "service"] = setting("paper", "choice",
                                                         choices=("paper", "service"))
     unserved_s: float = setting(3600.0, "float", lo=0.0, hi=1e6, unit="s")
-    # when a plan takes effect: "epoch" = at the next epoch start (the paper's l), "none" =
-    # at the decision time, the epoch start
-    latency: Literal["epoch", "none"] = setting("epoch", "choice", choices=("epoch", "none"))
-    # may a request assigned but not yet picked up move to another vehicle?
-    # "never" (the paper), "sav" (only at SFL III/IV), "always"
-    reassign: Literal["never", "sav", "always"] = setting(
-        "never", "choice", choices=("never", "sav", "always"))
-    # where the fleet starts: round-robin over the idle stops (the paper), spread evenly
-    # over all stops, or "index": vehicle v at stop floor(v * stops / fleet) (other tools'
-    # even start, e.g. FleetPy's)
-    fleet_start: Literal["idle-stops", "spread", "index"] = setting(
-        "idle-stops", "choice", choices=("idle-stops", "spread", "index"))
-    # the order vehicles are offered to the dispatcher, which breaks ties between equally
-    # good ones by it: "least-used" (fewest km so far first; the default: the paper says
-    # nothing of ties, and its shuttles drive similar distances) or "index" (vehicle id)
-    vehicle_order: Literal["least-used", "index"] = setting(
-        "least-used", "choice", choices=("least-used", "index"))
-    # ----- search limits of the pricing heuristic (dispatch.pricing.PricingOptions) -----
-    pricing_beam_width: int = setting(6, "int", lo=1, hi=1000)  # partial routes per depth
-    # cheapest position pairs kept per (route, request)
-    pricing_positions: int = setting(3, "int", lo=1, hi=1000)
-    # cheapest mandatory orderings used as bases, and the DFS budget enumerating them
-    pricing_ordering_bases: int = setting(2, "int", lo=1, hi=1000)
-    pricing_ordering_node_limit: int = setting(5000, "int", lo=1, hi=10_000_000)
-    # a column enters when its reduced cost is below -pricing_eps
-    pricing_eps: float = setting(1e-6, "float", lo=0.0, hi=1.0)
-    # a pending request is a pricing candidate of this many vehicles that reach it first
-    # (0: all); never binds on fleets up to 12
-    pricing_vehicles_per_request: int = setting(12, "int", lo=0, hi=100_000)
+    # the pricing heuristic's search limits ([dispatch.pricing])
+    pricing: PricingParams = field(default_factory=lambda: PricingParams())
 
     def __post_init__(self) -> None:
         check_fields(self, "dispatch")
+        if not isinstance(self.pricing, PricingParams):
+            raise SettingError("dispatch.pricing", self.pricing, "a [dispatch.pricing] table")
         if self.wait_weight + self.ride_weight + self.drive_weight <= 0:
             raise ValueError("at least one of wait_weight, ride_weight, drive_weight must be > 0")
 
     @classmethod
     def from_preset(cls, name: str, **overrides: Any) -> DispatchParams:
-        """The preset's values (``"paper"`` or ``"service"``), then ``overrides``."""
-        if name not in PRESETS:
-            raise ValueError(f"preset must be one of {', '.join(PRESETS)}, not {name!r}")
-        return cls(**{**PRESETS[name], "preset": name, **overrides})
-
-    def with_preset(self, name: str) -> DispatchParams:
-        """These parameters with the preset's values (its other fields kept)."""
-        if name not in PRESETS:
-            raise ValueError(f"preset must be one of {', '.join(PRESETS)}, not {name!r}")
-        return dataclasses.replace(self, **PRESETS[name], preset=name)
-
-    def reassigns(self, sfl: str) -> bool:
-        """Whether requests assigned but not picked up may move, at this SFL."""
-        return self.reassign == "always" or (self.reassign == "sav" and sfl in ("III", "IV"))
+        """The dispatch part of preset ``name`` (``"paper"`` or ``"service"``), then
+        ``overrides`` (the preset's engine rules: :meth:`EngineParams.from_preset`)."""
+        values = _preset(name)["dispatch"]
+        pricing = PricingParams(**values["pricing"])
+        rest = {k: v for k, v in values.items() if k != "pricing"}
+        return cls(**{**rest, "pricing": pricing, "preset": name, **overrides})
 
 
-#: Named bundles of dispatch settings. ``paper`` is the paper's RTDARS (the case study
+#: Named bundles of settings across tables. ``paper`` is the paper's RTDARS (the case study
 #: and ``sweep paper`` use it); ``service`` bundles the options that serve riders best on
-#: the nyc-midtown mornings (measured in docs/dispatch.md).
-PRESETS: dict[str, dict[str, Any]] = {
+#: the nyc-midtown mornings (measured in docs/dispatch.md). A preset is named in
+#: ``[dispatch] preset`` (or ``--preset``): its values first, then every key given.
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "paper": {
-        "wait_weight": 1.0,
-        "ride_weight": 0.0,
-        "drive_weight": 0.0,
-        "penalty_rule": "paper",
-        "latency": "epoch",
-        "reassign": "never",
-        "fleet_start": "idle-stops",
-        "pricing_max_insertions": 3,
-        "max_cg_iterations": 50,
+        "dispatch": {"wait_weight": 1.0, "ride_weight": 0.0, "drive_weight": 0.0,
+                     "penalty_rule": "paper", "max_cg_iterations": 50,
+                     "pricing": {"max_insertions": 3}},
+        "engine": {"latency": "epoch", "reassign": "never", "fleet_start": "idle-stops"},
     },
     "service": {
-        "wait_weight": 1.25,
-        "ride_weight": 1.15,
-        "drive_weight": 0.5,
-        "penalty_rule": "service",
-        "latency": "none",
-        "reassign": "always",
-        "fleet_start": "spread",
-        "pricing_max_insertions": 2,
-        "max_cg_iterations": 8,
+        "dispatch": {"wait_weight": 1.25, "ride_weight": 1.15, "drive_weight": 0.5,
+                     "penalty_rule": "service", "max_cg_iterations": 8,
+                     "pricing": {"max_insertions": 2}},
+        "engine": {"latency": "none", "reassign": "always", "fleet_start": "spread"},
     },
 }
+
+
+def _preset(name: str) -> dict[str, dict[str, Any]]:
+    if name not in PRESETS:
+        raise SettingError("dispatch.preset", name, "one of " + ", ".join(f'"{p}"'
+                                                                        for p in PRESETS))
+    return PRESETS[name]
 
 
 @dataclass(frozen=True)
@@ -230,12 +255,14 @@ class Scenario:
     service_end_s: float | None = setting(None, "float", lo=0.0, hi=48 * HOUR, unit="s",
                                           optional=True)
     dispatch: DispatchParams = field(default_factory=DispatchParams)
+    engine: EngineParams = field(default_factory=EngineParams)
     rebalance: RebalanceParams = field(default_factory=RebalanceParams)
     driver: DriverParams = field(default_factory=DriverParams)
 
     def __post_init__(self) -> None:
         check_fields(self, "")
-        for name, cls in _NESTED.items():
+        for name in ("dispatch", "engine", "rebalance", "driver"):
+            cls = _NESTED[name]
             if not isinstance(getattr(self, name), cls):
                 raise SettingError(name, getattr(self, name), f"a [{name}] table")
         start, end = self.service_window
@@ -289,10 +316,33 @@ class Scenario:
         return _drop_none(dataclasses.asdict(self))
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], *, file: str | Path | None = None) -> Scenario:
-        """Build a scenario from nested dicts (a parsed TOML); any unknown key or bad value is
-        one :class:`~microtransit.errors.InputError` naming ``file`` and the key."""
-        return _from_dict(cls, data, file=file)
+    def from_dict(cls, data: Mapping[str, Any], *,
+                  file: str | Path | None = None) -> Scenario:
+        """Build a scenario from nested dicts (a parsed TOML) over the defaults, through
+        :func:`compose`; any unknown key or bad value is one
+        :class:`~microtransit.errors.InputError` naming ``file`` and the key."""
+        return build_scenario(compose(flatten(Scenario().to_dict()), flatten(data),
+                                      file=file), file=file)
+
+    def with_overrides(self, overrides: Mapping[str, Any], *,
+                       file: str | Path | None = None,
+                       names: Mapping[str, str] | None = None) -> Scenario:
+        """This scenario with dotted-key ``overrides`` (``{"fleet": 5,
+        "dispatch.wait_weight": 0.0, "dispatch.preset": "service"}``) applied in one step
+        (:func:`compose`); errors as :meth:`from_dict`, with a key named as ``names`` says
+        (the command line names its flags)."""
+        try:
+            return build_scenario(compose(flatten(self.to_dict()), overrides, file=file),
+                                  file=file)
+        except InputError as exc:
+            field = exc.field
+            if field is None:  # a rule across fields: blame an override it names
+                field = next((k for k in overrides if k.rsplit(".", 1)[-1] in exc.reason),
+                             None)
+            if names and field is not None and field in names:
+                raise InputError(exc.reason, file=exc.file, row=exc.row,
+                                 field=names[field]) from None
+            raise
 
     def to_toml(self) -> str:
         """The scenario as TOML text, as a run's ``config.toml`` holds it."""
@@ -302,6 +352,24 @@ class Scenario:
     def from_toml(cls, path: str | Path) -> Scenario:
         """Read a scenario TOML (e.g. a run's ``config.toml``); errors as :meth:`from_dict`."""
         return cls.from_dict(read_toml(path), file=path)
+
+
+#: What ``--rebalance`` (and a grid's ``rebalance`` name) means in ``[rebalance]`` terms.
+REBALANCE_MODES = ("paper", "parked-aware", "off", "stay")
+
+
+def rebalance_overrides(name: str, mode: str = "paper") -> dict[str, Any]:
+    """The ``[rebalance]`` keys a rebalancing name sets: ``paper`` or ``parked-aware`` (MPC
+    on, that mode), ``off`` (MPC off: an idle vehicle goes to its nearest idle stop) or
+    ``stay`` (no repositioning at all: idle vehicles wait where they are). Only these keys
+    change; the rest of the table (``window_s``, ``commit_s``, ``move_parked``) is kept.
+    ``mode`` is the table's current mode, kept when MPC is off."""
+    if name not in REBALANCE_MODES:
+        raise InputError("must be " + ", ".join(REBALANCE_MODES[:-1]) + " or "
+                         + REBALANCE_MODES[-1], field="--rebalance")
+    on = name in ("paper", "parked-aware")
+    return {"rebalance.enabled": on, "rebalance.mode": name if on else mode,
+            "rebalance.park": "anywhere" if name == "stay" else "idle-stops"}
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -325,7 +393,94 @@ T = TypeVar("T")
 
 #: The TOML table each settings class is read from ("" = the top level).
 _TABLES: dict[str, str] = {"Scenario": "", "DispatchParams": "dispatch",
+                           "PricingParams": "dispatch.pricing", "EngineParams": "engine",
                            "RebalanceParams": "rebalance", "DriverParams": "driver"}
+
+#: Keys that moved; the old ones are still read, with a one-line warning naming the new.
+RENAMED: dict[str, str] = {
+    **{f"dispatch.{k}": f"engine.{k}"
+       for k in ("latency", "reassign", "fleet_start", "vehicle_order")},
+    "dispatch.pricing_max_insertions": "dispatch.pricing.max_insertions",
+    "dispatch.pricing_candidates": "dispatch.pricing.candidates",
+    "dispatch.columns_per_vehicle": "dispatch.pricing.columns_per_vehicle",
+    "dispatch.pricing_beam_width": "dispatch.pricing.beam_width",
+    "dispatch.pricing_positions": "dispatch.pricing.positions",
+    "dispatch.pricing_ordering_bases": "dispatch.pricing.ordering_bases",
+    "dispatch.pricing_ordering_node_limit": "dispatch.pricing.ordering_node_limit",
+    "dispatch.pricing_eps": "dispatch.pricing.eps",
+    "dispatch.pricing_vehicles_per_request": "dispatch.pricing.vehicles_per_request",
+}
+
+PRESET_KEY = "dispatch.preset"
+
+
+def flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables as dotted keys (``{"dispatch": {"epoch_s": 30}}`` ->
+    ``{"dispatch.epoch_s": 30}``); a value of a settings table that is not a table is kept
+    under its own key, so it is refused with the table's name."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and _is_table(name):
+            out.update(flatten(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
+
+
+def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """Dotted keys back to nested tables."""
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        *tables, last = key.split(".")
+        d = out
+        for t in tables:
+            d = d.setdefault(t, {})
+        d[last] = value
+    return out
+
+
+def _is_table(name: str) -> bool:
+    return name in _TABLES.values() and name != ""
+
+
+def compose(base: Mapping[str, Any], overrides: Mapping[str, Any], *,
+            file: str | Path | None = None) -> dict[str, Any]:
+    """The one way settings are combined (TOML, command line, grids, Python).
+
+    ``base`` and ``overrides`` are dotted-key dicts (:func:`flatten`). Renamed keys are
+    read under their new names (with a warning); a preset named in ``overrides`` puts its
+    values over ``base`` first; then every other override applies, all in one step: the
+    scenario is checked once, as a whole, so values that are only valid together (a zero
+    ``wait_weight`` with a positive ``ride_weight``) are accepted together.
+    """
+    out = dict(base)
+    given = {_renamed(k, file): v for k, v in overrides.items()}
+    if PRESET_KEY in given:
+        name = given[PRESET_KEY]
+        try:
+            values = flatten({k: v for k, v in _preset(str(name)).items()})
+        except SettingError as exc:
+            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
+                             file=file, field=exc.key) from None
+        out.update(values)
+    out.update(given)
+    return out
+
+
+def _renamed(key: str, file: str | Path | None) -> str:
+    new = RENAMED.get(key)
+    if new is None:
+        return key
+    where = f"{file}: " if file is not None else ""
+    log.warning("%s%s is now %s (read as such)", where, key, new)
+    return new
+
+
+def build_scenario(flat: Mapping[str, Any], *, file: str | Path | None = None) -> Scenario:
+    """A :class:`Scenario` from dotted keys (:func:`compose`'s result); any bad key or value
+    is one :class:`~microtransit.errors.InputError` naming ``file`` and the key."""
+    return _from_dict(Scenario, unflatten(flat), file=file)
 
 
 def _from_dict(cls: type[T], data: dict[str, Any], *, file: str | Path | None) -> T:
@@ -337,7 +492,7 @@ def _from_dict(cls: type[T], data: dict[str, Any], *, file: str | Path | None) -
         name = f"{table}.{key}" if table else key
         if key not in known:
             raise InputError(f"unknown key (known: {', '.join(known)})", file=file, field=name)
-        sub = _NESTED.get(key)
+        sub = _NESTED.get(name)
         if sub is not None:
             if not isinstance(value, dict):
                 raise InputError(f"expected a table ([{name}]), got {toml_repr(value)}",
@@ -345,10 +500,6 @@ def _from_dict(cls: type[T], data: dict[str, Any], *, file: str | Path | None) -
             value = _from_dict(sub, value, file=file)
         kwargs[key] = value
     try:
-        if cls is DispatchParams and "preset" in kwargs:  # the preset, then the other keys
-            preset = kwargs.pop("preset")
-            check_fields(DispatchParams(preset=preset), table)
-            return DispatchParams.from_preset(preset, **kwargs)  # type: ignore[return-value]
         return cls(**kwargs)
     except SettingError as exc:
         raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}", file=file,
@@ -357,8 +508,11 @@ def _from_dict(cls: type[T], data: dict[str, Any], *, file: str | Path | None) -
         raise InputError(f"[{table}] {exc}" if table else str(exc), file=file) from None
 
 
+#: The settings class of each table, by its dotted name.
 _NESTED: dict[str, type] = {
     "dispatch": DispatchParams,
+    "dispatch.pricing": PricingParams,
+    "engine": EngineParams,
     "rebalance": RebalanceParams,
     "driver": DriverParams,
 }

@@ -28,7 +28,7 @@ GRIDS: dict[str, tuple[str, tuple[str, ...]]] = {
     # as plan --seeds (issue 16 item 11): billions of seeds enumerated for hours, silently
     "seeds-huge": ("seeds = 5000000000\n" + GOOD_PRODUCT, ("field 'seeds'", "1 to 1000")),
     "base-not-table": ("base = 3\n" + GOOD_PRODUCT, ("field 'base'",)),
-    "base-bad-value": ("[base]\nfleet = 0\n" + GOOD_PRODUCT, ("field 'base'",)),
+    "base-bad-value": ("[base]\nfleet = 0\n" + GOOD_PRODUCT, ("field 'base.fleet'",)),
     "base-unknown": ("[base]\nfleets = 3\n" + GOOD_PRODUCT, ("field 'base.fleets'",)),
     "fleet-zero": ("[[product]]\nfleet = [3, 0]\n", ("field 'product[1].fleet'",)),
     "fleet-word": ('[[product]]\nfleet = ["3"]\n', ("field 'product[1].fleet'",)),

@@ -13,7 +13,7 @@ from microtransit.errors import InputError, SolverError
 
 from .bruteforce import all_routes, optimum
 from .helpers import assert_no_negative_reduced_cost, dispatch_once
-from .test_cg import CASES, EXHAUSTIVE, T3, check_plans, generous, random_case
+from .test_cg import CASES, T3, check_plans, exhaustive, generous, random_case
 
 
 @functools.cache
@@ -31,7 +31,7 @@ def brute_force(seed: int, n_pending: int, busy: bool):
 def test_backend_reaches_brute_force_optimum(factory, seed, n_pending, busy):
     params, req, vehicles, pending, t_epoch = random_case(seed, n_pending, busy=busy)
     params = generous(params, n_pending)
-    d = ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE, solver_factory=factory)
+    d = ColumnGenerationDispatcher(exhaustive(params), solver_factory=factory)
     res = dispatch_once(
         d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "optimal", res.stats.fallback_reason

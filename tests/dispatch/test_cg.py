@@ -14,7 +14,6 @@ from microtransit.dispatch import (
     HighsSolver,
     InsertionDispatcher,
     MIPOutcome,
-    PricingOptions,
 )
 from microtransit.dispatch.master import penalty
 from microtransit.dispatch.routes import decode_all, evaluate_route
@@ -30,13 +29,15 @@ from .helpers import (
 )
 
 T3 = grid_times(3, 3)
-EXHAUSTIVE = PricingOptions(beam_width=10**6, positions_per_insertion=10**6,
-                            ordering_bases=10**6)
+def exhaustive(params: DispatchParams) -> DispatchParams:
+    """``params`` with pricing limits that never bind on these tiny instances."""
+    return dataclasses.replace(params, pricing=dataclasses.replace(
+        params.pricing, beam_width=10**6, positions=10**6, ordering_bases=10**6))
 
 
 def generous(params: DispatchParams, n_pending: int) -> DispatchParams:
-    return dataclasses.replace(params, pricing_max_insertions=n_pending, pricing_candidates=100,
-                               columns_per_vehicle=50)
+    return dataclasses.replace(params, pricing=dataclasses.replace(
+        params.pricing, max_insertions=n_pending, candidates=100, columns_per_vehicle=50))
 
 
 def random_case(seed: int, n_pending: int, *, busy: bool, cap: int = 6,
@@ -101,7 +102,7 @@ CASES = [(seed, 4, False) for seed in range(4)] + [(seed, 3, True) for seed in r
 def cg_against_brute_force(params, req, vehicles, pending, t_epoch):  # type: ignore[no-untyped-def]
     """Column generation with exhaustive pricing on a case, checked against the brute-force
     optimum; returns the dispatcher, its result, every vehicle's routes and the optimum."""
-    d = ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE)
+    d = ColumnGenerationDispatcher(exhaustive(params))
     res = dispatch_once(
         d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "optimal"
@@ -128,7 +129,7 @@ def test_tight_capacity_and_ride_limits_against_brute_force():
     params, req, vehicles, pending, t_epoch = random_case(11, 5, busy=False, cap=2, slack=60.0)
     params = generous(params, 5)
     res = dispatch_once(
-        ColumnGenerationDispatcher(params, pricing=EXHAUSTIVE),
+        ColumnGenerationDispatcher(exhaustive(params)),
         t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     check_plans(res, vehicles, pending, req, params)
     assert res.stats.objective == pytest.approx(optimum(vehicles, pending, req, T3, params,

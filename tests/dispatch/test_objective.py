@@ -26,9 +26,9 @@ from .helpers import (
     make_requests,
 )
 from .test_cg import (
-    EXHAUSTIVE,
     cg_against_brute_force,
     check_plans,
+    exhaustive,
     generous,
     plan_objective,
     random_case,
@@ -374,7 +374,7 @@ def test_movable_request_moves_to_the_nearer_vehicle(kind, pending):
     params = DispatchParams()
     req, vehicles = reassign_case(movable=True)
     d = {"cg": ColumnGenerationDispatcher(params),
-         "cg-exhaustive": ColumnGenerationDispatcher(generous(params, 2), pricing=EXHAUSTIVE),
+         "cg-exhaustive": ColumnGenerationDispatcher(exhaustive(generous(params, 2))),
          "insertion": InsertionDispatcher(params)}[kind]
     res = dispatch_once(
         d, t_epoch=330.0, vehicles=vehicles, pending=pending, requests=req, times=T3)
@@ -492,7 +492,7 @@ def test_cg_with_movable_requests_reaches_brute_force_optimum(seed, w, rule):
     vehicles = [dataclasses.replace(vehicles[0], movable=(1,)),
                 dataclasses.replace(vehicles[1], movable=(2,))]
     best, routes = movable_optimum(vehicles, pending, req, params, t_epoch)
-    d = ColumnGenerationDispatcher(generous(params, len(pending) + 2), pricing=EXHAUSTIVE)
+    d = ColumnGenerationDispatcher(exhaustive(generous(params, len(pending) + 2)))
     res = dispatch_once(
         d, t_epoch=t_epoch, vehicles=vehicles, pending=pending, requests=req, times=T3)
     assert res.stats.status == "optimal"

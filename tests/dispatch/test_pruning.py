@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from microtransit.config import DispatchParams
-from microtransit.dispatch import ColumnGenerationDispatcher, PricingOptions
+from microtransit.config import DispatchParams, PricingParams
+from microtransit.dispatch import ColumnGenerationDispatcher
 from microtransit.dispatch.master import penalty
 from microtransit.dispatch.pricing import (
     candidates,
@@ -140,7 +140,7 @@ def test_memo_returns_what_a_new_search_returns():
     """Pricing twice with the same duals: the memoized answer equals a fresh search's,
     once the first answer's columns are known to the master."""
     rng = np.random.default_rng(3)
-    params = DispatchParams(columns_per_vehicle=2)
+    params = DispatchParams(pricing=PricingParams(columns_per_vehicle=2))
     trips = [(int(a), int(b), 1, 0.0) for a, b in
              (rng.choice(9, size=2, replace=False) for _ in range(6))]
     req = make_requests(T3, trips, params)
@@ -148,7 +148,7 @@ def test_memo_returns_what_a_new_search_returns():
     vc = RouteContext(req, T3, params, [v]).vehicle(v)
     pending = list(range(6))
     pi = {n: 400.0 + 10.0 * n for n in pending}
-    opts = PricingOptions()
+    opts = params.pricing
     memo: dict = {}
     known: set = {()}
     rounds = []
@@ -202,4 +202,4 @@ def test_vehicles_per_request_pools():
     # k = 2: request 2 is a tie (two blocks) between vehicles 0 and 1: the first wins
     assert pools(vcs, pending, 2) == [[0, 2], [1], [0, 1, 2]]
     with pytest.raises(ValueError, match="vehicles_per_request"):
-        PricingOptions(vehicles_per_request=0)
+        PricingParams(vehicles_per_request=-1)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from microtransit.config import DispatchParams, Scenario
+from microtransit.config import DispatchParams, EngineParams, Scenario
 from microtransit.demand.model import Demand
 from microtransit.dispatch import ColumnGenerationDispatcher, InsertionDispatcher, VehicleState
 from microtransit.sim import simulate
@@ -60,7 +60,7 @@ def test_nearest_vehicle_by_hand(order, tie_to):
     Nearest = load_example()
     zone = grid_zone(3, 3, idle_stops=(0, 8))
     sc = Scenario(zone="grid", fleet=2, sfl="II", seed=0,
-                  dispatch=DispatchParams(vehicle_order=order))
+                  engine=EngineParams(vehicle_order=order))
     res = simulate(zone, demand([(1, 3, T0 + 600, 1), (4, 5, T0 + 3600, 2)]), sc,
                    dispatcher=Nearest())
     r0, r1 = res.trips.iloc[0], res.trips.iloc[1]

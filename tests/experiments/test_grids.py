@@ -79,7 +79,7 @@ seed = [7, 8]
         ("[[product]]\nfleet = ['3']\n", "product[1].fleet"),
         ("[[product]]\nridership = []\n", "product[1].ridership"),
         ("seeds = 0\n", "seeds"),
-        ("[base]\nridership = 4\n", "base"),
+        ("[base]\nridership = 4\n", "base.ridership"),
         ("colour = 1\n", "colour"),
         ("[[product]]\nservice_start_s = [80000.0]\n", "product[1].service_start_s"),
     ],

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from microtransit.config import DispatchParams, Scenario
+from microtransit.config import DispatchParams, EngineParams, Scenario
 from microtransit.sim import audit_run, make_dispatcher, simulate
 from microtransit.zone import grid_zone, zone_from_matrix
 
@@ -48,11 +48,12 @@ def grid():
 ROWS = [(4, 8, T0 + 600, 3), (1, 5, T0 + 610, 2), (6, 2, T0 + 900, 1), (3, 7, T0 + 1500, 4)]
 
 
-def day(zone, sfl, rows=ROWS, fleet=2, audit=True, **dispatch):
+def day(zone, sfl, rows=ROWS, fleet=2, audit=True, vehicle_order="least-used", **dispatch):
     """A day on ``zone`` with greedy insertion (audited unless ``audit=False``); the zone
     rides along as ``res.zone`` for :func:`judged`."""
     sc = Scenario(zone="grid", fleet=fleet, sfl=sfl, dispatcher="insertion",
-                  dispatch=DispatchParams(**dispatch))
+                  dispatch=DispatchParams(**dispatch),
+                  engine=EngineParams(vehicle_order=vehicle_order))
     res = simulate(zone, make_demand(rows), sc, dispatcher=make_dispatcher(sc),
                    response_times=D if sfl == "I" else None, audit=audit)
     res.zone = zone  # type: ignore[attr-defined]

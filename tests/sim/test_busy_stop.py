@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from microtransit.config import DispatchParams, RebalanceParams, Scenario
+from microtransit.config import DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand import load_demand
 from microtransit.errors import AuditError
 from microtransit.sim import simulate
@@ -35,6 +35,7 @@ def busy_stop_run(dispatcher: str, demand_of):  # type: ignore[no-untyped-def]
     zone = grid_zone(3, 3, idle_stops=(0,))
     sc = Scenario(zone="grid", fleet=1, sfl="II", seed=0, dispatcher=dispatcher,
                   dispatch=DispatchParams.from_preset("service"),
+                  engine=EngineParams.from_preset("service"),
                   rebalance=RebalanceParams(enabled=False))  # --rebalance off
     return zone, sc, simulate(zone, demand_of(ROWS), sc, audit=False)
 
@@ -100,6 +101,7 @@ def test_nyc_midtown_2013_01_02_the_stand_that_failed(data_dir):
     assert len(demand) == 447
     sc = Scenario(zone="nyc-midtown", day="2013-01-02", fleet=100, sfl="II", seed=0,
                   dispatch=DispatchParams.from_preset("service"),
+                  engine=EngineParams.from_preset("service"),
                   rebalance=RebalanceParams(enabled=False))
     res = simulate(zone, demand, sc, audit=False)
     legs = res.legs[res.legs.vehicle_id == 38].reset_index(drop=True)

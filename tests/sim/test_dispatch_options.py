@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from microtransit.config import SFLS, DispatchParams, RebalanceParams, Scenario
+from microtransit.config import SFLS, DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.dispatch.types import DispatchResult, DispatchStats, Visit
 from microtransit.sim import simulate
 from microtransit.sim.engine import Engine, start_stops
@@ -55,7 +55,7 @@ def test_latency_none_picks_up_one_epoch_earlier(dispatcher, sfl, demand_of):
     t_req = T0 + 610
     got = {}
     for latency in ("epoch", "none"):
-        sc = scenario(sfl=sfl, dispatcher=dispatcher, dispatch=DispatchParams(latency=latency))
+        sc = scenario(sfl=sfl, dispatcher=dispatcher, engine=EngineParams(latency=latency))
         res = simulate(zone, demand_of([(4, 8, t_req)]), sc)
         check_served_once(res)
         got[latency] = res.trips.iloc[0]
@@ -81,7 +81,7 @@ def test_request_at_an_epoch_start(demand_of, append_dispatcher):
     for latency, t_seen in (("epoch", T0 + 660), ("none", T0 + 630)):
         d = append_dispatcher()
         res = simulate(zone, demand_of([(4, 8, T0 + 630)]),
-                       scenario(dispatch=DispatchParams(latency=latency)), dispatcher=d)
+                       scenario(engine=EngineParams(latency=latency)), dispatcher=d)
         t_epoch, _states, pending = d.calls[0]
         assert (t_epoch, pending) == (t_seen, [0])
         check_served_once(res)
@@ -94,7 +94,7 @@ def test_latency_none_dispatches_at_the_epoch_start(demand_of, append_dispatcher
     for latency, lag in (("epoch", 30.0), ("none", 0.0)):
         d = append_dispatcher()
         simulate(zone, demand_of([(4, 8, T0 + 610)]),
-                 scenario(dispatch=DispatchParams(latency=latency)), dispatcher=d)
+                 scenario(engine=EngineParams(latency=latency)), dispatcher=d)
         t_epoch, states, pending = d.calls[0]
         assert (t_epoch, pending) == (T0 + 630, [0])
         assert states[0].t_ready == T0 + 630 + lag
@@ -121,7 +121,7 @@ def line_zone():
 @pytest.mark.parametrize("reassign", ["always", "sav"])
 def test_request_moves_to_the_vehicle_that_gets_nearer(dispatcher, reassign, demand_of):
     sc = scenario(fleet=2, sfl="III", dispatcher=dispatcher,
-                  dispatch=DispatchParams(reassign=reassign))
+                  engine=EngineParams(reassign=reassign))
     res = simulate(line_zone(), demand_of(LINE_ROWS), sc, audit=True)
     check_served_once(res)
     x, y = res.trips.iloc[0], res.trips.iloc[1]
@@ -155,7 +155,7 @@ def test_request_moves_to_the_vehicle_that_gets_nearer(dispatcher, reassign, dem
                                                ("I", "sav")])
 def test_no_reassignment_when_not_allowed(dispatcher, sfl, reassign, demand_of):
     sc = scenario(fleet=2, sfl=sfl, dispatcher=dispatcher, seed=3,
-                  dispatch=DispatchParams(reassign=reassign))
+                  engine=EngineParams(reassign=reassign))
     res = simulate(line_zone(), demand_of(LINE_ROWS), sc, response_times=RESPONSES)
     check_served_once(res)
     assert res.epochs.reassigned.sum() == 0
@@ -203,7 +203,7 @@ def test_engine_bookkeeping_of_a_move(sfl, delay, demand_of):
     # may leave (at once, or after its driver's response delay), then 30 + 40 s to stop 5.
     zone = grid_zone(3, 3, idle_stops=(0, 8))
     d = MoveDispatcher()
-    sc = scenario(fleet=2, sfl=sfl, dispatch=DispatchParams(reassign="always"))
+    sc = scenario(fleet=2, sfl=sfl, engine=EngineParams(reassign="always"))
     res = simulate(zone, demand_of([(8, 5, T0 + 600)]), sc, dispatcher=d,
                    response_times=np.array([delay]) if sfl == "I" else None)
     check_served_once(res)
@@ -234,7 +234,7 @@ def test_movable_only_where_reassignment_is_on(demand_of, append_dispatcher):
                                   ("III", "never", False), ("I", "never", False)):
         d = append_dispatcher(choose=lambda n, states: 0)
         simulate(zone, demand_of(rows), scenario(fleet=2, sfl=sfl,
-                                                 dispatch=DispatchParams(reassign=reassign)),
+                                                 engine=EngineParams(reassign=reassign)),
                  dispatcher=d)
         listed = any(s.movable for _t, states, _p in d.calls for s in states)
         assert listed == expect, (sfl, reassign)
@@ -300,7 +300,7 @@ def test_start_stops_index_by_hand():
 @pytest.mark.parametrize("rule", ["idle-stops", "spread", "index"])
 def test_engine_starts_the_fleet_where_the_rule_says(rule, demand_of, append_dispatcher):
     zone = grid_zone(4, 4, idle_stops=(0, 15))
-    sc = scenario(fleet=3, dispatch=DispatchParams(fleet_start=rule))
+    sc = scenario(fleet=3, engine=EngineParams(fleet_start=rule))
     eng = Engine(zone, demand_of([(1, 2, T0 + 60)]), sc, dispatcher=append_dispatcher())
     expect = start_stops(rule, 3, np.array([0, 15]), np.asarray(zone.time_s))
     assert [v.stop for v in eng.vehicles] == expect
@@ -347,7 +347,7 @@ def test_park_anywhere_stays_where_it_dropped_off(demand_of):
 def test_park_anywhere_with_spread_start_and_several_vehicles(demand_of):
     zone = grid_zone(4, 4, idle_stops=(0, 15))
     sc = scenario(fleet=3, sfl="III",
-                  dispatch=DispatchParams(fleet_start="spread", reassign="always"),
+                  engine=EngineParams(fleet_start="spread", reassign="always"),
                   rebalance=RebalanceParams(enabled=False, park="anywhere"))
     res = simulate(zone, demand_of([(1, 12, T0 + 100), (12, 1, T0 + 130), (7, 15, T0 + 700),
                                     (8, 11, T0 + 720), (5, 7, T0 + 2000)]), sc)
@@ -372,6 +372,7 @@ GRID_ROWS = [(1, 12, 21652.0, 2), (12, 1, 21864.0, 1), (7, 15, 22171.0, 3), (8, 
 
 def grid_run(sfl, dispatch, demand_of, **kw):
     zone = grid_zone(4, 4, idle_stops=(0, 15))
+    kw.setdefault("engine", EngineParams.from_preset(dispatch.preset))
     sc = Scenario(zone="grid", fleet=2, sfl=sfl, seed=1, dispatch=dispatch, **kw)
     return simulate(zone, demand_of(GRID_ROWS), sc, response_times=RESPONSES)
 
@@ -384,8 +385,11 @@ KPIS = ["requests", "users", "wait_mean_s", "wait_p95_s", "travel_mean_s", "km_t
 @pytest.mark.parametrize("sfl", SFLS)
 def test_paper_preset_is_the_default(sfl, demand_of):
     # the paper preset, reached back from the service preset, runs the default day exactly
-    back = DispatchParams.from_preset("service").with_preset("paper")
-    assert back == DispatchParams.from_preset("paper") == DispatchParams()
+    back = Scenario().with_overrides({"dispatch.preset": "service"}).with_overrides(
+        {"dispatch.preset": "paper"})
+    assert back == Scenario()
+    assert back.dispatch == DispatchParams.from_preset("paper") == DispatchParams()
+    back = back.dispatch
     paper = grid_run(sfl, back, demand_of)
     default = grid_run(sfl, DispatchParams(), demand_of)
     check_served_once(paper)
@@ -401,14 +405,16 @@ def test_paper_preset_is_the_default(sfl, demand_of):
 def test_service_options_work_at_every_sfl(sfl, reassign, dispatcher, demand_of):
     # the service preset (reassign = "always": human drivers' requests may move too), and
     # with reassign = "sav" (only SAVs' requests move: none at SFL I and II)
-    dispatch = DispatchParams.from_preset("service", reassign=reassign)
-    assert dispatch.reassigns(sfl) == (reassign == "always" or sfl in ("III", "IV"))
-    res = grid_run(sfl, dispatch, demand_of, dispatcher=dispatcher)  # rebalancing on
+    dispatch = DispatchParams.from_preset("service")
+    engine = EngineParams.from_preset("service", reassign=reassign)
+    assert engine.reassigns(sfl) == (reassign == "always" or sfl in ("III", "IV"))
+    res = grid_run(sfl, dispatch, demand_of, dispatcher=dispatcher,  # rebalancing on
+                   engine=engine)
     check_served_once(res)
     assert res.summary["requests"] == 14
     assert res.summary["fallbacks"] == 0
     assert res.scenario.rebalance.enabled
-    if not dispatch.reassigns(sfl):
+    if not engine.reassigns(sfl):
         # no request moved: each was picked up by the vehicle it was first assigned to
         assert res.epochs.reassigned.sum() == 0
     if sfl == "I":
@@ -441,8 +447,9 @@ def test_reassignment_runs_keep_every_invariant(dispatcher, demand_of):
                                      (4, "I", "epoch", True), (5, "III", "epoch", False)):
         rebalance = RebalanceParams(enabled=False, park="anywhere") if park else RebalanceParams()
         sc = Scenario(zone="grid", fleet=3, sfl=sfl, seed=seed, dispatcher=dispatcher,
-                      dispatch=DispatchParams.from_preset("service", reassign="always",
-                                                          latency=latency),
+                      dispatch=DispatchParams.from_preset("service"),
+                      engine=EngineParams.from_preset("service", reassign="always",
+                                                      latency=latency),
                       rebalance=rebalance)
         res = simulate(zone, demand_of(random_rows(seed)), sc,
                        response_times=np.array([10.0, 60.0, 200.0]))
@@ -456,8 +463,20 @@ def test_reassignment_runs_keep_every_invariant(dispatcher, demand_of):
             assert (res.legs.kind == "service").all()
         # the same scenario without re-assignment moves nothing
         never = simulate(zone, demand_of(random_rows(seed)),
-                         sc.replace(dispatch=dataclasses.replace(sc.dispatch, reassign="never")),
+                         sc.replace(engine=dataclasses.replace(sc.engine, reassign="never")),
                          response_times=np.array([10.0, 60.0, 200.0]))
         check_served_once(never)
         assert never.epochs.reassigned.sum() == 0
     assert moves > 0
+
+
+@pytest.mark.parametrize(("fleet", "want"), [(1, [0]), (3, [0, 5, 10]), (4, [0, 4, 8, 12]),
+                                             (16, list(range(16))), (20, [0, 0, 1, 2, 3, 4,
+                                                                          4, 5, 6, 7, 8, 8,
+                                                                          9, 10, 11, 12, 12,
+                                                                          13, 14, 15])])
+def test_start_index_puts_vehicle_v_at_stop_v_times_stops_over_fleet(fleet, want):
+    # 16 stops: vehicle v at floor(16 v / fleet), by hand
+    times = np.zeros((16, 16))
+    assert start_stops("index", fleet, np.array([3]), times) == want
+    assert want == [v * 16 // fleet for v in range(fleet)]

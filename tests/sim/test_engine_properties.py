@@ -20,7 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from microtransit.config import SFL, SFLS, DispatchParams, RebalanceParams, Scenario
+from microtransit.config import SFL, SFLS, DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand.model import Demand
 from microtransit.errors import InputError
 from microtransit.sim import engine, simulate
@@ -89,21 +89,25 @@ def cases(draw: st.DrawFn, sfl: SFL, dispatcher: DispatcherName) -> Case:
     raw = draw(st.lists(request, min_size=1, max_size=20))
     # the drop-off is another stop: shift by 1..n-1
     rows = [(p, (p + s) % n_stops, start + t, q) for p, s, t, q in raw]
+    preset = draw(st.sampled_from(["paper", "service"]))
     dispatch = DispatchParams.from_preset(
-        draw(st.sampled_from(["paper", "service"])),
+        preset,
         capacity=capacity,
         solver=draw(st.sampled_from(BACKENDS)),
-        latency=draw(st.sampled_from(["epoch", "none"])),
-        reassign=draw(st.sampled_from(["never", "sav", "always"])),
-        fleet_start=draw(st.sampled_from(["idle-stops", "spread", "index"])),
         # at least the dwell: a request alone must fit its ride-time limit (see
         # test_unservable_request_fails_loudly)
         ride_slack_s=draw(st.sampled_from([30.0, 600.0])),
     )
+    engine = EngineParams.from_preset(
+        preset,
+        latency=draw(st.sampled_from(["epoch", "none"])),
+        reassign=draw(st.sampled_from(["never", "sav", "always"])),
+        fleet_start=draw(st.sampled_from(["idle-stops", "spread", "index"])),
+    )
     scenario = Scenario(
         zone="rand", fleet=draw(st.integers(1, 4)), sfl=sfl, seed=draw(st.integers(0, 99)),
         dispatcher=dispatcher,
-        service_start_s=start, service_end_s=start + span, dispatch=dispatch,
+        service_start_s=start, service_end_s=start + span, dispatch=dispatch, engine=engine,
         rebalance=draw(st.sampled_from(REBALANCE)),
     )
     return Case(zone, make_demand(rows, zone="rand"), scenario)

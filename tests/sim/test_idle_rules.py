@@ -9,12 +9,10 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
-from microtransit.config import DispatchParams, Scenario
+from microtransit.config import EngineParams, Scenario
 from microtransit.control import MPCRebalancer
 from microtransit.sim import simulate
 from microtransit.zone import grid_zone
@@ -108,7 +106,7 @@ def test_equally_good_vehicles_share_the_work(dispatcher):
     km = fair.summary["km_per_vehicle"]
     assert km[0] == pytest.approx(km[1])
     by_index = simulate(street, make_demand(rows), sc.replace(
-        dispatch=dataclasses.replace(DispatchParams(), vehicle_order="index")))
+        engine=EngineParams(vehicle_order="index")))
     assert by_index.trips["vehicle_id"].tolist() == [0, 0, 0, 0]
 
 

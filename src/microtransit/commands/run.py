@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -11,10 +10,9 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from microtransit.config import DispatchParams, Scenario
+from microtransit.config import Scenario, rebalance_overrides
 from microtransit.errors import InputError
 from microtransit.outputs import check_output_dir
-from microtransit.schema import SettingError, toml_repr
 
 
 def _clock(t: float) -> str:
@@ -61,32 +59,13 @@ def print_summary(console: Console, summary: dict[str, Any],
                       "in-vehicle time (docs/dispatch.md)", highlight=False, markup=False)
 
 
-#: The flag that sets each scenario key, for error messages.
-_FLAGS = {"zone": "--zone", "fleet": "--fleet", "sfl": "--sfl", "ridership": "--ridership",
-          "seed": "--seed", "dispatcher": "--dispatcher", "day": "--day",
-          "requests_file": "--requests", "dispatch.wait_weight": "--wait-weight",
-          "dispatch.ride_weight": "--ride-weight", "dispatch.drive_weight": "--drive-weight",
-          "dispatch.latency": "--latency", "dispatch.reassign": "--reassign",
-          "dispatch.fleet_start": "--start"}
-
-
-def _dispatch_params(base: DispatchParams, preset: str | None, **options: Any) -> DispatchParams:
-    """The scenario's dispatch parameters: a preset on top of ``base``, then the options."""
-    try:
-        params = base if preset is None else base.with_preset(preset)
-    except ValueError as exc:
-        raise InputError(str(exc), field="--preset") from None
-    for key, value in options.items():
-        if value is None:
-            continue
-        try:
-            params = dataclasses.replace(params, **{key: value})
-        except SettingError as exc:
-            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
-                             field=_FLAGS[f"dispatch.{key}"]) from None
-        except ValueError as exc:
-            raise InputError(str(exc), field=_FLAGS[f"dispatch.{key}"]) from None
-    return params
+#: The flag that sets each scenario key: errors name the flag, not the key.
+FLAGS = {"zone": "--zone", "fleet": "--fleet", "sfl": "--sfl", "ridership": "--ridership",
+         "seed": "--seed", "dispatcher": "--dispatcher", "day": "--day",
+         "requests_file": "--requests", "dispatch.preset": "--preset",
+         "dispatch.wait_weight": "--wait-weight", "dispatch.ride_weight": "--ride-weight",
+         "dispatch.drive_weight": "--drive-weight", "engine.latency": "--latency",
+         "engine.reassign": "--reassign", "engine.fleet_start": "--start"}
 
 
 def check_whole_day(base: Scenario, config: Path | None) -> None:
@@ -151,13 +130,15 @@ def register(app: typer.Typer) -> None:
         from microtransit.zone.custom import is_spec_path
 
         base = Scenario.from_toml(config) if config else Scenario()
-        changes: dict[str, Any] = {}
-        for key, value in (("zone", zone), ("fleet", fleet), ("ridership", ridership),
-                           ("seed", seed), ("dispatcher", dispatcher), ("day", day)):
-            if value is not None:
-                changes[key] = value
-        if sfl is not None:
-            changes["sfl"] = sfl.upper()
+        given = {"zone": zone, "fleet": fleet, "ridership": ridership, "seed": seed,
+                 "dispatcher": dispatcher, "day": day,
+                 "sfl": None if sfl is None else sfl.upper(),
+                 "requests_file": None if requests is None else str(requests),
+                 "dispatch.preset": preset, "dispatch.wait_weight": wait_weight,
+                 "dispatch.ride_weight": ride_weight, "dispatch.drive_weight": drive_weight,
+                 "engine.latency": latency, "engine.reassign": reassign,
+                 "engine.fleet_start": fleet_start}
+        overrides = {k: v for k, v in given.items() if v is not None}
         if requests is not None:
             clash = [flag for flag, value in (("--ridership", ridership), ("--day", day))
                      if value is not None]
@@ -165,27 +146,9 @@ def register(app: typer.Typer) -> None:
                 raise InputError(f"a request file is the whole day: {' and '.join(clash)} "
                                  "cannot be given with it", field="--requests")
             check_whole_day(base, config)
-            changes["requests_file"] = str(requests)
         if rebalance is not None:
-            if rebalance not in ("paper", "parked-aware", "off", "stay"):
-                raise InputError("must be paper, parked-aware, off or stay", field="--rebalance")
-            on = rebalance in ("paper", "parked-aware")
-            # an override of the config's [rebalance] table: only what --rebalance names
-            # changes (window_s, commit_s, move_parked given in --config are kept)
-            changes["rebalance"] = dataclasses.replace(
-                base.rebalance, enabled=on,
-                mode=rebalance if on else base.rebalance.mode,  # type: ignore[arg-type]
-                park="anywhere" if rebalance == "stay" else "idle-stops")
-        changes["dispatch"] = _dispatch_params(
-            base.dispatch, preset, wait_weight=wait_weight, ride_weight=ride_weight,
-            drive_weight=drive_weight, latency=latency, reassign=reassign, fleet_start=fleet_start)
-        try:
-            scenario = base.replace(**changes)
-        except SettingError as exc:
-            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
-                             field=_FLAGS.get(exc.key, exc.key)) from None
-        except (TypeError, ValueError) as exc:
-            raise InputError(str(exc)) from None
+            overrides.update(rebalance_overrides(rebalance, base.rebalance.mode))
+        scenario = base.with_overrides(overrides, names=FLAGS)
         check_output_dir(out, "run", force=force)  # before any work
         # a zone spec (.toml) brings its own files: the shared data is not needed
         data_path = data if is_spec_path(scenario.zone) else data_dir(data)

@@ -11,7 +11,6 @@ from microtransit.dispatch.cg import ColumnGenerationDispatcher
 from microtransit.dispatch.insertion import InsertionDispatcher
 from microtransit.dispatch.master import HighsSolver, LPOutcome, LPSolver, MIPOutcome
 from microtransit.dispatch.ortools_backend import SOLVERS, solver_factory
-from microtransit.dispatch.pricing import PricingOptions
 from microtransit.dispatch.types import (
     DayContext,
     Dispatcher,
@@ -34,7 +33,6 @@ __all__ = [
     "LPOutcome",
     "LPSolver",
     "MIPOutcome",
-    "PricingOptions",
     "RequestTable",
     "VehicleState",
     "Visit",

@@ -30,7 +30,6 @@ from microtransit.dispatch.master import (
 )
 from microtransit.dispatch.pricing import (
     PricingMemo,
-    PricingOptions,
     pools,
     price_vehicle,
     reach_bound,
@@ -80,7 +79,7 @@ def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] 
     is narrowed to the offered ones. A heuristic that keeps the master small: a request
     could in principle also move to spare a detour, at a later pickup; those in ``keep``
     (the greedy insertion moved them) stay offered, to every other vehicle. With
-    ``every`` (when ``PricingOptions.vehicles_per_request`` does not bind: None, or at
+    ``every`` (when ``PricingParams.vehicles_per_request`` does not bind: 0, or at
     least the fleet size) every movable request is offered to every other vehicle."""
     out: dict[int, list[int]] = {}
     for k, vc in enumerate(vcs):
@@ -199,9 +198,8 @@ class ColumnGenerationDispatcher:
     Parameters
     ----------
     params
-        The epoch's limits and model parameters.
-    pricing
-        Search limits of the pricing heuristic.
+        The epoch's limits and model parameters, with the pricing heuristic's search
+        limits in ``params.pricing``.
     solver_factory
         Makes the :class:`LPSolver` of each epoch (HiGHS by default; tests inject failing
         solvers to exercise the fallback).
@@ -213,12 +211,11 @@ class ColumnGenerationDispatcher:
         self,
         params: DispatchParams | None = None,
         *,
-        pricing: PricingOptions | None = None,
         solver_factory: Callable[[], LPSolver] = HighsSolver,
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         self.params = params if params is not None else DispatchParams()
-        self.pricing = pricing if pricing is not None else PricingOptions()
+        self.pricing = self.params.pricing
         self.solver_factory = solver_factory
         self.clock = clock
         self._day: Day | None = None
@@ -283,7 +280,7 @@ class ColumnGenerationDispatcher:
             vcs, pend, dict(zip(pend, pens, strict=True)) if P.penalty_rule == "service"
             else None, movable=any(vc.movable for vc in vcs))
         pend_set = set(pend)
-        every = opts.vehicles_per_request is None or opts.vehicles_per_request >= len(vcs)
+        every = not opts.vehicles_per_request or opts.vehicles_per_request >= len(vcs)
         movers = worth_moving(vcs, keep={n for n in ins_assigned if n not in pend_set},
                               every=every)
         movable = sorted(movers)
@@ -296,7 +293,7 @@ class ColumnGenerationDispatcher:
 
         budget = P.time_limit_s
         cg_deadline = t0 + max(budget - P.mip_time_limit_s, 0.5 * budget)
-        pool = _pricing_pools(vcs, pend, movable, movers, opts.vehicles_per_request)
+        pool = _pricing_pools(vcs, pend, movable, movers, opts.vehicles_per_request or None)
         converged, pi, mu = self._generate_columns(master, vehicles, vcs, bases, pool, rows,
                                                    cg_deadline, stats)
         stats.lp_iterations = master.lp_iterations

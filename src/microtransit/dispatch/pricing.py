@@ -4,40 +4,19 @@ An insertion-based beam search (docs/design.md §5): from each *base* route of t
 current plan, its cheapest orderings of the mandatory visits, and its routes used by the
 current LP solution) insert candidate pending requests, ranked by dual value and
 proximity, one at a time at every feasible (pickup, drop-off) position pair, up to
-``pricing_max_insertions`` new requests deep, keeping the ``beam_width`` best partial
-routes per depth. With unbounded options the search enumerates every route reachable by
-insertions, which on tiny instances is every feasible route (the tests rely on that).
+``max_insertions`` new requests deep, keeping the ``beam_width`` best partial routes per
+depth (the limits: :class:`~microtransit.config.PricingParams`, ``[dispatch.pricing]``).
+With unbounded options the search enumerates every route reachable by insertions, which
+on tiny instances is every feasible route (the tests rely on that).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 
-from microtransit.config import DispatchParams
+from microtransit.config import DispatchParams, PricingParams
 from microtransit.dispatch.master import Column
 from microtransit.dispatch.routes import Codes, VehicleContext
-
-
-@dataclass(frozen=True)
-class PricingOptions:
-    """Search limits of the pricing heuristic beyond those of :class:`DispatchParams`."""
-
-    beam_width: int = 6  # partial routes kept per depth
-    positions_per_insertion: int = 3  # cheapest position pairs kept per (route, request)
-    ordering_bases: int = 2  # cheapest mandatory orderings used as bases
-    ordering_node_limit: int = 5000  # DFS budget when enumerating mandatory orderings
-    eps: float = 1e-6  # a column enters when its reduced cost is below -eps
-    # a pending request is a pricing candidate only of the vehicles_per_request vehicles
-    # that can reach its pickup first (smallest reach_bound, ties by position); None: all.
-    # A heuristic limit for large fleets; the default never binds on fleets up to 12
-    vehicles_per_request: int | None = 12
-
-    def __post_init__(self) -> None:
-        if min(self.beam_width, self.positions_per_insertion, self.ordering_bases) < 1:
-            raise ValueError("pricing limits must be at least 1")
-        if self.vehicles_per_request is not None and self.vehicles_per_request < 1:
-            raise ValueError("vehicles_per_request must be at least 1 (or None)")
 
 
 def reach_bound(vc: VehicleContext, n: int) -> float:
@@ -114,7 +93,7 @@ def price_vehicle(
     pi: Mapping[int, float],
     mu: float,
     params: DispatchParams,
-    opts: PricingOptions,
+    opts: PricingParams,
     known: set[Codes],
     memo: PricingMemo | None = None,
     pool: Sequence[int] | None = None,
@@ -129,7 +108,7 @@ def price_vehicle(
     (default ``pending``) are the requests this vehicle may add.
     """
     cands = candidates(vc, bases[0][1] if bases else (), pending if pool is None else pool,
-                       pi, params.pricing_candidates, opts.eps)
+                       pi, opts.candidates, opts.eps)
     if not cands:  # only base routes, and every base is in the master already
         return []
     pend = frozenset(pending)
@@ -157,20 +136,20 @@ def price_vehicle(
     for _rc, codes, cost, reqs in negative:
         if codes not in known:
             out.append(Column(vc.vid, codes, cost, reqs))
-            if len(out) == params.columns_per_vehicle:
+            if len(out) == opts.columns_per_vehicle:
                 break
     return out
 
 
 def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[int, ...]]],
             seen: set[Codes], cands: list[int], pi: Mapping[int, float], mu: float,
-            params: DispatchParams, opts: PricingOptions,
+            params: DispatchParams, opts: PricingParams,
             ) -> list[tuple[float, Codes, float, tuple[int, ...]]]:
     """The beam search: every route of reduced cost below ``-eps`` it meets, best first
     (ties by visit sequence)."""
     found: list[tuple[float, Codes, float, tuple[int, ...]]] = []
-    keep = opts.positions_per_insertion
-    for _ in range(params.pricing_max_insertions):
+    keep = opts.positions
+    for _ in range(opts.max_insertions):
         children = []
         for _rc, codes, _cost, reqs in frontier:
             states = None

@@ -80,7 +80,7 @@ class VehicleState:
       ``max(max_ride_s, its ride time in the current plan)``, so keeping the current
       plan is always feasible even after a delay.
     - ``movable``: requests of the plan assigned but not yet picked up that may move to
-      another vehicle (re-assignment, ``DispatchParams.reassign``); empty in the paper.
+      another vehicle (re-assignment, ``EngineParams.reassign``); empty in the paper.
     """
 
     vid: int
@@ -153,7 +153,7 @@ class Dispatcher(Protocol):
             (``t_ready``: ``t_epoch + l`` under the paper's latency, ``t_epoch`` without).
         vehicles
             Every vehicle as it will be at the decision time, in the engine's tie-breaking
-            order (``DispatchParams.vehicle_order``; by default least-used first: fewest
+            order (``EngineParams.vehicle_order``; by default least-used first: fewest
             metres driven, then id). Between equally good choices, take the earlier
             vehicle, so equal vehicles share the work.
         pending

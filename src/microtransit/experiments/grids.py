@@ -23,13 +23,12 @@ TOML grid format (see docs/experiments.md)::
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from microtransit.config import _NESTED, SFLS, Scenario, read_toml
+from microtransit.config import SFLS, Scenario, flatten, read_toml
 from microtransit.errors import InputError
 from microtransit.paper import PAPER_FLEETS, RIDERSHIP_LEVELS
 
@@ -65,7 +64,7 @@ def dedupe(scenarios: Iterable[Scenario]) -> list[Scenario]:
     seen: set[str] = set()
     out: list[Scenario] = []
     for sc in scenarios:
-        key = repr(sorted(_flatten(sc.to_dict()).items()))
+        key = repr(sorted(flatten(sc.to_dict()).items()))
         if key not in seen:
             seen.add(key)
             out.append(sc)
@@ -133,12 +132,9 @@ def grid_from_dict(
     base = data.get("base", {})
     if not isinstance(base, dict):
         raise InputError("must be a table", file=file, field="base")
-    base_flat = _flatten(base)
+    base_flat = flatten(base)
     _check_fields(base_flat, file=file, where="base")
-    try:
-        Scenario.from_dict(_unflatten(base_flat), file=file)
-    except InputError as exc:
-        raise InputError(exc.reason, file=file, field="base") from None
+    _build(base_flat, {}, file=file, where="base")
 
     if "product" not in data:
         raise InputError("a grid needs at least one [[product]] table (see docs/experiments.md)",
@@ -151,7 +147,7 @@ def grid_from_dict(
     for i, product in enumerate(products, start=1):
         explicit_seed = "seed" in base_flat or "seed" in product
         where = f"product[{i}]"
-        axes = _flatten(product)
+        axes = flatten(product)
         _check_fields(axes, file=file, where=where)
         names = list(axes)
         values: list[list[Any]] = []
@@ -159,13 +155,11 @@ def grid_from_dict(
             vals = axes[name] if isinstance(axes[name], list) else [axes[name]]
             if not vals:
                 raise InputError("empty list", file=file, field=f"{where}.{name}")
-            for v in vals:  # each value alone against the base names the field at fault
-                _build({**base_flat, name: v}, file=file, field=f"{where}.{name}")
             values.append(vals)
-        built = [
-            _build({**base_flat, **dict(zip(names, combo, strict=True))}, file=file, field=where)
-            for combo in itertools.product(*values)
-        ]
+        # each combination is checked as a whole, as one TOML table would be: values valid
+        # only together (wait_weight 0 with ride_weight 1) are accepted together
+        built = [_build(base_flat, dict(zip(names, combo, strict=True)), file=file, where=where)
+                 for combo in itertools.product(*values)]
         # seeds given explicitly are kept as they are; otherwise SFL I gets 0..K-1
         scenarios.extend(built if explicit_seed else expand_seeds(built, seeds))
     if not scenarios:
@@ -176,6 +170,7 @@ def grid_from_dict(
 # --- helpers -------------------------------------------------------------------------------
 
 _TOP_FIELDS = set(Scenario.__dataclass_fields__)
+_TABLE_FIELDS = {"dispatch", "engine", "rebalance", "driver"}
 _INT_FIELDS = {"fleet", "ridership", "seed"}
 _STR_FIELDS = {"zone", "sfl", "dispatcher", "day", "requests_file"}
 
@@ -185,11 +180,7 @@ def _check_fields(flat: Mapping[str, Any], *, file: str | Path | None, where: st
         head, _, tail = name.partition(".")
         if head not in _TOP_FIELDS:
             raise InputError("unknown scenario field", file=file, field=f"{where}.{name}")
-        if tail:
-            sub = _NESTED.get(head)
-            if sub is None or tail not in {f.name for f in dataclasses.fields(sub)}:
-                raise InputError("unknown scenario field", file=file, field=f"{where}.{name}")
-        elif head in _NESTED:
+        if not tail and head in _TABLE_FIELDS:
             raise InputError("must be a table", file=file, field=f"{where}.{name}")
         at = f"{where}.{name}"
         for v in value if isinstance(value, list) else [value]:
@@ -199,37 +190,22 @@ def _check_fields(flat: Mapping[str, Any], *, file: str | Path | None, where: st
                 raise InputError(f"must be a string, not {v!r}", file=file, field=at)
 
 
-def _build(flat: Mapping[str, Any], *, file: str | Path | None, field: str) -> Scenario:
+def _build(base: Mapping[str, Any], point: Mapping[str, Any], *, file: str | Path | None,
+           where: str) -> Scenario:
+    """The scenario of one grid point: ``base`` and the point's values over the defaults,
+    in one step (:meth:`Scenario.with_overrides`); an error names the point's field."""
     try:
-        return Scenario.from_dict(_unflatten(flat), file=file)
+        return Scenario().with_overrides({**base, **point}, file=file)
     except InputError as exc:
+        key = exc.field
+        if key is None:  # a rule across fields: blame a value of the point it names
+            key = next((k for k in point if k.rsplit(".", 1)[-1] in exc.reason), None)
+        field = where if key is None else (
+            f"{where}.{key}" if key in point or where == "base" else f"base.{key}")
         raise InputError(exc.reason, file=file, field=field) from None
-
-
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"rebalance": {"mode": x}}`` -> ``{"rebalance.mode": x}``."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(_flatten(v, prefix=f"{name}."))
-        else:
-            out[name] = v
-    return out
-
-
-def _unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for name, v in flat.items():
-        parts = name.split(".")
-        node = out
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = v
-    return out
 
 
 def describe(scenarios: Sequence[Scenario]) -> str:
     """One line: how many runs and how many distinct scenarios without the seed."""
-    distinct = {repr(sorted(_flatten(s.replace(seed=0).to_dict()).items())) for s in scenarios}
+    distinct = {repr(sorted(flatten(s.replace(seed=0).to_dict()).items())) for s in scenarios}
     return f"{len(scenarios)} runs ({len(distinct)} scenarios)"

@@ -721,7 +721,7 @@ def _check_responses(trips: pd.DataFrame, by_vehicle: dict[int, pd.DataFrame],
     d_set = np.sort(ctx.response_times)
     # With re-assignment a request can leave a vehicle unseen by the tables (trips name the
     # last vehicle only), so "assigned and not dropped off" is only evidence of work without it.
-    planned = not sc.dispatch.reassigns(sc.sfl)
+    planned = not sc.engine.reassigns(sc.sfl)
     by_trips = {int(v): g for v, g in trips.groupby("vehicle_id")}
     # each draw belongs to the stand the vehicle leaves after responding: the one it stands
     # in, or the one its relocation leg ends in (a driver told of work on the way)
@@ -907,7 +907,7 @@ def _check_idle(zone: Zone, trips: pd.DataFrame, stands: dict[int, list[_Stand]]
                 continue
             if s in _idle_set_at(schedule, st.a) or s in _idle_set_at(schedule, st.b):
                 continue
-            if np.isinf(st.a) and ctx.scenario.dispatch.fleet_start in ("spread", "index"):
+            if np.isinf(st.a) and ctx.scenario.engine.fleet_start != "idle-stops":
                 continue  # the fleet starts over all stops (docs/design.md §4)
             detail = "" if waited == st.b - st.a else \
                 f" ({waited:.0f} s without a pickup or drop-off)"

@@ -133,7 +133,7 @@ class Engine:
         # requests never worth serving at these prices; all of them: refused before the day
         self.never_worth = check_serving_pays(
             self.requests, self.params, service_start_s=self.service_start_s,
-            t_limit_s=self.service_end_s + MAX_OVERTIME_S)
+            t_limit_s=self.service_end_s + MAX_OVERTIME_S, latency=scenario.engine.latency)
         self.shifts = shift_windows(self.service_start_s, self.service_end_s)
         self.shift_applied = -1
         seeds = np.random.SeedSequence(scenario.seed).spawn(2)
@@ -148,14 +148,14 @@ class Engine:
         # Vehicles start round-robin over the idle stops in force at the start of service
         # (for SFL IV, those of the first shift), or over all stops (start_stops).
         self._apply_idle_stops(start)
-        starts = start_stops(self.params.fleet_start, scenario.fleet, self.idle_stops,
+        starts = start_stops(scenario.engine.fleet_start, scenario.fleet, self.idle_stops,
                              self.times)
         self.vehicles = [Vehicle(vid=v, stop=s, free_at=start, target=s)
                          for v, s in enumerate(starts)]
         self.reroute = scenario.reroute
         self.park_anywhere = scenario.rebalance.park == "anywhere"
-        self.reassign = self.params.reassigns(scenario.sfl)
-        self.latency = self.params.latency != "none"
+        self.reassign = scenario.engine.reassigns(scenario.sfl)
+        self.latency = scenario.engine.latency != "none"
         self._pickup_idle_key: tuple[int, ...] = ()
         self._pickup_idle_cache: IntArray = np.zeros(0, dtype=np.int64)
         self.dwell = self.params.dwell_s
@@ -210,12 +210,13 @@ class Engine:
         priced_out = int((left & self.never_worth).sum())
         if priced_out:
             return (f"{priced_out} of them never cost less to serve than to leave unserved "
-                    f"({price_text(self.params)}): change dispatch."
+                    f"({price_text(self.params, self.scenario.engine.latency)}): change dispatch."
                     f"{price_setting(self.params)} or use dispatch.penalty_rule = \"service\"")
         idle = sum(v.is_idle and not v.plan and v.drive is None for v in self.vehicles)
         if self.unassigned and idle:
             return (f"{len(self.unassigned)} of them were left unassigned with {idle} shuttle(s) "
-                    f"idle: the dispatcher priced them out ({price_text(self.params)}); check "
+                    "idle: the dispatcher priced them out "
+                    f"({price_text(self.params, self.scenario.engine.latency)}); check "
                     "those dispatch settings")
         slow = ("" if self.params.dwell_s <= DispatchParams().dwell_s else
                 f", or stop visits too long (dispatch.dwell_s = {self.params.dwell_s:g} s)")
@@ -335,7 +336,7 @@ class Engine:
         id, so equally good vehicles (say two parked at one idle stop) share the work;
         ``"index"``: vehicle id, which always favours the lowest ids.
         """
-        if self.params.vehicle_order == "index":
+        if self.scenario.engine.vehicle_order == "index":
             return list(range(len(self.vehicles)))
         return sorted(range(len(self.vehicles)), key=lambda i: (self.meters[i], i))
 
@@ -566,6 +567,8 @@ def start_stops(rule: str, fleet: int, idle_stops: IntArray, times: FloatArray) 
     n_stops = times.shape[0]
     if rule == "index":
         return [v * n_stops // fleet for v in range(fleet)]
+    if rule != "spread":
+        raise ValueError(f"unknown fleet start rule {rule!r}")
     sym = np.minimum(times, times.T)
     order = [int(idle_stops[0])]
     dist = sym[order[0]].copy()

@@ -66,15 +66,17 @@ def epoch_starts(service_start_s: float, epoch_s: float, t_limit_s: float) -> in
 
 
 def never_worth_serving(requests: RequestTable, params: DispatchParams, *,
-                        service_start_s: float, t_limit_s: float) -> BoolArray:
+                        service_start_s: float, t_limit_s: float,
+                        latency: str = "epoch") -> BoolArray:
     """For each request, whether serving it costs more than leaving it unserved at every
-    epoch start up to ``t_limit_s`` (the bound of the module docstring)."""
+    epoch start up to ``t_limit_s`` (the bound of the module docstring), under the engine's
+    plan ``latency`` (``EngineParams.latency``)."""
     n = len(requests)
     out = np.zeros(n, dtype=bool)
     if n == 0:
         return out
     l = params.epoch_s  # noqa: E741 (the paper's l)
-    lag = l if params.latency == "epoch" else 0.0
+    lag = l if latency == "epoch" else 0.0
     k_last = epoch_starts(service_start_s, l, t_limit_s) - 1
     e = requests.t_request
     # the first epoch start that shows the request (strictly after it under latency)
@@ -109,22 +111,23 @@ def price_setting(params: DispatchParams) -> str:
                 "wait_weight")
 
 
-def price_text(params: DispatchParams) -> str:
+def price_text(params: DispatchParams, latency: str = "epoch") -> str:
     """The settings that price serving against waiting, in words, for messages."""
     weights = f"wait_weight = {params.wait_weight:g}, ride_weight = {params.ride_weight:g}"
     if params.penalty_rule == "service":
         return f"{weights}, the service penalty rule"
-    return (f"{weights}, epoch_s = {params.epoch_s:g} s, latency = {params.latency}, against "
+    return (f"{weights}, epoch_s = {params.epoch_s:g} s, latency = {latency}, against "
             f"the paper penalty delta_s = {params.delta_s:g} s doubling every 10 epochs up to "
             f"penalty_cap = {params.penalty_cap:g}")
 
 
 def check_serving_pays(requests: RequestTable, params: DispatchParams, *,
-                       service_start_s: float, t_limit_s: float) -> BoolArray:
+                       service_start_s: float, t_limit_s: float,
+                       latency: str = "epoch") -> BoolArray:
     """:func:`never_worth_serving`; InputError (naming :func:`price_setting`) if that
     holds for every request of a non-empty day."""
     never = never_worth_serving(requests, params, service_start_s=service_start_s,
-                                t_limit_s=t_limit_s)
+                                t_limit_s=t_limit_s, latency=latency)
     if len(never) and never.all():
         name = price_setting(params)
         value = getattr(params, name)
@@ -132,6 +135,6 @@ def check_serving_pays(requests: RequestTable, params: DispatchParams, *,
         raise InputError(
             f"{shown} leaves no request of the day ever worth serving: at "
             f"every epoch until {t_limit_s / 3600:.1f} h serving costs more than leaving it "
-            f"unserved ({price_text(params)}); change dispatch.{name}, or use "
+            f"unserved ({price_text(params, latency)}); change dispatch.{name}, or use "
             'dispatch.penalty_rule = "service"', field=f"dispatch.{name}")
     return never

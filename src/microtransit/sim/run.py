@@ -17,7 +17,6 @@ from microtransit._types import FloatArray
 from microtransit.config import Scenario
 from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
-from microtransit.dispatch.pricing import PricingOptions
 from microtransit.dispatch.types import Dispatcher
 from microtransit.metrics import summarize
 from microtransit.outputs import check_output_dir, output_dir
@@ -49,18 +48,8 @@ def make_dispatcher(scenario: Scenario) -> Dispatcher:
 
     if scenario.dispatcher == "insertion":
         return InsertionDispatcher(scenario.dispatch)
-    return ColumnGenerationDispatcher(scenario.dispatch, pricing=pricing_options(scenario),
+    return ColumnGenerationDispatcher(scenario.dispatch,
                                       solver_factory=solver_factory(scenario.dispatch.solver))
-
-
-def pricing_options(scenario: Scenario) -> PricingOptions:
-    """The pricing heuristic's search limits, from the scenario's ``[dispatch]`` table."""
-    p = scenario.dispatch
-    return PricingOptions(beam_width=p.pricing_beam_width,
-                          positions_per_insertion=p.pricing_positions,
-                          ordering_bases=p.pricing_ordering_bases,
-                          ordering_node_limit=p.pricing_ordering_node_limit, eps=p.pricing_eps,
-                          vehicles_per_request=p.pricing_vehicles_per_request or None)
 
 
 def scenario_response_times(scenario: Scenario) -> FloatArray | None:
