@@ -52,16 +52,17 @@ GRIDS: dict[str, tuple[str, tuple[str, ...]]] = {
     # issue 16 item 9: r1/r2/r3 runs of one request file were three labels on one demand
     "requests-and-ridership-levels": ('[[product]]\nrequests_file = "day.csv"\n'
                                       "ridership = [1, 2, 3]\n",
-                                      ("field 'product[1]'", "requests_file is the whole day")),
+                                      ("field 'product[1].ridership'",
+                                       "requests_file is the whole day")),
     "base-requests-product-ridership": ('[base]\nrequests_file = "day.csv"\n[[product]]\n'
                                         "ridership = [1, 2]\n",
                                         ("field 'product[1].ridership'",)),
     "base-day-product-requests": ('[base]\nday = "2022-08-31"\n[[product]]\n'
                                   'requests_file = ["day.csv"]\n',
-                                  ("field 'product[1].requests_file'",
-                                   "requests_file is the whole day")),
+                                  ("field 'base.day'", "requests_file is the whole day")),
     "base-requests-and-day": ('[base]\nrequests_file = "day.csv"\nday = "2022-08-31"\n'
-                              + GOOD_PRODUCT, ("field 'base'", "requests_file is the whole day")),
+                              + GOOD_PRODUCT,
+                              ("field 'base.day'", "requests_file is the whole day")),
 }
 
 

@@ -62,7 +62,7 @@ def test_run_start_index_puts_vehicle_v_at_stop_v_stops_over_fleet(tmp_path, dat
                            "--quiet"], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     config = tomllib.loads((out / "config.toml").read_text())
-    assert config["dispatch"]["fleet_start"] == "index"
+    assert config["engine"]["fleet_start"] == "index"
     legs = pd.read_parquet(out / "legs.parquet")
     first = legs.groupby("vehicle_id").first()
     assert sorted(first.index) == [0, 1, 2]  # each leaves its start for an idle stop or work

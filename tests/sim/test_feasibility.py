@@ -10,7 +10,7 @@ from unittest.mock import patch
 import numpy as np
 import pytest
 
-from microtransit.config import DispatchParams, Scenario
+from microtransit.config import DispatchParams, EngineParams, Scenario
 from microtransit.dispatch.master import penalty
 from microtransit.dispatch.types import RequestTable
 from microtransit.errors import InputError, MicrotransitError
@@ -31,9 +31,10 @@ def _table(t_request: list[float], direct_s: float = 120.0) -> RequestTable:
                         direct_s=np.full(n, direct_s), max_ride_s=np.full(n, 1e6))
 
 
-def _brute_force(req: RequestTable, p: DispatchParams, start: float, limit: float) -> list[bool]:
+def _brute_force(req: RequestTable, p: DispatchParams, start: float, limit: float,
+                 latency: str) -> list[bool]:
     """Every epoch start up to the limit, the bound against the penalty (no shortcut)."""
-    lag = p.epoch_s if p.latency == "epoch" else 0.0
+    lag = p.epoch_s if latency == "epoch" else 0.0
     out = []
     for e, d in zip(req.t_request, req.direct_s, strict=True):
         worth = False
@@ -55,14 +56,14 @@ def _brute_force(req: RequestTable, p: DispatchParams, start: float, limit: floa
 def test_the_four_epochs_shortcut_matches_every_epoch(wait: float, ride: float, epoch: float,
                                                       latency: str, cap: float,
                                                       rule: str) -> None:
-    p = DispatchParams(wait_weight=wait, ride_weight=ride, epoch_s=epoch, latency=latency,
+    p = DispatchParams(wait_weight=wait, ride_weight=ride, epoch_s=epoch,
                        penalty_cap=cap, penalty_rule=rule)  # type: ignore[arg-type]
     limit = T0 + 4 * 3600.0
     times = [T0 - 50.0, T0, T0 + 0.5, T0 + epoch, T0 + 1234.5, T0 + 7200.0, limit - 1.0,
              limit + 10.0]
     req = _table(times)
-    got = never_worth_serving(req, p, service_start_s=T0, t_limit_s=limit)
-    assert list(got) == _brute_force(req, p, T0, limit)
+    got = never_worth_serving(req, p, service_start_s=T0, t_limit_s=limit, latency=latency)
+    assert list(got) == _brute_force(req, p, T0, limit, latency)
 
 
 def test_by_hand() -> None:
@@ -106,7 +107,8 @@ def test_a_day_priced_out_is_refused_and_a_partly_priced_out_one_fails_naming_it
     assert info.value.field == "dispatch.epoch_s"
     # without plan latency a request shown at the very epoch start is worth serving (its
     # bound is 0), the other one never is: the day fails late, naming the setting
-    none = sc.replace(dispatch=DispatchParams(wait_weight=1000.0, latency="none"))
+    none = sc.replace(dispatch=DispatchParams(wait_weight=1000.0),
+                      engine=EngineParams(latency="none"))
     late = make_demand([(0, 1, T0 + 60), (1, 2, T0 + 95)])
     with patch.object(engine, "MAX_OVERTIME_S", 600.0), \
             pytest.raises(MicrotransitError, match="1 of them never cost less to serve") as err:
@@ -117,8 +119,9 @@ def test_a_day_priced_out_is_refused_and_a_partly_priced_out_one_fails_naming_it
 
 def test_the_paper_settings_price_every_request_in() -> None:
     req = _table(list(np.linspace(T0, T0 + 13 * 3600, 200)), direct_s=900.0)
-    for p in (DispatchParams(), DispatchParams.from_preset("service")):
-        assert not never_worth_serving(req, p, service_start_s=T0,
+    for p, latency in ((DispatchParams(), "epoch"),
+                       (DispatchParams.from_preset("service"), "none")):
+        assert not never_worth_serving(req, p, latency=latency, service_start_s=T0,
                                        t_limit_s=T0 + 25 * 3600).any()
 
 
