@@ -111,8 +111,10 @@ def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
         s = r.summary
         point = {
             "source": "microtransit", "label": label, "dispatcher": args.dispatcher,
-            **p, "penalty_rule": params.penalty_rule, "latency": params.latency,
-            "reassign": params.reassign, "fleet_start": params.fleet_start, "day": args.day,
+            **p, "penalty_rule": params.penalty_rule,
+            "latency": scenario.engine.latency,
+            "reassign": scenario.engine.reassign, "fleet_start": scenario.engine.fleet_start,
+            "day": args.day,
             "fleet": args.fleet, "sfl": args.sfl, "hours": round(hours, 4),
             "requests": len(demand.t_request),
             **{key: s[key] for key in ("wait_mean_s", "wait_p95_s", "travel_mean_s",
