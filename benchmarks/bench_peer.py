@@ -156,11 +156,11 @@ def run_row(zone: Zone, demand: Demand, *, name: str, day: str, fleet: int, sfl:
         "sfl": sfl, "dispatcher": dispatcher, "preset": preset,
         "hours": FULL_HOURS if hours is None else min(hours, FULL_HOURS),
         "service_end_s": end, "requests": len(sub.t_request),
-        "dispatch": dataclasses.asdict(params),
+        "dispatch": dataclasses.asdict(params), "engine": dataclasses.asdict(engine),
     }
     tag = f"[{name} fleet {fleet} {day}]"
     log(f"{tag} start: {row['requests']} requests, 06:00-{clock(end)}, SFL {sfl}, "
-        f"reassign {params.reassign}")
+        f"reassign {engine.reassign}")
     t0 = time.perf_counter()
     last = [START_S]
 
