@@ -24,9 +24,10 @@ import importlib
 import logging
 from typing import TYPE_CHECKING, Any
 
+from microtransit._version import VERSION
 from microtransit.errors import InputError, MicrotransitError
 
-__version__ = "0.1.0"
+__version__ = VERSION
 
 logging.getLogger("microtransit").addHandler(logging.NullHandler())
 

@@ -42,6 +42,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, Literal
 
+from microtransit._version import VERSION
 from microtransit.errors import InputError
 
 Kind = Literal["run", "sweep", "report", "plan"]
@@ -184,7 +185,7 @@ def write_marker(path: Path, kind: Kind, files: Iterable[str] | None = None,
     else:
         names, dirs = sorted(files), []
     data: dict[str, Any] = {
-        "kind": kind, "format": FORMAT, "microtransit_version": _version(), **extra,
+        "kind": kind, "format": FORMAT, "microtransit_version": VERSION, **extra,
         "files": {rel: file_entry(path / rel) for rel in sorted(names)}, "dirs": dirs,
     }
     data["mac"] = sign(data)
@@ -227,7 +228,7 @@ def update_marker(path: Path, kind: Kind, files: Iterable[str]) -> dict[str, Any
     for rel in files:
         listed[rel] = file_entry(path / rel)
     data = {k: v for k, v in old.items() if k not in ("files", "mac")}
-    data.update({"kind": kind, "format": FORMAT, "microtransit_version": _version(),
+    data.update({"kind": kind, "format": FORMAT, "microtransit_version": VERSION,
                  "files": dict(sorted(listed.items())), "dirs": old.get("dirs", [])})
     data["mac"] = sign(data)
     _write_new_text(path / MARKER, json.dumps(data, indent=1, sort_keys=True) + "\n")
@@ -265,15 +266,6 @@ def foreign_entries(out: Path, marker: dict[str, Any]) -> list[str]:
                     or file_entry(out / rel)["sha256"] != entry.get("sha256")):
                 foreign.append(rel)
     return foreign
-
-
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("microtransit")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 # --- checks before any work --------------------------------------------------------------------

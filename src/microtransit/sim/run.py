@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-import microtransit
 from microtransit._types import FloatArray
+from microtransit._version import VERSION
 from microtransit.config import Scenario
 from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
@@ -114,7 +114,7 @@ def simulate(
         "response_delay_mean_s": float(responses["delay_s"].mean()) if len(responses) else 0.0,
         "idle_schedule": [[t, list(stops)] for t, stops in day.idle_schedule],
         "audit": "passed" if audit else "skipped",
-        "microtransit_version": microtransit.__version__,
+        "microtransit_version": VERSION,
         "wall_s": day.wall_s,
     })
     return RunResult(scenario, trips, legs, epochs, summary, responses)
