@@ -108,6 +108,8 @@ OTHER_CASES: dict[str, tuple[tuple[str, ...], str]] = {
                              "field '--seed'"),
     "demand-seed-too-big": (("demand", "belvedere", "--seed", str(2**32), "--out", "d.csv"),
                             "field '--seed'"),
+    "demand-scale-huge": (("demand", "nyc-midtown", "--scale", "100000000", "--out",
+                           "d.csv"), "field '--scale'"),  # was a 2.3 TiB MemoryError
     "plan-seeds-huge": (("plan", "--seeds", "5000000000"), "field '--seeds'"),
     "plan-seeds-too-many": (("plan", "--seeds", "1001"), "field '--seeds'"),
     "plan-max-fleet-and-start-huge": (("plan", "--max-fleet", "20000", "--start", "20000"),

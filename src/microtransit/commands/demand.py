@@ -39,7 +39,7 @@ def register(app: typer.Typer) -> None:
         """Write the requests of a scenario's day and print a summary."""
         from microtransit.config import Scenario
         from microtransit.demand import load_demand, read_history, write_requests
-        from microtransit.demand.city_scale import NYC_ZONE, nyc_scaled_morning
+        from microtransit.demand.city_scale import MAX_SCALE, NYC_ZONE, nyc_scaled_morning
         from microtransit.errors import InputError
         from microtransit.outputs import check_output_file
         from microtransit.schema import SettingError, rule_of, toml_repr
@@ -52,6 +52,8 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
                              field="--seed") from None
         if scale is not None:
+            if scale > MAX_SCALE:
+                raise InputError(f"must be from 1 to {MAX_SCALE}, not {scale}", field="--scale")
             if zone != NYC_ZONE:
                 raise InputError(f"--scale applies to {NYC_ZONE} only (the Atlanta zones "
                                  "scale with --ridership)", field="--scale")

@@ -37,6 +37,9 @@ BASE_MORNING = "2013-01-03"
 NYC_ZONE = "nyc-midtown"
 #: Largest shift of a sampled trip's request time, either way.
 JITTER_S = 300
+#: The largest K: 100 x 3,192 = 319,200 trips in three hours, ten times the densest study
+#: cited in docs/demand.md (a larger K only exhausts memory).
+MAX_SCALE = 100
 
 
 def scale_mornings(
@@ -67,10 +70,11 @@ def scale_mornings(
     Raises
     ------
     InputError
-        For ``scale < 1``, a negative jitter, or a base morning that is not given.
+        For ``scale`` outside ``1..MAX_SCALE``, a negative jitter, or a base morning that
+        is not given.
     """
-    if scale < 1:
-        raise InputError(f"scale must be at least 1, got {scale}", field="scale")
+    if not 1 <= scale <= MAX_SCALE:
+        raise InputError(f"scale must be from 1 to {MAX_SCALE}, got {scale}", field="scale")
     if jitter_s < 0:
         raise InputError(f"jitter must be non-negative, got {jitter_s}", field="jitter_s")
     if base_day not in mornings:
