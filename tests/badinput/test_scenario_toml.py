@@ -1,8 +1,8 @@
 """``run --config F``: a scenario TOML with a bad value, key, table or file.
 
-Every field of Scenario, DispatchParams, RebalanceParams and DriverParams gets the bad
-values its schema rule must refuse (see ``schema_cases``); the one line names the file and
-``table.key``. Hand-written cases cover what the schema does not generate.
+Every field of Scenario, DispatchParams, PricingParams, EngineParams, RebalanceParams and
+DriverParams gets the bad values its schema rule must refuse (see ``schema_cases``); the one
+line names the file and ``table.key``. Hand-written cases cover what the schema does not generate.
 """
 
 from __future__ import annotations
@@ -13,12 +13,21 @@ from typing import Any
 import pytest
 import tomli_w
 
-from microtransit.config import DispatchParams, DriverParams, RebalanceParams, Scenario
+from microtransit.config import (
+    DispatchParams,
+    DriverParams,
+    EngineParams,
+    PricingParams,
+    RebalanceParams,
+    Scenario,
+    unflatten,
+)
 
 from .conftest import Refuse
 from .schema_cases import field_cases
 
 TABLES: dict[str, type] = {"": Scenario, "dispatch": DispatchParams,
+                           "dispatch.pricing": PricingParams, "engine": EngineParams,
                            "rebalance": RebalanceParams, "driver": DriverParams}
 
 GENERATED = [
@@ -40,8 +49,8 @@ def _run(refuse: Refuse, text: str | bytes, *, says: tuple[str, ...] | str = ())
 @pytest.mark.parametrize(("table", "name", "value"), GENERATED)
 def test_every_field_refuses_bad_values(refuse: Refuse, work: Path, table: str, name: str,
                                         value: Any) -> None:
-    doc = {table: {name: value}} if table else {name: value}
     key = f"{table}.{name}" if table else name
+    doc = unflatten({key: value})
     _run(refuse, tomli_w.dumps(doc), says=("scenario.toml", f"field '{key}'", "expected"))
 
 
