@@ -127,3 +127,19 @@ def test_unknown_solver_is_an_input_error():
         DispatchParams(solver="cplex")
     with pytest.raises(InputError, match=r"field 'dispatch\.solver'"):
         Scenario.from_dict({"dispatch": {"solver": "cplex"}})
+
+
+def test_run_scenario_reruns_with_force_and_speaks_python(tmp_path, monkeypatch):
+    """The Python API names its own argument, not the CLI's flags (issue 20 item 6)."""
+    from microtransit.sim.run import run_scenario
+
+    monkeypatch.chdir(tmp_path)
+    sc = Scenario(zone="belvedere", fleet=3, sfl="II")
+    first = run_scenario(sc, out_dir="runs/py")
+    with pytest.raises(InputError) as info:
+        run_scenario(sc, out_dir="runs/py")
+    assert info.value.field == "out_dir"
+    assert "pass force=True" in str(info.value)
+    assert "--" not in str(info.value)
+    again = run_scenario(sc, out_dir="runs/py", force=True)
+    pd.testing.assert_frame_equal(first.trips, again.trips)

@@ -42,7 +42,7 @@ from microtransit.errors import InputError
 #: The dispatch settings that set the price of serving against waiting, in the order a
 #: refusal names the first one that differs from the paper's.
 PRICE_SETTINGS = ("epoch_s", "wait_weight", "ride_weight", "delta_s", "penalty_cap",
-                  "latency", "dwell_s")
+                  "dwell_s")
 
 
 def check_capacity(demand: Demand, params: DispatchParams) -> None:
