@@ -44,4 +44,15 @@ class SolverError(MicrotransitError):
 
 
 class AuditError(MicrotransitError):
-    """A run's output tables violate an invariant (see ``microtransit.sim.audit``)."""
+    """A run's output tables violate an invariant (see ``microtransit.sim.audit``).
+
+    ``violations`` lists every one found; ``result``, when the error comes from
+    ``simulate``, is the failed run itself (its summary says ``"audit": "failed"``), so
+    that it can still be written and inspected.
+    """
+
+    def __init__(self, message: str, *, violations: list[str] | None = None,
+                 result: object = None) -> None:
+        super().__init__(message)
+        self.violations = list(violations or [])
+        self.result = result

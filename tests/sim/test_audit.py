@@ -23,13 +23,17 @@ def zone():
 def run(zone, demand_of, append_dispatcher):
     rows = [(4, 8, T0 + 600, 3), (1, 5, T0 + 610, 2), (6, 2, T0 + 900, 1), (3, 7, T0 + 1500, 4)]
     sc = Scenario(zone="grid", fleet=2, sfl="II")
-    return simulate(zone, demand_of(rows), sc, dispatcher=append_dispatcher())
+    demand = demand_of(rows)
+    res = simulate(zone, demand, sc, dispatcher=append_dispatcher())
+    res.demand = demand  # type: ignore[attr-defined]
+    return res
 
 
 def problems(zone, run, trips=None, legs=None, **dispatch):
     sc = run.scenario.replace(dispatch=dataclasses.replace(run.scenario.dispatch, **dispatch))
     return audit_run(zone, run.trips if trips is None else trips,
-                     run.legs if legs is None else legs, scenario=sc, responses=run.responses)
+                     run.legs if legs is None else legs, scenario=sc, demand=run.demand,
+                     responses=run.responses)
 
 
 def test_sound_run_passes(zone, run):

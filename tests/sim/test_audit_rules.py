@@ -32,6 +32,7 @@ def judged(run, scenario=None, *, trips=None, legs=None, responses=None, zone=No
                      run.trips if trips is None else trips,
                      run.legs if legs is None else legs,
                      scenario=scenario if scenario is not None else run.scenario,
+                     demand=run.demand,
                      responses=run.responses if responses is None else responses,
                      response_times=response_times, idle_schedule=idle_schedule)
 
@@ -50,13 +51,15 @@ ROWS = [(4, 8, T0 + 600, 3), (1, 5, T0 + 610, 2), (6, 2, T0 + 900, 1), (3, 7, T0
 
 def day(zone, sfl, rows=ROWS, fleet=2, audit=True, vehicle_order="least-used", **dispatch):
     """A day on ``zone`` with greedy insertion (audited unless ``audit=False``); the zone
-    rides along as ``res.zone`` for :func:`judged`."""
+    and the demand ride along as ``res.zone`` and ``res.demand`` for :func:`judged`."""
     sc = Scenario(zone="grid", fleet=fleet, sfl=sfl, dispatcher="insertion",
                   dispatch=DispatchParams(**dispatch),
                   engine=EngineParams(vehicle_order=vehicle_order))
-    res = simulate(zone, make_demand(rows), sc, dispatcher=make_dispatcher(sc),
+    demand = make_demand(rows)
+    res = simulate(zone, demand, sc, dispatcher=make_dispatcher(sc),
                    response_times=D if sfl == "I" else None, audit=audit)
     res.zone = zone  # type: ignore[attr-defined]
+    res.demand = demand  # type: ignore[attr-defined]
     return res
 
 

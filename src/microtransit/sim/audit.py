@@ -1,21 +1,30 @@
 """An independent check of a run's output tables (docs/simulation.md "Outputs and the audit").
 
 The audit judges a run from its tables (``trips``, ``legs``, ``responses``), the zone's raw
-data and the scenario, never from the engine's state or the engine's own helpers: paths
-are recomputed from the zone's raw road edges (or, for a matrix-only zone, its raw
-stop-to-stop matrices), not with ``Zone.leg``, and the SFL IV idle stops are recomputed
-from the day's requests, not taken from the engine. The rules:
+data, the day's requests and the scenario, never from the engine's state or the engine's
+own helpers: paths are recomputed from the zone's raw road edges (or, for a matrix-only
+zone, its raw stop-to-stop matrices), not with ``Zone.leg``, and the SFL IV idle stops are
+recomputed from the day's requests, not taken from the engine. The rules:
 
-1. *Trips.* Every request is picked up once and dropped off once, later, by a vehicle;
-   no negative wait; ``t_request <= t_assigned <= t_pickup``, with ``t_assigned`` an epoch
-   boundary (docs/design.md §1).
-2. *Stops and loads.* The vehicle stood at the pickup and drop-off stop at those times;
+1. *Trips.* Every request of the day's demand is in ``trips`` exactly once, with the
+   demand's user, stops, request time and group size, and nothing else is; each is picked
+   up once and dropped off once, later, by a vehicle; no negative wait; ``t_request <=
+   t_assigned <= t_pickup``, with ``t_assigned`` an epoch boundary (docs/design.md §1).
+2. *Ride limits* (docs/design.md §5). ``direct_time_s`` is the congested fastest path
+   from the pickup to the drop-off stop, recomputed from the raw graph (or matrices), and
+   every ride (``t_dropoff - t_pickup``) lasts at most ``max(ride_factor * direct,
+   direct + ride_slack_s)`` of that recomputed direct time. The engine's ride allowance (a
+   planned rider may keep the ride the current plan gives it) never lets a ride past
+   this limit: the engine carries out its plans exactly as they were evaluated, so the
+   allowance exceeds the limit only after a dispatcher returned a plan beyond it
+   (docs/simulation.md "Outputs and the audit").
+3. *Stops and loads.* The vehicle stood at the pickup and drop-off stop at those times;
    loads never exceed the capacity and equal what the legs report.
-3. *Dwell* (docs/design.md §4). After every pickup or drop-off the vehicle stands at
+4. *Dwell* (docs/design.md §4). After every pickup or drop-off the vehicle stands at
    least ``dwell_s`` at that stop. Events at one stop while the vehicle stands there share
    that dwell, so the rule is: each stop event at time ``t`` of a stand that ends at ``b``
    (the next departure) has ``b >= t + dwell_s``.
-4. *Legs* (docs/design.md §2, §6). Each vehicle's legs are continuous in time and place.
+5. *Legs* (docs/design.md §2, §6). Each vehicle's legs are continuous in time and place.
    A leg from a stop takes the fastest free-flow path of the raw graph, congested as
    ``a + b * f``, and its distance lies between the shortest and the longest fastest
    path's (equal unless fastest paths tie); a cut leg ends where
@@ -23,18 +32,18 @@ from the day's requests, not taken from the engine. The rules:
    in proportion to time); a leg from a position (a re-route) takes the faster of
    "carry on along the cut leg, then onward" and "on to the next road node, then any
    fastest path" (matrix zones: "turn back to the stop just left, then onward").
-5. *Human drivers* (SFL I, II): no leg is ever cut or starts mid-road.
-6. *Response delays* (docs/design.md §6). SFL I: every delay is a member of the set ``D``;
+6. *Human drivers* (SFL I, II): no leg is ever cut or starts mid-road.
+7. *Response delays* (docs/design.md §6). SFL I: every delay is a member of the set ``D``;
    it is drawn for an idle vehicle (nobody on board, no assigned request outstanding)
    standing at a stop or driving to an idle stop (a relocation leg, never a service one);
    the vehicle leaves the stop where it responds no earlier than ``t + delay`` of the last
    draw; and a vehicle that stood idle at a stop does not leave it without a draw. SFL
    II-IV: no response delay at all.
-7. *SFL IV idle stops* (docs/design.md §8): recomputed per shift from the day's requests
+8. *SFL IV idle stops* (docs/design.md §8): recomputed per shift from the day's requests
    (the most frequent pickup stops, ties by total travel time to the shift's pickups, then
    stop index, filled from the zone's idle stops); an engine schedule, when given, must
    be an optimal choice under that rule.
-8. *Idle vehicles only at idle stops* (docs/design.md §2): at a stop that is not an idle
+9. *Idle vehicles only at idle stops* (docs/design.md §2): at a stop that is not an idle
    stop (of the recomputed schedule) no vehicle stands longer than a dwell, two epochs and
    the largest response delay without a pickup or drop-off there (from its arrival, from
    each such stop event, to its departure: a shuttle serving riders who keep arriving at a
@@ -56,12 +65,15 @@ from scipy.sparse.csgraph import dijkstra
 
 from microtransit._types import FloatArray, IntArray
 from microtransit.config import Scenario
+from microtransit.demand.model import Demand
 from microtransit.errors import AuditError
 from microtransit.zone.model import Zone
 
 TOL = 1e-6  # seconds
 TOL_M = 1e-3  # metres
 TOL_DEG = 1e-9  # degrees of latitude or longitude (about 0.1 mm)
+# ride limits: float round-off, and the dispatchers' 1e-6 s slack on each re-plan of a ride
+RIDE_TOL_S = 1e-3
 SHIFT_SPLIT_S = 13 * 3600.0  # docs/design.md §8: the paper's shift change
 
 
@@ -71,6 +83,7 @@ def audit_run(
     legs: pd.DataFrame,
     *,
     scenario: Scenario,
+    demand: Demand,
     responses: pd.DataFrame | None = None,
     response_times: FloatArray | None = None,
     idle_schedule: Sequence[tuple[float, Sequence[int]]] | None = None,
@@ -81,6 +94,8 @@ def audit_run(
     ----------
     zone, scenario
         What was simulated: the raw graph or matrices, SFL, dwell, capacity, epoch, park rule.
+    demand
+        The day's requests: each must be in ``trips`` once, as asked, and served.
     trips, legs
         The run's tables (docs/simulation.md "Outputs and the audit").
     responses
@@ -100,10 +115,12 @@ def audit_run(
     d_set = np.asarray(response_times if response_times is not None else [], dtype=np.float64)
     ctx = _Context(zone, scenario, d_set)
     problems: list[str] = []
+    problems += _check_demand(trips, demand, zone)
     problems += _check_trips(trips, ctx)
+    roads = _Roads(zone)
+    problems += _check_rides(trips, ctx, roads)
     by_vehicle = {int(v): g.sort_values(["t_depart", "t_arrive"], kind="stable")
                   for v, g in legs.groupby("vehicle_id")}
-    roads = _Roads(zone)
     for vid, g in by_vehicle.items():
         problems += _check_legs(roads, vid, g, human=not scenario.reroute)
     stands = {vid: _stands(g) for vid, g in by_vehicle.items()}
@@ -125,17 +142,24 @@ def assert_valid_run(
     legs: pd.DataFrame,
     *,
     scenario: Scenario,
+    demand: Demand,
     responses: pd.DataFrame | None = None,
     response_times: FloatArray | None = None,
     idle_schedule: Sequence[tuple[float, Sequence[int]]] | None = None,
 ) -> None:
     """Raise :class:`AuditError` listing the violations, if any (see :func:`audit_run`)."""
-    problems = audit_run(zone, trips, legs, scenario=scenario, responses=responses,
-                         response_times=response_times, idle_schedule=idle_schedule)
+    problems = audit_run(zone, trips, legs, scenario=scenario, demand=demand,
+                         responses=responses, response_times=response_times,
+                         idle_schedule=idle_schedule)
     if problems:
-        shown = "\n  ".join(problems[:20])
-        more = f"\n  ... and {len(problems) - 20} more" if len(problems) > 20 else ""
-        raise AuditError(f"run audit failed with {len(problems)} violation(s):\n  {shown}{more}")
+        raise AuditError(audit_message(problems), violations=problems)
+
+
+def audit_message(problems: Sequence[str], *, shown: int = 20) -> str:
+    """The violations as one message: their count, then the first ``shown`` of them."""
+    lines = "\n  ".join(problems[:shown])
+    more = f"\n  ... and {len(problems) - shown} more" if len(problems) > shown else ""
+    return f"run audit failed with {len(problems)} violation(s):\n  {lines}{more}"
 
 
 @dataclass(frozen=True)
@@ -156,11 +180,73 @@ class _Context:
 
 
 def _scenario_response_times(scenario: Scenario) -> FloatArray:
-    from microtransit.demand import default_response_times, read_response_times
+    """The set ``D`` the engine draws from for ``scenario`` (within the response threshold)."""
+    from microtransit.sim.run import scenario_response_times
 
-    if scenario.driver.response_times_file:
-        return read_response_times(scenario.driver.response_times_file)
-    return default_response_times()
+    times = scenario_response_times(scenario)
+    return times if times is not None else np.zeros(0)
+
+
+# ----- the day's demand ----------------------------------------------------------------------
+def _check_demand(trips: pd.DataFrame, demand: Demand, zone: Zone) -> list[str]:
+    """Every request of the demand in ``trips`` exactly once, as it was asked; nothing else."""
+    out = []
+    rows: dict[str, list[Any]] = {}
+    for row in trips.itertuples(index=False):
+        rows.setdefault(str(row.request_id), []).append(row)
+    asked = set(demand.request_id)
+    for n, rid in enumerate(demand.request_id):
+        found = rows.get(rid, [])
+        if not found:
+            out.append(f"request {rid}: in the day's demand but not in trips")
+            continue
+        if len(found) > 1:
+            out.append(f"request {rid}: {len(found)} rows in trips, one expected")
+        row = found[0]
+        want = {"user_id": demand.user_id[n],
+                "pickup_stop": zone.stop_id[int(demand.pickup[n])],
+                "dropoff_stop": zone.stop_id[int(demand.dropoff[n])],
+                "passengers": int(demand.passengers[n])}
+        for field, value in want.items():
+            got = getattr(row, field)
+            if str(got) != str(value):
+                out.append(f"request {rid}: trips say {field} {got}, the demand {value}")
+        t = float(demand.t_request[n])
+        if not abs(float(row.t_request) - t) <= TOL:
+            out.append(f"request {rid}: trips say t_request {float(row.t_request):.3f}, "
+                       f"the demand {t:.3f}")
+    for rid in rows:
+        if rid not in asked:
+            out.append(f"request {rid}: in trips but not in the day's demand")
+    return out
+
+
+# ----- ride limits ---------------------------------------------------------------------------
+def _check_rides(trips: pd.DataFrame, ctx: _Context, roads: _Roads) -> list[str]:
+    """``direct_time_s`` as the raw graph gives it, and every ride within its limit."""
+    out = []
+    p = ctx.scenario.dispatch
+    index = ctx.zone.stop_index
+    for row in trips.itertuples(index=False):
+        rid = row.request_id
+        i, j = index.get(row.pickup_stop), index.get(row.dropoff_stop)
+        if i is None or j is None:
+            out.append(f"request {rid}: stop {row.pickup_stop if i is None else row.dropoff_stop}"
+                       " is not a stop of the zone")
+            continue
+        direct = float(roads.stop_times(int(i), np.array([j], dtype=np.int64))[0])
+        if not abs(float(row.direct_time_s) - direct) <= TOL * max(1.0, direct):
+            out.append(f"request {rid}: direct_time_s {float(row.direct_time_s):.3f} s, the "
+                       f"raw graph says {direct:.3f} s")
+        if not (np.isfinite(row.t_pickup) and np.isfinite(row.t_dropoff)):
+            continue
+        limit = max(p.ride_factor * direct, direct + p.ride_slack_s)
+        ride = float(row.t_dropoff - row.t_pickup)
+        if ride > limit + RIDE_TOL_S:
+            out.append(f"request {rid}: on board {ride:.1f} s, above its ride limit "
+                       f"{limit:.1f} s (max({p.ride_factor:g} x direct {direct:.1f} s, "
+                       f"direct + {p.ride_slack_s:g} s))")
+    return out
 
 
 # ----- trips ---------------------------------------------------------------------------------

@@ -397,8 +397,12 @@ class Engine:
     def _with_ride_allowance(self, st: VehicleState) -> VehicleState:
         """Allow each planned request at least its ride time in the current plan.
 
-        A response delay or a re-route can stretch a ride past its limit; keeping the
-        current plan must stay feasible (docs/design.md §5: the empty route always exists).
+        Keeping the current plan must stay feasible (docs/design.md §5: the empty route
+        always exists). The engine carries out plans exactly as they are evaluated (a
+        response delay is drawn only before anyone is on board, so it shifts the whole
+        plan; a re-route follows the path ``Zone.times_from`` costs), so this exceeds
+        ``max_ride_s`` only after a dispatcher returned a plan beyond it, which the audit
+        then fails (docs/simulation.md "Outputs and the audit").
         """
         if not st.plan:
             return st

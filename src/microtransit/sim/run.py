@@ -18,9 +18,10 @@ from microtransit.config import Scenario
 from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
 from microtransit.dispatch.types import Dispatcher
+from microtransit.errors import AuditError
 from microtransit.metrics import summarize
 from microtransit.outputs import check_output_dir, output_dir
-from microtransit.sim.audit import assert_valid_run
+from microtransit.sim.audit import audit_message, audit_run
 from microtransit.sim.engine import simulate_day
 from microtransit.zone import Zone
 
@@ -86,7 +87,10 @@ def simulate(
     progress
         Called with the epoch start time after every epoch.
     audit
-        Check the output tables (:mod:`microtransit.sim.audit`); a violation raises.
+        Check the output tables (:mod:`microtransit.sim.audit`). A violation raises
+        :class:`~microtransit.errors.AuditError`, whose ``result`` is the run with
+        ``summary["audit"] = "failed"`` and the violations in ``summary["audit_violations"]``
+        (so that it can still be written and inspected).
     """
     dispatcher = dispatcher or make_dispatcher(scenario)
     rebalancer = rebalancer or MPCRebalancer(scenario.rebalance)
@@ -99,11 +103,13 @@ def simulate(
     epochs = day.log.epochs_frame()
     responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"]).astype(
         {"vehicle_id": "int64", "t": "float64", "delay_s": "float64"})
+    problems: list[str] = []
     if audit:
         # the audit recomputes what it judges (paths, SFL IV idle stops); the engine's
         # idle-stop schedule is only checked against its own recomputation
-        assert_valid_run(zone, trips, legs, scenario=scenario, responses=responses,
-                         response_times=response_times, idle_schedule=day.idle_schedule)
+        problems = audit_run(zone, trips, legs, scenario=scenario, demand=demand,
+                             responses=responses, response_times=response_times,
+                             idle_schedule=day.idle_schedule)
     start, end = scenario.service_window
     hours = (end - start) / 3600.0
     summary: dict[str, Any] = {"scenario": scenario.to_dict()}
@@ -113,11 +119,16 @@ def simulate(
         "response_delays": len(responses),
         "response_delay_mean_s": float(responses["delay_s"].mean()) if len(responses) else 0.0,
         "idle_schedule": [[t, list(stops)] for t, stops in day.idle_schedule],
-        "audit": "passed" if audit else "skipped",
+        "audit": ("failed" if problems else "passed") if audit else "skipped",
         "microtransit_version": VERSION,
         "wall_s": day.wall_s,
     })
-    return RunResult(scenario, trips, legs, epochs, summary, responses)
+    if problems:
+        summary["audit_violations"] = problems
+    result = RunResult(scenario, trips, legs, epochs, summary, responses)
+    if problems:
+        raise AuditError(audit_message(problems), violations=problems, result=result)
+    return result
 
 
 def run_scenario(
