@@ -67,3 +67,38 @@ def _output_key(tmp_path_factory: pytest.TempPathFactory) -> None:
     from microtransit.outputs import KEY_ENV
 
     os.environ.setdefault(KEY_ENV, str(tmp_path_factory.mktemp("key") / "output.key"))
+
+
+def check_sound(zone, demand, run, *, response_times=None):  # type: ignore[no-untyped-def]
+    """``run``'s tables pass the audit, and the same tables with one rider lost or one
+    ride stretched past its limit do not: a check that can fail, where ``summary["audit"]
+    == "passed"`` after ``simulate`` always holds (a violation raises first)."""
+    import numpy as np
+
+    from microtransit.sim import audit_run
+
+    def judge(trips):  # type: ignore[no-untyped-def]
+        return audit_run(zone, trips, run.legs, scenario=run.scenario, demand=demand,
+                         responses=run.responses, response_times=response_times)
+
+    assert judge(run.trips) == []
+    assert len(run.trips) == len(demand)
+    served = np.flatnonzero(np.isfinite(run.trips.t_dropoff.to_numpy()))
+    assert len(served), "nothing served: nothing to audit"
+    k = int(served[-1])
+    rid = run.trips.request_id.iloc[k]
+    lost = run.trips.drop(index=run.trips.index[k]).reset_index(drop=True)
+    assert f"request {rid}: in the day's demand but not in trips" in judge(lost)
+    p = run.scenario.dispatch
+    direct = float(run.trips.direct_time_s.iloc[k])
+    stretched = run.trips.copy()
+    stretched.loc[stretched.index[k], "t_dropoff"] = (
+        stretched.t_pickup.iloc[k] + max(p.ride_factor * direct, direct + p.ride_slack_s) + 1.0)
+    assert any(v.startswith(f"request {rid}: on board ") and "above its ride limit" in v
+               for v in judge(stretched))
+
+
+@pytest.fixture(name="check_sound")
+def check_sound_fixture():  # type: ignore[no-untyped-def]
+    """:func:`check_sound`, for test packages that cannot import this module."""
+    return check_sound

@@ -51,7 +51,7 @@ def test_example_is_under_50_lines_and_shown_in_the_docs():
 
 
 @pytest.mark.parametrize(("order", "tie_to"), [("least-used", 1), ("index", 0)])
-def test_nearest_vehicle_by_hand(order, tie_to):
+def test_nearest_vehicle_by_hand(order, tie_to, check_sound):
     # Shuttles start at the idle stops: vehicle 0 at stop 0, vehicle 1 at stop 8.
     # r0 (1 -> 3, 06:10): 1 block from vehicle 0, 3 from vehicle 1: vehicle 0 takes it,
     # picks up at 06:11:00 + 40 s, drops off 30 s + 2 blocks later, then goes back to 0.
@@ -61,20 +61,21 @@ def test_nearest_vehicle_by_hand(order, tie_to):
     zone = grid_zone(3, 3, idle_stops=(0, 8))
     sc = Scenario(zone="grid", fleet=2, sfl="II", seed=0,
                   engine=EngineParams(vehicle_order=order))
-    res = simulate(zone, demand([(1, 3, T0 + 600, 1), (4, 5, T0 + 3600, 2)]), sc,
-                   dispatcher=Nearest())
+    day = demand([(1, 3, T0 + 600, 1), (4, 5, T0 + 3600, 2)])
+    res = simulate(zone, day, sc, dispatcher=Nearest())
     r0, r1 = res.trips.iloc[0], res.trips.iloc[1]
     assert (r0.vehicle_id, r0.t_pickup, r0.t_dropoff) == (0, T0 + 700, T0 + 810)
     assert (r1.vehicle_id, r1.t_pickup) == (tie_to, T0 + 3660 + 80)
-    assert res.summary["audit"] == "passed"
+    check_sound(zone, day, res)
 
 
 @pytest.mark.parametrize("sfl", ["I", "II", "III", "IV"])
-def test_nearest_vehicle_serves_a_busy_day(sfl):
+def test_nearest_vehicle_serves_a_busy_day(sfl, check_sound):
     # 40 requests in an hour for 3 shuttles of capacity 4 on a 4 x 4 grid: plans queue
     # up several requests; SFL III re-routes SAVs mid-leg (origin_times), SFL I delays
-    # human drivers. The audit (capacity, ride limits, paths, timelines) must pass and
-    # every request be dropped off.
+    # human drivers. The audit (every request served once, capacity, ride limits, paths,
+    # timelines) must pass, and fail the same tables with a rider lost or a ride
+    # stretched past its limit.
     rng = np.random.default_rng(5)
     rows = []
     for _ in range(40):
@@ -82,9 +83,10 @@ def test_nearest_vehicle_serves_a_busy_day(sfl):
         rows.append((int(p), int(d), float(T0 + rng.uniform(0, 3600)), int(rng.integers(1, 5))))
     zone = grid_zone(4, 4, idle_stops=(0, 15))
     sc = Scenario(zone="grid", fleet=3, sfl=sfl, seed=1)
-    res = simulate(zone, demand(rows), sc, dispatcher=load_example()(),
-                   response_times=np.array([20.0, 45.0]) if sfl == "I" else None)
-    assert res.summary["audit"] == "passed"
+    delays = np.array([20.0, 45.0]) if sfl == "I" else None
+    day = demand(rows)
+    res = simulate(zone, day, sc, dispatcher=load_example()(), response_times=delays)
+    check_sound(zone, day, res, response_times=delays)
     assert len(res.trips) == 40
     assert np.isfinite(res.trips.t_dropoff).all()
     assert set(res.trips.vehicle_id) == {0, 1, 2}

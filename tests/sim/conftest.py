@@ -67,6 +67,18 @@ class AppendDispatcher:
         return DispatchResult(plans, assigned, DispatchStats(status="optimal"))
 
 
+def simulate_kept(zone, demand, scenario, **kw):  # type: ignore[no-untyped-def]
+    """:func:`microtransit.sim.simulate`, keeping the zone, the demand and the response
+    times on the result (``res.zone``, ``res.demand``, ``res.response_times``) for
+    ``check_sound`` (tests/conftest.py)."""
+    from microtransit.sim import simulate
+
+    res = simulate(zone, demand, scenario, **kw)
+    res.zone, res.demand = zone, demand
+    res.response_times = kw.get("response_times")
+    return res
+
+
 @pytest.fixture
 def demand_of():
     """``demand_of(rows)`` builds a Demand (see :func:`make_demand`)."""

@@ -15,9 +15,11 @@ import pytest
 
 from microtransit.config import SFLS, DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.dispatch.types import DispatchResult, DispatchStats, Visit
-from microtransit.sim import simulate
 from microtransit.sim.engine import Engine, start_stops
 from microtransit.zone import grid_zone
+
+from ..conftest import check_sound
+from .conftest import simulate_kept as simulate
 
 T0 = 6 * 3600.0
 RESPONSES = np.array([10.0, 18.0, 40.0, 120.0])
@@ -30,13 +32,14 @@ def scenario(**kw) -> Scenario:
 
 
 def check_served_once(res) -> None:
-    """Every request picked up and dropped off (the audit checks once and in order)."""
+    """Every request picked up and dropped off, and the tables pass the audit (which a
+    copy with a rider lost or a ride stretched fails)."""
     trips = res.trips
     assert trips.t_pickup.notna().all()
     assert trips.t_dropoff.notna().all()
     assert (trips.t_dropoff > trips.t_pickup).all()
     assert (trips.vehicle_id >= 0).all()
-    assert res.summary["audit"] == "passed"
+    check_sound(res.zone, res.demand, res, response_times=res.response_times)
 
 
 # ----- plan latency -------------------------------------------------------------------------

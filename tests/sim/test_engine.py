@@ -27,12 +27,13 @@ def scenario(**kw):
     return Scenario(**base)
 
 
-def test_single_request_timeline(zone, demand_of, append_dispatcher):
+def test_single_request_timeline(zone, demand_of, append_dispatcher, check_sound):
     # Request at 06:10:00 from stop 4 to stop 8. Seen at the first epoch starting after it
     # (06:10:30), applied at 06:11:00; 0 -> 4 is two blocks (80 s): pickup 06:12:20; dwell
     # 30 s; 4 -> 8 two blocks: drop-off at 06:13:30.
     t_req = T0 + 600
-    res = simulate(zone, demand_of([(4, 8, t_req)]), scenario(), dispatcher=append_dispatcher())
+    demand = demand_of([(4, 8, t_req)])
+    res = simulate(zone, demand, scenario(), dispatcher=append_dispatcher())
     trip = res.trips.iloc[0]
     assert trip.t_assigned == t_req + 60
     assert trip.t_pickup == t_req + 60 + 80
@@ -47,7 +48,7 @@ def test_single_request_timeline(zone, demand_of, append_dispatcher):
     assert list(legs.onboard_passengers) == [0, 1, 0]
     assert res.summary["km_total"] == pytest.approx(0.8 + 0.8 + 1.6)
     assert res.summary["empty_km"] == pytest.approx(0.8 + 1.6)
-    assert res.summary["audit"] == "passed"
+    check_sound(zone, demand, res)
 
 
 def test_response_delay_only_for_idle_vehicles(zone, demand_of, append_dispatcher):

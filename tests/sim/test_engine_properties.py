@@ -26,6 +26,7 @@ from microtransit.errors import InputError
 from microtransit.sim import engine, simulate
 from microtransit.zone import RoadGraph, Zone, zone_from_graph
 
+from ..conftest import check_sound
 from .conftest import make_demand
 
 EPOCH_S = 30.0
@@ -129,7 +130,7 @@ def test_every_request_served_once_and_audit_passes(sfl: SFL, dispatcher: Dispat
     # then rather than after the engine's 12 h (keeps shrinking a failure quick)
     with patch.object(engine, "MAX_OVERTIME_S", 3 * 3600.0):
         res = simulate(case.zone, case.demand, case.scenario)  # audits; raises on a violation
-    assert res.summary["audit"] == "passed"
+    check_sound(case.zone, case.demand, res)  # a check that can fail, unlike summary["audit"]
     trips = res.trips
     assert len(trips) == len(case.demand)
     assert trips.request_id.is_unique
@@ -161,5 +162,5 @@ def test_unservable_request_fails_loudly() -> None:
         simulate(zone, make_demand([(0, 1, t0 + 60)], zone="two"), sc)
     assert info.value.field == "dispatch.ride_slack_s"
     ok = sc.replace(dispatch=DispatchParams(ride_slack_s=30.0))
-    assert simulate(zone, make_demand([(0, 1, t0 + 60)], zone="two"), ok).summary[
-        "audit"] == "passed"
+    demand = make_demand([(0, 1, t0 + 60)], zone="two")
+    check_sound(zone, demand, simulate(zone, demand, ok))

@@ -43,12 +43,12 @@ def street():
     return grid_zone(1, 9, idle_stops=(0, 8))
 
 
-def test_a_human_driver_on_its_way_to_an_idle_stop_is_in_v_idle_hat(street):
+def test_a_human_driver_on_its_way_to_an_idle_stop_is_in_v_idle_hat(street, check_sound):
     # SFL II: one shuttle (starting at idle stop 0) takes a rider 8 -> 4, then heads for
     # idle stop 8, where the recent demand is.
     rec = RecordingRebalancer()
-    res = simulate(street, make_demand([(8, 4, T0)]), Scenario(zone="grid", fleet=1, sfl="II"),
-                   rebalancer=rec)
+    demand = make_demand([(8, 4, T0)])
+    res = simulate(street, demand, Scenario(zone="grid", fleet=1, sfl="II"), rebalancer=rec)
     reloc = res.legs[res.legs.kind == "relocate"]
     assert list(reloc.from_stop) == ["s4"]
     assert list(reloc.to_stop) == ["s8"]
@@ -63,7 +63,7 @@ def test_a_human_driver_on_its_way_to_an_idle_stop_is_in_v_idle_hat(street):
         assert parked.tolist() == [0, 0]
         left = t_arr - (t_now + 30.0)  # the decision applies at t_{tau+1}
         np.testing.assert_allclose(moving[0], [left + times[8, 0], left + times[8, 8]])
-    assert res.summary["audit"] == "passed"
+    check_sound(street, demand, res)
 
 
 def _relocation(res):
@@ -71,7 +71,7 @@ def _relocation(res):
     return float(leg.t_depart), float(leg.t_arrive)
 
 
-def test_an_unoccupied_driver_on_the_road_responds_to_a_trip_after_a_delay(street):
+def test_an_unoccupied_driver_on_the_road_responds_to_a_trip_after_a_delay(street, check_sound):
     # SFL I, every response 200 s. The rider 8 -> 4 is served, then the shuttle heads back
     # to idle stop 8 (160 s); a request at stop 8 arrives just after it sets off.
     sc = Scenario(zone="grid", fleet=1, sfl="I")
@@ -90,7 +90,7 @@ def test_an_unoccupied_driver_on_the_road_responds_to_a_trip_after_a_delay(stree
     # it could not act before reaching stop 8, nor before t + d: it boards then
     assert told + 200.0 > t_arr  # (so the delay costs the rider something)
     assert float(res.trips.iloc[1].t_pickup) == pytest.approx(told + 200.0)
-    assert res.summary["audit"] == "passed"
+    check_sound(street, make_demand(rows), res, response_times=delays)
 
 
 @pytest.mark.parametrize("dispatcher", ["insertion", "cg"])
@@ -111,7 +111,7 @@ def test_equally_good_vehicles_share_the_work(dispatcher):
 
 
 @pytest.mark.parametrize("commit_s", [0.0, 600.0])
-def test_a_committed_relocation_target_is_kept(street, commit_s):
+def test_a_committed_relocation_target_is_kept(street, commit_s, check_sound):
     # SFL III: after the drop-off at stop 4 the SAV heads for idle stop 8. With
     # rebalance.commit_s, every other idle stop costs 1e6 s more in the relocation model
     # for commit_s after the target was set; without, the model sees plain times.
@@ -128,11 +128,11 @@ def test_a_committed_relocation_target_is_kept(street, commit_s):
         to_0, to_8 = moving[0]
         assert to_8 < 1000.0
         assert (to_0 >= COMMIT_PENALTY_S) == (commit_s > 0)
-    assert res.summary["audit"] == "passed"
+    check_sound(street, make_demand([(8, 4, T0)]), res)
 
 
 @pytest.mark.parametrize("move_parked", [False, True])
-def test_parked_shuttles_move_only_with_move_parked(street, move_parked):
+def test_parked_shuttles_move_only_with_move_parked(street, move_parked, check_sound):
     # Three shuttles: 0 and 2 parked at idle stop 0, 1 at idle stop 8. The only demand is
     # at stop 8. The paper moves only V_idle_hat (idle, not at an idle stop), so the parked
     # shuttles stay; with rebalance.move_parked they join it and follow the demand.
@@ -150,4 +150,4 @@ def test_parked_shuttles_move_only_with_move_parked(street, move_parked):
     else:
         assert moved.empty
         assert all(not ({0, 2} & set(m)) for _, m, _ in rec.calls)
-    assert res.summary["audit"] == "passed"
+    check_sound(street, make_demand([(8, 6, T0)]), res)

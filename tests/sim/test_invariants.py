@@ -23,19 +23,21 @@ def random_rows(rng: np.random.Generator, n_stops: int, n: int, span_s: float):
 
 @pytest.mark.parametrize("sfl", ["I", "II", "III", "IV"])
 @pytest.mark.parametrize("seed", [1, 2])
-def test_every_request_served_once_and_audit_holds(sfl, seed, demand_of, append_dispatcher):
+def test_every_request_served_once_and_audit_holds(sfl, seed, demand_of, append_dispatcher,
+                                                   check_sound):
     zone = grid_zone(4, 4, idle_stops=(0, 15))
     rng = np.random.default_rng(seed)
     demand = demand_of(random_rows(rng, zone.n_stops, 25, 3 * 3600))
     sc = Scenario(zone="grid", fleet=3, sfl=sfl, seed=seed, service_end_s=T0 + 3 * 3600)
+    delays = np.array([5.0, 18.0, 60.0, 290.0])
     res = simulate(zone, demand, sc, dispatcher=append_dispatcher(front=True),
-                   response_times=np.array([5.0, 18.0, 60.0, 290.0]))
+                   response_times=delays)
     trips = res.trips
     assert trips.t_pickup.notna().all()
     assert trips.t_dropoff.notna().all()
     assert (trips.t_pickup >= trips.t_request).all()
     assert (trips.t_dropoff > trips.t_pickup).all()
-    assert res.summary["audit"] == "passed"
+    check_sound(zone, demand, res, response_times=delays)
     # idle only at idle stops: every vehicle ends the day parked at one
     last = res.legs.sort_values("t_arrive").groupby("vehicle_id").tail(1)
     idle_ids = {zone.stop_id[s] for s in res.summary["idle_schedule"][-1][1]}

@@ -35,6 +35,7 @@ from microtransit.errors import SolverError
 from microtransit.sim import RunResult, simulate
 from microtransit.zone import grid_zone
 
+from ..conftest import check_sound
 from .conftest import make_demand
 
 T0 = 6 * 3600.0
@@ -188,7 +189,8 @@ def check_served(res: RunResult) -> None:
     assert (trips.t_dropoff > trips.t_pickup).all()
     assert (trips.t_pickup >= trips.t_request).all()
     assert (trips.vehicle_id >= 0).all()
-    assert res.summary["audit"] == "passed"
+    check_sound(ZONE, DEMAND, res,
+                response_times=RESPONSES if res.scenario.response_delay else None)
 
 
 def check_recorded(res: RunResult, faults: Faults, status: str, reason: str, n_fired: int) -> None:

@@ -297,7 +297,7 @@ def test_cli_zone_show_spec_and_bad_spec(town: Path, cache_tmp: Path, tmp_path: 
     assert "Rail Station" in html.read_text()
 
 
-def test_one_day_on_the_custom_zone(town: Path, cache_tmp: Path) -> None:
+def test_one_day_on_the_custom_zone(town: Path, cache_tmp: Path, check_sound) -> None:
     zone = load_zone(town)
     h = 3600.0
     # four trips between hand-picked stops, two of them close in time and space
@@ -314,7 +314,7 @@ def test_one_day_on_the_custom_zone(town: Path, cache_tmp: Path) -> None:
                         service_end_s=7 * h)
     result = simulate(zone, demand, scenario)
     trips = result.trips.set_index("request_id")
-    assert result.summary["audit"] == "passed"
+    check_sound(zone, demand, result)
     assert result.summary["requests"] == 4
     assert result.summary["users"] == 5
     assert trips["t_dropoff"].notna().all()
@@ -326,8 +326,9 @@ def test_one_day_on_the_custom_zone(town: Path, cache_tmp: Path) -> None:
     assert np.all(ride >= direct - 1e-6)
 
 
-def test_example_spec_builds_and_runs(cache_tmp: Path) -> None:
+def test_example_spec_builds_and_runs(cache_tmp: Path, check_sound) -> None:
     from microtransit.sim import run_scenario
+    from microtransit.sim.run import scenario_demand
 
     root = Path(__file__).resolve().parents[2] / "examples" / "my-zone"
     z = load_zone(root / "my-zone.toml")
@@ -335,8 +336,9 @@ def test_example_spec_builds_and_runs(cache_tmp: Path) -> None:
     assert (z.n_stops, kinds.count("bus"), kinds.count("station"), kinds.count("new")) == \
         (24, 8, 1, 15)
     assert z.stop_name[int(z.idle_stops[0])] == "Central Station"
-    result = run_scenario(Scenario(zone=str(root / "my-zone.toml"), fleet=3, sfl="III",
-                                   requests_file=str(root / "my-day.csv")))
-    assert result.summary["audit"] == "passed"
+    scenario = Scenario(zone=str(root / "my-zone.toml"), fleet=3, sfl="III",
+                        requests_file=str(root / "my-day.csv"))
+    result = run_scenario(scenario)
+    check_sound(z, scenario_demand(scenario, z), result)
     assert result.summary["requests"] == 12
     assert result.trips["t_dropoff"].notna().all()
