@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -40,6 +41,9 @@ from microtransit.paper import (
     RESPONSE_MEDIAN_S,
     RESPONSE_THRESHOLD_S,
 )
+
+if TYPE_CHECKING:
+    from microtransit.config import Scenario
 
 RESPONSE_SEED = 20220831
 COLUMN_NAMES = ("response_s", "response_time_s", "seconds", "response_time", "delay_s")
@@ -253,3 +257,15 @@ def _response_column(raw: pd.DataFrame, path: Path) -> tuple[pd.DataFrame, int, 
         raise InputError(f"no response-time column (one of {', '.join(COLUMN_NAMES)})",
                          file=path)
     return raw.iloc[1:], hit[0], first[hit[0]]
+
+
+def scenario_response_times(scenario: Scenario) -> FloatArray | None:
+    """The driver response-time set ``D`` of ``scenario`` (SFL I; None otherwise): the
+    shipped default or the user's file, every value within the response threshold
+    (paper Section 3.2.1). The engine draws from it and the audit checks against it."""
+    if not scenario.response_delay:
+        return None
+    delta = scenario.driver.response_threshold_s
+    if scenario.driver.response_times_file:  # a value above Delta is refused, naming its row
+        return read_response_times(scenario.driver.response_times_file, threshold_s=delta)
+    return np.minimum(default_response_times(), delta)

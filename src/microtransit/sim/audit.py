@@ -66,6 +66,7 @@ from scipy.sparse.csgraph import dijkstra
 from microtransit._types import FloatArray, IntArray
 from microtransit.config import Scenario
 from microtransit.demand.model import Demand
+from microtransit.demand.response import scenario_response_times
 from microtransit.errors import AuditError
 from microtransit.zone.model import Zone
 
@@ -111,7 +112,7 @@ def audit_run(
                                   "t": pd.Series(dtype="float64"),
                                   "delay_s": pd.Series(dtype="float64")})
     if scenario.response_delay and response_times is None:
-        response_times = _scenario_response_times(scenario)
+        response_times = scenario_response_times(scenario)
     d_set = np.asarray(response_times if response_times is not None else [], dtype=np.float64)
     ctx = _Context(zone, scenario, d_set)
     problems: list[str] = []
@@ -177,14 +178,6 @@ class _Context:
         # a dwell, the epoch until the next decision, a driver's response, one more epoch
         d_max = float(self.response_times.max()) if len(self.response_times) else 0.0
         return self.dwell_s + 2 * self.scenario.dispatch.epoch_s + d_max
-
-
-def _scenario_response_times(scenario: Scenario) -> FloatArray:
-    """The set ``D`` the engine draws from for ``scenario`` (within the response threshold)."""
-    from microtransit.sim.run import scenario_response_times
-
-    times = scenario_response_times(scenario)
-    return times if times is not None else np.zeros(0)
 
 
 # ----- the day's demand ----------------------------------------------------------------------

@@ -9,7 +9,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from microtransit._types import FloatArray
@@ -17,6 +16,7 @@ from microtransit._version import VERSION
 from microtransit.config import Scenario
 from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
+from microtransit.demand.response import scenario_response_times
 from microtransit.dispatch.types import Dispatcher
 from microtransit.errors import AuditError
 from microtransit.metrics import summarize
@@ -51,18 +51,6 @@ def make_dispatcher(scenario: Scenario) -> Dispatcher:
         return InsertionDispatcher(scenario.dispatch)
     return ColumnGenerationDispatcher(scenario.dispatch,
                                       solver_factory=solver_factory(scenario.dispatch.solver))
-
-
-def scenario_response_times(scenario: Scenario) -> FloatArray | None:
-    """The driver response-time set ``D`` for SFL I (the shipped default or a user's file)."""
-    if not scenario.response_delay:
-        return None
-    from microtransit.demand import default_response_times, read_response_times
-
-    delta = scenario.driver.response_threshold_s  # every response within Delta (Section 3.2.1)
-    if scenario.driver.response_times_file:  # a value above Delta is refused, naming its row
-        return read_response_times(scenario.driver.response_times_file, threshold_s=delta)
-    return np.minimum(default_response_times(), delta)
 
 
 def simulate(
