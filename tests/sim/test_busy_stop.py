@@ -37,7 +37,10 @@ def busy_stop_run(dispatcher: str, demand_of):  # type: ignore[no-untyped-def]
                   dispatch=DispatchParams.from_preset("service"),
                   engine=EngineParams.from_preset("service"),
                   rebalance=RebalanceParams(enabled=False))  # --rebalance off
-    return zone, sc, simulate(zone, demand_of(ROWS), sc, audit=False)
+    demand = demand_of(ROWS)
+    res = simulate(zone, demand, sc, audit=False)
+    res.demand = demand  # type: ignore[attr-defined]
+    return zone, sc, res
 
 
 @pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
@@ -53,7 +56,7 @@ def test_serving_a_stream_of_riders_at_a_stop_is_not_waiting(dispatcher, demand_
     # then idle at stop 8, it drives to its nearest idle stop
     assert legs.iloc[-1].to_stop == "s0"
     assert legs.iloc[-1].kind == "relocate"
-    assert audit_run(zone, trips, legs, scenario=sc) == []
+    assert audit_run(zone, trips, legs, scenario=sc, demand=res.demand) == []
     simulate(zone, demand_of(ROWS), sc)  # the audited run does not raise
 
 
@@ -73,18 +76,18 @@ def test_the_rule_still_catches_waiting_after_the_last_rider(demand_of):
     # began (T0+200) with no stop event, more than a dwell and two epochs
     zone, sc, res = busy_stop_run("cg", demand_of)
     legs, trips = shifted(res, 0, T0 + 230, 61.0)
-    problems = audit_run(zone, trips, legs, scenario=sc)
+    problems = audit_run(zone, trips, legs, scenario=sc, demand=res.demand)
     assert problems == ["vehicle 0 stood 181 s at s4 (91 s without a pickup or drop-off), "
                         "not an idle stop"]
     with pytest.raises(AuditError, match="not an idle stop"):
-        assert_valid_run(zone, trips, legs, scenario=sc)
+        assert_valid_run(zone, trips, legs, scenario=sc, demand=res.demand)
 
 
 def test_the_rule_still_catches_waiting_between_riders(demand_of):
     # r2 and r3 picked up 91 s after r1 instead of 30 s: the shuttle waited in between
     zone, sc, res = busy_stop_run("cg", demand_of)
     legs, trips = shifted(res, 0, T0 + 170, 61.0)
-    problems = audit_run(zone, trips, legs, scenario=sc)
+    problems = audit_run(zone, trips, legs, scenario=sc, demand=res.demand)
     assert problems == ["vehicle 0 stood 181 s at s4 (91 s without a pickup or drop-off), "
                         "not an idle stop"]
     assert np.isclose(trips.t_pickup.iloc[2] - trips.t_pickup.iloc[1], 91.0)
