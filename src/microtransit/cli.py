@@ -14,7 +14,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-from microtransit.errors import MicrotransitError
+from microtransit.errors import AuditError, MicrotransitError
 
 app = typer.Typer(
     name="microtransit",
@@ -24,7 +24,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report", "plan", "cache", "map")
+COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report", "plan", "cache", "map",
+                   "audit")
 
 
 def _print_version(value: bool) -> None:
@@ -59,10 +60,14 @@ def _error(message: str) -> None:
 
 
 def main() -> None:
-    """Console-script entry point: a usage or input error is one line and exit code 2."""
+    """Console-script entry point: a usage or input error is one line and exit code 2; a
+    run that fails its audit, exit code 1."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         code = app(standalone_mode=False)
+    except AuditError as exc:  # a run that broke a rule: not bad input
+        _error(escape(str(exc)))
+        sys.exit(1)
     except MicrotransitError as exc:
         _error(escape(str(exc)))
         sys.exit(2)

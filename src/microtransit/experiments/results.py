@@ -18,7 +18,8 @@ The schema, per field of ``summary.json`` (docs/design.md §10):
   requests), each mean and 95th percentile at most the largest;
 - the distances (:data:`DISTANCES`): km, finite and >= 0, none above ``km_total``;
   ``km_per_vehicle`` one such number per shuttle of the scenario, summing to ``km_total``;
-- ``ridesharing_rate``: a fraction from 0 to 1; ``wall_s`` (if there): seconds >= 0 or null.
+- ``ridesharing_rate``: a fraction from 0 to 1; ``wall_s`` (if there): seconds >= 0 or null;
+- ``audit``: not ``"failed"`` (a run that failed its audit is written for inspection only).
 """
 
 from __future__ import annotations
@@ -144,6 +145,14 @@ def _distances_problem(summary: Mapping[str, Any], fleet: int) -> str | None:
     return None
 
 
+def _first_violation(summary: Mapping[str, Any]) -> str:
+    found = summary.get("audit_violations")
+    if isinstance(found, list) and found:
+        more = f", and {len(found) - 1} more" if len(found) > 1 else ""
+        return f"{found[0]}{more}"
+    return "no violation listed"
+
+
 def run_problem(run_dir: Path, summary: Any, scenario: Mapping[str, Any]) -> str | None:
     """Why the finished run in ``run_dir`` (its parsed ``summary.json`` and its scenario
     table) cannot be taken as a result; None if it can.
@@ -157,6 +166,9 @@ def run_problem(run_dir: Path, summary: Any, scenario: Mapping[str, Any]) -> str
     except InputError as exc:
         return f"its scenario, field '{exc.field}': {exc.reason}" if exc.field else \
             f"its scenario: {exc.reason}"
+    if isinstance(summary, Mapping) and summary.get("audit") == "failed":
+        # written for inspection (docs/simulation.md "Outputs and the audit"), not a result
+        return f"it failed its audit ({_first_violation(summary)})"
     problem = summary_problem(summary, sc)
     if problem is not None:
         return problem

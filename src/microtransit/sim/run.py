@@ -129,7 +129,10 @@ def run_scenario(
 ) -> RunResult:
     """Load the scenario's zone and day of requests, simulate, and optionally write the run.
 
-    ``out_dir`` is checked before the simulation starts (see :func:`write_run`).
+    ``out_dir`` is checked before the simulation starts (see :func:`write_run`). A run that
+    fails its audit is still written there, marked failed (``summary.json`` ``"audit":
+    "failed"`` with the violations, and the marker's ``audit`` field), so that it can be
+    inspected; then the :class:`~microtransit.errors.AuditError` is raised.
     """
     from microtransit.zone import load_zone
 
@@ -138,7 +141,15 @@ def run_scenario(
 
     zone = load_zone(scenario.zone, data_dir=data_dir)
     demand = scenario_demand(scenario, zone, data_dir=data_dir)
-    result = simulate(zone, demand, scenario, progress=progress)
+    try:
+        result = simulate(zone, demand, scenario, progress=progress)
+    except AuditError as exc:
+        if out_dir is None or not isinstance(exc.result, RunResult):
+            raise
+        write_run(exc.result, out_dir, force=force, flag="out_dir")
+        raise AuditError(f"{exc}\nthe failed run is written to {out_dir} for inspection "
+                         "(summary.json: \"audit\": \"failed\")",
+                         violations=exc.violations, result=exc.result) from None
     if out_dir is not None:
         write_run(result, out_dir, force=force, flag="out_dir")
     return result
@@ -176,7 +187,9 @@ def write_run(result: RunResult, out_dir: str | Path, *, force: bool = False,
     ``out_dir`` must be new, empty, or (with ``force``) an earlier run directory holding
     only the tool's files (:mod:`microtransit.outputs`); anything else is refused.
     """
-    with output_dir(out_dir, "run", force=force, flag=flag) as tmp:
+    # the marker says whether the run passed its audit (a failed run is kept for inspection)
+    with output_dir(out_dir, "run", force=force, flag=flag,
+                    audit=str(result.summary.get("audit", "skipped"))) as tmp:
         result.trips.to_parquet(tmp / "trips.parquet", index=False)
         result.legs.to_parquet(tmp / "legs.parquet", index=False)
         result.epochs.to_parquet(tmp / "epochs.parquet", index=False)
