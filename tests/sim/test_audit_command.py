@@ -202,3 +202,22 @@ def test_results_leave_out_a_failed_run_with_a_warning(broken_dispatcher, sound_
     assert [r.getMessage() for r in caplog.records if "left out" in r.getMessage()] == [
         f"run {run_key(failed)} left out of the results: it failed its audit ({first}, and "
         f"{more} more)"]
+
+
+def test_a_sweep_records_a_run_that_fails_its_audit_as_failed(tmp_path, monkeypatch):
+    # the one-shuttle run is dispatched by the broken plug-in, the other soundly
+    from microtransit.experiments.sweep import run_sweep
+    from microtransit.sim.run import make_dispatcher
+
+    monkeypatch.setattr("microtransit.sim.run.make_dispatcher",
+                        lambda sc: AppendDispatcher(front=True) if sc.fleet == 1
+                        else make_dispatcher(sc))
+    bad = SCENARIO.replace(fleet=1)
+    result = run_sweep([SCENARIO, bad], tmp_path / "sweep")
+    assert (result.done, result.failed) == (1, 1)
+    store = ResultStore(tmp_path / "sweep")
+    assert store.finished_keys() == [run_key(SCENARIO)]
+    (record,) = store.failures()
+    assert record["key"] == run_key(bad)
+    assert record["error"].startswith("AuditError: run audit failed with")
+    assert store.load_summaries().key.tolist() == [run_key(SCENARIO)]
