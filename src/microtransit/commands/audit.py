@@ -17,8 +17,7 @@ def register(app: typer.Typer) -> None:
         run: Path = typer.Argument(..., help="A run directory (microtransit run --out)."),
         data: Path | None = typer.Option(None, help="Shared data directory."),
     ) -> None:
-        """Audit a run directory from its tables, zone, day and scenario (exit 0 sound,
-        1 violations, 2 bad input)."""
+        """Audit a run directory again and print each violation (exit 0 sound, 1 not)."""
         from microtransit.sim.audit import audit_run_dir
 
         problems = audit_run_dir(run, data_dir=data)
