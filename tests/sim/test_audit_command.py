@@ -17,7 +17,7 @@ from microtransit.errors import AuditError
 from microtransit.experiments.store import ResultStore, run_key
 from microtransit.outputs import read_marker
 from microtransit.sim import run_scenario
-from microtransit.sim.audit import audit_run_dir
+from microtransit.sim.audit_dir import audit_run_dir
 
 from .conftest import AppendDispatcher
 

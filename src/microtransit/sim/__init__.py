@@ -4,7 +4,8 @@ The epoch engine itself (``Engine``, ``simulate_day``) is importable from
 :mod:`microtransit.sim.engine`.
 """
 
-from microtransit.sim.audit import assert_valid_run, audit_run, audit_run_dir
+from microtransit.sim.audit import assert_valid_run, audit_run
+from microtransit.sim.audit_dir import audit_run_dir
 from microtransit.sim.run import RunResult, make_dispatcher, run_scenario, simulate, write_run
 
 __all__ = [
