@@ -115,4 +115,4 @@ def test_nyc_midtown_2013_01_02_the_stand_that_failed(data_dir):
     trips = res.trips[(res.trips.vehicle_id == 38) & (res.trips.pickup_stop == "42435663")
                       & (res.trips.t_pickup.between(arrive, leave))]
     assert np.allclose(np.sort(trips.t_pickup.to_numpy()) - arrive, [0.0, 30.0, 60.0, 90.0])
-    assert audit_run(zone, res.trips, res.legs, scenario=sc) == []
+    assert audit_run(zone, res.trips, res.legs, scenario=sc, demand=demand) == []
