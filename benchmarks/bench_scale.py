@@ -1,0 +1,173 @@
+"""City scale: the nyc-midtown morning at 1x/100, 3x/300 and 10x/1,000 shuttles (issue 18).
+
+Usage::
+
+    python benchmarks/bench_scale.py --out bench-scale            # the whole table
+    python benchmarks/bench_scale.py --cases 10x --minutes 30     # the first 30 min only
+    python benchmarks/bench_scale.py --cases 1x,3x --dispatchers cg --sfl II
+    python benchmarks/bench_scale.py --cases 1x --set pricing_vehicles_per_request=4
+
+Each case runs the service preset (docs/dispatch.md), ``--rebalance stay`` (no
+repositioning) and one SFL on a ``K``-times morning of ``microtransit demand nyc-midtown
+--scale K`` (docs/demand.md; seed ``--demand-seed``), in a fresh process so that its peak
+resident memory is its own. ``--minutes M`` keeps the requests of the first ``M`` minutes
+and ends service there (the vehicles still deliver everyone on board). Writes
+``OUT.csv`` and ``OUT.md``: KPIs (mean / p95 wait, mean in-vehicle time, km, km per
+request, the summed epoch objective), the decision time per dispatching epoch (mean, p95,
+max), the wall time of the simulation and the peak RSS of the process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+#: The cases of the issue's target table: name -> (demand multiple K, shuttles).
+CASES: dict[str, tuple[int, int]] = {"1x": (1, 100), "3x": (3, 300), "10x": (10, 1000)}
+START_S = 6 * 3600.0
+COLUMNS = ("case", "scale", "fleet", "sfl", "dispatcher", "minutes", "settings", "requests",
+           "wait_mean_s", "wait_p95_s", "ride_mean_s", "km_total", "km_per_request",
+           "objective_sum", "epochs", "decision_mean_s", "decision_p95_s",
+           "decision_max_s", "wall_s", "peak_rss_mb")
+
+
+def parse_setting(text: str) -> tuple[str, Any]:
+    """``name=value`` of a DispatchParams field, the value typed as the field's default."""
+    from microtransit.config import DispatchParams
+
+    name, _, raw = text.partition("=")
+    default = getattr(DispatchParams(), name)
+    value: Any = raw
+    if isinstance(default, bool):
+        value = raw.lower() in ("1", "true", "yes")
+    elif isinstance(default, int):
+        value = int(raw)
+    elif isinstance(default, float):
+        value = float(raw)
+    return name, value
+
+
+def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_seed: int,
+            settings: list[str]) -> dict[str, Any]:
+    """One case in this process; returns its row."""
+    import numpy as np
+
+    from microtransit.config import DispatchParams, RebalanceParams, Scenario
+    from microtransit.demand.city_scale import nyc_scaled_morning
+    from microtransit.sim import simulate
+    from microtransit.zone import load_zone
+
+    scale, fleet = CASES[case]
+    zone = load_zone("nyc-midtown")
+    demand = nyc_scaled_morning(zone, scale, seed=demand_seed)
+    end = None
+    if minutes is not None:
+        end = START_S + minutes * 60.0
+        demand = demand.select(np.flatnonzero(demand.t_request < end))
+    params = DispatchParams.from_preset("service", **dict(parse_setting(s) for s in settings))
+    scenario = Scenario(zone="nyc-midtown", fleet=fleet, sfl=sfl,  # type: ignore[arg-type]
+                        dispatcher=dispatcher,  # type: ignore[arg-type]
+                        service_end_s=end, dispatch=params,
+                        rebalance=RebalanceParams(enabled=False, park="anywhere"))
+    t0 = time.perf_counter()
+    r = simulate(zone, demand, scenario)
+    wall = time.perf_counter() - t0
+    s = r.summary
+    e = r.epochs[r.epochs.status != "empty"]
+    solve = e.solve_s.to_numpy(dtype=float)
+    return {
+        "case": case, "scale": scale, "fleet": fleet, "sfl": sfl, "dispatcher": dispatcher,
+        "minutes": minutes if minutes is not None else 180, "settings": " ".join(settings),
+        "requests": s["requests"],
+        "wait_mean_s": s["wait_mean_s"], "wait_p95_s": s["wait_p95_s"],
+        "ride_mean_s": s["travel_mean_s"], "km_total": s["km_total"],
+        "km_per_request": s["km_total"] / max(1, s["requests"]),
+        "objective_sum": float(e["objective"].sum()), "epochs": len(e),
+        "decision_mean_s": float(solve.mean()) if len(solve) else 0.0,
+        "decision_p95_s": float(np.percentile(solve, 95)) if len(solve) else 0.0,
+        "decision_max_s": float(solve.max()) if len(solve) else 0.0,
+        "wall_s": wall,
+        # Linux reports ru_maxrss in KiB
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    }
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The rows as a Markdown table (times in s, RSS in MB)."""
+    head = ("case", "shuttles", "SFL", "dispatcher", "min", "settings", "requests",
+            "wait mean / p95 (s)", "ride mean (s)", "km", "km/req", "objective",
+            "decision mean / p95 / max (s)", "wall (s)", "peak RSS (MB)")
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        out.append("| " + " | ".join([
+            r["case"], f"{r['fleet']:,}", r["sfl"], r["dispatcher"], f"{r['minutes']:g}",
+            r["settings"] or "-", f"{r['requests']:,}",
+            f"{r['wait_mean_s']:.1f} / {r['wait_p95_s']:.1f}", f"{r['ride_mean_s']:.1f}",
+            f"{r['km_total']:,.0f}", f"{r['km_per_request']:.3f}", f"{r['objective_sum']:,.0f}",
+            f"{r['decision_mean_s']:.3f} / {r['decision_p95_s']:.3f} / "
+            f"{r['decision_max_s']:.3f}",
+            f"{r['wall_s']:.1f}", f"{r['peak_rss_mb']:,.0f}"]) + " |")
+    return "\n".join(out) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cases", default="1x,3x,10x", help="comma list of 1x, 3x, 10x")
+    ap.add_argument("--dispatchers", default="insertion,cg", help="comma list")
+    ap.add_argument("--sfl", default="II,III", help="comma list of SFLs")
+    ap.add_argument("--minutes", type=float, default=None,
+                    help="simulate only the first M minutes of the morning")
+    ap.add_argument("--demand-seed", type=int, default=0)
+    ap.add_argument("--set", dest="settings", action="append", default=[],
+                    metavar="NAME=VALUE", help="a dispatch setting on top of the preset")
+    ap.add_argument("--timeout", type=float, default=3600.0, help="per case, seconds")
+    ap.add_argument("--out", type=Path, default=Path("bench-scale"),
+                    help="writes OUT.csv and OUT.md")
+    ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.one:  # a child: one case, its row as JSON on stdout
+        row = run_one(args.cases, args.sfl, args.dispatchers, args.minutes, args.demand_seed,
+                      args.settings)
+        print(json.dumps(row))
+        return
+    rows: list[dict[str, Any]] = []
+    for case in args.cases.split(","):
+        if case not in CASES:
+            ap.error(f"unknown case {case!r} (known: {', '.join(CASES)})")
+        for sfl in args.sfl.split(","):
+            for dispatcher in args.dispatchers.split(","):
+                cmd = [sys.executable, __file__, "--one", "--cases", case, "--sfl", sfl,
+                       "--dispatchers", dispatcher, "--demand-seed", str(args.demand_seed)]
+                if args.minutes is not None:
+                    cmd += ["--minutes", str(args.minutes)]
+                for s in args.settings:
+                    cmd += ["--set", s]
+                print(f"{case} SFL {sfl} {dispatcher} ...", file=sys.stderr, flush=True)
+                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout,
+                                      check=False)
+                if proc.returncode != 0:
+                    sys.stderr.write(proc.stderr)
+                    raise SystemExit(f"case {case} SFL {sfl} {dispatcher} failed")
+                row = json.loads(proc.stdout.strip().splitlines()[-1])
+                print(f"  wall {row['wall_s']:.1f} s, decision p95 {row['decision_p95_s']:.3f}"
+                      f" s, peak RSS {row['peak_rss_mb']:.0f} MB", file=sys.stderr, flush=True)
+                rows.append(row)
+                # written after every case: a long table keeps what it has measured
+                with open(args.out.with_suffix(".csv"), "w", newline="") as fh:
+                    w = csv.DictWriter(fh, fieldnames=COLUMNS)
+                    w.writeheader()
+                    w.writerows(rows)
+                args.out.with_suffix(".md").write_text(markdown(rows))
+    print(markdown(rows))
+
+
+if __name__ == "__main__":
+    main()
