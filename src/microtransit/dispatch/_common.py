@@ -27,14 +27,15 @@ class Day:
 
     def __init__(self, day: DayContext) -> None:
         self.requests: RequestTable = day.requests
-        self.times: FloatArray = day.times
+        self.times: FloatArray = np.asarray(day.times, dtype=np.float64)
         self.rows: list[list[float]] = np.asarray(day.times, dtype=np.float64).tolist()
         self.lists = RequestLists(day.requests)
 
     def context(self, params: DispatchParams, vehicles: Sequence[VehicleState],
                 ) -> RouteContext:
         """The epoch's evaluator over this day."""
-        return RouteContext(self.requests, self.rows, params, vehicles, lists=self.lists)
+        return RouteContext(self.requests, self.rows, params, vehicles, lists=self.lists,
+                            array=self.times)
 
 
 def prepared(day: Day | None) -> Day:

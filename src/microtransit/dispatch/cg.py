@@ -30,9 +30,9 @@ from microtransit.dispatch.master import (
 )
 from microtransit.dispatch.pricing import (
     PricingMemo,
+    ReachTable,
     pools,
     price_vehicle,
-    reach_bound,
 )
 from microtransit.dispatch.routes import (
     Codes,
@@ -72,7 +72,8 @@ def _state_key(v: VehicleState) -> tuple[object, ...]:
 
 
 def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] = frozenset(),
-                 *, every: bool = False) -> dict[int, list[int]]:
+                 *, every: bool = False, table: ReachTable | None = None,
+                 ) -> dict[int, list[int]]:
     """Per movable request, the other vehicles (positions in ``vcs``) that could pick it up
     sooner than its current plan does (``reach_bound`` below its planned wait); requests no
     other vehicle can reach sooner are not offered to the master, and each ``vc.movable``
@@ -80,8 +81,12 @@ def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] 
     could in principle also move to spare a detour, at a later pickup; those in ``keep``
     (the greedy insertion moved them) stay offered, to every other vehicle. With
     ``every`` (when ``PricingParams.vehicles_per_request`` does not bind: 0, or at
-    least the fleet size) every movable request is offered to every other vehicle."""
+    least the fleet size) every movable request is offered to every other vehicle.
+    ``table``: the epoch's :class:`~microtransit.dispatch.pricing.ReachTable` (built here
+    if not given)."""
     out: dict[int, list[int]] = {}
+    if table is None and not every and any(vc.movable for vc in vcs):
+        table = ReachTable(vcs)
     for k, vc in enumerate(vcs):
         if not vc.movable:
             continue
@@ -93,10 +98,13 @@ def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] 
                 planned[c >> 1] = states[i + 1][1] - vc.ctx.treq[c >> 1]
         kept = []
         for n in vc.movable:
-            wait = planned.get(n, -1.0)
-            sooner = [k2 for k2, other in enumerate(vcs)
-                      if k2 != k and (every or n in keep
-                                      or reach_bound(other, n) < wait - 1e-6)]
+            if every or n in keep:
+                sooner = [k2 for k2 in range(len(vcs)) if k2 != k]
+            else:
+                assert table is not None
+                mask = table.reach(n) < planned.get(n, -1.0) - 1e-6
+                mask[k] = False
+                sooner = np.flatnonzero(mask).tolist()
             if sooner:
                 out[n] = sooner
                 kept.append(n)
@@ -179,15 +187,17 @@ def _incumbent(master: MasterProblem, vehicles: Sequence[VehicleState],
 
 
 def _pricing_pools(vcs: Sequence[VehicleContext], pend: Sequence[int], movable: Sequence[int],
-                   movers: dict[int, list[int]], k: int | None) -> list[list[int]]:
+                   movers: dict[int, list[int]], k: int | None, table: ReachTable,
+                   ) -> list[list[int]]:
     """Per vehicle, the requests pricing may add: the pending ones of :func:`pools`, and
     each movable request for its owner (to re-order) and the ``k`` vehicles of ``movers``
-    that reach it sooner."""
-    pool = pools(vcs, pend, k)
+    that reach it sooner (by reach bound, ties by position)."""
+    pool = pools(vcs, pend, k, table)
     owner = {n: pos for pos, vc in enumerate(vcs) for n in vc.movable}
     for n in movable:
-        ranked = sorted((reach_bound(vcs[pos], n), pos) for pos in movers[n])
-        for pos in sorted([owner[n], *(pos for _lb, pos in ranked[:k])]):
+        cands = np.asarray(movers[n], dtype=np.int64)  # ascending positions
+        ranked = cands[ReachTable.order(table.reach(n)[cands])][:k].tolist()
+        for pos in sorted([owner[n], *ranked]):
             pool[pos].append(n)
     return pool
 
@@ -273,16 +283,17 @@ class ColumnGenerationDispatcher:
         ctx = day.context(P, vehicles)
         pens = _penalties(day.requests, t_epoch, pend, P, stats)
         vcs = [ctx.vehicle(v) for v in vehicles]
+        table = ReachTable(vcs)  # the epoch's ETA table, for every bound below
         # the greedy insertion solution (with its relocate pass over every movable
         # request): good first columns, and an integer solution the final answer is never
         # worse than; the requests it moves stay movable in the master
         ins_plans, ins_costs, ins_assigned = greedy_insertion(
             vcs, pend, dict(zip(pend, pens, strict=True)) if P.penalty_rule == "service"
-            else None, movable=any(vc.movable for vc in vcs))
+            else None, movable=any(vc.movable for vc in vcs), table=table)
         pend_set = set(pend)
         every = not opts.vehicles_per_request or opts.vehicles_per_request >= len(vcs)
         movers = worth_moving(vcs, keep={n for n in ins_assigned if n not in pend_set},
-                              every=every)
+                              every=every, table=table)
         movable = sorted(movers)
         master = MasterProblem(pend, [v.vid for v in vehicles], pens, self.solver_factory(),
                                movable)
@@ -293,7 +304,8 @@ class ColumnGenerationDispatcher:
 
         budget = P.time_limit_s
         cg_deadline = t0 + max(budget - P.mip_time_limit_s, 0.5 * budget)
-        pool = _pricing_pools(vcs, pend, movable, movers, opts.vehicles_per_request or None)
+        pool = _pricing_pools(vcs, pend, movable, movers, opts.vehicles_per_request or None,
+                              table)
         converged, pi, mu = self._generate_columns(master, vehicles, vcs, bases, pool, rows,
                                                    cg_deadline, stats)
         stats.lp_iterations = master.lp_iterations
@@ -372,6 +384,7 @@ class ColumnGenerationDispatcher:
         memo: PricingMemo = {}
         pi: dict[int, float] = {}
         mu: dict[int, float] = {}
+        rows_sorted = sorted(rows)
         while True:
             now = self.clock()
             if stats.cg_iterations >= P.max_cg_iterations or now >= deadline:
@@ -385,7 +398,7 @@ class ColumnGenerationDispatcher:
                     used[c.vid].append((c.cost, c.codes))
             for v, vc, vpool in zip(vehicles, vcs, pool, strict=True):
                 vbases = bases[v.vid] + sorted(used[v.vid])
-                new += price_vehicle(vc, vbases, sorted(rows), pi, mu[v.vid], P, opts,
+                new += price_vehicle(vc, vbases, rows_sorted, pi, mu[v.vid], P, opts,
                                      known[v.vid], memo, vpool)
                 if self.clock() >= deadline:
                     break

@@ -9,13 +9,14 @@ pending. Like the column-generation dispatcher it never raises into the simulati
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 
 from microtransit.config import DispatchParams
 from microtransit.dispatch._common import Day, clean_pending, keep_plans, prepared
 from microtransit.dispatch.master import penalty
-from microtransit.dispatch.pricing import cost_bound
+from microtransit.dispatch.pricing import ReachTable, cost_bound
 from microtransit.dispatch.routes import Codes, VehicleContext, decode_all
 from microtransit.dispatch.types import (
     DayContext,
@@ -93,13 +94,15 @@ class InsertionDispatcher:
 
 def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
                      penalties: Mapping[int, float] | None = None, *, movable: bool = False,
+                     table: ReachTable | None = None,
                      ) -> tuple[list[Codes], list[float | None], dict[int, int]]:
     """Insert each pending request (by request time, then index) where it adds least cost.
 
     With ``penalties`` (the service rule's ``g_n``), a request whose cheapest insertion
     adds at least its penalty stays pending, as the master would leave it; without, every
     request with a feasible insertion is inserted (the paper's baseline).
-    With ``movable``, a relocate pass follows (:func:`reassign_pass`).
+    With ``movable``, a relocate pass follows (:func:`reassign_pass`). ``table``: the
+    epoch's :class:`~microtransit.dispatch.pricing.ReachTable` (built here if not given).
     Returns the routes, their costs (None for a vehicle whose current plan is infeasible:
     nothing is inserted into it) and ``request -> vehicle position in vcs`` (the pending
     requests inserted, and the movable ones moved).
@@ -113,12 +116,15 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
     if not vcs:
         return plans, costs, assigned
     treq = vcs[0].ctx.treq
+    table = table if table is not None else ReachTable(vcs)
     for n in sorted(pend, key=lambda m: (treq[m], m)):
         # a vehicle adds at least cost_bound to its cost (triangle inequality): the
         # vehicles are tried by that bound, and those that cannot beat (or tie) the best
-        # insertion so far are skipped. The winner is the same as trying them all.
-        best = best_insertion(vcs, plans, costs, n)
-        if best is None or (penalties is not None and best[0] >= penalties[n]):
+        # insertion so far, or the penalty, are skipped. The winner is the same as trying
+        # them all.
+        cutoff = penalties[n] if penalties is not None else math.inf
+        best = best_insertion(vcs, plans, costs, n, table=table, cutoff=cutoff)
+        if best is None or best[0] >= cutoff:
             continue
         _, k, i, j = best
         codes = plans[k]
@@ -126,18 +132,33 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
         costs[k] = vcs[k].run(plans[k])
         assigned[n] = k
     if movable:
-        assigned.update(reassign_pass(vcs, plans, costs))
+        assigned.update(reassign_pass(vcs, plans, costs, table))
     return plans, costs, assigned
 
 
 def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
-                   costs: Sequence[float | None], n: int, skip: int = -1,
+                   costs: Sequence[float | None], n: int, skip: int = -1, *,
+                   table: ReachTable | None = None, cutoff: float = math.inf,
                    ) -> tuple[float, int, int, int] | None:
     """The cheapest insertion of ``n`` over the vehicles (not ``skip``):
-    ``(added cost, vehicle position, i, j)``, ties to the lower position."""
+    ``(added cost, vehicle position, i, j)``, ties to the lower position.
+
+    With ``table`` (the epoch's :class:`~microtransit.dispatch.pricing.ReachTable`) the
+    bounds of all vehicles come from it at once (the same values). Vehicles whose bound is
+    above ``cutoff`` are not tried: the result is then exact whenever the cheapest
+    insertion adds less than ``cutoff`` (what a caller that rejects anything from
+    ``cutoff`` up needs), else it may be None or a costlier insertion.
+    """
     best: tuple[float, int, int, int] | None = None
-    for lb, k in sorted((cost_bound(vc, n), k) for k, vc in enumerate(vcs)):
-        if best is not None and lb > best[0] + 1e-6:
+    if table is not None:
+        bounds = table.cost(n)
+        order = ReachTable.order(bounds)
+        ranked = list(zip(bounds[order].tolist(), order.tolist(), strict=True))
+    else:
+        ranked = sorted((cost_bound(vc, n), k) for k, vc in enumerate(vcs))
+    for lb, k in ranked:
+        # the same float slack as between equal costs: a bound is exact arithmetic's
+        if lb > cutoff + 1e-6 or (best is not None and lb > best[0] + 1e-6):
             break
         base = costs[k]
         if k == skip or base is None:
@@ -152,7 +173,8 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
 
 
 def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
-                  costs: list[float | None]) -> dict[int, int]:
+                  costs: list[float | None], table: ReachTable | None = None,
+                  ) -> dict[int, int]:
     """Move each movable request (by request time) to another vehicle when taking it out
     of its route and inserting it at its cheapest place elsewhere lowers the total cost.
 
@@ -171,7 +193,8 @@ def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
         if cost_rest is None:
             continue
         saving = cost_k - cost_rest
-        best = best_insertion(vcs, plans, costs, n, skip=k)
+        best = best_insertion(vcs, plans, costs, n, skip=k, table=table,
+                              cutoff=saving - 1e-6)
         if best is None or best[0] >= saving - 1e-6:
             continue
         _, k2, i, j = best

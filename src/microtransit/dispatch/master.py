@@ -440,7 +440,10 @@ class MasterProblem:
         """A quick integer solution from the columns: starting from ``base`` (one column per
         vehicle), take routes by decreasing saving while they stay disjoint."""
         best = self.selection(base)
-        by_vid = {v: [c for c in self.columns if c.vid == v] for v in self.vids}
+        by_vid: dict[int, list[Column]] = {v: [] for v in self.vids}
+        for c in self.columns:  # one pass, in generation order (not vehicles x columns)
+            if c.vid in by_vid:
+                by_vid[c.vid].append(c)
         chosen = dict(base)
         taken: set[int] = set()
         scored = []

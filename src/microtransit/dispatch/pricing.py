@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+import numpy as np
+
 from microtransit.config import DispatchParams, PricingParams
 from microtransit.dispatch.master import Column
 from microtransit.dispatch.routes import Codes, VehicleContext
@@ -39,17 +41,65 @@ def cost_bound(vc: VehicleContext, n: int) -> float:
     return ctx.ww * reach_bound(vc, n) + ctx.wr * ride
 
 
+class ReachTable:
+    """The epoch's ETA table: when each vehicle can be at each stop at the earliest.
+
+    ``eta[k, s] = t_ready + hop(origin, s)`` of vehicle ``vcs[k]`` (0 s at its own origin
+    stop), built once per epoch in numpy. :meth:`reach` and :meth:`cost` return
+    :func:`reach_bound` and :func:`cost_bound` of one request for every vehicle at once,
+    bit for bit the same floats (the same operations in the same order), so ranking the
+    vehicles by them (:meth:`order`: a stable sort, ties by position) gives what sorting
+    ``(bound, position)`` pairs gives.
+    """
+
+    def __init__(self, vcs: Sequence[VehicleContext]) -> None:
+        self.n = len(vcs)
+        if not vcs:
+            self.eta = np.zeros((0, 0))
+            return
+        ctx = vcs[0].ctx
+        times = ctx.T_array
+        hops = np.empty((len(vcs), times.shape[1]), dtype=np.float64)
+        for k, vc in enumerate(vcs):
+            if vc.origin >= 0:
+                hops[k] = times[vc.origin]
+                hops[k, vc.origin] = 0.0
+            else:
+                hops[k] = vc.origin_row
+        t_ready = np.asarray([vc.t_ready for vc in vcs], dtype=np.float64)
+        self.eta = t_ready[:, None] + hops
+        self._ctx = ctx
+
+    def reach(self, n: int) -> np.ndarray:
+        """:func:`reach_bound` of request ``n`` for every vehicle."""
+        ctx = self._ctx
+        return np.maximum(0.0, self.eta[:, ctx.stop_of[2 * n]] - ctx.treq[n])
+
+    def cost(self, n: int) -> np.ndarray:
+        """:func:`cost_bound` of request ``n`` for every vehicle."""
+        ctx = self._ctx
+        p, d = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1]
+        ride = 0.0 if p == d else ctx.T[p][d] + ctx.dwell
+        return ctx.ww * self.reach(n) + ctx.wr * ride
+
+    @staticmethod
+    def order(bounds: np.ndarray) -> np.ndarray:
+        """Vehicle positions by increasing bound, ties by position."""
+        return np.argsort(bounds, kind="stable")
+
+
 def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,
-          ) -> list[list[int]]:
+          table: ReachTable | None = None) -> list[list[int]]:
     """Per vehicle, the pending requests it may add: each request goes to the ``k``
     vehicles with the smallest :func:`reach_bound` (ties by position); all if ``k`` is
-    None or at least the fleet size."""
+    None or at least the fleet size. ``table``: the epoch's :class:`ReachTable` (built
+    here if not given)."""
     if k is None or k >= len(vcs):
         return [list(pending) for _ in vcs]
+    table = table if table is not None else ReachTable(vcs)
     out: list[list[int]] = [[] for _ in vcs]
     for n in pending:
-        ranked = sorted((reach_bound(vc, n), pos) for pos, vc in enumerate(vcs))
-        for _lb, pos in ranked[:k]:
+        for pos in ReachTable.order(table.reach(n))[:k].tolist():
             out[pos].append(n)
     return out
 

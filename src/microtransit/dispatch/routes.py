@@ -198,11 +198,15 @@ class RouteContext:
         vehicles: Sequence[VehicleState] = (),
         *,
         lists: RequestLists | None = None,
+        array: FloatArray | None = None,
     ) -> None:
         self.requests = requests
         self.params = params
         self.T: list[list[float]] = times if isinstance(times, list) else np.asarray(
             times, dtype=np.float64).tolist()
+        # the same matrix in numpy, for the per-epoch tables (pricing.ReachTable)
+        self.T_array: np.ndarray = array if array is not None else np.asarray(
+            times, dtype=np.float64)
         rl = lists if lists is not None else RequestLists(requests)
         self.stop_of = rl.stop_of
         self.pax = rl.pax

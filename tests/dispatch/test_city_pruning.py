@@ -1,0 +1,186 @@
+"""The city-scale speed-ups are exact: the epoch's ETA table (``ReachTable``) gives the
+bounds bit for bit, and the insertion dispatcher's pruning by it (vehicles ranked by bound,
+those that cannot beat the best so far or the penalty never tried) chooses exactly what
+trying every vehicle chooses, on small fleets checked by brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from microtransit.config import DispatchParams
+from microtransit.dispatch.cg import worth_moving
+from microtransit.dispatch.insertion import greedy_insertion
+from microtransit.dispatch.pricing import ReachTable, cost_bound, pools, reach_bound
+from microtransit.dispatch.routes import Codes, RouteContext, VehicleContext
+from microtransit.dispatch.types import VehicleState, Visit
+
+from .helpers import grid_times, make_requests
+from .test_routes import WEIGHTS, weighted
+
+T3 = grid_times(3, 3)
+
+
+@st.composite
+def fleets(draw):  # type: ignore[no-untyped-def]
+    """A few vehicles on the 3 x 3 grid, some with an assigned (movable) request, some
+    with one on board, some mid-leg; and a few pending requests, all already revealed."""
+    w = draw(st.sampled_from(WEIGHTS))
+    params = weighted(w, capacity=draw(st.integers(2, 4)),
+                      ride_slack_s=draw(st.sampled_from([100.0, 600.0])))
+    trips: list[tuple[int, int, int, float]] = []
+    specs = []
+    for _ in range(draw(st.integers(1, 5))):
+        origin = draw(st.integers(0, 8))
+        mid_leg = draw(st.booleans())
+        t_ready = draw(st.sampled_from([100.0, 140.0, 220.0]))
+        onboard, plan, movable = [], [], []
+        if draw(st.booleans()):  # one on board
+            a, b = draw(st.integers(0, 8)), draw(st.integers(0, 8))
+            n = len(trips)
+            trips.append((a, b if b != a else (a + 1) % 9, 1, 0.0))
+            onboard.append((n, 60.0))
+            plan.append(Visit(n, False))
+        if draw(st.booleans()):  # one assigned, not yet picked up
+            a, b = draw(st.integers(0, 8)), draw(st.integers(0, 8))
+            n = len(trips)
+            trips.append((a, b if b != a else (a + 1) % 9, 1, 50.0))
+            plan = [Visit(n, True), *plan, Visit(n, False)]
+            movable.append(n)
+        specs.append((origin, mid_leg, t_ready, tuple(onboard), tuple(plan), tuple(movable)))
+    pending = []
+    for _ in range(draw(st.integers(1, 4))):
+        a, b = draw(st.integers(0, 8)), draw(st.integers(0, 8))
+        pending.append(len(trips))
+        trips.append((a, b if b != a else (a + 1) % 9, draw(st.integers(1, 2)),
+                      draw(st.sampled_from([0.0, 80.0]))))
+    seed = draw(st.integers(0, 1000))
+    rng = np.random.default_rng(seed)
+    vehicles = []
+    for vid, (origin, mid_leg, t_ready, onboard, plan, movable) in enumerate(specs):
+        # a mid-leg position: between the origin and a neighbour, so the grid's times from
+        # there obey the triangle inequality as the simulator's do
+        otimes = None
+        if mid_leg:
+            frac = float(rng.uniform(0.1, 0.9))
+            otimes = T3[origin] + frac * 40.0
+        vehicles.append(VehicleState(vid, -1 if mid_leg else origin, t_ready, onboard=onboard,
+                                     plan=plan, origin_times=otimes, movable=movable))
+    req = make_requests(T3, trips, params)
+    return params, req, vehicles, pending
+
+
+def _contexts(case) -> list[VehicleContext]:  # type: ignore[no-untyped-def]
+    params, req, vehicles, _pending = case
+    ctx = RouteContext(req, T3, params, vehicles)
+    return [ctx.vehicle(v) for v in vehicles]
+
+
+def _cheapest_everywhere(vcs, plans, costs, n, skip=-1):  # type: ignore[no-untyped-def]
+    """Brute force: every vehicle's cheapest insertion, no bound, no cutoff."""
+    best = None
+    for k, vc in enumerate(vcs):
+        if k == skip or costs[k] is None:
+            continue
+        ins = vc.insertions(plans[k], n)
+        if ins:
+            cand = (ins[0][0] - costs[k], k, ins[0][1], ins[0][2])
+            if best is None or cand < best:
+                best = cand
+    return best
+
+
+def _insert(codes: Codes, n: int, i: int, j: int) -> Codes:
+    return (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
+
+
+def _brute_greedy(vcs, pend, penalties, movable):  # type: ignore[no-untyped-def]
+    """greedy_insertion without any pruning: every vehicle tried for every request."""
+    plans = [vc.keep for vc in vcs]
+    costs = [vc.run(vc.keep) for vc in vcs]
+    assigned = {}
+    treq = vcs[0].ctx.treq
+    for n in sorted(pend, key=lambda m: (treq[m], m)):
+        best = _cheapest_everywhere(vcs, plans, costs, n)
+        if best is None or (penalties is not None and best[0] >= penalties[n]):
+            continue
+        _, k, i, j = best
+        plans[k] = _insert(plans[k], n, i, j)
+        costs[k] = vcs[k].run(plans[k])
+        assigned[n] = k
+    if movable:
+        owner = {n: k for k, vc in enumerate(vcs) for n in vc.movable}
+        for n in sorted(owner, key=lambda m: (treq[m], m)):
+            k = owner[n]
+            if costs[k] is None or 2 * n not in plans[k]:
+                continue
+            rest = tuple(c for c in plans[k] if c >> 1 != n)
+            cost_rest = vcs[k].run(rest)
+            if cost_rest is None:
+                continue
+            best = _cheapest_everywhere(vcs, plans, costs, n, skip=k)
+            if best is None or best[0] >= costs[k] - cost_rest - 1e-6:
+                continue
+            _, k2, i, j = best
+            plans[k2] = _insert(plans[k2], n, i, j)
+            costs[k2] = vcs[k2].run(plans[k2])
+            plans[k], costs[k] = rest, cost_rest
+            owner[n] = k2
+            assigned[n] = k2
+    return plans, costs, assigned
+
+
+@settings(max_examples=120, deadline=None)
+@given(fleets())
+def test_reach_table_is_the_bounds_bit_for_bit(case):  # type: ignore[no-untyped-def]
+    vcs = _contexts(case)
+    table = ReachTable(vcs)
+    for n in range(len(case[1])):
+        reach, cost = table.reach(n).tolist(), table.cost(n).tolist()
+        for k, vc in enumerate(vcs):
+            assert reach[k] == reach_bound(vc, n)
+            assert cost[k] == cost_bound(vc, n)
+
+
+@settings(max_examples=150, deadline=None)
+@given(fleets(), st.booleans(), st.booleans())
+def test_pruned_greedy_insertion_is_trying_every_vehicle(case, with_penalty, movable):  # type: ignore[no-untyped-def]
+    params, req, _vehicles, pending = case
+    penalties = None
+    if with_penalty:  # the service rule's g_n at t = 100, so some requests stay pending
+        svc = DispatchParams.from_preset("service", wait_weight=params.wait_weight,
+                                         ride_weight=params.ride_weight,
+                                         drive_weight=params.drive_weight, unserved_s=60.0)
+        from microtransit.dispatch.master import penalty
+
+        penalties = {n: penalty(100.0, float(req.t_request[n]), svc,
+                                direct_s=float(req.direct_s[n]))[0] for n in pending}
+    got = greedy_insertion(_contexts(case), pending, penalties, movable=movable)
+    want = _brute_greedy(_contexts(case), pending, penalties, movable)
+    assert got == want
+
+
+@settings(max_examples=100, deadline=None)
+@given(fleets(), st.integers(1, 3))
+def test_pools_and_movers_from_the_table(case, k):  # type: ignore[no-untyped-def]
+    vcs = _contexts(case)
+    pending = case[3]
+    # pools: each request to the k vehicles of smallest reach bound, ties by position
+    want: list[list[int]] = [[] for _ in vcs]
+    for n in pending:
+        for _lb, pos in sorted((reach_bound(vc, n), pos) for pos, vc in enumerate(vcs))[:k]:
+            want[pos].append(n)
+    assert pools(vcs, pending, k) == (want if k < len(vcs) else [list(pending)] * len(vcs))
+    # worth_moving: the other vehicles whose reach bound beats the planned wait
+    movers = worth_moving(_contexts(case))
+    for pos, vc in enumerate(vcs):
+        states = vc.prefix_states(vc.keep)
+        for n in vc.movable:
+            wait = -1.0
+            for i, c in enumerate(vc.keep[:len(states) - 1]):
+                if c == 2 * n:
+                    wait = states[i + 1][1] - vc.ctx.treq[n]
+            sooner = [k2 for k2, other in enumerate(vcs)
+                      if k2 != pos and reach_bound(other, n) < wait - 1e-6]
+            assert movers.get(n, []) == sooner
