@@ -138,9 +138,13 @@ def test_reach_table_is_the_bounds_bit_for_bit(case):  # type: ignore[no-untyped
     table = ReachTable(vcs)
     for n in range(len(case[1])):
         reach, cost = table.reach(n).tolist(), table.cost(n).tolist()
+        empty = table.empty_route_costs(n).tolist()
         for k, vc in enumerate(vcs):
             assert reach[k] == reach_bound(vc, n)
             assert cost[k] == cost_bound(vc, n)
+            if table.free[k]:  # the closed form is the scan's cheapest insertion, exactly
+                ins = vc.insertions((), n)
+                assert empty[k] == (ins[0][0] if ins else float("inf"))
 
 
 @settings(max_examples=150, deadline=None)

@@ -13,6 +13,8 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 
+import numpy as np
+
 from microtransit.config import DispatchParams
 from microtransit.dispatch._common import Day, clean_pending, keep_plans, prepared
 from microtransit.dispatch.master import penalty
@@ -117,28 +119,31 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
         return plans, costs, assigned
     treq = vcs[0].ctx.treq
     table = table if table is not None else ReachTable(vcs)
+    empty = table.free.copy()  # vehicles whose route is still empty
     for n in sorted(pend, key=lambda m: (treq[m], m)):
         # a vehicle adds at least cost_bound to its cost (triangle inequality): the
         # vehicles are tried by that bound, and those that cannot beat (or tie) the best
         # insertion so far, or the penalty, are skipped. The winner is the same as trying
         # them all.
         cutoff = penalties[n] if penalties is not None else math.inf
-        best = best_insertion(vcs, plans, costs, n, table=table, cutoff=cutoff)
+        best = best_insertion(vcs, plans, costs, n, table=table, cutoff=cutoff, empty=empty)
         if best is None or best[0] >= cutoff:
             continue
         _, k, i, j = best
         codes = plans[k]
         plans[k] = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
         costs[k] = vcs[k].run(plans[k])
+        empty[k] = False
         assigned[n] = k
     if movable:
-        assigned.update(reassign_pass(vcs, plans, costs, table))
+        assigned.update(reassign_pass(vcs, plans, costs, table, empty))
     return plans, costs, assigned
 
 
 def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
                    costs: Sequence[float | None], n: int, skip: int = -1, *,
                    table: ReachTable | None = None, cutoff: float = math.inf,
+                   empty: np.ndarray | None = None,
                    ) -> tuple[float, int, int, int] | None:
     """The cheapest insertion of ``n`` over the vehicles (not ``skip``):
     ``(added cost, vehicle position, i, j)``, ties to the lower position.
@@ -147,12 +152,25 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
     bounds of all vehicles come from it at once (the same values). Vehicles whose bound is
     above ``cutoff`` are not tried: the result is then exact whenever the cheapest
     insertion adds less than ``cutoff`` (what a caller that rejects anything from
-    ``cutoff`` up needs), else it may be None or a costlier insertion.
+    ``cutoff`` up needs), else it may be None or a costlier insertion. ``empty`` (with
+    ``table``) marks the vehicles whose route is empty and who carry no one: their
+    insertions are priced at once (:meth:`ReachTable.empty_route_costs`, the same values),
+    the cheapest of them starts the search, and only the others are scanned.
     """
     best: tuple[float, int, int, int] | None = None
     if table is not None:
         bounds = table.cost(n)
         order = ReachTable.order(bounds)
+        if empty is not None and empty.any():
+            idle = empty.copy()
+            if 0 <= skip < len(idle):
+                idle[skip] = False
+            if idle.any():
+                added = np.where(idle, table.empty_route_costs(n), np.inf)
+                k0 = int(np.argmin(added))  # the first of equal minima: the lower position
+                if np.isfinite(added[k0]):
+                    best = (float(added[k0]), k0, 0, 0)
+            order = order[~empty[order]]
         ranked = list(zip(bounds[order].tolist(), order.tolist(), strict=True))
     else:
         ranked = sorted((cost_bound(vc, n), k) for k, vc in enumerate(vcs))
@@ -174,7 +192,7 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
 
 def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
                   costs: list[float | None], table: ReachTable | None = None,
-                  ) -> dict[int, int]:
+                  empty: np.ndarray | None = None) -> dict[int, int]:
     """Move each movable request (by request time) to another vehicle when taking it out
     of its route and inserting it at its cheapest place elsewhere lowers the total cost.
 
@@ -194,7 +212,7 @@ def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
             continue
         saving = cost_k - cost_rest
         best = best_insertion(vcs, plans, costs, n, skip=k, table=table,
-                              cutoff=saving - 1e-6)
+                              cutoff=saving - 1e-6, empty=empty)
         if best is None or best[0] >= saving - 1e-6:
             continue
         _, k2, i, j = best
@@ -202,6 +220,9 @@ def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
         plans[k2] = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
         costs[k2] = vcs[k2].run(plans[k2])
         plans[k], costs[k] = rest, cost_rest
+        if empty is not None:
+            empty[k2] = False
+            empty[k] = not rest and not vcs[k].onboard
         owner[n] = k2
         moved[n] = k2
     return moved

@@ -67,8 +67,13 @@ class ReachTable:
             else:
                 hops[k] = vc.origin_row
         t_ready = np.asarray([vc.t_ready for vc in vcs], dtype=np.float64)
+        self.hops = hops
         self.eta = t_ready[:, None] + hops
         self._ctx = ctx
+        # vehicles that start with nothing to do (no plan, nobody on board): an insertion
+        # into their empty route has a closed form (:meth:`empty_route_costs`)
+        self.free = np.asarray([not vc.keep and not vc.onboard and not vc.overloaded
+                                for vc in vcs], dtype=bool)
 
     def reach(self, n: int) -> np.ndarray:
         """:func:`reach_bound` of request ``n`` for every vehicle."""
@@ -81,6 +86,30 @@ class ReachTable:
         p, d = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1]
         ride = 0.0 if p == d else ctx.T[p][d] + ctx.dwell
         return ctx.ww * self.reach(n) + ctx.wr * ride
+
+    def empty_route_costs(self, n: int) -> np.ndarray:
+        """Per vehicle, the cost of the route ``(pickup n, drop-off n)`` from its start
+        state, ``inf`` when infeasible: what ``VehicleContext.insertions((), n)[0][0]``
+        returns for a vehicle with nothing on board, computed for all vehicles at once with
+        the same float operations in the same order (so bit for bit the same value)."""
+        ctx = self._ctx
+        p, d = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1]
+        tr = ctx.treq[n]
+        if ctx.pax[n] > ctx.cap:
+            return np.full(self.n, np.inf)
+        hop = self.hops[:, p]
+        cost = 0.0 + ctx.wd * hop  # the hop to the pickup (0 at the origin itself)
+        arr = self.eta[:, p]
+        arr = np.where(tr > arr, tr, arr)  # a pickup never happens before its request
+        cost = cost + ctx.ww * (arr - tr)
+        if d == p:
+            h_d, a_d = 0.0, arr
+        else:
+            h_d = ctx.T[p][d]
+            a_d = (arr + ctx.dwell) + h_d
+        ride = a_d - arr
+        out = (cost + ctx.wd * h_d) + ctx.wr * ride
+        return np.where(ride <= ctx.limit[n], out, np.inf)
 
     @staticmethod
     def order(bounds: np.ndarray) -> np.ndarray:
