@@ -13,11 +13,11 @@ from microtransit.config import DispatchParams
 from microtransit.dispatch.cg import worth_moving
 from microtransit.dispatch.insertion import greedy_insertion
 from microtransit.dispatch.pricing import ReachTable, cost_bound, pools, reach_bound
-from microtransit.dispatch.routes import Codes, RouteContext, VehicleContext
+from microtransit.dispatch.routes import Codes, RouteContext, VehicleContext, encode_all
 from microtransit.dispatch.types import VehicleState, Visit
 
 from .helpers import grid_times, make_requests
-from .test_routes import WEIGHTS, weighted
+from .test_routes import WEIGHTS, route_cases, weighted
 
 T3 = grid_times(3, 3)
 
@@ -188,3 +188,33 @@ def test_pools_and_movers_from_the_table(case, k):  # type: ignore[no-untyped-de
             sooner = [k2 for k2, other in enumerate(vcs)
                       if k2 != pos and reach_bound(other, n) < wait - 1e-6]
             assert movers.get(n, []) == sooner
+
+
+@settings(max_examples=200, deadline=None)
+@given(route_cases(), st.integers(0, 8), st.integers(0, 8), st.integers(1, 3),
+       st.sampled_from(WEIGHTS), st.sampled_from([0.0, 5.0, 40.0, 150.0]))
+def test_cheapest_insertion_skips_only_hopeless_positions(case, a, b, pax, w, margin):  # type: ignore[no-untyped-def]
+    """``cheapest_insertion(codes, n, beat)`` is the first of all insertions whenever that
+    adds at most ``beat``, whatever the route; otherwise one of them or None. As for the
+    bound itself, no pickup waits for its request time (the simulator's guarantee)."""
+    trips, onboard, visits, cap, slack, origin = case
+    if a == b:
+        b = (a + 1) % 9
+    trips = [(p, d, k, min(t, 100.0)) for p, d, k, t in trips]
+    params = weighted(w, capacity=cap, ride_slack_s=slack)
+    new = len(trips)
+    req = make_requests(T3, [*trips, (a, b, pax, 100.0)], params)
+    plan = tuple(Visit(n, False) for n, _ in onboard)
+    v = VehicleState(0, origin, 100.0, onboard=onboard, plan=plan)
+    codes = encode_all(visits)
+    full_vc = RouteContext(req, T3, params, [v]).vehicle(v)
+    base = full_vc.run(codes)
+    full = full_vc.insertions(codes, new) if base is not None else []
+    for beat in ([-1.0, 0.0, 1e9] + ([full[0][0] - base + d for d in (-margin, 0.0, margin)]
+                                    if full else [])):
+        vc = RouteContext(req, T3, params, [v]).vehicle(v)  # a fresh memo
+        got = vc.cheapest_insertion(codes, new, beat)
+        if full and full[0][0] - base <= beat:
+            assert got == full[0]
+        else:
+            assert got is None or got in full

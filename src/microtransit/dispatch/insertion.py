@@ -181,9 +181,11 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
         base = costs[k]
         if k == skip or base is None:
             continue
-        ins = vcs[k].insertions(plans[k], n)
-        if ins:
-            c, i, j = ins[0]
+        # positions that cannot beat the best so far (or the cutoff) are not scanned
+        beat = min(best[0] if best is not None else math.inf, cutoff)
+        ins = vcs[k].cheapest_insertion(plans[k], n, beat)
+        if ins is not None:
+            c, i, j = ins
             cand = (c - base, k, i, j)
             if best is None or cand < best:
                 best = cand

@@ -380,10 +380,37 @@ class VehicleContext:
         self._insertions[key] = out
         return out
 
+    def cheapest_insertion(self, codes: Codes, n: int, beat: float = math.inf,
+                           ) -> tuple[float, int, int] | None:
+        """The first of :meth:`insertions` (cheapest, then lowest position), or None, when
+        it adds at most ``beat`` to the route's cost; otherwise None or a costlier one.
+
+        Pickup positions that provably add more than ``beat`` are not scanned: an insertion
+        at position ``i`` adds at least the new request's wait there (its exact pickup
+        time) and its direct ride plus a dwell, under the route cost's weights, because
+        the other requests are only delayed and the drive only lengthens (the triangle
+        inequality, as :func:`~microtransit.dispatch.pricing.cost_bound`). Uses and, when
+        nothing is skipped, fills the memo of :meth:`insertions`.
+        """
+        hit = self._insertions.get((codes, n))
+        if hit is not None:
+            return hit[0] if hit else None
+        states = self.prefix_states(codes)
+        if len(states) < len(codes) + 1:
+            self._insertions[(codes, n)] = []
+            return None
+        if beat == math.inf:
+            out = self._insertions[(codes, n)] = self._scan_insertions(codes, n, states)
+        else:
+            out = self._scan_insertions(codes, n, states, beat)
+        return out[0] if out else None
+
     def _scan_insertions(self, codes: Codes, n: int, states: list[State],
-                         ) -> list[tuple[float, int, int]]:
+                         beat: float = math.inf) -> list[tuple[float, int, int]]:
         """:meth:`insertions` of ``n`` into a feasible route with prefix ``states``: each
-        pickup position ``i``, then each drop-off position ``j`` along the way."""
+        pickup position ``i``, then each drop-off position ``j`` along the way; with
+        ``beat``, only the positions that may add at most ``beat`` (with a 1e-6 slack:
+        see :meth:`cheapest_insertion`)."""
         p, d = 2 * n, 2 * n + 1
         L = len(codes)
         # the base route's suffixes, for the shifted-suffix shortcut (not when the route
@@ -396,8 +423,9 @@ class VehicleContext:
         base_cost = states[L][4]
         out: list[tuple[float, int, int]] = []
         step, rerun = self.step, self._rerun
+        hopeless = self._hopeless(states, n, beat)
         for i in range(L + 1):
-            st = step(states[i], p)
+            st = None if hopeless[i] else step(states[i], p)
             if st is None:
                 continue
             # walk the middle segment codes[i:j] by hand (step() inlined, one dict per i:
@@ -470,6 +498,23 @@ class VehicleContext:
                     cost += ww * (arr - tr)
                 free = arr + dwell
         out.sort()
+        return out
+
+    def _hopeless(self, states: list[State], n: int, beat: float) -> list[bool]:
+        """Per pickup position ``i``, whether inserting ``n`` there provably adds more than
+        ``beat`` (+ 1e-6: the bound is exact arithmetic's, float ties are kept): its wait
+        at the pickup time ``step()`` would give, plus its direct ride and a dwell."""
+        if beat == math.inf:
+            return [False] * len(states)
+        ctx = self.ctx
+        T, orow = ctx.T, self.origin_row
+        sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
+        ride_lb = ctx.wr * (0.0 if sp == sd else T[sp][sd] + ctx.dwell)
+        ww, limit = ctx.ww, beat + 1e-6
+        out = []
+        for s_i, a_i, f_i, *_ in states:
+            t_p = a_i if s_i == sp else f_i + (T[s_i][sp] if s_i >= 0 else orow[sp])
+            out.append(ww * (max(t_p, tr) - tr) + ride_lb > limit)
         return out
 
     def _rerun(self, codes: Codes, state: State, i: int, j: int,
