@@ -195,8 +195,9 @@ def test_pools_and_movers_from_the_table(case, k):  # type: ignore[no-untyped-de
        st.sampled_from(WEIGHTS), st.sampled_from([0.0, 5.0, 40.0, 150.0]))
 def test_cheapest_insertion_skips_only_hopeless_positions(case, a, b, pax, w, margin):  # type: ignore[no-untyped-def]
     """``cheapest_insertion(codes, n, beat)`` is the first of all insertions whenever that
-    adds at most ``beat``, whatever the route; otherwise one of them or None. As for the
-    bound itself, no pickup waits for its request time (the simulator's guarantee)."""
+    adds at most ``beat``, whatever the route; otherwise one of them or None; and
+    ``cheapest_insertions(codes, n, k)`` is exactly the ``k`` first. As for the bound
+    itself, no pickup waits for its request time (the simulator's guarantee)."""
     trips, onboard, visits, cap, slack, origin = case
     if a == b:
         b = (a + 1) % 9
@@ -218,3 +219,6 @@ def test_cheapest_insertion_skips_only_hopeless_positions(case, a, b, pax, w, ma
             assert got == full[0]
         else:
             assert got is None or got in full
+    for keep in (1, 2, 3, 5):  # pricing's "the keep cheapest positions"
+        vc = RouteContext(req, T3, params, [v]).vehicle(v)
+        assert vc.cheapest_insertions(codes, new, keep) == full[:keep]

@@ -236,9 +236,10 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
                 if n in reqs:
                     continue
                 p, d = 2 * n, 2 * n + 1
-                if states is None and not vc.has_insertions(codes, n):
+                if states is None and not vc.has_insertions(codes, n, keep):
                     states = vc.prefix_states(codes)
-                for c2, i, j in vc.insertions(codes, n, states)[:keep]:
+                # only the keep cheapest positions are used: the others are not scanned
+                for c2, i, j in vc.cheapest_insertions(codes, n, keep, states):
                     new = (*codes[:i], p, *codes[i:j], d, *codes[j:])
                     if new in seen:
                         continue

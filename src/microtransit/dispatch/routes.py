@@ -267,6 +267,7 @@ class VehicleContext:
         # insertions depend on the route and the request only, not on the duals: pricing
         # rounds of one epoch reuse them
         self._insertions: dict[tuple[Codes, int], list[tuple[float, int, int]]] = {}
+        self._cheapest: dict[tuple[Codes, int, int], list[tuple[float, int, int]]] = {}
         self._tails: dict[Codes, TailTables] = {}
 
     def hop(self, stop: int, s: int) -> float:
@@ -355,9 +356,11 @@ class VehicleContext:
             out.append(st)
         return out
 
-    def has_insertions(self, codes: Codes, n: int) -> bool:
-        """Whether :meth:`insertions` of request ``n`` into ``codes`` is memoized."""
-        return (codes, n) in self._insertions
+    def has_insertions(self, codes: Codes, n: int, keep: int | None = None) -> bool:
+        """Whether :meth:`insertions` (or, with ``keep``, :meth:`cheapest_insertions`) of
+        request ``n`` into ``codes`` is memoized."""
+        return (codes, n) in self._insertions or (
+            keep is not None and (codes, n, keep) in self._cheapest)
 
     def insertions(
         self, codes: Codes, n: int, states: list[State] | None = None,
@@ -380,141 +383,181 @@ class VehicleContext:
         self._insertions[key] = out
         return out
 
+    def cheapest_insertions(self, codes: Codes, n: int, keep: int,
+                            states: list[State] | None = None,
+                            ) -> list[tuple[float, int, int]]:
+        """``insertions(codes, n)[:keep]``, without scanning the pickup positions that
+        provably cannot hold one of them (:meth:`_scan_insertions`). Memoized."""
+        hit = self._insertions.get((codes, n))
+        if hit is not None:
+            return hit[:keep]
+        key = (codes, n, keep)
+        out = self._cheapest.get(key)
+        if out is None:
+            if states is None:
+                states = self.prefix_states(codes)
+            out = self._cheapest[key] = ([] if len(states) < len(codes) + 1
+                                         else self._scan_insertions(codes, n, states, keep=keep))
+        return out
+
     def cheapest_insertion(self, codes: Codes, n: int, beat: float = math.inf,
                            ) -> tuple[float, int, int] | None:
         """The first of :meth:`insertions` (cheapest, then lowest position), or None, when
         it adds at most ``beat`` to the route's cost; otherwise None or a costlier one.
 
-        Pickup positions that provably add more than ``beat`` are not scanned: an insertion
-        at position ``i`` adds at least the new request's wait there (its exact pickup
-        time) and its direct ride plus a dwell, under the route cost's weights, because
-        the other requests are only delayed and the drive only lengthens (the triangle
-        inequality, as :func:`~microtransit.dispatch.pricing.cost_bound`). Uses and, when
-        nothing is skipped, fills the memo of :meth:`insertions`.
+        Pickup positions that provably add more than ``beat``, or more than the cheapest
+        insertion found so far, are not scanned: an insertion at position ``i`` adds at
+        least the new request's wait there (its exact pickup time) and its direct ride plus
+        a dwell, under the route cost's weights, because the other requests are only
+        delayed and the drive only lengthens (the triangle inequality, as
+        :func:`~microtransit.dispatch.pricing.cost_bound`). Uses the memos of
+        :meth:`insertions` and :meth:`cheapest_insertions`; fills the latter when
+        ``beat`` is infinite.
         """
         hit = self._insertions.get((codes, n))
+        if hit is None:
+            hit = self._cheapest.get((codes, n, 1))
         if hit is not None:
             return hit[0] if hit else None
+        if beat == math.inf:
+            first = self.cheapest_insertions(codes, n, 1)
+            return first[0] if first else None
         states = self.prefix_states(codes)
         if len(states) < len(codes) + 1:
-            self._insertions[(codes, n)] = []
             return None
-        if beat == math.inf:
-            out = self._insertions[(codes, n)] = self._scan_insertions(codes, n, states)
-        else:
-            out = self._scan_insertions(codes, n, states, beat)
+        out = self._scan_insertions(codes, n, states, beat, keep=1)
         return out[0] if out else None
 
     def _scan_insertions(self, codes: Codes, n: int, states: list[State],
-                         beat: float = math.inf) -> list[tuple[float, int, int]]:
+                         beat: float = math.inf, keep: int | None = None,
+                         ) -> list[tuple[float, int, int]]:
         """:meth:`insertions` of ``n`` into a feasible route with prefix ``states``: each
-        pickup position ``i``, then each drop-off position ``j`` along the way; with
-        ``beat``, only the positions that may add at most ``beat`` (with a 1e-6 slack:
-        see :meth:`cheapest_insertion`)."""
-        p, d = 2 * n, 2 * n + 1
+        pickup position ``i``, then each drop-off position ``j`` along the way.
+
+        With ``beat`` and/or ``keep``, only the ``keep`` cheapest (by cost, then position)
+        among those that add at most ``beat``: a pickup position whose lower bound
+        (:meth:`_pickup_bounds`) exceeds ``beat``, or the ``keep``-th cheapest cost found
+        so far, by more than 1e-6 is not scanned, since none of its insertions can be
+        among them (see :meth:`cheapest_insertion`).
+        """
         L = len(codes)
         # the base route's suffixes, for the shifted-suffix shortcut (not when the route
         # already visits n: then the full run rejects the duplicate)
-        tail = None if (p in codes or d in codes) else self._tail(codes, states)
+        tail = None if (2 * n in codes or 2 * n + 1 in codes) else self._tail(codes, states)
+        base_cost = states[L][4]
+        out: list[tuple[float, int, int]] = []
+        step, p = self.step, 2 * n
+        bounds = None if beat == math.inf and keep is None else self._pickup_bounds(states, n)
+        limit = beat + 1e-6  # the bound is exact arithmetic's: float ties are kept
+        for i in range(L + 1):
+            if bounds is not None and bounds[i] > limit:
+                continue
+            st = step(states[i], p)
+            if st is None:
+                continue
+            self._scan_from(codes, n, states, tail, i, st, out)
+            if keep is not None and len(out) >= keep:
+                out.sort()
+                del out[keep:]
+                limit = min(limit, out[-1][0] - base_cost + 1e-6)
+        out.sort()
+        return out if keep is None else out[:keep]
+
+    def _scan_from(self, codes: Codes, n: int, states: list[State], tail: TailTables | None,
+                   i: int, st: State, out: list[tuple[float, int, int]]) -> None:
+        """Append to ``out`` every feasible insertion of ``n`` with its pickup at position
+        ``i`` (``st``: the state right after that pickup), drop-off position by position."""
         ctx = self.ctx
         T, stop_of, limit, pax, treq = ctx.T, ctx.stop_of, ctx.limit, ctx.pax, ctx.treq
         cap, dwell, ww, wr, wd = ctx.cap, ctx.dwell, ctx.ww, ctx.wr, ctx.wd
-        limit_n, sd = limit[n], stop_of[d]
+        L = len(codes)
+        limit_n, sd = limit[n], stop_of[2 * n + 1]
         base_cost = states[L][4]
-        out: list[tuple[float, int, int]] = []
-        step, rerun = self.step, self._rerun
-        hopeless = self._hopeless(states, n, beat)
-        for i in range(L + 1):
-            st = None if hopeless[i] else step(states[i], p)
-            if st is None:
-                continue
-            # walk the middle segment codes[i:j] by hand (step() inlined, one dict per i:
-            # this is the hottest loop of the dispatcher)
-            stop, arr, free, load, cost, pt = st
-            t_pick = arr
-            for j in range(i, L + 1):
-                # drop-off right here (at the same stop: within the current dwell), then
-                # the rest of the base route
-                h_d = 0.0 if sd == stop else T[stop][sd]
-                a_d = arr if sd == stop else free + h_d
-                if a_d - t_pick <= limit_n:
-                    cost_d = cost + wd * h_d + wr * (a_d - t_pick)
-                    if j == L:
-                        out.append((cost_d, i, j))
-                    elif tail is not None and tail[0][j]:
-                        # no pickup of the suffix waits for its request time: the suffix
-                        # runs as in the base route, shifted by delta >= 0; the loads are
-                        # unchanged, so only the ride times of requests picked up before
-                        # j can break (same rules as run(), without re-walking it). Its
-                        # cost is the base suffix's, with the new hop into codes[j] and
-                        # every later pickup and every drop-off of a request picked up
-                        # before j delayed by delta
-                        s_j = stop_of[codes[j]]
-                        same = sd == s_j  # then the drop-off shares codes[j]'s dwell
-                        h_j = 0.0 if same else T[sd][s_j]
-                        delta = (a_d if same else a_d + dwell + h_j) - states[j + 1][1]
-                        if delta >= 0.0:
-                            picked = 0.0  # their pickup times now (moved when after i)
-                            for a_k, m in tail[1][j]:
-                                q = pt[m]
-                                if a_k + delta - q > limit[m]:
-                                    break
-                                picked += q
-                            else:
-                                out.append((cost_d + base_cost - states[j][4]
-                                            + wd * (h_j - tail[3][j]) + delta * tail[2][j]
-                                            + wr * (tail[4][j] - picked), i, j))
-                        else:  # only without the triangle inequality
-                            out += rerun(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt),
-                                         i, j)
-                    else:
+        rerun = self._rerun
+        # walk the middle segment codes[i:j] by hand (step() inlined, one dict per i:
+        # this is the hottest loop of the dispatcher)
+        stop, arr, free, load, cost, pt = st
+        t_pick = arr
+        for j in range(i, L + 1):
+            # drop-off right here (at the same stop: within the current dwell), then
+            # the rest of the base route
+            h_d = 0.0 if sd == stop else T[stop][sd]
+            a_d = arr if sd == stop else free + h_d
+            if a_d - t_pick <= limit_n:
+                cost_d = cost + wd * h_d + wr * (a_d - t_pick)
+                if j == L:
+                    out.append((cost_d, i, j))
+                elif tail is not None and tail[0][j]:
+                    # no pickup of the suffix waits for its request time: the suffix
+                    # runs as in the base route, shifted by delta >= 0; the loads are
+                    # unchanged, so only the ride times of requests picked up before
+                    # j can break (same rules as run(), without re-walking it). Its
+                    # cost is the base suffix's, with the new hop into codes[j] and
+                    # every later pickup and every drop-off of a request picked up
+                    # before j delayed by delta
+                    s_j = stop_of[codes[j]]
+                    same = sd == s_j  # then the drop-off shares codes[j]'s dwell
+                    h_j = 0.0 if same else T[sd][s_j]
+                    delta = (a_d if same else a_d + dwell + h_j) - states[j + 1][1]
+                    if delta >= 0.0:
+                        picked = 0.0  # their pickup times now (moved when after i)
+                        for a_k, m in tail[1][j]:
+                            q = pt[m]
+                            if a_k + delta - q > limit[m]:
+                                break
+                            picked += q
+                        else:
+                            out.append((cost_d + base_cost - states[j][4]
+                                        + wd * (h_j - tail[3][j]) + delta * tail[2][j]
+                                        + wr * (tail[4][j] - picked), i, j))
+                    else:  # only without the triangle inequality
                         out += rerun(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt),
                                      i, j)
-                if j == L:
-                    break
-                # then visit codes[j]; later drop-offs stay infeasible once the load, a
-                # base ride time or this request's own ride time is violated
-                c = codes[j]
-                s_c = stop_of[c]
-                if s_c != stop:
-                    h = T[stop][s_c]
-                    arr = free + h
-                    cost += wd * h
-                    stop = s_c
-                m = c >> 1
-                if c & 1:
-                    q_m = pt.get(m)
-                    if q_m is None or arr - q_m > limit[m] or arr - t_pick > limit_n:
-                        break
-                    load -= pax[m]
-                    cost += wr * (arr - q_m)
                 else:
-                    tr = treq[m]
-                    arr = tr if tr > arr else arr  # a pickup never happens before its request
-                    load += pax[m]
-                    if load > cap or m in pt or arr - t_pick > limit_n:
-                        break
-                    pt[m] = arr
-                    cost += ww * (arr - tr)
-                free = arr + dwell
-        out.sort()
-        return out
+                    out += rerun(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt),
+                                 i, j)
+            if j == L:
+                break
+            # then visit codes[j]; later drop-offs stay infeasible once the load, a
+            # base ride time or this request's own ride time is violated
+            c = codes[j]
+            s_c = stop_of[c]
+            if s_c != stop:
+                h = T[stop][s_c]
+                arr = free + h
+                cost += wd * h
+                stop = s_c
+            m = c >> 1
+            if c & 1:
+                q_m = pt.get(m)
+                if q_m is None or arr - q_m > limit[m] or arr - t_pick > limit_n:
+                    break
+                load -= pax[m]
+                cost += wr * (arr - q_m)
+            else:
+                tr = treq[m]
+                arr = tr if tr > arr else arr  # a pickup never happens before its request
+                load += pax[m]
+                if load > cap or m in pt or arr - t_pick > limit_n:
+                    break
+                pt[m] = arr
+                cost += ww * (arr - tr)
+            free = arr + dwell
 
-    def _hopeless(self, states: list[State], n: int, beat: float) -> list[bool]:
-        """Per pickup position ``i``, whether inserting ``n`` there provably adds more than
-        ``beat`` (+ 1e-6: the bound is exact arithmetic's, float ties are kept): its wait
-        at the pickup time ``step()`` would give, plus its direct ride and a dwell."""
-        if beat == math.inf:
-            return [False] * len(states)
+    def _pickup_bounds(self, states: list[State], n: int) -> list[float]:
+        """Per pickup position ``i``, a lower bound on what inserting ``n`` there adds to
+        the route's cost: its wait at the pickup time ``step()`` gives there, plus its
+        direct ride and a dwell (the other requests are only delayed and the drive only
+        lengthens: the triangle inequality, no waits for request times)."""
         ctx = self.ctx
         T, orow = ctx.T, self.origin_row
         sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
         ride_lb = ctx.wr * (0.0 if sp == sd else T[sp][sd] + ctx.dwell)
-        ww, limit = ctx.ww, beat + 1e-6
+        ww = ctx.ww
         out = []
         for s_i, a_i, f_i, *_ in states:
             t_p = a_i if s_i == sp else f_i + (T[s_i][sp] if s_i >= 0 else orow[sp])
-            out.append(ww * (max(t_p, tr) - tr) + ride_lb > limit)
+            out.append(ww * (max(t_p, tr) - tr) + ride_lb)
         return out
 
     def _rerun(self, codes: Codes, state: State, i: int, j: int,
