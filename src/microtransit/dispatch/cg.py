@@ -328,6 +328,7 @@ class ColumnGenerationDispatcher:
         opts = self.pricing
         bases: dict[int, list[tuple[float, Codes]]] = {}
         orders_next: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
+        first: list[Column] = []
         for v, vc in zip(vehicles, vcs, strict=True):
             keep_cost = self._keep_cost(day, v, vc)
             progress.keep[v.vid] = _column(rows, v.vid, vc.keep, keep_cost)
@@ -337,7 +338,8 @@ class ColumnGenerationDispatcher:
             vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
             vb += without_movable(vc, vc.movable, None if every else REMOVAL_BASES)
             bases[v.vid] = vb
-            master.add([_column(rows, v.vid, codes, cost) for cost, codes in vb])
+            first += [_column(rows, v.vid, codes, cost) for cost, codes in vb]
+        master.add(first)  # one call: the same columns in the same order as vehicle by vehicle
         self._orders = orders_next  # only states seen this epoch can come back
         return bases
 
@@ -397,6 +399,8 @@ class ColumnGenerationDispatcher:
                 if y > 1e-6:
                     used[c.vid].append((c.cost, c.codes))
             for v, vc, vpool in zip(vehicles, vcs, pool, strict=True):
+                if not vpool:  # nothing it may add: price_vehicle would find no candidate
+                    continue
                 vbases = bases[v.vid] + sorted(used[v.vid])
                 new += price_vehicle(vc, vbases, rows_sorted, pi, mu[v.vid], P, opts,
                                      known[v.vid], memo, vpool)

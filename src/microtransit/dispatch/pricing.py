@@ -145,11 +145,13 @@ def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Map
     least as low: dropping ``n`` loses no negative column (``pi_n <= 0`` is the special
     case of a request the vehicle reaches at once, under the paper's cost)."""
     T, stop_of = vc.ctx.T, vc.ctx.stop_of
-    stops = sorted({stop_of[c] for c in route})
+    stops: list[int] | None = None
     scored = []
     for n in pending:
         if pi[n] <= eps or pi[n] - cost_bound(vc, n) <= eps:
             continue
+        if stops is None:  # only for a vehicle with a candidate
+            stops = sorted({stop_of[c] for c in route})
         p = stop_of[2 * n]
         near = vc.hop(vc.origin, p)
         for s in stops:
