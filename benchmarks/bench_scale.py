@@ -14,7 +14,9 @@ resident memory is its own. ``--minutes M`` keeps the requests of the first ``M`
 and ends service there (the vehicles still deliver everyone on board). Writes
 ``OUT.csv`` and ``OUT.md``: KPIs (mean / p95 wait, mean in-vehicle time, km, km per
 request, the summed epoch objective), the decision time per dispatching epoch (mean, p95,
-max), the wall time of the simulation and the peak RSS of the process.
+max; wall clock, and CPU time, which a shared machine's load inflates much less), the wall
+and CPU time of the simulation, the peak RSS of the process, and the machine's 1-minute load
+average at the end of the case (2 cores: above 2, other jobs were competing).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -35,7 +38,8 @@ START_S = 6 * 3600.0
 COLUMNS = ("case", "scale", "fleet", "sfl", "dispatcher", "minutes", "settings", "requests",
            "wait_mean_s", "wait_p95_s", "ride_mean_s", "km_total", "km_per_request",
            "objective_sum", "epochs", "decision_mean_s", "decision_p95_s",
-           "decision_max_s", "wall_s", "peak_rss_mb")
+           "decision_max_s", "decision_cpu_mean_s", "decision_cpu_p95_s", "decision_cpu_max_s",
+           "wall_s", "cpu_s", "peak_rss_mb", "load_avg")
 
 
 def parse_setting(text: str) -> tuple[str, Any]:
@@ -54,6 +58,27 @@ def parse_setting(text: str) -> tuple[str, Any]:
     return name, value
 
 
+class CpuTimed:
+    """A dispatcher wrapped to record each epoch's CPU seconds (``time.process_time``) and
+    status: on a shared machine the wall-clock decision time (the epochs table's
+    ``solve_s``) grows with the other jobs' load, the CPU time much less."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.cpu_s: list[float] = []
+        self.status: list[str] = []
+
+    def prepare(self, day: Any) -> None:
+        self.inner.prepare(day)
+
+    def dispatch(self, **epoch: Any) -> Any:
+        c0 = time.process_time()
+        result = self.inner.dispatch(**epoch)
+        self.cpu_s.append(time.process_time() - c0)
+        self.status.append(result.stats.status)
+        return result
+
+
 def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_seed: int,
             settings: list[str]) -> dict[str, Any]:
     """One case in this process; returns its row."""
@@ -62,6 +87,7 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
     from microtransit.config import DispatchParams, RebalanceParams, Scenario
     from microtransit.demand.city_scale import nyc_scaled_morning
     from microtransit.sim import simulate
+    from microtransit.sim.run import make_dispatcher
     from microtransit.zone import load_zone
 
     scale, fleet = CASES[case]
@@ -76,12 +102,15 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
                         dispatcher=dispatcher,  # type: ignore[arg-type]
                         service_end_s=end, dispatch=params,
                         rebalance=RebalanceParams(enabled=False, park="anywhere"))
-    t0 = time.perf_counter()
-    r = simulate(zone, demand, scenario)
-    wall = time.perf_counter() - t0
+    timed = CpuTimed(make_dispatcher(scenario))
+    t0, c0 = time.perf_counter(), time.process_time()
+    r = simulate(zone, demand, scenario, dispatcher=timed)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     s = r.summary
     e = r.epochs[r.epochs.status != "empty"]
     solve = e.solve_s.to_numpy(dtype=float)
+    busy = np.asarray([c for c, st in zip(timed.cpu_s, timed.status, strict=True)
+                       if st != "empty"])
     return {
         "case": case, "scale": scale, "fleet": fleet, "sfl": sfl, "dispatcher": dispatcher,
         "minutes": minutes if minutes is not None else 180, "settings": " ".join(settings),
@@ -93,7 +122,10 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
         "decision_mean_s": float(solve.mean()) if len(solve) else 0.0,
         "decision_p95_s": float(np.percentile(solve, 95)) if len(solve) else 0.0,
         "decision_max_s": float(solve.max()) if len(solve) else 0.0,
-        "wall_s": wall,
+        "decision_cpu_mean_s": float(busy.mean()) if len(busy) else 0.0,
+        "decision_cpu_p95_s": float(np.percentile(busy, 95)) if len(busy) else 0.0,
+        "decision_cpu_max_s": float(busy.max()) if len(busy) else 0.0,
+        "wall_s": wall, "cpu_s": cpu, "load_avg": os.getloadavg()[0],
         # Linux reports ru_maxrss in KiB
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
@@ -103,7 +135,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     """The rows as a Markdown table (times in s, RSS in MB)."""
     head = ("case", "shuttles", "SFL", "dispatcher", "min", "settings", "requests",
             "wait mean / p95 (s)", "ride mean (s)", "km", "km/req", "objective",
-            "decision mean / p95 / max (s)", "wall (s)", "peak RSS (MB)")
+            "decision mean / p95 / max (s)", "decision CPU mean / p95 / max (s)", "wall (s)",
+            "CPU (s)", "peak RSS (MB)", "load")
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         out.append("| " + " | ".join([
@@ -113,7 +146,10 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             f"{r['km_total']:,.0f}", f"{r['km_per_request']:.3f}", f"{r['objective_sum']:,.0f}",
             f"{r['decision_mean_s']:.3f} / {r['decision_p95_s']:.3f} / "
             f"{r['decision_max_s']:.3f}",
-            f"{r['wall_s']:.1f}", f"{r['peak_rss_mb']:,.0f}"]) + " |")
+            f"{r['decision_cpu_mean_s']:.3f} / {r['decision_cpu_p95_s']:.3f} / "
+            f"{r['decision_cpu_max_s']:.3f}",
+            f"{r['wall_s']:.1f}", f"{r['cpu_s']:.1f}", f"{r['peak_rss_mb']:,.0f}",
+            f"{r['load_avg']:.1f}"]) + " |")
     return "\n".join(out) + "\n"
 
 
