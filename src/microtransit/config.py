@@ -138,6 +138,10 @@ class DispatchParams:
     penalty_rule: Literal["paper", "service"] = setting("paper", "choice",
                                                         choices=("paper", "service"))
     unserved_s: float = setting(3600.0, "float", lo=0.0, hi=1e6, unit="s")
+    # the greedy insertion (the insertion dispatcher, and column generation's first
+    # columns) tries a request only on this many vehicles with the smallest cost bound
+    # (0: all, exact); a heuristic for large fleets (docs/dispatch.md "City scale")
+    insertion_vehicles_per_request: int = setting(0, "int", lo=0, hi=100_000)
     # the pricing heuristic's search limits ([dispatch.pricing])
     pricing: PricingParams = field(default_factory=lambda: PricingParams())
 

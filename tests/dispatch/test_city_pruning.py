@@ -222,3 +222,32 @@ def test_cheapest_insertion_skips_only_hopeless_positions(case, a, b, pax, w, ma
     for keep in (1, 2, 3, 5):  # pricing's "the keep cheapest positions"
         vc = RouteContext(req, T3, params, [v]).vehicle(v)
         assert vc.cheapest_insertions(codes, new, keep) == full[:keep]
+
+
+@settings(max_examples=80, deadline=None)
+@given(fleets(), st.booleans())
+def test_insertion_vehicles_per_request(case, movable):  # type: ignore[no-untyped-def]
+    """The heuristic ``insertion_vehicles_per_request``: a limit covering the fleet is the
+    exact greedy; a limit of 1 puts each request on the vehicle of smallest cost bound
+    (ties by position), or leaves it pending."""
+    pending = case[3]
+    exact = _brute_greedy(_contexts(case), pending, None, movable)
+    vcs = _contexts(case)
+    assert greedy_insertion(vcs, pending, movable=movable,
+                            vehicles_per_request=len(vcs)) == exact
+    vcs = _contexts(case)
+    table = ReachTable(vcs)
+    first = {n: int(ReachTable.order(table.cost(n))[0]) for n in pending}
+    _plans, _costs, assigned = greedy_insertion(vcs, pending, vehicles_per_request=1)
+    assert all(assigned[n] == first[n] for n in assigned)
+
+
+def test_insertion_vehicles_per_request_reaches_both_dispatchers():
+    from microtransit.config import Scenario
+    from microtransit.sim.run import make_dispatcher
+
+    params = DispatchParams(insertion_vehicles_per_request=8)
+    for name in ("insertion", "cg"):
+        d = make_dispatcher(Scenario(dispatcher=name, dispatch=params))  # type: ignore[arg-type]
+        assert d.params.insertion_vehicles_per_request == 8  # type: ignore[attr-defined]
+    assert DispatchParams().insertion_vehicles_per_request == 0  # off: exact

@@ -289,7 +289,8 @@ class ColumnGenerationDispatcher:
         # worse than; the requests it moves stay movable in the master
         ins_plans, ins_costs, ins_assigned = greedy_insertion(
             vcs, pend, dict(zip(pend, pens, strict=True)) if P.penalty_rule == "service"
-            else None, movable=any(vc.movable for vc in vcs), table=table)
+            else None, movable=any(vc.movable for vc in vcs), table=table,
+            vehicles_per_request=P.insertion_vehicles_per_request or None)
         pend_set = set(pend)
         every = not opts.vehicles_per_request or opts.vehicles_per_request >= len(vcs)
         movers = worth_moving(vcs, keep={n for n in ins_assigned if n not in pend_set},

@@ -80,7 +80,8 @@ class InsertionDispatcher:
                 for n in pend}
         plans, costs, assigned = greedy_insertion(
             vcs, pend, {n: g for n, (g, _) in pens.items()} if P.penalty_rule == "service"
-            else None, movable=any(v.movable for v in vehicles))
+            else None, movable=any(v.movable for v in vehicles),
+            vehicles_per_request=P.insertion_vehicles_per_request or None)
         stats = DispatchStats(status="optimal")
         unserved = 0.0
         for n in pend:
@@ -96,7 +97,7 @@ class InsertionDispatcher:
 
 def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
                      penalties: Mapping[int, float] | None = None, *, movable: bool = False,
-                     table: ReachTable | None = None,
+                     table: ReachTable | None = None, vehicles_per_request: int | None = None,
                      ) -> tuple[list[Codes], list[float | None], dict[int, int]]:
     """Insert each pending request (by request time, then index) where it adds least cost.
 
@@ -105,6 +106,8 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
     request with a feasible insertion is inserted (the paper's baseline).
     With ``movable``, a relocate pass follows (:func:`reassign_pass`). ``table``: the
     epoch's :class:`~microtransit.dispatch.pricing.ReachTable` (built here if not given).
+    ``vehicles_per_request`` (a heuristic; None = all, exact) limits each request to the
+    vehicles with the smallest cost bounds.
     Returns the routes, their costs (None for a vehicle whose current plan is infeasible:
     nothing is inserted into it) and ``request -> vehicle position in vcs`` (the pending
     requests inserted, and the movable ones moved).
@@ -126,7 +129,8 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
         # insertion so far, or the penalty, are skipped. The winner is the same as trying
         # them all.
         cutoff = penalties[n] if penalties is not None else math.inf
-        best = best_insertion(vcs, plans, costs, n, table=table, cutoff=cutoff, empty=empty)
+        best = best_insertion(vcs, plans, costs, n, table=table, cutoff=cutoff, empty=empty,
+                              nearest=vehicles_per_request)
         if best is None or best[0] >= cutoff:
             continue
         _, k, i, j = best
@@ -136,14 +140,14 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
         empty[k] = False
         assigned[n] = k
     if movable:
-        assigned.update(reassign_pass(vcs, plans, costs, table, empty))
+        assigned.update(reassign_pass(vcs, plans, costs, table, empty, vehicles_per_request))
     return plans, costs, assigned
 
 
 def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
                    costs: Sequence[float | None], n: int, skip: int = -1, *,
                    table: ReachTable | None = None, cutoff: float = math.inf,
-                   empty: np.ndarray | None = None,
+                   empty: np.ndarray | None = None, nearest: int | None = None,
                    ) -> tuple[float, int, int, int] | None:
     """The cheapest insertion of ``n`` over the vehicles (not ``skip``):
     ``(added cost, vehicle position, i, j)``, ties to the lower position.
@@ -155,12 +159,17 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
     ``cutoff`` up needs), else it may be None or a costlier insertion. ``empty`` (with
     ``table``) marks the vehicles whose route is empty and who carry no one: their
     insertions are priced at once (:meth:`ReachTable.empty_route_costs`, the same values),
-    the cheapest of them starts the search, and only the others are scanned.
+    the cheapest of them starts the search, and only the others are scanned. ``nearest``
+    (with ``table``; a heuristic) tries only that many vehicles of smallest bound.
     """
     best: tuple[float, int, int, int] | None = None
     if table is not None:
         bounds = table.cost(n)
         order = ReachTable.order(bounds)
+        if nearest is not None and nearest < len(order):
+            if empty is not None:
+                empty = empty & np.isin(np.arange(len(order)), order[:nearest])
+            order = order[:nearest]
         if empty is not None and empty.any():
             idle = empty.copy()
             if 0 <= skip < len(idle):
@@ -194,7 +203,8 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
 
 def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
                   costs: list[float | None], table: ReachTable | None = None,
-                  empty: np.ndarray | None = None) -> dict[int, int]:
+                  empty: np.ndarray | None = None, nearest: int | None = None,
+                  ) -> dict[int, int]:
     """Move each movable request (by request time) to another vehicle when taking it out
     of its route and inserting it at its cheapest place elsewhere lowers the total cost.
 
@@ -214,7 +224,7 @@ def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
             continue
         saving = cost_k - cost_rest
         best = best_insertion(vcs, plans, costs, n, skip=k, table=table,
-                              cutoff=saving - 1e-6, empty=empty)
+                              cutoff=saving - 1e-6, empty=empty, nearest=nearest)
         if best is None or best[0] >= saving - 1e-6:
             continue
         _, k2, i, j = best
