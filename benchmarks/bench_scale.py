@@ -5,7 +5,7 @@ Usage::
     python benchmarks/bench_scale.py --out bench-scale            # the whole table
     python benchmarks/bench_scale.py --cases 10x --minutes 30     # the first 30 min only
     python benchmarks/bench_scale.py --cases 1x,3x --dispatchers cg --sfl II
-    python benchmarks/bench_scale.py --cases 1x --set pricing_vehicles_per_request=4
+    python benchmarks/bench_scale.py --cases 10x --set dispatch.pricing.vehicles_per_request=4
 
 Each case runs the service preset (docs/dispatch.md), ``--rebalance stay`` (no
 repositioning) and one SFL on a ``K``-times morning of ``microtransit demand nyc-midtown
@@ -29,6 +29,7 @@ import resource
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -43,19 +44,15 @@ COLUMNS = ("case", "scale", "fleet", "sfl", "dispatcher", "minutes", "settings",
 
 
 def parse_setting(text: str) -> tuple[str, Any]:
-    """``name=value`` of a DispatchParams field, the value typed as the field's default."""
-    from microtransit.config import DispatchParams
-
-    name, _, raw = text.partition("=")
-    default = getattr(DispatchParams(), name)
-    value: Any = raw
-    if isinstance(default, bool):
-        value = raw.lower() in ("1", "true", "yes")
-    elif isinstance(default, int):
-        value = int(raw)
-    elif isinstance(default, float):
-        value = float(raw)
-    return name, value
+    """``KEY=VALUE`` with a dotted scenario key (``dispatch.time_limit_s=3600``,
+    ``dispatch.pricing.vehicles_per_request=4``); the value read as a TOML value (a bare
+    word as a string)."""
+    key, _, raw = text.partition("=")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key.strip(), value
 
 
 class CpuTimed:
@@ -84,7 +81,7 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
     """One case in this process; returns its row."""
     import numpy as np
 
-    from microtransit.config import DispatchParams, RebalanceParams, Scenario
+    from microtransit.config import Scenario
     from microtransit.demand.city_scale import nyc_scaled_morning
     from microtransit.sim import simulate
     from microtransit.sim.run import make_dispatcher
@@ -97,11 +94,13 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
     if minutes is not None:
         end = START_S + minutes * 60.0
         demand = demand.select(np.flatnonzero(demand.t_request < end))
-    params = DispatchParams.from_preset("service", **dict(parse_setting(s) for s in settings))
-    scenario = Scenario(zone="nyc-midtown", fleet=fleet, sfl=sfl,  # type: ignore[arg-type]
-                        dispatcher=dispatcher,  # type: ignore[arg-type]
-                        service_end_s=end, dispatch=params,
-                        rebalance=RebalanceParams(enabled=False, park="anywhere"))
+    overrides: dict[str, Any] = {
+        "zone": "nyc-midtown", "fleet": fleet, "sfl": sfl, "dispatcher": dispatcher,
+        "dispatch.preset": "service", "rebalance.enabled": False, "rebalance.park": "anywhere"}
+    if end is not None:
+        overrides["service_end_s"] = end
+    overrides.update(parse_setting(s) for s in settings)
+    scenario = Scenario().with_overrides(overrides)
     timed = CpuTimed(make_dispatcher(scenario))
     t0, c0 = time.perf_counter(), time.process_time()
     r = simulate(zone, demand, scenario, dispatcher=timed)
@@ -163,7 +162,8 @@ def main() -> None:
                     help="simulate only the first M minutes of the morning")
     ap.add_argument("--demand-seed", type=int, default=0)
     ap.add_argument("--set", dest="settings", action="append", default=[],
-                    metavar="NAME=VALUE", help="a dispatch setting on top of the preset")
+                    metavar="KEY=VALUE",
+                    help="a scenario setting by dotted key, e.g. dispatch.time_limit_s=3600")
     ap.add_argument("--timeout", type=float, default=3600.0, help="per case, seconds")
     ap.add_argument("--out", type=Path, default=Path("bench-scale"),
                     help="writes OUT.csv and OUT.md")
