@@ -42,7 +42,6 @@ from microtransit.config import Scenario
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.experiments.results import LeftOut, run_problem, warn_left_out
 from microtransit.outputs import (
-    TAG,
     check_output_dir,
     matches_marker,
     read_marker,
@@ -180,26 +179,20 @@ def execute(task: Task) -> Outcome:
 
 
 def _make_run_tmp(root: Path, key: str) -> Path:
-    """``.tmp/<key>.<pid>.<hex>/``, tagged (signed) so that only the tool removes it."""
-    tmp = root / ".tmp" / f"{key}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+    """``.tmp/<key>.<pid>.<hex>.<mac>/``: its name carries its own signature, so a run
+    killed at any moment (even between making the directory and writing into it) leaves
+    an entry the next sweep can prove it made, and nothing else is ever removed there."""
+    base = f"{key}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+    mac = sign({"run": base})
+    tmp = root / ".tmp" / (f"{base}.{mac}" if mac else base)
     tmp.mkdir(parents=True)
-    tag: dict[str, Any] = {"host": socket.gethostname(), "pid": os.getpid(), "run": tmp.name}
-    tag["mac"] = sign(tag)
-    try:
-        (tmp / TAG).write_text(json.dumps(tag, sort_keys=True) + "\n", encoding="utf-8")
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)  # just made, holding at most that tag
-        raise
     return tmp
 
 
 def _is_own_tmp(p: Path) -> bool:
-    """Whether ``.tmp/`` entry ``p`` is a run in flight the tool made (its signed tag)."""
-    try:
-        tag = json.loads((p / TAG).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return verifies(tag) and tag.get("run") == p.name
+    """Whether ``.tmp/`` entry ``p`` is a run in flight the tool made (its signed name)."""
+    base, _, mac = p.name.rpartition(".")
+    return bool(base) and verifies({"run": base, "mac": mac})
 
 
 def record_failure(
