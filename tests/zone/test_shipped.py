@@ -271,3 +271,15 @@ def test_a_damaged_cache_bundle_is_rebuilt_not_a_traceback(tmp_path: Path) -> No
     path.write_bytes(bytes(data))
     with pytest.raises(InputError, match="not a zone bundle"):
         read_zone(path)
+
+
+def test_an_edited_morning_is_refused_by_the_scaled_morning(shipped_copy: Path) -> None:
+    """`demand --scale` reads all three mornings; each is checked like the one `run` reads."""
+    from microtransit.demand.city_scale import nyc_scaled_morning
+
+    mornings = shipped_copy / "nyc_midtown_mornings"
+    shutil.copy(mornings / "2013-01-02.csv.gz", mornings / "2013-01-04.csv.gz")
+    zone = load_zone("nyc-midtown", data_dir=shipped_copy)
+    with pytest.raises(InputError, match="differs from what was shipped") as info:
+        nyc_scaled_morning(zone, 2, data_dir=shipped_copy)
+    assert str(info.value.file).endswith("2013-01-04.csv.gz")

@@ -128,8 +128,11 @@ def nyc_mornings(zone: Zone, data_dir: str | Path | None = None) -> dict[str, De
     root = resolve_data_dir(data_dir)
     if is_shipped(root):
         from microtransit.demand.io import read_requests
+        from microtransit.zone.shipped import verified_file
 
-        return {day: read_requests(path, zone, service=NYC_SERVICE)
+        # each morning is checked against the manifest, as `run` checks the one it reads
+        return {day: read_requests(verified_file(root, path.relative_to(root).as_posix()),
+                                   zone, service=NYC_SERVICE)
                 for day, path in shipped_mornings(root).items()}
     return {day: nyc_requests(zone, root, day_file=path, service=NYC_SERVICE)[0]
             for day, path in nyc_trip_files(root).items()}
