@@ -43,6 +43,7 @@ from microtransit.errors import InputError, MicrotransitError
 from microtransit.sim.feasibility import (
     check_capacity,
     check_serving_pays,
+    never_worth_serving,
     price_setting,
     price_text,
 )
@@ -99,7 +100,9 @@ def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTabl
 
 
 class Engine:
-    """One simulated day; build it, then call :meth:`run`."""
+    """One simulated day; build it, then call :meth:`run`, or drive it epoch by epoch
+    with :meth:`step` / :meth:`advance_to`, adding requests as they come
+    (:meth:`add_request`) and reading :meth:`day_log` (the service does)."""
 
     def __init__(
         self,
@@ -160,6 +163,9 @@ class Engine:
         self._pickup_idle_cache: IntArray = np.zeros(0, dtype=np.int64)
         self.dwell = self.params.dwell_s
         self.meters = np.zeros(scenario.fleet)  # driven so far, per vehicle (tie-breaking)
+        self.epoch = 0  # the next epoch to simulate
+        self._wall0: float | None = None  # when the day started (perf_counter)
+        self._added: list[tuple[int, int, int, float]] = []  # added, not yet in the table
 
     # ----- the day ----------------------------------------------------------------------
     def run(self) -> DayLog:
@@ -169,40 +175,168 @@ class Engine:
         Raises :class:`~microtransit.errors.MicrotransitError` if that has not happened
         :data:`MAX_OVERTIME_S` seconds after the end of service.
         """
-        wall0 = time.perf_counter()
-        # what is fixed for the day is given once; each epoch then passes only its own state
-        self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))
-        epoch_s = self.params.epoch_s
-        t_limit = self.service_end_s + MAX_OVERTIME_S
-        epoch = 0
         while True:
-            t_tau = self.service_start_s + epoch * epoch_s
-            t_next = t_tau + epoch_s
-            if t_tau > t_limit:
-                raise MicrotransitError(
-                    f"day did not finish by {t_limit / 3600:.1f} h: {self.n - self.dropped} "
-                    f"requests not dropped off; {self._why_unfinished()}")
-            self._apply_idle_stops(t_tau)
-            # the decision time: the next epoch start under the paper's latency (the
-            # vehicles move on while the dispatcher thinks), else the epoch start
-            t_dec = t_next if self.latency else t_tau
-            for v in self.vehicles:
-                self._advance(v, t_dec)
-            self._reveal(t_tau)
-            stats = self._dispatch(t_tau, t_dec)
-            moving, relocations = self._rebalance(t_tau, t_dec)
-            if not self.latency:
-                for v in self.vehicles:
-                    self._advance(v, t_next)
-            self.log.epoch(epoch, t_tau, len(self.unassigned), stats, idle_moving=moving,
-                           relocations=relocations, reassigned=stats.reassigned)
-            if self.progress is not None:
-                self.progress(t_tau)
-            epoch += 1
+            self.step()
             if self._finished():
                 break
-        return DayLog(self.log, self.requests, self.idle_schedule,
-                      time.perf_counter() - wall0, self.log.responses)
+        return self.day_log()
+
+    def start(self) -> None:
+        """Prepare the dispatcher for the day; :meth:`step` calls it before the first epoch."""
+        if self._wall0 is not None:
+            return
+        self._wall0 = time.perf_counter()
+        # what is fixed for the day is given once; each epoch then passes only its own state
+        self._merge_added()
+        self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))
+
+    @property
+    def t_epoch(self) -> float:
+        """The start of the next epoch :meth:`step` simulates, seconds since midnight."""
+        return self.service_start_s + self.epoch * self.params.epoch_s
+
+    def step(self) -> float:
+        """Simulate the next epoch (docs/simulation.md "One epoch"); returns its start.
+
+        Requests given to :meth:`add_request` since the last epoch join the day first.
+        Raises :class:`~microtransit.errors.MicrotransitError` when the epoch starts more
+        than :data:`MAX_OVERTIME_S` after the end of service.
+        """
+        self.start()
+        if self._merge_added():
+            self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))
+        epoch_s = self.params.epoch_s
+        t_limit = self.service_end_s + MAX_OVERTIME_S
+        epoch = self.epoch
+        t_tau = self.t_epoch
+        t_next = t_tau + epoch_s
+        if t_tau > t_limit:
+            raise MicrotransitError(
+                f"day did not finish by {t_limit / 3600:.1f} h: {self.n - self.dropped} "
+                f"requests not dropped off; {self._why_unfinished()}")
+        self._apply_idle_stops(t_tau)
+        # the decision time: the next epoch start under the paper's latency (the
+        # vehicles move on while the dispatcher thinks), else the epoch start
+        t_dec = t_next if self.latency else t_tau
+        for v in self.vehicles:
+            self._advance(v, t_dec)
+        self._reveal(t_tau)
+        stats = self._dispatch(t_tau, t_dec)
+        moving, relocations = self._rebalance(t_tau, t_dec)
+        if not self.latency:
+            for v in self.vehicles:
+                self._advance(v, t_next)
+        self.log.epoch(epoch, t_tau, len(self.unassigned), stats, idle_moving=moving,
+                       relocations=relocations, reassigned=stats.reassigned)
+        if self.progress is not None:
+            self.progress(t_tau)
+        self.epoch += 1
+        return t_tau
+
+    def advance_to(self, t: float) -> int:
+        """Simulate every epoch that starts before ``t``; returns how many ran.
+
+        A request with ``t_request >= t`` may still be added afterwards: every epoch that
+        could have shown it to the dispatcher is still ahead.
+        """
+        ran = 0
+        while self.t_epoch < t:
+            self.step()
+            ran += 1
+        return ran
+
+    @property
+    def finished(self) -> bool:
+        """Every request known so far dropped off and every vehicle parked (the end of
+        :meth:`run`)."""
+        return not self._added and self._finished()
+
+    def add_request(self, *, pickup: int, dropoff: int, passengers: int,
+                    t_request: float) -> int:
+        """Add a request to the running day (zone stop indices); returns its index.
+
+        It is shown to the dispatcher at the first epoch start after ``t_request`` (at it,
+        without plan latency), exactly as if it had been in the day from the start, so it
+        must not be due at an epoch already simulated. Raises
+        :class:`~microtransit.errors.InputError` naming the field that is wrong (see
+        :meth:`check_request`), and then nothing is added.
+        """
+        self.check_request(pickup=pickup, dropoff=dropoff, passengers=passengers,
+                           t_request=t_request)
+        self._added.append((pickup, dropoff, passengers, float(t_request)))
+        return self.n + len(self._added) - 1
+
+    def check_request(self, *, pickup: int, dropoff: int, passengers: int,
+                      t_request: float) -> None:
+        """The checks of :meth:`add_request`, changing nothing: InputError naming the field."""
+        n_stops = self.times.shape[0]
+        for name, stop in (("pickup", pickup), ("dropoff", dropoff)):
+            if not 0 <= stop < n_stops:
+                raise InputError(f"{name} stop index {stop} is not a stop of the zone",
+                                 field=name)
+        if pickup == dropoff:
+            raise InputError("pickup and dropoff are the same stop", field="dropoff")
+        if not 1 <= passengers <= self.params.capacity:
+            raise InputError(f"passengers = {passengers}: must be 1 to "
+                             f"{self.params.capacity} (dispatch.capacity)", field="passengers")
+        if not np.isfinite(t_request):
+            raise InputError("t_request must be a finite number of seconds",
+                             field="t_request")
+        last = self.t_epoch - self.params.epoch_s  # the start of the last simulated epoch
+        if self.epoch and (t_request < last or (t_request == last and not self.latency)):
+            raise InputError(f"t_request {t_request:g} s is before the current epoch "
+                             f"({last:g} s): it would already have been dispatched",
+                             field="t_request")
+        direct = float(self.times[pickup, dropoff])
+        p = self.params
+        if direct + p.dwell_s > max(p.ride_factor * direct, direct + p.ride_slack_s) + 1e-9:
+            raise InputError("the trip can never be served: its ride limit is below its "
+                             "direct time plus the dwell (dispatch.ride_slack_s)",
+                             field="dropoff")
+
+    def _merge_added(self) -> bool:
+        """Extend the request table, the log and the arrival order with the added
+        requests; returns whether there were any."""
+        if not self._added:
+            return False
+        add = np.asarray([a[:3] for a in self._added], dtype=np.int64).reshape(-1, 3)
+        t_add = np.asarray([a[3] for a in self._added], dtype=np.float64)
+        pickup, dropoff, pax = add[:, 0], add[:, 1], add[:, 2]
+        direct = self.times[pickup, dropoff]
+        p = self.params
+        old = self.requests
+        new = RequestTable(
+            pickup=np.concatenate([old.pickup, pickup]),
+            dropoff=np.concatenate([old.dropoff, dropoff]),
+            passengers=np.concatenate([old.passengers, pax]),
+            t_request=np.concatenate([old.t_request, t_add]),
+            direct_s=np.concatenate([old.direct_s, direct]),
+            max_ride_s=np.concatenate([old.max_ride_s, np.maximum(
+                p.ride_factor * direct, direct + p.ride_slack_s)]),
+        )
+        first = self.n
+        self.requests = new
+        self.n = len(new)
+        self.log.grow(self.n)
+        added_table = RequestTable(pickup, dropoff, pax, t_add, direct,
+                                   new.max_ride_s[first:])
+        self.never_worth = np.concatenate([self.never_worth, never_worth_serving(
+            added_table, p, service_start_s=self.service_start_s,
+            t_limit_s=self.service_end_s + MAX_OVERTIME_S, latency=self.scenario.engine.latency)])
+        # the arrival order of the requests not yet revealed, (t_request, index) as in __init__
+        tail = self.arrival_order[self.next_arrival:] + list(range(first, self.n))
+        tr = new.t_request
+        tail.sort(key=lambda i: (tr[i], i))
+        self.arrival_order[self.next_arrival:] = tail
+        self._pickup_idle_key = ()  # p_n^idle is cached per request
+        self._added = []
+        return True
+
+    def day_log(self) -> DayLog:
+        """What the day has produced so far (all of it, after :meth:`run`)."""
+        self._merge_added()
+        wall = 0.0 if self._wall0 is None else time.perf_counter() - self._wall0
+        return DayLog(self.log, self.requests, self.idle_schedule, wall, self.log.responses)
 
     def _why_unfinished(self) -> str:
         """The likely setting behind a day that did not finish, for its error."""

@@ -45,6 +45,17 @@ class EventLog:
         self.t_dropoff = np.full(n, np.nan)
         self.vehicle = np.full(n, -1, dtype=np.int64)
 
+    def grow(self, n_requests: int) -> None:
+        """Make room for requests added to a running day (their times NaN, vehicle -1)."""
+        extra = n_requests - self.n_requests
+        if extra <= 0:
+            return
+        self.t_assigned = np.concatenate([self.t_assigned, np.full(extra, np.nan)])
+        self.t_pickup = np.concatenate([self.t_pickup, np.full(extra, np.nan)])
+        self.t_dropoff = np.concatenate([self.t_dropoff, np.full(extra, np.nan)])
+        self.vehicle = np.concatenate([self.vehicle, np.full(extra, -1, dtype=np.int64)])
+        self.n_requests = n_requests
+
     def leg(
         self,
         vid: int,
