@@ -25,7 +25,7 @@ app = typer.Typer(
 )
 
 COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report", "plan", "cache", "map",
-                   "audit")
+                   "audit", "gofs")
 
 
 def _print_version(value: bool) -> None:

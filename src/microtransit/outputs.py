@@ -45,7 +45,7 @@ from typing import Any, Literal
 from microtransit._version import VERSION
 from microtransit.errors import InputError
 
-Kind = Literal["run", "sweep", "report", "plan"]
+Kind = Literal["run", "sweep", "report", "plan", "gofs"]
 MARKER = ".microtransit"
 #: The signed tag of a directory in flight (a temporary sibling, or a swap not finished).
 TAG = ".microtransit-tmp"
