@@ -7,6 +7,7 @@ skipped where no Chromium is installed.
 from __future__ import annotations
 
 import importlib.util
+import os
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -23,6 +24,8 @@ from microtransit.report.html import _map_html, _page
 from microtransit.zone import Zone, grid_zone
 from microtransit.zone.maps import write_zone_map
 
+#: Set by .ci/run, which installs Chromium: the browser tests must run, not skip.
+BROWSER_REQUIRED = "MICROTRANSIT_BROWSER_REQUIRED"
 CHECKER = Path(__file__).resolve().parents[2] / "docs" / "check_offline_maps.py"
 
 
@@ -116,6 +119,8 @@ def test_written_maps_are_self_contained(tmp_path: Path) -> None:
 def checker() -> ModuleType:
     mod = _checker()
     if mod.find_browser() is None:
+        if os.environ.get(BROWSER_REQUIRED):  # CI installs one: a skip there is a failure
+            pytest.fail(f"no Chromium installed, and ${BROWSER_REQUIRED} is set")
         pytest.skip("no Chromium installed (apt-get install chromium)")
     return mod
 
