@@ -1,0 +1,96 @@
+"""The API v1 (docs/service.md "API v1"): riders, vehicles, operator and the clock.
+
+Every route is a thin call into :class:`~microtransit.service.core.Service`, which checks,
+applies, journals and answers under its lock. Sync routes: FastAPI runs them in its
+thread pool, and the service's lock keeps the day sequential.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Depends, Header, Request
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, ConfigDict, Field
+
+from microtransit.service.core import Service
+
+router = APIRouter(prefix="/v1")
+
+
+def service(request: Request) -> Service:
+    """The app's :class:`Service` (a FastAPI dependency for any router's routes)."""
+    svc: Service = request.app.state.service
+    return svc
+
+
+class Place(BaseModel):
+    """A stop id, or a point snapped to the nearest stop inside the zone."""
+
+    model_config = ConfigDict(extra="forbid")
+    stop: str | None = None
+    lat: float | None = None
+    lon: float | None = None
+
+
+class RideRequest(BaseModel):
+    """``POST /v1/requests``: a ride for ``passengers`` persons, now (the default) or at
+    ``t_request`` (seconds since midnight, within the booking horizon)."""
+
+    model_config = ConfigDict(extra="forbid")
+    pickup: Place
+    dropoff: Place
+    passengers: int = Field(1, strict=True)
+    t_request: float | None = None
+    request_id: str | None = None
+    user_id: str | None = None
+
+
+class Advance(BaseModel):
+    """``POST /v1/clock/advance``: move the virtual clock to ``to`` seconds since midnight."""
+
+    model_config = ConfigDict(extra="forbid")
+    to: float
+
+
+def _given(model: BaseModel) -> dict[str, Any]:
+    return model.model_dump(exclude_none=True)
+
+
+@router.get("/health")
+def health(svc: Service = Depends(service)) -> dict[str, Any]:
+    """200 once the service is ready (its state rebuilt from the store)."""
+    return svc.health()
+
+
+@router.post("/requests", status_code=201)
+def post_request(body: RideRequest, svc: Service = Depends(service),
+                 idempotency_key: str | None = Header(None)) -> JSONResponse:
+    """Book a ride: 201 with its id, status and quoted pickup time."""
+    status, reply = svc.submit(_given(body), idempotency_key)
+    return JSONResponse(reply, status_code=status)
+
+
+@router.get("/requests/{request_id}")
+def get_request(request_id: int, svc: Service = Depends(service)) -> dict[str, Any]:
+    """A ride's status (pending, assigned, onboard, completed, cancelled), vehicle, ETAs."""
+    return svc.request(request_id)
+
+
+@router.get("/vehicles/{vehicle_id}/plan")
+def get_plan(vehicle_id: int, svc: Service = Depends(service)) -> dict[str, Any]:
+    """The vehicle's next stops, with who boards and who alights at each."""
+    return svc.plan(vehicle_id)
+
+
+@router.post("/clock/advance")
+def post_advance(body: Advance, svc: Service = Depends(service)) -> JSONResponse:
+    """Move the virtual clock forward, deciding every epoch that starts before ``to``."""
+    status, reply = svc.advance(body.to)
+    return JSONResponse(reply, status_code=status)
+
+
+@router.get("/state")
+def get_state(svc: Service = Depends(service)) -> dict[str, Any]:
+    """Vehicles, plans, open requests and the day's KPIs so far."""
+    return svc.state()

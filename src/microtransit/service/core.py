@@ -1,0 +1,520 @@
+"""The running service: the engine behind the API, its journal and its clock
+(docs/service.md).
+
+:class:`Service` owns one :class:`~microtransit.sim.engine.Engine`, fed request by request
+(:meth:`Engine.add_request`) and stepped epoch by epoch as the clock moves
+(:meth:`Engine.advance_to`), with the scenario's own dispatcher and rebalancer. Every input
+is checked, applied, journalled in the :class:`~microtransit.service.store.Store` and only
+then answered; every decision is committed before the engine applies it. A new
+:class:`Service` on an existing store replays its journal through a fresh engine, taking
+the recorded decisions instead of solving again, so a restart gives back the same state.
+One lock serializes everything: the engine is a single sequential day.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from microtransit._types import FloatArray, IntArray
+from microtransit.config import Scenario
+from microtransit.control import IdleVehicle, MPCRebalancer, Rebalancer
+from microtransit.demand.model import Demand
+from microtransit.dispatch.routes import evaluate_route
+from microtransit.dispatch.types import (
+    DayContext,
+    Dispatcher,
+    DispatchResult,
+    DispatchStats,
+    VehicleState,
+    Visit,
+)
+from microtransit.errors import InputError, MicrotransitError
+from microtransit.service.store import Store, body_hash
+from microtransit.sim.engine import Engine
+from microtransit.zone.model import Zone
+
+logger = logging.getLogger("microtransit")
+
+#: A point given as lat/lon is snapped to the nearest stop within this many metres
+#: (a zone without a polygon); farther, or outside the zone's polygon, is refused.
+SNAP_MAX_M = 1000.0
+#: How far ahead of the clock a ride may be booked, seconds.
+BOOKING_HORIZON_S = 24 * 3600.0
+STATUSES = ("pending", "assigned", "onboard", "completed", "cancelled")
+
+
+class ServiceError(MicrotransitError):
+    """A request the service refuses for its state, not its form: HTTP ``status``, and the
+    field it concerns (409 conflicts, 404 unknown ids)."""
+
+    def __init__(self, status: int, message: str, *, field: str | None = None) -> None:
+        super().__init__(message)
+        self.status = status
+        self.field = field
+
+
+# ----- decisions: recorded before they are applied, replayed on restart --------------------
+def encode_dispatch(result: DispatchResult) -> dict[str, Any]:
+    """A dispatch decision as JSON-ready data (plans, assignments, statistics)."""
+    return {"plans": {str(v): [[x.request, int(x.pickup)] for x in plan]
+                      for v, plan in result.plans.items()},
+            "assigned": {str(n): int(v) for n, v in result.assigned.items()},
+            "stats": dataclasses.asdict(result.stats)}
+
+
+def decode_dispatch(data: dict[str, Any]) -> DispatchResult:
+    """The inverse of :func:`encode_dispatch`."""
+    plans = {int(v): tuple(Visit(int(n), bool(p)) for n, p in plan)
+             for v, plan in data["plans"].items()}
+    assigned = {int(n): int(v) for n, v in data["assigned"].items()}
+    values: dict[str, Any] = dict(data["stats"])
+    if values.get("objective") is None:  # NaN is stored as null
+        values["objective"] = float("nan")
+    stats = DispatchStats(**values)
+    return DispatchResult(plans, assigned, stats)
+
+
+class RecordingDispatcher:
+    """The scenario's dispatcher, each decision committed to the store before the engine
+    applies it; an epoch already decided (before a restart) gets its recorded decision."""
+
+    def __init__(self, inner: Dispatcher, store: Store,
+                 recorded: dict[float, dict[str, Any]]) -> None:
+        self.inner = inner
+        self.store = store
+        self.recorded = recorded
+
+    def prepare(self, day: DayContext) -> None:
+        """Prepare the scenario's dispatcher."""
+        self.inner.prepare(day)
+
+    def dispatch(self, *, t_epoch: float, vehicles: Sequence[VehicleState],
+                 pending: Sequence[int]) -> DispatchResult:
+        """The recorded decision of this epoch, else the dispatcher's, committed first."""
+        done = self.recorded.pop(t_epoch, None)
+        if done is not None:
+            return decode_dispatch(done)
+        result = self.inner.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending)
+        self.store.record_decision("dispatch", t_epoch, encode_dispatch(result))
+        return result
+
+
+class RecordingRebalancer:
+    """The scenario's rebalancer, recorded and replayed like :class:`RecordingDispatcher`."""
+
+    def __init__(self, inner: Rebalancer, store: Store,
+                 recorded: dict[float, dict[str, Any]]) -> None:
+        self.inner = inner
+        self.store = store
+        self.recorded = recorded
+
+    def rebalance(self, *, t_now: float, idle_stops: IntArray, moving: Sequence[IdleVehicle],
+                  parked: IntArray, t_request: FloatArray, pickup_idle: IntArray,
+                  ) -> dict[int, int]:
+        """The recorded targets of this epoch, else the rebalancer's, committed first."""
+        done = self.recorded.pop(t_now, None)
+        if done is not None:
+            return {int(v): int(s) for v, s in done["targets"].items()}
+        targets = self.inner.rebalance(t_now=t_now, idle_stops=idle_stops, moving=moving,
+                                       parked=parked, t_request=t_request,
+                                       pickup_idle=pickup_idle)
+        self.store.record_decision("rebalance", t_now, {
+            "targets": {str(v): int(s) for v, s in targets.items()}})
+        return targets
+
+
+def empty_demand(zone: Zone) -> Demand:
+    """A day with no requests yet: they come through the API."""
+    none = np.zeros(0, dtype=np.int64)
+    return Demand(zone=zone.name, request_id=(), user_id=(), passengers=none, pickup=none,
+                  dropoff=none, t_request=np.zeros(0), kind=())
+
+
+@dataclass
+class Rider:
+    """What the service knows of a request beside the engine's arrays."""
+
+    request_id: str
+    user_id: str
+    cancelled: bool = False
+
+
+def haversine_m(lat1: float, lon1: float, lat2: FloatArray, lon2: FloatArray) -> FloatArray:
+    """Great-circle metres from one point to many."""
+    r = 6_371_000.0
+    p1, p2 = math.radians(lat1), np.radians(lat2)
+    dphi, dlmb = p2 - p1, np.radians(lon2) - math.radians(lon1)
+    a = np.sin(dphi / 2) ** 2 + math.cos(p1) * np.cos(p2) * np.sin(dlmb / 2) ** 2
+    return np.asarray(2 * r * np.arcsin(np.sqrt(a)), dtype=np.float64)
+
+
+class Service:
+    """The dispatcher of one zone and fleet behind the API, durable in ``store``.
+
+    Parameters
+    ----------
+    zone, scenario
+        Where and how the fleet works (the scenario's requests, if any, are not used:
+        requests come through :meth:`submit`).
+    store
+        The journal; an existing one is replayed (its scenario must be this one).
+    dispatcher, rebalancer, response_times
+        As for :func:`microtransit.sim.simulate` (the scenario's own by default).
+    clock
+        ``"virtual"``: time moves only by :meth:`advance` (``POST /v1/clock/advance``);
+        ``"wall"``: :meth:`run_wall_clock` moves it with the time of day.
+    """
+
+    def __init__(self, zone: Zone, scenario: Scenario, store: Store, *,
+                 dispatcher: Dispatcher | None = None, rebalancer: Rebalancer | None = None,
+                 response_times: FloatArray | None = None, clock: str = "virtual") -> None:
+        from microtransit.demand.response import scenario_response_times
+        from microtransit.sim.run import make_dispatcher
+
+        if clock not in ("virtual", "wall"):
+            raise InputError(f"unknown clock {clock!r}: virtual or wall", field="--clock")
+        self.clock = clock
+        self.zone = zone
+        self.scenario = scenario
+        self.store = store
+        self.lock = threading.RLock()
+        self._dispatcher = dispatcher or make_dispatcher(scenario)
+        self._rebalancer = rebalancer or MPCRebalancer(scenario.rebalance)
+        self._response_times = (scenario_response_times(scenario) if response_times is None
+                                else response_times)
+        stored = store.get_meta("scenario")
+        text = scenario.to_toml()
+        if stored is None:
+            store.set_meta("scenario", text)
+        elif stored != text:
+            raise InputError("the store holds another scenario's service (zone, fleet, SFL "
+                             "or settings differ): use another --db or the same settings",
+                             field="--db")
+        self._rebuild()
+
+    # ----- state ------------------------------------------------------------------------
+    def _rebuild(self) -> None:
+        """A fresh engine, with every journalled input applied again in order."""
+        self.engine = Engine(
+            self.zone, empty_demand(self.zone), self.scenario,
+            dispatcher=RecordingDispatcher(self._dispatcher, self.store,
+                                           self.store.decisions("dispatch")),
+            rebalancer=RecordingRebalancer(self._rebalancer, self.store,
+                                           self.store.decisions("rebalance")),
+            response_times=self._response_times)
+        self.now = self.engine.service_start_s
+        self.riders: list[Rider] = []
+        self.by_request_id: dict[str, int] = {}
+        self.vehicle_events: list[list[dict[str, Any]]] = [[] for _ in range(self.scenario.fleet)]
+        inputs = self.store.inputs()
+        for inp in inputs:
+            self._apply(inp.kind, inp.body)
+        self.restored = len(inputs)
+
+    def _apply(self, kind: str, body: dict[str, Any]) -> dict[str, Any]:
+        """Apply one checked input to the engine (live, or replayed on restart)."""
+        if kind == "request":
+            n = self.engine.add_request(pickup=body["pickup"], dropoff=body["dropoff"],
+                                        passengers=body["passengers"],
+                                        t_request=body["t_request"])
+            self.riders.append(Rider(body["request_id"], body["user_id"]))
+            self.by_request_id[body["request_id"]] = n
+            return {"id": n}
+        if kind == "advance":
+            ran = self.engine.advance_to(float(body["to"]))
+            self.now = max(self.now, float(body["to"]))
+            return {"epochs": ran}
+        if kind == "event":
+            self.vehicle_events[int(body["vehicle"])].append(body)
+            return {}
+        raise MicrotransitError(f"unknown journal entry kind {kind!r}")
+
+    def _idempotent(self, scope: str, key: str | None, body: dict[str, Any],
+                    ) -> tuple[int, dict[str, Any]] | None:
+        """The stored reply to ``key`` (same body), or a 409 (another body), or None."""
+        if key is None:
+            return None
+        found = self.store.by_key(f"{scope}:{key}")
+        if found is None:
+            return None
+        digest, status, response = found
+        if digest != body_hash(body):
+            raise ServiceError(409, "this Idempotency-Key was used with another body",
+                               field="Idempotency-Key")
+        return status, response
+
+    def _commit(self, kind: str, body: dict[str, Any], status: int, response: dict[str, Any],
+                idem: str | None, sent: dict[str, Any] | None = None) -> None:
+        """Journal an input already applied; on a store failure, rebuild from the store
+        (the in-memory state must never hold what the journal does not) and re-raise."""
+        try:
+            self.store.append(kind, body, status_code=status, response=response, idem_key=idem,
+                              request_hash=None if sent is None else body_hash(sent))
+        except Exception:
+            logger.exception("store: journal write failed; rebuilding the state from it")
+            self._rebuild()
+            raise
+
+    # ----- riders -----------------------------------------------------------------------
+    def _stop(self, place: Any, name: str) -> int:
+        """A zone stop index from ``{"stop": id}`` or ``{"lat", "lon"}`` (snapped)."""
+        if not isinstance(place, dict):
+            raise InputError("must be an object with \"stop\", or \"lat\" and \"lon\"",
+                             field=name)
+        if place.get("stop") is not None:
+            stop = place["stop"]
+            if not isinstance(stop, str) or stop not in self.zone.stop_index:
+                raise InputError(f"unknown stop {stop!r} (not a stop of zone "
+                                 f"{self.zone.name})", field=f"{name}.stop")
+            return self.zone.stop_index[stop]
+        lat, lon = place.get("lat"), place.get("lon")
+        for key, value, lo, hi in (("lat", lat, -90, 90), ("lon", lon, -180, 180)):
+            if (not isinstance(value, int | float) or isinstance(value, bool)
+                    or not lo <= value <= hi):
+                raise InputError(f"a stop id or a {key} in [{lo}, {hi}] is needed",
+                                 field=f"{name}.{key}")
+        assert isinstance(lat, int | float)
+        assert isinstance(lon, int | float)
+        dist = haversine_m(float(lat), float(lon), self.zone.stop_lat, self.zone.stop_lon)
+        k = int(np.argmin(dist))
+        outside = False
+        if self.zone.polygon is not None:
+            from shapely.geometry import Point
+
+            outside = not self.zone.polygon.covers(Point(float(lon), float(lat)))
+        elif dist[k] > SNAP_MAX_M:
+            outside = True
+        if outside:
+            raise InputError(f"({lat}, {lon}) is outside zone {self.zone.name} (the nearest "
+                             f"stop is {dist[k]:.0f} m away)", field=name)
+        return k
+
+    def submit(self, body: dict[str, Any], idem_key: str | None = None,
+               ) -> tuple[int, dict[str, Any]]:
+        """Book a ride (``POST /v1/requests``); returns the HTTP status and the reply."""
+        with self.lock:
+            done = self._idempotent("request", idem_key, body)
+            if done is not None:
+                return done
+            unknown = sorted(set(body) - {"pickup", "dropoff", "passengers", "t_request",
+                                          "request_id", "user_id"})
+            if unknown:
+                raise InputError("unknown field", field=unknown[0])
+            pickup = self._stop(body.get("pickup"), "pickup")
+            dropoff = self._stop(body.get("dropoff"), "dropoff")
+            pax = body.get("passengers", 1)
+            if not isinstance(pax, int) or isinstance(pax, bool):
+                raise InputError("must be a whole number of persons", field="passengers")
+            if pax > self.scenario.dispatch.capacity or pax < 1:
+                raise InputError(f"{pax} passengers: every shuttle seats 1 to "
+                                 f"{self.scenario.dispatch.capacity}", field="passengers")
+            t_req = body.get("t_request", self.now)
+            if not isinstance(t_req, int | float) or isinstance(t_req, bool) \
+                    or not math.isfinite(t_req):
+                raise InputError("must be seconds since midnight", field="t_request")
+            t_req = float(t_req)
+            if t_req < self.now:
+                raise InputError(f"{t_req:g} s is in the past (the clock is at "
+                                 f"{self.now:g} s)", field="t_request")
+            end = self.engine.service_end_s
+            if t_req > min(self.now + BOOKING_HORIZON_S, end):
+                raise InputError(f"{t_req:g} s is beyond the booking horizon (the end of "
+                                 f"service {end:g} s, at most {BOOKING_HORIZON_S:g} s "
+                                 "ahead)", field="t_request")
+            n = len(self.riders)
+            rid = body.get("request_id", f"r{n}")
+            if not isinstance(rid, str) or not rid or rid in self.by_request_id:
+                raise InputError(f"request_id {rid!r} is empty or already used",
+                                 field="request_id")
+            uid = body.get("user_id", rid)
+            if not isinstance(uid, str):
+                raise InputError("must be a string", field="user_id")
+            self.engine.check_request(pickup=pickup, dropoff=dropoff, passengers=pax,
+                                      t_request=t_req)
+            entry = {"pickup": pickup, "dropoff": dropoff, "passengers": pax,
+                     "t_request": t_req, "request_id": rid, "user_id": uid}
+            self._apply("request", entry)
+            reply = {"id": n, "request_id": rid, "status": "pending",
+                     "quoted_pickup_s": self._quote(pickup, t_req)}
+            self._commit("request", entry, 201, reply,
+                         None if idem_key is None else f"request:{idem_key}", body)
+            return 201, reply
+
+    def _quote(self, pickup: int, t_req: float) -> float:
+        """A pickup time to promise: the earliest any vehicle could be at ``pickup`` after
+        finishing its current plan, no earlier than the first decision after ``t_req``."""
+        eng = self.engine
+        epoch_s = self.scenario.dispatch.epoch_s
+        t_dec = eng.service_start_s + math.floor((t_req - eng.service_start_s) / epoch_s
+                                                 + 1) * epoch_s
+        best = math.inf
+        for v in eng.vehicles:
+            st, _ = eng._planning_state(v, t_dec)
+            end_stop, end_t = st.origin_stop, st.t_ready
+            if st.plan:
+                ev = evaluate_route(st, st.plan, eng.requests, eng.times, eng.params)
+                end_stop, end_t = eng.requests.stop_of(st.plan[-1]), ev.end_s
+            row = (st.origin_times if end_stop < 0 and st.origin_times is not None
+                   else eng.times[end_stop])
+            best = min(best, max(end_t, t_dec) + float(row[pickup]))
+        return best
+
+    def request(self, n: int) -> dict[str, Any]:
+        """``GET /v1/requests/{id}``: status, vehicle and current ETA."""
+        with self.lock:
+            if not 0 <= n < len(self.riders):
+                raise ServiceError(404, f"no request {n}", field="id")
+            return self._request_view(n)
+
+    def _request_view(self, n: int) -> dict[str, Any]:
+        eng, log, rider = self.engine, self.engine.log, self.riders[n]
+        known = n < eng.n
+        t_pick = float(log.t_pickup[n]) if known else math.nan
+        t_drop = float(log.t_dropoff[n]) if known else math.nan
+        vid = int(log.vehicle[n]) if known else -1
+        if rider.cancelled:
+            status = "cancelled"
+        elif t_drop <= self.now:
+            status = "completed"
+        elif t_pick <= self.now:
+            status = "onboard"
+        elif vid >= 0:
+            status = "assigned"
+        else:
+            status = "pending"
+        view: dict[str, Any] = {"id": n, "request_id": rider.request_id, "status": status,
+                                "vehicle": vid if vid >= 0 else None,
+                                "pickup_stop": self.zone.stop_id[int(eng.requests.pickup[n])]
+                                if known else None}
+        if status in ("assigned", "onboard"):
+            view["eta_pickup_s"], view["eta_dropoff_s"] = self._etas(n, vid)
+        if status == "completed":
+            view["eta_pickup_s"], view["eta_dropoff_s"] = t_pick, t_drop
+        return view
+
+    def _etas(self, n: int, vid: int) -> tuple[float | None, float | None]:
+        """The pickup and drop-off times of ``n`` on vehicle ``vid``: done, or planned."""
+        log = self.engine.log
+        pick, drop = float(log.t_pickup[n]), float(log.t_dropoff[n])
+        for visit, t in self._plan_times(vid):
+            if visit.request == n and visit.pickup:
+                pick = t
+            elif visit.request == n:
+                drop = t
+        return (None if math.isnan(pick) else pick), (None if math.isnan(drop) else drop)
+
+    def _plan_times(self, vid: int) -> list[tuple[Visit, float]]:
+        """Vehicle ``vid``'s remaining visits with their planned times (a vehicle on a leg
+        goes on from the leg's end: its first visit is there, or it is a human driver)."""
+        eng = self.engine
+        v = eng.vehicles[vid]
+        if not v.plan:
+            return []
+        onboard = tuple(sorted(v.onboard.items()))
+        if v.drive is not None:
+            st = VehicleState(v.vid, v.drive.leg.end_stop, v.drive.t_arrive, onboard,
+                              tuple(v.plan))
+        else:
+            ready = v.free_at if v.respond_at is None else max(v.free_at, v.respond_at)
+            st = VehicleState(v.vid, v.stop, ready, onboard, tuple(v.plan))
+        ev = evaluate_route(st, st.plan, eng.requests, eng.times, eng.params)
+        return list(zip(st.plan, ev.times, strict=True))
+
+    # ----- vehicles ---------------------------------------------------------------------
+    def plan(self, vid: int) -> dict[str, Any]:
+        """``GET /v1/vehicles/{id}/plan``: the next stops, who boards and who alights."""
+        with self.lock:
+            self._vehicle(vid)
+            stops: list[dict[str, Any]] = []
+            for visit, t in self._plan_times(vid):
+                stop = self.zone.stop_id[self.engine.requests.stop_of(visit)]
+                if not stops or stops[-1]["stop"] != stop:
+                    stops.append({"stop": stop, "eta_s": t, "board": [], "alight": []})
+                stops[-1]["board" if visit.pickup else "alight"].append(visit.request)
+            v = self.engine.vehicles[vid]
+            return {"vehicle": vid, "t": self.now, "stops": stops,
+                    "onboard": sorted(v.onboard), "load": v.load}
+
+    def _vehicle(self, vid: int) -> None:
+        if not 0 <= vid < len(self.engine.vehicles):
+            raise ServiceError(404, f"no vehicle {vid}", field="id")
+
+    # ----- clock ------------------------------------------------------------------------
+    def advance(self, to: Any, *, wall: bool = False) -> tuple[int, dict[str, Any]]:
+        """``POST /v1/clock/advance``: move the clock to ``to`` (seconds since midnight),
+        deciding every epoch that starts before it. The advance is journalled before the
+        epochs run (a restart completes it); each decision commits as it is made."""
+        with self.lock:
+            if self.clock == "wall" and not wall:
+                raise ServiceError(409, "this service runs on the wall clock (--clock wall)",
+                                   field="to")
+            if not isinstance(to, int | float) or isinstance(to, bool) or not math.isfinite(to):
+                raise InputError("must be seconds since midnight", field="to")
+            to = float(to)
+            if to < self.now:
+                raise ServiceError(409, f"the clock is at {self.now:g} s: it cannot go back "
+                                   f"to {to:g} s", field="to")
+            if to == self.now:
+                return 200, {"t": self.now, "epochs": 0}
+            body = {"to": to}
+            reply = {"t": to, "epochs": None}
+            self._commit("advance", body, 200, reply, None)
+            ran = self._apply("advance", body)
+            return 200, {"t": self.now, "epochs": ran["epochs"]}
+
+    def run_wall_clock(self, stop: threading.Event) -> None:
+        """Move the clock with the local time of day until ``stop`` is set (the epoch
+        loop of ``--clock wall``): every epoch start is decided as it passes."""
+        import datetime as dt
+
+        epoch_s = self.scenario.dispatch.epoch_s
+        while not stop.is_set():
+            now = dt.datetime.now()
+            t = now.hour * 3600 + now.minute * 60 + now.second + now.microsecond / 1e6
+            if t > self.now:
+                try:
+                    self.advance(t, wall=True)
+                except MicrotransitError:
+                    logger.exception("wall clock: advancing to %.1f s failed", t)
+            stop.wait(epoch_s - (t - self.engine.service_start_s) % epoch_s + 0.01)
+
+    # ----- operator ---------------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """``GET /v1/state``: vehicles, plans, open requests and the day's KPIs so far."""
+        with self.lock:
+            eng = self.engine
+            vehicles = []
+            for v in eng.vehicles:
+                vehicles.append({
+                    "id": v.vid, "stop": self.zone.stop_id[v.stop] if v.drive is None else None,
+                    "driving_to": (self.zone.stop_id[v.drive.leg.end_stop]
+                                   if v.drive is not None else None),
+                    "load": v.load, "onboard": sorted(v.onboard),
+                    "plan": [[x.request, "pickup" if x.pickup else "dropoff"] for x in v.plan]})
+            views = [self._request_view(n) for n in range(len(self.riders))]
+            open_ = [r for r in views if r["status"] in ("pending", "assigned", "onboard")]
+            done = [n for n, r in enumerate(views) if r["status"] == "completed"]
+            waits = [float(eng.log.t_pickup[n] - eng.requests.t_request[n]) for n in done]
+            return {"t": self.now, "epoch": eng.epoch, "vehicles": vehicles,
+                    "open_requests": open_,
+                    "kpis": {"requests": len(self.riders), "completed": len(done),
+                             "open": len(open_),
+                             "wait_mean_s": float(np.mean(waits)) if waits else None}}
+
+    def health(self) -> dict[str, Any]:
+        """``GET /v1/health``."""
+        return {"status": "ok", "zone": self.zone.name, "fleet": self.scenario.fleet,
+                "sfl": self.scenario.sfl, "t": self.now, "schema_version": self.store.version}
+
+    def day_log(self) -> Any:
+        """The engine's log so far (trips, legs, epochs), under the lock."""
+        with self.lock:
+            return self.engine.day_log()

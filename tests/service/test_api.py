@@ -1,0 +1,157 @@
+"""The API v1 on a grid zone: booking, idempotency, the clock, bad input, restart."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from microtransit.demand.response import scenario_response_times
+from microtransit.service.core import Service
+from microtransit.service.store import SCHEMA_VERSION, Store, sqlite_url
+from microtransit.sim.engine import Engine
+from microtransit.sim.run import make_dispatcher
+
+from ..sim.conftest import make_demand
+from .conftest import T0, day_rows, grid_scenario
+
+
+def book(client, p: int, d: int, t: float, pax: int = 1, key: str | None = None):  # type: ignore[no-untyped-def]
+    headers = {} if key is None else {"Idempotency-Key": key}
+    return client.post("/v1/requests", json={"pickup": {"stop": f"s{p}"},
+                                             "dropoff": {"stop": f"s{d}"},
+                                             "passengers": pax, "t_request": t},
+                       headers=headers)
+
+
+def drive_day(client, rows) -> None:  # type: ignore[no-untyped-def]
+    for k, (p, d, t, pax) in enumerate(rows):
+        assert client.post("/v1/clock/advance", json={"to": t}).status_code == 200
+        r = book(client, p, d, t, pax, key=f"k{k}")
+        assert r.status_code == 201, r.text
+        assert r.json()["id"] == k
+
+
+def service_of(client) -> Service:  # type: ignore[no-untyped-def]
+    svc: Service = client.app.state.service
+    return svc
+
+
+def frames(day):  # type: ignore[no-untyped-def]
+    ids = tuple(f"r{k}" for k in range(len(day.requests)))
+    trips = day.log.trips_frame(day.requests, ids, ids)
+    return trips, day.log.legs_frame(), day.log.epochs_frame().drop(columns=["solve_s"])
+
+
+def test_health_and_schema(open_service) -> None:  # type: ignore[no-untyped-def]
+    client = open_service()
+    r = client.get("/v1/health")
+    assert r.status_code == 200
+    assert r.json()["schema_version"] == SCHEMA_VERSION
+    assert r.json()["t"] == T0
+    assert client.get("/openapi.json").status_code == 200
+
+
+def test_store_refuses_newer_schema(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    url = sqlite_url(tmp_path)
+    store = Store(url)
+    assert store.version == SCHEMA_VERSION
+    store.set_meta("schema_version", str(SCHEMA_VERSION + 1))
+    store.close()
+    with pytest.raises(Exception, match="newer than this release"):
+        Store(url)
+
+
+def test_day_through_the_api_equals_the_engine_and_survives_restart(open_service, grid) -> None:  # type: ignore[no-untyped-def]
+    rows = day_rows(11, 30)
+    scenario = grid_scenario()
+    client = open_service(scenario)
+    drive_day(client, rows)
+    client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
+    svc = service_of(client)
+    assert svc.engine.finished
+    whole = Engine(grid, make_demand(rows), scenario, dispatcher=make_dispatcher(scenario),
+                   response_times=scenario_response_times(scenario)).run()
+    served = frames(svc.day_log())
+    (trips, legs, epochs), (s_trips, s_legs, s_epochs) = frames(whole), served
+    pd.testing.assert_frame_equal(trips, s_trips)
+    pd.testing.assert_frame_equal(legs, s_legs)
+    # the service's clock ran on past the end of the day: those epochs decided nothing
+    pd.testing.assert_frame_equal(epochs, s_epochs.iloc[:len(epochs)])
+    assert (s_epochs.iloc[len(epochs):]["status"] == "empty").all()
+    states = [client.get(f"/v1/requests/{k}").json()["status"] for k in range(len(rows))]
+    assert states == ["completed"] * len(rows)
+
+    # a restart replays the journal, taking every decision from the store: same state,
+    # and the dispatcher is never asked again
+    class Refuse:
+        def prepare(self, day) -> None:  # type: ignore[no-untyped-def]
+            pass
+
+        def dispatch(self, **kw):  # type: ignore[no-untyped-def]
+            raise AssertionError("a recorded epoch was solved again")
+
+    again = open_service(scenario, dispatcher=Refuse())
+    for a, b in zip(served, frames(service_of(again).day_log()), strict=True):
+        pd.testing.assert_frame_equal(a, b)
+    assert again.get("/v1/state").json() == client.get("/v1/state").json()
+
+
+def test_idempotency_key(open_service) -> None:  # type: ignore[no-untyped-def]
+    client = open_service()
+    first = book(client, 1, 5, T0 + 10, key="abc")
+    again = book(client, 1, 5, T0 + 10, key="abc")
+    assert first.status_code == again.status_code == 201
+    assert first.json() == again.json()
+    other = book(client, 2, 5, T0 + 10, key="abc")
+    assert other.status_code == 409
+    assert other.json()["error"]["field"] == "Idempotency-Key"
+    assert len(service_of(client).riders) == 1
+    assert len(service_of(client).store.inputs()) == 1
+
+
+BAD = [
+    # (what, body or raw bytes, status, field)
+    ("malformed JSON", b'{"pickup": ', 400, "body"),
+    ("unknown stop", {"pickup": {"stop": "nowhere"}, "dropoff": {"stop": "s1"}}, 422,
+     "pickup.stop"),
+    ("point outside the zone", {"pickup": {"lat": 40.0, "lon": -74.0},
+                                "dropoff": {"stop": "s1"}}, 422, "pickup"),
+    ("too many passengers", {"pickup": {"stop": "s0"}, "dropoff": {"stop": "s1"},
+                             "passengers": 7}, 422, "passengers"),
+    ("passengers not a number", {"pickup": {"stop": "s0"}, "dropoff": {"stop": "s1"},
+                                 "passengers": "2"}, 422, "passengers"),
+    ("time in the past", {"pickup": {"stop": "s0"}, "dropoff": {"stop": "s1"},
+                          "t_request": T0 - 1}, 422, "t_request"),
+    ("beyond the booking horizon", {"pickup": {"stop": "s0"}, "dropoff": {"stop": "s1"},
+                                    "t_request": T0 + 30 * 3600}, 422, "t_request"),
+    ("same stop", {"pickup": {"stop": "s1"}, "dropoff": {"stop": "s1"}}, 422, "dropoff"),
+    ("unknown field", {"pickup": {"stop": "s0"}, "dropoff": {"stop": "s1"}, "x": 1}, 422, "x"),
+    ("oversized body", {"pickup": {"stop": "s0"}, "dropoff": {"stop": "s1"},
+                        "user_id": "u" * 70_000}, 413, "body"),
+]
+
+
+@pytest.mark.parametrize(("what", "body", "status", "field"), BAD, ids=[b[0] for b in BAD])
+def test_bad_input_names_the_field_and_changes_nothing(open_service, what, body, status,
+                                                        field) -> None:  # type: ignore[no-untyped-def]
+    client = open_service()
+    before = client.get("/v1/state").json()
+    raw = body if isinstance(body, bytes) else json.dumps(body).encode()
+    r = client.post("/v1/requests", content=raw, headers={"content-type": "application/json"})
+    assert r.status_code == status, r.text
+    assert r.json()["error"]["field"] == field
+    assert client.get("/v1/state").json() == before
+    assert service_of(client).store.inputs() == []
+
+
+def test_clock_does_not_go_back(open_service) -> None:  # type: ignore[no-untyped-def]
+    client = open_service()
+    assert client.post("/v1/clock/advance", json={"to": T0 + 100}).json()["epochs"] == 4
+    r = client.post("/v1/clock/advance", json={"to": T0 + 50})
+    assert r.status_code == 409
+    assert r.json()["error"]["field"] == "to"
+    assert client.post("/v1/clock/advance", json={"to": T0 + 100}).json()["epochs"] == 0
+    assert client.get("/v1/requests/0").status_code == 404
+    assert client.get("/v1/vehicles/9/plan").status_code == 404
