@@ -25,7 +25,7 @@ app = typer.Typer(
 )
 
 COMMAND_MODULES = ("zone", "demand", "run", "sweep", "report", "plan", "cache", "map",
-                   "audit", "gofs", "serve")
+                   "audit", "gofs", "serve", "replay")
 
 
 def _print_version(value: bool) -> None:

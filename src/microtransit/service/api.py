@@ -83,6 +83,40 @@ def get_plan(vehicle_id: int, svc: Service = Depends(service)) -> dict[str, Any]
     return svc.plan(vehicle_id)
 
 
+class VehicleEvent(BaseModel):
+    """``POST /v1/vehicles/{id}/events``: what a vehicle did at ``t`` (seconds since
+    midnight): ``arrived`` / ``departed`` (``stop``), ``picked_up`` / ``dropped_off``
+    (``request``, the id the service gave), or ``position`` (``lat``, ``lon``)."""
+
+    model_config = ConfigDict(extra="forbid")
+    type: str
+    t: float
+    stop: str | None = None
+    request: int | None = Field(None, strict=True)
+    lat: float | None = None
+    lon: float | None = None
+
+
+@router.get("/vehicles")
+def get_plans(svc: Service = Depends(service)) -> list[dict[str, Any]]:
+    """Every vehicle's plan, as ``/v1/vehicles/{id}/plan`` gives it."""
+    return svc.plans()
+
+
+@router.post("/vehicles/{vehicle_id}/events", status_code=201)
+def post_event(vehicle_id: int, body: VehicleEvent, svc: Service = Depends(service),
+               idempotency_key: str | None = Header(None)) -> JSONResponse:
+    """Report a vehicle event: 201 once it is checked against the plan and stored."""
+    status, reply = svc.event(vehicle_id, _given(body), idempotency_key)
+    return JSONResponse(reply, status_code=status)
+
+
+@router.get("/log")
+def get_log(svc: Service = Depends(service)) -> dict[str, Any]:
+    """The day's trips, legs and epochs so far (what ``microtransit replay`` writes)."""
+    return svc.tables()
+
+
 @router.post("/clock/advance")
 def post_advance(body: Advance, svc: Service = Depends(service)) -> JSONResponse:
     """Move the virtual clock forward, deciding every epoch that starts before ``to``."""

@@ -147,6 +147,15 @@ class Rider:
     cancelled: bool = False
 
 
+def frame_json(df: Any) -> dict[str, Any]:
+    """A DataFrame as JSON-ready ``{"columns", "data", "dtypes"}`` (NaN as null)."""
+    data = [[None if isinstance(x, float) and math.isnan(x) else
+             (x.item() if isinstance(x, np.generic) else x) for x in row]
+            for row in df.itertuples(index=False, name=None)]
+    return {"columns": list(df.columns), "data": data,
+            "dtypes": {c: str(t) for c, t in df.dtypes.items()}}
+
+
 def haversine_m(lat1: float, lon1: float, lat2: FloatArray, lon2: FloatArray) -> FloatArray:
     """Great-circle metres from one point to many."""
     r = 6_371_000.0
@@ -398,6 +407,9 @@ class Service:
             view["eta_pickup_s"], view["eta_dropoff_s"] = self._etas(n, vid)
         if status == "completed":
             view["eta_pickup_s"], view["eta_dropoff_s"] = t_pick, t_drop
+        if vid >= 0:
+            view["reported"] = {e["type"]: e["t"] for e in self.vehicle_events[vid]
+                                if e.get("request") == n}
         return view
 
     def _etas(self, n: int, vid: int) -> tuple[float | None, float | None]:
@@ -429,23 +441,130 @@ class Service:
         return list(zip(st.plan, ev.times, strict=True))
 
     # ----- vehicles ---------------------------------------------------------------------
+    def _upcoming(self, vid: int) -> list[tuple[float, int, bool]]:
+        """Vehicle ``vid``'s visits from one epoch before the clock on, ``(t, request,
+        pickup)`` in time order: those the vehicle model has carried out (the engine moves
+        vehicles up to the next epoch start; a visit decided and made at an epoch start
+        without plan latency is seen only after it), then its remaining plan."""
+        log = self.engine.log
+        since = self.now - self.scenario.dispatch.epoch_s
+        mine = np.flatnonzero(log.vehicle == vid)
+        out: list[tuple[float, int, bool]] = []
+        for n in mine.tolist():
+            tp, td = float(log.t_pickup[n]), float(log.t_dropoff[n])
+            if tp >= since:
+                out.append((tp, n, True))
+            if td >= since:
+                out.append((td, n, False))
+        out.sort()
+        out += [(t, x.request, x.pickup) for x, t in self._plan_times(vid)]
+        return out
+
+    def _plan_view(self, vid: int) -> dict[str, Any]:
+        stops: list[dict[str, Any]] = []
+        req = self.engine.requests
+        for t, n, pickup in self._upcoming(vid):
+            stop = self.zone.stop_id[int(req.pickup[n] if pickup else req.dropoff[n])]
+            if not stops or stops[-1]["stop"] != stop or stops[-1]["eta_s"] != t:
+                stops.append({"stop": stop, "eta_s": t, "board": [], "alight": []})
+            stops[-1]["board" if pickup else "alight"].append(n)
+        return {"vehicle": vid, "t": self.now, "stops": stops}
+
     def plan(self, vid: int) -> dict[str, Any]:
-        """``GET /v1/vehicles/{id}/plan``: the next stops, who boards and who alights."""
+        """``GET /v1/vehicles/{id}/plan``: the next stops after the clock, each with its
+        planned time, who boards and who alights."""
         with self.lock:
             self._vehicle(vid)
-            stops: list[dict[str, Any]] = []
-            for visit, t in self._plan_times(vid):
-                stop = self.zone.stop_id[self.engine.requests.stop_of(visit)]
-                if not stops or stops[-1]["stop"] != stop:
-                    stops.append({"stop": stop, "eta_s": t, "board": [], "alight": []})
-                stops[-1]["board" if visit.pickup else "alight"].append(visit.request)
-            v = self.engine.vehicles[vid]
-            return {"vehicle": vid, "t": self.now, "stops": stops,
-                    "onboard": sorted(v.onboard), "load": v.load}
+            return self._plan_view(vid)
+
+    def plans(self) -> list[dict[str, Any]]:
+        """``GET /v1/vehicles``: every vehicle's plan (:meth:`plan`)."""
+        with self.lock:
+            return [self._plan_view(v) for v in range(len(self.engine.vehicles))]
 
     def _vehicle(self, vid: int) -> None:
         if not 0 <= vid < len(self.engine.vehicles):
             raise ServiceError(404, f"no vehicle {vid}", field="id")
+
+    def event(self, vid: int, body: dict[str, Any], idem_key: str | None = None,
+              ) -> tuple[int, dict[str, Any]]:
+        """``POST /v1/vehicles/{id}/events``: a vehicle reports ``arrived`` or ``departed``
+        (``stop``), ``picked_up`` or ``dropped_off`` (``request``), or a ``position``
+        (``lat``, ``lon``) at time ``t``. Checked against the vehicle's plan and its earlier
+        reports, journalled, answered 201."""
+        with self.lock:
+            self._vehicle(vid)
+            done = self._idempotent(f"event:{vid}", idem_key, body)
+            if done is not None:
+                return done
+            entry = self._check_event(vid, body)
+            self._apply("event", entry)
+            reply = {"vehicle": vid, "accepted": len(self.vehicle_events[vid])}
+            self._commit("event", entry, 201, reply,
+                         None if idem_key is None else f"event:{vid}:{idem_key}", body)
+            return 201, reply
+
+    def _check_event(self, vid: int, body: dict[str, Any]) -> dict[str, Any]:
+        """The journal entry of a vehicle event, or the error naming what is wrong."""
+        kinds = ("arrived", "departed", "picked_up", "dropped_off", "position")
+        kind = body.get("type")
+        if kind not in kinds:
+            raise InputError(f"type must be one of {', '.join(kinds)}", field="type")
+        t = body.get("t")
+        if not isinstance(t, int | float) or isinstance(t, bool) or not math.isfinite(t):
+            raise InputError("must be seconds since midnight", field="t")
+        if t > self.now:
+            raise InputError(f"{t:g} s is after the clock ({self.now:g} s)", field="t")
+        events = self.vehicle_events[vid]
+        if events and t < events[-1]["t"]:
+            raise ServiceError(409, f"out of order: the vehicle reported {events[-1]['t']:g} s "
+                               "already", field="t")
+        entry: dict[str, Any] = {"vehicle": vid, "type": kind, "t": float(t)}
+        at = self._reported_stop(vid)
+        if kind in ("arrived", "departed"):
+            stop = body.get("stop")
+            if not isinstance(stop, str) or stop not in self.zone.stop_index:
+                raise InputError(f"unknown stop {stop!r}", field="stop")
+            if kind == "departed" and at != stop:
+                raise ServiceError(409, f"departed from {stop} without arriving there",
+                                   field="type")
+            entry["stop"] = stop
+        elif kind == "position":
+            for key in ("lat", "lon"):
+                value = body.get(key)
+                if not isinstance(value, int | float) or isinstance(value, bool):
+                    raise InputError("must be a number", field=key)
+                entry[key] = float(value)
+        else:
+            n = body.get("request")
+            eng = self.engine
+            if (not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < eng.n
+                    or int(eng.log.vehicle[n]) != vid):
+                raise InputError(f"request {n!r} is not on vehicle {vid}'s plan",
+                                 field="request")
+            pickup = kind == "picked_up"
+            stop = self.zone.stop_id[int(eng.requests.pickup[n] if pickup
+                                         else eng.requests.dropoff[n])]
+            if at != stop:
+                raise ServiceError(409, f"{kind.replace('_', ' ')} before arriving at {stop}",
+                                   field="type")
+            reported = {(e["type"], e.get("request")) for e in events}
+            if (kind, n) in reported:
+                raise ServiceError(409, f"request {n} reported {kind} already", field="request")
+            if not pickup and ("picked_up", n) not in reported:
+                raise ServiceError(409, f"request {n} dropped off before it was picked up",
+                                   field="request")
+            entry["request"] = n
+        return entry
+
+    def _reported_stop(self, vid: int) -> str | None:
+        """The stop the vehicle last reported arriving at and has not left, or None."""
+        for e in reversed(self.vehicle_events[vid]):
+            if e["type"] == "arrived":
+                return str(e["stop"])
+            if e["type"] == "departed":
+                return None
+        return None
 
     # ----- clock ------------------------------------------------------------------------
     def advance(self, to: Any, *, wall: bool = False) -> tuple[int, dict[str, Any]]:
@@ -463,12 +582,13 @@ class Service:
                 raise ServiceError(409, f"the clock is at {self.now:g} s: it cannot go back "
                                    f"to {to:g} s", field="to")
             if to == self.now:
-                return 200, {"t": self.now, "epochs": 0}
+                return 200, {"t": self.now, "epochs": 0, "finished": self.engine.finished}
             body = {"to": to}
             reply = {"t": to, "epochs": None}
             self._commit("advance", body, 200, reply, None)
             ran = self._apply("advance", body)
-            return 200, {"t": self.now, "epochs": ran["epochs"]}
+            return 200, {"t": self.now, "epochs": ran["epochs"],
+                         "finished": self.engine.finished}
 
     def run_wall_clock(self, stop: threading.Event) -> None:
         """Move the clock with the local time of day until ``stop`` is set (the epoch
@@ -509,10 +629,29 @@ class Service:
                              "open": len(open_),
                              "wait_mean_s": float(np.mean(waits)) if waits else None}}
 
+    def tables(self) -> dict[str, Any]:
+        """``GET /v1/log``: the day's trips, legs, epochs and driver responses so far (as
+        ``{"columns", "data", "dtypes"}``), the idle-stop schedule, and whether the day is
+        over (every request known dropped off, every vehicle parked)."""
+        with self.lock:
+            day = self.engine.day_log()
+            ids = tuple(r.request_id for r in self.riders)
+            users = tuple(r.user_id for r in self.riders)
+            import pandas as pd
+
+            responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"])
+            return {"t": self.now, "finished": self.engine.finished,
+                    "trips": frame_json(day.log.trips_frame(day.requests, ids, users)),
+                    "legs": frame_json(day.log.legs_frame()),
+                    "epochs": frame_json(day.log.epochs_frame()),
+                    "responses": frame_json(responses),
+                    "idle_schedule": [[t, list(stops)] for t, stops in day.idle_schedule]}
+
     def health(self) -> dict[str, Any]:
         """``GET /v1/health``."""
         return {"status": "ok", "zone": self.zone.name, "fleet": self.scenario.fleet,
-                "sfl": self.scenario.sfl, "t": self.now, "schema_version": self.store.version}
+                "sfl": self.scenario.sfl, "t": self.now, "clock": self.clock,
+                "schema_version": self.store.version, "scenario": self.scenario.to_toml()}
 
     def day_log(self) -> Any:
         """The engine's log so far (trips, legs, epochs), under the lock."""

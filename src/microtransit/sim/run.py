@@ -87,9 +87,30 @@ def simulate(
     day = simulate_day(zone, demand, scenario, dispatcher=dispatcher, rebalancer=rebalancer,
                        response_times=response_times, progress=progress)
     trips = day.log.trips_frame(day.requests, demand.request_id, demand.user_id)
-    legs = day.log.legs_frame()
-    epochs = day.log.epochs_frame()
-    responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"]).astype(
+    responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"])
+    return finish_run(zone, demand, scenario, trips, day.log.legs_frame(),
+                      day.log.epochs_frame(), responses, day.idle_schedule, wall_s=day.wall_s,
+                      response_times=response_times, audit=audit)
+
+
+def finish_run(
+    zone: Zone,
+    demand: Demand,
+    scenario: Scenario,
+    trips: pd.DataFrame,
+    legs: pd.DataFrame,
+    epochs: pd.DataFrame,
+    responses: pd.DataFrame,
+    idle_schedule: list[tuple[float, tuple[int, ...]]],
+    *,
+    wall_s: float,
+    response_times: FloatArray | None,
+    audit: bool = True,
+) -> RunResult:
+    """A day's tables, audited and summarized, as a :class:`RunResult` (what
+    :func:`simulate` returns; the service's replay builds one from what the service did).
+    Raises :class:`~microtransit.errors.AuditError` as :func:`simulate` does."""
+    responses = responses.astype(
         {"vehicle_id": "int64", "t": "float64", "delay_s": "float64"})
     problems: list[str] = []
     if audit:
@@ -97,7 +118,7 @@ def simulate(
         # idle-stop schedule is only checked against its own recomputation
         problems = audit_run(zone, trips, legs, scenario=scenario, demand=demand,
                              responses=responses, response_times=response_times,
-                             idle_schedule=day.idle_schedule)
+                             idle_schedule=idle_schedule)
     start, end = scenario.service_window
     hours = (end - start) / 3600.0
     summary: dict[str, Any] = {"scenario": scenario.to_dict()}
@@ -106,10 +127,10 @@ def simulate(
         "reassigned": int(epochs["reassigned"].sum()) if len(epochs) else 0,
         "response_delays": len(responses),
         "response_delay_mean_s": float(responses["delay_s"].mean()) if len(responses) else 0.0,
-        "idle_schedule": [[t, list(stops)] for t, stops in day.idle_schedule],
+        "idle_schedule": [[t, list(stops)] for t, stops in idle_schedule],
         "audit": ("failed" if problems else "passed") if audit else "skipped",
         "microtransit_version": VERSION,
-        "wall_s": day.wall_s,
+        "wall_s": wall_s,
     })
     if problems:
         summary["audit_violations"] = problems

@@ -1,0 +1,248 @@
+"""``microtransit replay``: drive a service through a day under its virtual clock, the
+digital twin's proof that it decides as the simulator does (docs/service.md "Replay").
+
+The replay submits each request of a request file when the clock reaches its time, moves
+the clock epoch by epoch, plays every vehicle through the API (it reads the plans and
+reports each arrival, boarding, alighting and departure as they fall due) and, when the
+day is over, writes a run directory like ``microtransit run`` does from what the service
+did. Every call is safe to repeat (idempotency keys; the clock advances to absolute
+times), so the replay rides out a service restart by retrying.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from microtransit.config import Scenario
+from microtransit.errors import InputError, MicrotransitError
+from microtransit.zone.model import Zone
+
+logger = logging.getLogger("microtransit")
+
+#: How long a call is retried while the service does not answer (a restart), seconds.
+RETRY_S = 180.0
+
+
+@dataclass
+class Latencies:
+    """Wall seconds of each API call the replay made, by kind."""
+
+    calls: dict[str, list[float]] = field(default_factory=dict)
+
+    def add(self, kind: str, seconds: float) -> None:
+        """Record one call."""
+        self.calls.setdefault(kind, []).append(seconds)
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        """Count, p50 and p99 (milliseconds) per kind."""
+        out = {}
+        for kind, xs in sorted(self.calls.items()):
+            a = np.asarray(xs) * 1000.0
+            out[kind] = {"count": len(xs), "p50_ms": float(np.percentile(a, 50)),
+                         "p99_ms": float(np.percentile(a, 99))}
+        return out
+
+
+class Client:
+    """Calls to the service, retried while it is down; latencies recorded."""
+
+    def __init__(self, http: Any, *, retry_s: float = RETRY_S,
+                 on_retry: Callable[[str], None] | None = None) -> None:
+        self.http = http
+        self.retry_s = retry_s
+        self.latency = Latencies()
+        self.retries = 0
+        self.on_retry = on_retry
+
+    def call(self, kind: str, method: str, path: str, **kw: Any) -> Any:
+        """One API call: its JSON reply; a 4xx raises MicrotransitError with the reply."""
+        deadline = time.monotonic() + self.retry_s
+        while True:
+            t0 = time.perf_counter()
+            try:
+                r = self.http.request(method, path, **kw)
+            except Exception as exc:  # the service is down or restarting: try again
+                if not _transport_error(exc) or time.monotonic() > deadline:
+                    raise
+                self._wait(f"{method} {path}: {type(exc).__name__}")
+                continue
+            if r.status_code >= 500:
+                if time.monotonic() > deadline:
+                    raise MicrotransitError(f"{method} {path}: {r.status_code} {r.text}")
+                self._wait(f"{method} {path}: {r.status_code}")
+                continue
+            self.latency.add(kind, time.perf_counter() - t0)
+            if r.status_code >= 400:
+                raise MicrotransitError(f"{method} {path}: {r.status_code} {r.text}")
+            return r.json()
+
+    def _wait(self, why: str) -> None:
+        self.retries += 1
+        if self.on_retry is not None:
+            self.on_retry(why)
+        time.sleep(0.2)
+
+
+def _transport_error(exc: Exception) -> bool:
+    # httpx and httpx2 (the test client) both name their connection failures so
+    names = {c.__name__ for c in type(exc).__mro__}
+    return bool(names & {"TransportError", "ConnectError", "ReadError", "RemoteProtocolError",
+                         "WriteError", "ConnectTimeout", "ReadTimeout", "PoolTimeout",
+                         "ConnectionError", "OSError"})
+
+
+def frame(data: dict[str, Any]) -> pd.DataFrame:
+    """A table from ``GET /v1/log`` back as a DataFrame, with its dtypes."""
+    df = pd.DataFrame(data["data"], columns=data["columns"])
+    return df.astype({c: t for c, t in data["dtypes"].items()})
+
+
+class VehiclePlayer:
+    """Plays every vehicle: reads the plans, and reports each visit once it is due."""
+
+    def __init__(self, client: Client, fleet: int, dwell_s: float) -> None:
+        self.client = client
+        self.dwell_s = dwell_s
+        self.plans: list[list[dict[str, Any]]] = [[] for _ in range(fleet)]
+        self.done: set[tuple[int, str, int]] = set()  # (vehicle, type, request)
+        self.at: list[str | None] = [None] * fleet  # the stop last reported arrived at
+        self.last_t = [float("-inf")] * fleet  # the vehicle's last reported time
+        self.events = 0
+
+    def read(self) -> None:
+        """Take every vehicle's plan (``GET /v1/vehicles``)."""
+        for p in self.client.call("plans", "GET", "/v1/vehicles"):
+            self.plans[int(p["vehicle"])] = p["stops"]
+
+    def report(self, t_now: float) -> None:
+        """Report, vehicle by vehicle in time order, every visit due by ``t_now``."""
+        for vid, stops in enumerate(self.plans):
+            for stop in stops:
+                if stop["eta_s"] > t_now:
+                    break
+                self._visit(vid, stop)
+
+    def _visit(self, vid: int, stop: dict[str, Any]) -> None:
+        t = float(stop["eta_s"])
+        todo = [("dropped_off", n) for n in stop["alight"]
+                if (vid, "dropped_off", n) not in self.done]
+        todo += [("picked_up", n) for n in stop["board"] if (vid, "picked_up", n) not in self.done]
+        if not todo:
+            return
+        here = self.at[vid]
+        if here != stop["stop"]:
+            if here is not None:  # it left after its last boarding or alighting's dwell
+                self._post(vid, {"type": "departed", "stop": here,
+                                 "t": min(t, self.last_t[vid] + self.dwell_s)})
+            self._post(vid, {"type": "arrived", "stop": stop["stop"], "t": t})
+            self.at[vid] = stop["stop"]
+        for kind, n in todo:
+            self._post(vid, {"type": kind, "request": n, "t": t})
+            self.done.add((vid, kind, n))
+
+    def _post(self, vid: int, body: dict[str, Any]) -> None:
+        key = f"{body['type']}-{body.get('request', body.get('stop'))}-{body['t']!r}"
+        self.client.call("events", "POST", f"/v1/vehicles/{vid}/events", json=body,
+                         headers={"Idempotency-Key": key})
+        self.last_t[vid] = body["t"]
+        self.events += 1
+
+
+@dataclass
+class ReplayOutcome:
+    """What a replay did: the run, the calls and their latencies."""
+
+    result: Any  # microtransit.sim.RunResult
+    latencies: dict[str, dict[str, float]]
+    retries: int
+    events: int
+    wall_s: float
+
+
+def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None = None,
+           force: bool = False, zone: Zone | None = None, data_dir: str | Path | None = None,
+           progress: Callable[[float], None] | None = None, retry_s: float = RETRY_S,
+           on_retry: Callable[[str], None] | None = None) -> ReplayOutcome:
+    """Replay ``requests_file`` through the service behind ``http`` (an httpx client with
+    its ``base_url``, or FastAPI's TestClient); write the run directory ``out_dir``.
+
+    The service must run a virtual clock, at or before the start of service, with no
+    other client. ``zone``: the service's zone, when it is not loadable by name.
+    """
+    from microtransit.demand import read_requests
+    from microtransit.demand.response import scenario_response_times
+    from microtransit.outputs import check_output_dir
+    from microtransit.sim.run import finish_run, write_run
+    from microtransit.zone import load_zone
+
+    wall0 = time.perf_counter()
+    if out_dir is not None:
+        check_output_dir(out_dir, "run", force=force, flag="--out")
+    client = Client(http, retry_s=retry_s, on_retry=on_retry)
+    health = client.call("health", "GET", "/v1/health")
+    if health.get("clock") != "virtual":
+        raise InputError("the service runs on the wall clock: a replay needs "
+                         "--clock virtual", field="--url")
+    scenario = Scenario.from_dict(tomllib.loads(health["scenario"]))
+    scenario = scenario.replace(requests_file=str(Path(requests_file).resolve()))
+    zone = zone or load_zone(scenario.zone, data_dir=data_dir)
+    demand = read_requests(requests_file, zone, capacity=scenario.dispatch.capacity,
+                           service=scenario.service_window)
+    start = scenario.service_window[0]
+    epoch_s = scenario.dispatch.epoch_s
+    now = float(health["t"])
+    player = VehiclePlayer(client, scenario.fleet, scenario.dispatch.dwell_s)
+
+    def advance(to: float) -> bool:
+        nonlocal now
+        reply = client.call("advance", "POST", "/v1/clock/advance", json={"to": to})
+        now = max(now, to)
+        player.report(now)
+        player.read()
+        if progress is not None:
+            progress(now)
+        return bool(reply["finished"])
+
+    def next_boundary(t: float) -> float:
+        return start + (np.floor((t - start) / epoch_s) + 1) * epoch_s
+
+    for k in range(len(demand)):
+        t_req = float(demand.t_request[k])
+        while next_boundary(now) <= t_req:
+            advance(next_boundary(now))
+        if t_req > now:
+            advance(t_req)
+        body = {"pickup": {"stop": zone.stop_id[int(demand.pickup[k])]},
+                "dropoff": {"stop": zone.stop_id[int(demand.dropoff[k])]},
+                "passengers": int(demand.passengers[k]), "t_request": t_req,
+                "request_id": demand.request_id[k], "user_id": demand.user_id[k]}
+        reply = client.call("bookings", "POST", "/v1/requests", json=body,
+                            headers={"Idempotency-Key": f"replay-{demand.request_id[k]}"})
+        if int(reply["id"]) != k:
+            raise MicrotransitError(f"the service gave request {demand.request_id[k]} id "
+                                    f"{reply['id']}, not {k}: it had other requests (a "
+                                    "replay needs a new service)")
+    while not advance(next_boundary(now)):
+        pass
+    log = client.call("log", "GET", "/v1/log")
+    trips, legs, epochs = frame(log["trips"]), frame(log["legs"]), frame(log["epochs"])
+    responses = frame(log["responses"])
+    idle = [(float(t), tuple(int(s) for s in stops)) for t, stops in log["idle_schedule"]]
+    wall = time.perf_counter() - wall0
+    result = finish_run(zone, demand, scenario, trips, legs, epochs, responses, idle,
+                        wall_s=wall, response_times=scenario_response_times(scenario))
+    result.summary["replay"] = {"url": str(getattr(http, "base_url", "")),
+                                "latency": client.latency.summary(),
+                                "retries": client.retries, "events": player.events}
+    if out_dir is not None:
+        write_run(result, out_dir, force=force, flag="--out")
+    return ReplayOutcome(result, client.latency.summary(), client.retries, player.events, wall)

@@ -1,0 +1,52 @@
+"""``replay`` through the service equals ``run`` on the same day, row for row."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from microtransit.demand import read_requests
+from microtransit.service.replay import replay
+from microtransit.sim import simulate
+
+from .conftest import day_rows, grid_scenario
+
+
+def write_day(path, rows) -> None:  # type: ignore[no-untyped-def]
+    pd.DataFrame({
+        "request_id": [f"q{k:03d}" for k in range(len(rows))],
+        "user_id": [f"u{k % 7}" for k in range(len(rows))],
+        "passengers": [r[3] for r in rows],
+        "pickup_stop": [f"s{r[0]}" for r in rows],
+        "dropoff_stop": [f"s{r[1]}" for r in rows],
+        "t_request": [round(r[2], 1) for r in rows],
+    }).to_csv(path, index=False)
+
+
+@pytest.mark.parametrize(("sfl", "preset"), [("II", "paper"), ("I", "paper"),
+                                             ("III", "service")])
+def test_replay_equals_run(open_service, grid, tmp_path, sfl, preset) -> None:  # type: ignore[no-untyped-def]
+    day = tmp_path / "day.csv"
+    write_day(day, day_rows(5, 25))
+    scenario = grid_scenario(sfl=sfl).with_overrides({"dispatch.preset": preset})
+    client = open_service(scenario)
+    out = replay(day, client, out_dir=tmp_path / "run", zone=grid)
+    demand = read_requests(day, grid, capacity=scenario.dispatch.capacity,
+                           service=scenario.service_window)
+    run = simulate(grid, demand, scenario)
+    got = out.result
+    pd.testing.assert_frame_equal(run.trips, got.trips)
+    pd.testing.assert_frame_equal(run.legs, got.legs)
+    pd.testing.assert_frame_equal(run.epochs.drop(columns=["solve_s"]),
+                                  got.epochs.drop(columns=["solve_s"]))
+    skip = {"wall_s", "dispatch_s_mean", "dispatch_s_p95", "dispatch_s_max", "replay",
+            "scenario"}
+    assert {k: v for k, v in run.summary.items() if k not in skip} == \
+        {k: v for k, v in got.summary.items() if k not in skip}
+    assert got.summary["audit"] == "passed"
+    assert (tmp_path / "run" / "trips.parquet").exists()
+    # every visit was reported by the played vehicles: boarding and alighting per request
+    assert out.events >= 2 * len(run.trips)
+    svc = client.app.state.service
+    reported = [e for evs in svc.vehicle_events for e in evs if "request" in e]
+    assert len(reported) == 2 * len(run.trips)
