@@ -16,6 +16,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import os
+import signal
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -49,6 +51,26 @@ SNAP_MAX_M = 1000.0
 #: How far ahead of the clock a ride may be booked, seconds.
 BOOKING_HORIZON_S = 24 * 3600.0
 STATUSES = ("pending", "assigned", "onboard", "completed", "cancelled")
+#: Fault injection for the kill test (tests/service/test_kill.py): ``POINT:N`` in this
+#: environment variable makes the process kill itself (SIGKILL, as ``kill -9``) the N-th
+#: time it reaches ``POINT``: ``solved`` (a decision made, not yet committed),
+#: ``recorded`` (committed, not yet applied), ``committed`` (an input journalled, its reply
+#: not yet sent), ``advance`` (a clock advance journalled, its epochs not yet run).
+KILL_ENV = "MICROTRANSIT_SERVICE_KILL_AT"
+_kill_counts: dict[str, int] = {}
+
+
+def kill_point(point: str) -> None:
+    """Die here if :data:`KILL_ENV` says so (a no-op unless it is set)."""
+    spec = os.environ.get(KILL_ENV)
+    if not spec:
+        return
+    name, _, count = spec.partition(":")
+    if name != point:
+        return
+    _kill_counts[point] = _kill_counts.get(point, 0) + 1
+    if _kill_counts[point] >= int(count or 1):
+        os.kill(os.getpid(), signal.SIGKILL)
 
 
 class ServiceError(MicrotransitError):
@@ -103,7 +125,9 @@ class RecordingDispatcher:
         if done is not None:
             return decode_dispatch(done)
         result = self.inner.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending)
+        kill_point("solved")
         self.store.record_decision("dispatch", t_epoch, encode_dispatch(result))
+        kill_point("recorded")
         return result
 
 
@@ -267,6 +291,7 @@ class Service:
         try:
             self.store.append(kind, body, status_code=status, response=response, idem_key=idem,
                               request_hash=None if sent is None else body_hash(sent))
+            kill_point("advance" if kind == "advance" else "committed")
         except Exception:
             logger.exception("store: journal write failed; rebuilding the state from it")
             self._rebuild()
