@@ -3,6 +3,7 @@ in the test's temporary directory."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -38,6 +39,43 @@ def day_rows(seed: int, n: int, stops: int = 16) -> list[tuple[int, int, float, 
         rows.append((int(p), int(d), T0 + float(rng.uniform(0, 1800)), int(rng.integers(1, 3))))
     rows.sort(key=lambda r: r[2])
     return rows
+
+
+@pytest.fixture(scope="session")
+def postgres(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[[], str]]:
+    """``postgres()``: the URL of a new, empty database on a PostgreSQL server this test
+    session starts itself (``pgserver``: a private data directory, a Unix socket only, no
+    TCP port), stopped and deleted at the end; skipped, with the reason, where it cannot
+    start."""
+    with warnings.catch_warnings():  # pgserver asks platformdirs for a runtime directory
+        warnings.filterwarnings("ignore", message="XDG_RUNTIME_DIR")
+        try:
+            import pgserver
+        except ImportError as exc:
+            pytest.skip(f"PostgreSQL not available: pgserver is not installed ({exc})")
+        try:
+            server = pgserver.get_server(tmp_path_factory.mktemp("pg"), cleanup_mode="delete")
+        except Exception as exc:
+            pytest.skip(f"PostgreSQL did not start: {exc}")
+    made = 0
+
+    def new_database() -> str:
+        nonlocal made
+        made += 1
+        name = f"service{made}"
+        server.psql(f"CREATE DATABASE {name};")
+        return str(server.get_uri(name))
+
+    yield new_database
+    server.cleanup()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def store_url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    """A new store: SQLite in the test's directory, or a PostgreSQL database."""
+    if request.param == "sqlite":
+        return sqlite_url(tmp_path / "svc")
+    return str(request.getfixturevalue("postgres")())
 
 
 @pytest.fixture

@@ -63,10 +63,11 @@ def test_store_refuses_newer_schema(tmp_path) -> None:  # type: ignore[no-untype
         Store(url)
 
 
-def test_day_through_the_api_equals_the_engine_and_survives_restart(open_service, grid) -> None:  # type: ignore[no-untyped-def]
+def test_day_through_the_api_equals_the_engine_and_survives_restart(open_service, grid,
+                                                                    store_url) -> None:  # type: ignore[no-untyped-def]
     rows = day_rows(11, 30)
     scenario = grid_scenario()
-    client = open_service(scenario)
+    client = open_service(scenario, db=store_url)
     drive_day(client, rows)
     client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
     svc = service_of(client)
@@ -92,7 +93,7 @@ def test_day_through_the_api_equals_the_engine_and_survives_restart(open_service
         def dispatch(self, **kw):  # type: ignore[no-untyped-def]
             raise AssertionError("a recorded epoch was solved again")
 
-    again = open_service(scenario, dispatcher=Refuse())
+    again = open_service(scenario, db=store_url, dispatcher=Refuse())
     for a, b in zip(served, frames(service_of(again).day_log()), strict=True):
         pd.testing.assert_frame_equal(a, b)
     assert again.get("/v1/state").json() == client.get("/v1/state").json()
@@ -155,3 +156,41 @@ def test_clock_does_not_go_back(open_service) -> None:  # type: ignore[no-untype
     assert client.post("/v1/clock/advance", json={"to": T0 + 100}).json()["epochs"] == 0
     assert client.get("/v1/requests/0").status_code == 404
     assert client.get("/v1/vehicles/9/plan").status_code == 404
+
+
+def faulty_dispatcher(scenario, failing: set[int]):  # type: ignore[no-untyped-def]
+    """Column generation whose k-th solver (0-based, k in ``failing``) fails to start."""
+    from microtransit.dispatch import ColumnGenerationDispatcher, HighsSolver
+    from microtransit.errors import SolverError
+
+    made = [0]
+
+    def factory() -> HighsSolver:
+        made[0] += 1
+        if made[0] - 1 in failing:
+            raise SolverError("injected: the solver did not start")
+        return HighsSolver()
+
+    return ColumnGenerationDispatcher(scenario.dispatch, solver_factory=factory)
+
+
+def test_failing_solver_falls_back_as_in_the_simulator(open_service, grid) -> None:  # type: ignore[no-untyped-def]
+    rows = day_rows(3, 12)
+    scenario = grid_scenario()
+    client = open_service(scenario, dispatcher=faulty_dispatcher(scenario, {1, 3}))
+    drive_day(client, rows)
+    while not client.post("/v1/clock/advance",
+                          json={"to": service_of(client).engine.t_epoch + 30}).json()["finished"]:
+        pass
+    whole = Engine(grid, make_demand(rows), scenario,
+                   dispatcher=faulty_dispatcher(scenario, {1, 3}),
+                   response_times=scenario_response_times(scenario)).run()
+    served = frames(service_of(client).day_log())
+    for a, b in zip(frames(whole), served, strict=True):
+        pd.testing.assert_frame_equal(a, b)
+    epochs = served[2]
+    assert (epochs["status"] == "fallback").sum() == 2
+    assert epochs.loc[epochs["status"] == "fallback", "fallback_reason"].str.contains(
+        "injected").all()
+    assert [client.get(f"/v1/requests/{k}").json()["status"] for k in range(len(rows))] == \
+        ["completed"] * len(rows)

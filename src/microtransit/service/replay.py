@@ -63,16 +63,21 @@ class Client:
         self.retries = 0
         self.on_retry = on_retry
 
-    def call(self, kind: str, method: str, path: str, **kw: Any) -> Any:
+    def call(self, kind: str, method: str, path: str, *, retry_s: float | None = None,
+             **kw: Any) -> Any:
         """One API call: its JSON reply; a 4xx raises MicrotransitError with the reply."""
-        deadline = time.monotonic() + self.retry_s
+        deadline = time.monotonic() + (self.retry_s if retry_s is None else retry_s)
         while True:
             t0 = time.perf_counter()
             try:
                 r = self.http.request(method, path, **kw)
             except Exception as exc:  # the service is down or restarting: try again
-                if not _transport_error(exc) or time.monotonic() > deadline:
+                if not _transport_error(exc):
                     raise
+                if time.monotonic() > deadline:
+                    raise MicrotransitError(f"{method} {path}: no service answers at "
+                                            f"{getattr(self.http, 'base_url', '')} ({exc})"
+                                            ) from None
                 self._wait(f"{method} {path}: {type(exc).__name__}")
                 continue
             if r.status_code >= 500:
@@ -188,7 +193,7 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
     if out_dir is not None:
         check_output_dir(out_dir, "run", force=force, flag="--out")
     client = Client(http, retry_s=retry_s, on_retry=on_retry)
-    health = client.call("health", "GET", "/v1/health")
+    health = client.call("health", "GET", "/v1/health", retry_s=min(retry_s, 15.0))
     if health.get("clock") != "virtual":
         raise InputError("the service runs on the wall clock: a replay needs "
                          "--clock virtual", field="--url")

@@ -115,7 +115,11 @@ class Store:
             elif url.startswith("postgresql"):
                 if url.startswith("postgresql://"):  # psycopg 3, the maintained driver
                     url = "postgresql+psycopg://" + url[len("postgresql://"):]
-                self.engine = sa.create_engine(url, pool_pre_ping=True)
+                try:
+                    self.engine = sa.create_engine(url, pool_pre_ping=True)
+                except ModuleNotFoundError as exc:
+                    raise InputError(f"a PostgreSQL store needs its driver ({exc.name}): pip "
+                                     "install 'microtransit[postgres]'", field="--db") from None
             else:
                 raise InputError(f"unsupported store URL {url!r}: use sqlite:///PATH or "
                                  "postgresql://...", field="--db")

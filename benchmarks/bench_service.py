@@ -1,0 +1,155 @@
+"""Benchmark the service: ``microtransit replay`` through ``microtransit serve`` against
+``microtransit run`` on the same day, with SQLite and PostgreSQL stores.
+
+For each case it writes the day's request file, simulates it in process (``run``), starts
+``microtransit serve`` on 127.0.0.1 (``--clock virtual``), replays the file through it,
+and compares the two: trips and legs with ``pandas.testing.assert_frame_equal`` (every
+column, every row, exact floats), the epochs without ``solve_s``. It prints wall and CPU
+times, the replay's call counts and API latency p50/p99 per kind, and the load average.
+
+Usage::
+
+    python benchmarks/bench_service.py                       # belvedere base day, SQLite
+    python benchmarks/bench_service.py --case nyc --db both  # nyc-midtown morning, 100 shuttles
+    python benchmarks/bench_service.py --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pandas as pd
+
+from microtransit.commands.serve import build_service_scenario
+from microtransit.demand import load_demand, read_requests, write_requests
+from microtransit.service.replay import replay
+from microtransit.sim import simulate
+from microtransit.zone import load_zone
+
+#: name -> (zone, fleet, sfl, preset, day)
+CASES: dict[str, tuple[str, int, str, str, str | None]] = {
+    "belvedere": ("belvedere", 4, "I", "paper", None),
+    "nyc": ("nyc-midtown", 100, "II", "service", "2013-01-03"),
+}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def children_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def start_postgres(where: Path) -> tuple[Any, str]:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="XDG_RUNTIME_DIR")
+        import pgserver
+
+        server = pgserver.get_server(where, cleanup_mode="delete")
+    server.psql("CREATE DATABASE bench;")
+    return server, str(server.get_uri("bench"))
+
+
+def serve(args: list[str]) -> tuple[subprocess.Popen[bytes], str]:
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "microtransit.cli", "serve", *args,
+                             "--clock", "virtual", "--port", str(port)])
+    url = f"http://127.0.0.1:{port}"
+    for _ in range(1200):
+        try:
+            if httpx.get(f"{url}/v1/health", timeout=5).status_code == 200:
+                return proc, url
+        except httpx.TransportError:
+            time.sleep(0.25)
+    proc.kill()
+    raise RuntimeError("serve did not become ready")
+
+
+def compare(run: Any, got: Any) -> str:
+    pd.testing.assert_frame_equal(run.trips, got.trips)
+    pd.testing.assert_frame_equal(run.legs, got.legs)
+    pd.testing.assert_frame_equal(run.epochs.drop(columns=["solve_s"]),
+                                  got.epochs.drop(columns=["solve_s"]))
+    return f"identical: {len(run.trips)} trips, {len(run.legs)} legs, {len(run.epochs)} epochs"
+
+
+def measure(case: str, dbs: list[str], work: Path) -> list[dict[str, Any]]:
+    zone_name, fleet, sfl, preset, day = CASES[case]
+    scenario = build_service_scenario(zone_name, fleet, sfl, preset, None, None)
+    if day is not None:
+        scenario = scenario.replace(day=day)
+    zone = load_zone(zone_name)
+    day_file = work / f"{case}.csv"
+    # the day `run` would simulate for this scenario, as a request file both sides read
+    write_requests(load_demand(zone, ridership=1, day=day, seed=scenario.demand_seed_used),
+                   zone, day_file)
+    demand = read_requests(day_file, zone, capacity=scenario.dispatch.capacity,
+                           service=scenario.service_window)
+    run_scenario = scenario.replace(day=None, requests_file=str(day_file))
+    cpu0, t0 = time.process_time(), time.perf_counter()
+    run = simulate(zone, demand, run_scenario)
+    rows = [{"case": case, "what": "run", "requests": len(demand),
+             "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - cpu0,
+             "load": os.getloadavg()}]
+    print(rows[-1], flush=True)
+    serve_args = ["--zone", zone_name, "--fleet", str(fleet), "--sfl", sfl, "--preset", preset]
+    for db in dbs:
+        pg = None
+        if db == "postgresql":
+            pg, url_db = start_postgres(work / "pg")
+            args = [*serve_args, "--db", url_db]
+        else:
+            args = [*serve_args, "--dir", str(work / f"svc-{case}")]
+        proc, url = serve(args)
+        try:
+            ccpu0, cpu0, t0 = children_cpu_s(), time.process_time(), time.perf_counter()
+            with httpx.Client(base_url=url, timeout=600) as http:
+                out = replay(day_file, http, zone=zone)
+            wall = time.perf_counter() - t0
+            replay_cpu = time.process_time() - cpu0
+        finally:
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(timeout=60)
+            if pg is not None:
+                pg.cleanup()
+        rows.append({"case": case, "what": f"replay ({db})", "requests": len(demand),
+                     "wall_s": wall, "replay_cpu_s": replay_cpu,
+                     "server_cpu_s": children_cpu_s() - ccpu0, "events": out.events,
+                     "latency": out.latencies, "load": os.getloadavg(),
+                     "same_as_run": compare(run, out.result)})
+        print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--case", choices=sorted(CASES), default="belvedere")
+    ap.add_argument("--db", choices=("sqlite", "postgresql", "both"), default="sqlite")
+    ap.add_argument("--json", help="write the rows as JSON here")
+    args = ap.parse_args()
+    dbs = ["sqlite", "postgresql"] if args.db == "both" else [args.db]
+    with tempfile.TemporaryDirectory(prefix="bench-service-") as tmp:
+        rows = measure(args.case, dbs, Path(tmp))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
