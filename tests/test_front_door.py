@@ -17,8 +17,8 @@ import pytest
 import microtransit as mt
 
 SRC = Path(mt.__file__).resolve().parent
-SUBPACKAGES = ("zone", "demand", "dispatch", "control", "sim", "metrics", "experiments",
-               "report")
+SUBPACKAGES = ("zone", "demand", "dispatch", "control", "sim", "audit", "metrics",
+               "experiments", "report")
 
 
 def _modules() -> dict[str, Path]:
@@ -139,8 +139,8 @@ def test_subpackages_are_attributes_right_after_import() -> None:
     code = (
         "import sys\n"
         "import microtransit as mt\n"
-        "names = ('zone', 'demand', 'dispatch', 'control', 'sim', 'metrics', 'experiments',\n"
-        "         'report', 'paper')\n"
+        "names = ('zone', 'demand', 'dispatch', 'control', 'sim', 'audit', 'metrics',\n"
+        "         'experiments', 'report', 'paper')\n"
         "assert 'microtransit.report' not in sys.modules\n"
         "for n in names:\n"
         "    assert getattr(mt, n) is sys.modules['microtransit.' + n], n\n"

@@ -14,8 +14,8 @@ The front door (README, "Python")::
 
 Every name in ``__all__`` is loaded on first use (PEP 562), so ``import microtransit``
 stays fast and pulls in neither the solvers nor matplotlib. The subpackages (``zone``,
-``demand``, ``dispatch``, ``control``, ``sim``, ``metrics``, ``experiments``, ``report``)
-hold the rest; the paper's published numbers are in :mod:`microtransit.paper`.
+``demand``, ``dispatch``, ``control``, ``sim``, ``audit``, ``metrics``, ``experiments``,
+``report``) hold the rest; the paper's published numbers are in :mod:`microtransit.paper`.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ if TYPE_CHECKING:
 
 
 # the subpackages and modules users reach as ``mt.zone`` etc. (imported on first access)
-_SUBMODULES = ("zone", "demand", "dispatch", "control", "sim", "metrics", "experiments",
+_SUBMODULES = ("zone", "demand", "dispatch", "control", "sim", "audit", "metrics", "experiments",
                "report", "paper", "config", "errors", "paths")
 
 

@@ -44,7 +44,7 @@ class SolverError(MicrotransitError):
 
 
 class AuditError(MicrotransitError):
-    """A run's output tables violate an invariant (see ``microtransit.sim.audit``).
+    """A run's output tables violate an invariant (see ``microtransit.audit``).
 
     ``violations`` lists every one found; ``result``, when the error comes from
     ``simulate``, is the failed run itself (its summary says ``"audit": "failed"``), so

@@ -110,3 +110,27 @@ def test_idle_away_from_idle_stops(zone, run):
     assert len(relocations) > 0
     legs = legs.drop(index=relocations.index[:1])
     assert any("not an idle stop" in p for p in problems(zone, run, legs=legs))
+
+
+def test_audit_applies_every_rule_of_the_registry_in_order(zone, run, monkeypatch):
+    """A new rule is one function added to ``microtransit.audit.RULES``: it sees the run
+    under audit and its messages come after the earlier rules'."""
+    import microtransit.audit as audit
+
+    seen = []
+
+    def no_vehicle_zero(ctx: audit.AuditContext) -> list[str]:
+        seen.append((ctx.trips is trips, sorted(ctx.by_vehicle)))
+        return [f"vehicle 0 drove {int((ctx.legs.vehicle_id == 0).sum())} legs"]
+
+    trips = run.trips.copy()
+    trips.loc[0, "t_pickup"] = np.nan  # a violation of an existing rule (check_trips)
+    monkeypatch.setattr(audit, "RULES", (*audit.RULES, no_vehicle_zero))
+    found = problems(zone, run, trips=trips)
+    legs0 = int((run.legs.vehicle_id == 0).sum())
+    assert legs0 > 0
+    assert found[-1] == f"vehicle 0 drove {legs0} legs"
+    assert any("not picked up" in p for p in found[:-1])
+    assert seen == [(True, sorted(set(run.legs.vehicle_id.tolist())))]
+    monkeypatch.setattr(audit, "RULES", (no_vehicle_zero,))
+    assert problems(zone, run) == [f"vehicle 0 drove {legs0} legs"]

@@ -12,12 +12,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from microtransit.audit.run_dir import audit_run_dir
 from microtransit.config import Scenario
 from microtransit.errors import AuditError
 from microtransit.experiments.store import ResultStore, run_key
 from microtransit.outputs import read_marker
 from microtransit.sim import run_scenario
-from microtransit.sim.audit_dir import audit_run_dir
 
 from .conftest import AppendDispatcher
 

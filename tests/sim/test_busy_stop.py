@@ -20,11 +20,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from microtransit.audit import assert_valid_run, audit_run
 from microtransit.config import DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand import load_demand
 from microtransit.errors import AuditError
 from microtransit.sim import simulate
-from microtransit.sim.audit import assert_valid_run, audit_run
 from microtransit.zone import grid_zone, load_zone
 
 T0 = 6 * 3600.0

@@ -18,7 +18,7 @@ def register(app: typer.Typer) -> None:
         data: Path | None = typer.Option(None, help="Shared data directory."),
     ) -> None:
         """Audit a run directory again and print each violation (exit 0 sound, 1 not)."""
-        from microtransit.sim.audit_dir import audit_run_dir
+        from microtransit.audit.run_dir import audit_run_dir
 
         problems = audit_run_dir(run, data_dir=data)
         console = Console(highlight=False, soft_wrap=True)

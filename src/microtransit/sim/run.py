@@ -13,6 +13,7 @@ import pandas as pd
 
 from microtransit._types import FloatArray
 from microtransit._version import VERSION
+from microtransit.audit import audit_message, audit_run
 from microtransit.config import Scenario
 from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
@@ -21,7 +22,6 @@ from microtransit.dispatch.types import Dispatcher
 from microtransit.errors import AuditError
 from microtransit.metrics import summarize
 from microtransit.outputs import check_output_dir, output_dir
-from microtransit.sim.audit import audit_message, audit_run
 from microtransit.sim.engine import simulate_day
 from microtransit.zone import Zone
 
@@ -75,7 +75,7 @@ def simulate(
     progress
         Called with the epoch start time after every epoch.
     audit
-        Check the output tables (:mod:`microtransit.sim.audit`). A violation raises
+        Check the output tables (:mod:`microtransit.audit`). A violation raises
         :class:`~microtransit.errors.AuditError`, whose ``result`` is the run with
         ``summary["audit"] = "failed"`` and the violations in ``summary["audit_violations"]``
         (so that it can still be written and inspected).

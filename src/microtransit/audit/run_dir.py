@@ -1,9 +1,9 @@
 """Audit a run directory as ``microtransit audit RUN`` does (docs/simulation.md "Outputs
 and the audit"): load what the run recorded of itself and judge it with
-:func:`microtransit.sim.audit.audit_run`.
+:func:`microtransit.audit.audit_run`.
 
-Its own module because it loads the run's day as :mod:`microtransit.sim.run` does, which
-itself imports the audit.
+Its own module, not imported by :mod:`microtransit.audit`, because it loads the run's day
+as :mod:`microtransit.sim.run` does, which itself imports the audit.
 """
 
 from __future__ import annotations
@@ -14,11 +14,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from microtransit.audit import audit_run
 from microtransit.config import Scenario
 from microtransit.demand.response import scenario_response_times
 from microtransit.errors import InputError
-from microtransit.sim.audit import audit_run
-from microtransit.sim.run import scenario_demand
 from microtransit.zone.model import Zone
 
 #: Columns the audit reads, and the kind of values each must hold (a run's tables,
@@ -53,6 +52,9 @@ def audit_run_dir(path: str | Path, *, data_dir: str | Path | None = None) -> li
         If ``path`` is not a run directory, or a file in it cannot be read as the tool
         writes it (one message naming the file, and the column or key).
     """
+    # here, not at the top: importing microtransit.sim (which re-exports this function)
+    # while this module is half-loaded would fail
+    from microtransit.sim.run import scenario_demand
     from microtransit.zone import load_zone
 
     run = Path(path)

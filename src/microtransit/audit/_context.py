@@ -1,0 +1,101 @@
+"""What every audit rule reads: the run's tables, what was simulated, and what is derived
+from them once (each vehicle's legs in time order and the stands between them, the paths
+recomputed from the raw graph)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from itertools import pairwise
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from microtransit._types import FloatArray
+from microtransit.audit.roads import Roads
+from microtransit.config import Scenario
+from microtransit.demand.model import Demand
+from microtransit.zone.model import Zone
+
+
+@dataclass(frozen=True)
+class Stand:
+    """One time a vehicle stood at a stop."""
+
+    stop: str
+    a: float  # arrival (-inf: the start of the day)
+    b: float  # departure (inf: the end of the day)
+
+
+def stands_of(g: pd.DataFrame) -> list[Stand]:
+    """Each time the vehicle stood at a stop: before its first leg, between legs, after."""
+    rows: list[Any] = list(g.itertuples(index=False))
+    out = []
+    if rows and rows[0].from_stop != "":
+        out.append(Stand(rows[0].from_stop, -np.inf, float(rows[0].t_depart)))
+    for a, b in pairwise(rows):
+        if a.to_stop != "":
+            out.append(Stand(a.to_stop, float(a.t_arrive), float(b.t_depart)))
+    if rows and rows[-1].to_stop != "":
+        out.append(Stand(rows[-1].to_stop, float(rows[-1].t_arrive), np.inf))
+    return out
+
+
+@dataclass
+class AuditContext:
+    """A run under audit: its tables, what was simulated, and views derived once.
+
+    Attributes
+    ----------
+    zone, scenario, demand
+        What was simulated.
+    trips, legs, responses
+        The run's tables (docs/simulation.md "Outputs and the audit").
+    response_times
+        The set ``D`` of SFL I (empty when the scenario has no response delay).
+    idle_schedule
+        The engine's claimed ``(t, idle stops)`` schedule, or None.
+    """
+
+    zone: Zone
+    scenario: Scenario
+    demand: Demand
+    trips: pd.DataFrame
+    legs: pd.DataFrame
+    responses: pd.DataFrame
+    response_times: FloatArray
+    idle_schedule: Sequence[tuple[float, Sequence[int]]] | None = None
+
+    @property
+    def dwell_s(self) -> float:
+        return self.scenario.dispatch.dwell_s
+
+    @property
+    def max_stand_s(self) -> float:
+        # a dwell, the epoch until the next decision, a driver's response, one more epoch
+        d_max = float(self.response_times.max()) if len(self.response_times) else 0.0
+        return self.dwell_s + 2 * self.scenario.dispatch.epoch_s + d_max
+
+    @cached_property
+    def roads(self) -> Roads:
+        """Fastest paths recomputed from the zone's raw data (shared by the rules, cached)."""
+        return Roads(self.zone)
+
+    @cached_property
+    def by_vehicle(self) -> dict[int, pd.DataFrame]:
+        """Each vehicle's legs in time order."""
+        return {int(v): g.sort_values(["t_depart", "t_arrive"], kind="stable")
+                for v, g in self.legs.groupby("vehicle_id")}
+
+    @cached_property
+    def stands(self) -> dict[int, list[Stand]]:
+        """Each vehicle's stands at stops (:func:`stands_of`)."""
+        return {vid: stands_of(g) for vid, g in self.by_vehicle.items()}
+
+    @property
+    def day_end(self) -> float:
+        """The last arrival of the day (the service start when nothing moved)."""
+        legs = self.legs
+        return float(legs["t_arrive"].max()) if len(legs) else self.scenario.service_window[0]

@@ -1,0 +1,162 @@
+"""Idle stops (rules 8 and 9 of :mod:`microtransit.audit`, docs/design.md §2, §8): the SFL IV
+idle stops recomputed per shift from the day's requests and the engine's claimed schedule
+checked against them; no vehicle waiting long at a stop that is not an idle stop, and every
+vehicle ending the day at one."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from itertools import pairwise
+
+import numpy as np
+import pandas as pd
+
+from microtransit._types import IntArray
+from microtransit.audit._context import AuditContext, Stand
+from microtransit.audit.roads import Roads
+from microtransit.audit.tolerances import TOL
+from microtransit.config import Scenario
+from microtransit.zone.model import Zone
+
+SHIFT_SPLIT_S = 13 * 3600.0  # docs/design.md §8: the paper's shift change
+
+
+def _shifts(start: float, end: float) -> list[tuple[float, float]]:
+    """docs/design.md §8: split at 13:00 when it falls strictly inside the service hours."""
+    if start < SHIFT_SPLIT_S < end:
+        return [(start, SHIFT_SPLIT_S), (SHIFT_SPLIT_S, end)]
+    return [(start, end)]
+
+
+def _shift_rule(zone: Zone, trips: pd.DataFrame, scenario: Scenario, roads: Roads,
+                ) -> list[tuple[float, list[tuple[int, int, float]], IntArray]]:
+    """Per shift: its start, every candidate stop's ``(stop, count, closeness)`` and the
+    idle stops the rule picks (docs/design.md §8)."""
+    n_idle = len(zone.idle_stops)
+    windows = _shifts(*scenario.service_window)
+    pick = np.array([zone.stop_index[s] for s in trips["pickup_stop"]], dtype=np.int64)
+    tr = trips["t_request"].to_numpy(dtype=np.float64)
+    out = []
+    for k, (start, end) in enumerate(windows):
+        last = k == len(windows) - 1
+        mine = pick[(tr >= start) & ((tr <= end) if last else (tr < end))]
+        values, counts = np.unique(mine, return_counts=True)
+        close = np.array([roads.stop_times(int(s), mine).sum() for s in values])
+        keyed = sorted(zip(values.tolist(), counts.tolist(), close.tolist(), strict=True),
+                       key=lambda x: (-x[1], round(x[2], 6), x[0]))
+        chosen = [s for s, _, _ in keyed[:n_idle]]
+        for s in zone.idle_stops:
+            if len(chosen) == n_idle:
+                break
+            if int(s) not in chosen:
+                chosen.append(int(s))
+        out.append((start, keyed, np.array(chosen, dtype=np.int64)))
+    return out
+
+
+def _idle_schedule(zone: Zone, trips: pd.DataFrame, scenario: Scenario,
+                   roads: Roads) -> list[tuple[float, set[int]]]:
+    if not scenario.moving_idle_stops:
+        return [(scenario.service_window[0], {int(s) for s in zone.idle_stops})]
+    return [(start, {int(s) for s in chosen})
+            for start, _, chosen in _shift_rule(zone, trips, scenario, roads)]
+
+
+def check_claimed_schedule(ctx: AuditContext) -> list[str]:
+    """SFL IV: the engine's claimed idle-stop schedule, when given, an optimal choice under
+    the rule (rule 8)."""
+    claimed = ctx.idle_schedule
+    if claimed is None or not ctx.scenario.moving_idle_stops:
+        return []
+    day_end = ctx.day_end
+    rule = _shift_rule(ctx.zone, ctx.trips, ctx.scenario, ctx.roads)
+    # a shift that starts after the day is over (every vehicle parked) never takes effect
+    due = sum(1 for start, _, _ in rule if start < day_end - TOL)
+    if not due <= len(claimed) <= len(rule):
+        return [f"SFL IV: {len(claimed)} idle-stop changes, the day has {len(rule)} shift(s), "
+                f"{due} of them before the day ended"]
+    out = []
+    for (t, stops), (start, keyed, chosen) in zip(claimed, rule[:len(claimed)], strict=True):
+        got = [int(s) for s in stops]
+        if abs(t - start) > TOL:
+            out.append(f"SFL IV: idle stops changed at {t:.1f}, the shift starts at {start:.1f}")
+        if got == chosen.tolist():
+            continue
+        # equally good under the rule (a tie in closeness within rounding) is still right
+        key = {s: (c, cl) for s, c, cl in keyed}
+        same = len(got) == len(chosen) == len(set(got)) and all(
+            _tied(key, a, b) for a, b in zip(got, chosen.tolist(), strict=True))
+        if not same:
+            out.append(f"SFL IV shift at {start:.1f}: idle stops {got}, the day's demand gives "
+                       f"{chosen.tolist()}")
+    return out
+
+
+def _tied(key: dict[int, tuple[int, float]], a: int, b: int) -> bool:
+    """Stops ``a`` and ``b`` rank equal under the SFL IV rule (count, then closeness)."""
+    return a == b or (a in key and b in key and key[a][0] == key[b][0]
+                      and abs(key[a][1] - key[b][1]) <= 1e-6)
+
+
+def _idle_set_at(schedule: Sequence[tuple[float, set[int]]], t: float) -> set[int]:
+    current: set[int] = set()
+    for start, stops in schedule:
+        if start <= t + TOL or not current:
+            current = stops
+    return current
+
+
+def _stop_events(trips: pd.DataFrame) -> dict[int, list[tuple[str, float]]]:
+    """Each vehicle's pickups and drop-offs as ``(stop, t)``, in time order."""
+    out: dict[int, list[tuple[str, float]]] = {}
+    for vid, tv in trips.groupby("vehicle_id"):
+        events = [(str(s), float(t)) for s, t in zip(tv["pickup_stop"], tv["t_pickup"],
+                                                     strict=True) if np.isfinite(t)]
+        events += [(str(s), float(t)) for s, t in zip(tv["dropoff_stop"], tv["t_dropoff"],
+                                                      strict=True) if np.isfinite(t)]
+        out[int(vid)] = sorted(events, key=lambda e: e[1])
+    return out
+
+
+def _longest_without_event(st: Stand, events: list[tuple[str, float]]) -> float:
+    """The longest time of stand ``st`` without a pickup or drop-off at its stop: between
+    its arrival, its stop events and its departure."""
+    marks = [st.a] + [t for s, t in events if s == st.stop and st.a - TOL <= t <= st.b + TOL]
+    marks.append(st.b)
+    return max(b - a for a, b in pairwise(marks))
+
+
+def check_idle(ctx: AuditContext) -> list[str]:
+    """No vehicle waits long at a stop that is not an idle stop, and every vehicle ends the
+    day at one (rule 9); off with ``park = "anywhere"``."""
+    if ctx.scenario.rebalance.park == "anywhere":
+        return []
+    zone, trips, stands, day_end = ctx.zone, ctx.trips, ctx.stands, ctx.day_end
+    schedule = _idle_schedule(zone, trips, ctx.scenario, ctx.roads)
+    out = []
+    events = _stop_events(trips)
+    for vid, sv in stands.items():
+        for st in sv:
+            s = zone.stop_index[st.stop]
+            if np.isinf(st.b):
+                # the day is over when every vehicle is parked at an idle stop then in force
+                if s not in _idle_set_at(schedule, max(st.a, day_end)):
+                    out.append(f"vehicle {vid} ends the day at {st.stop}, not an idle stop")
+                continue
+            if st.b - st.a <= ctx.max_stand_s + TOL:
+                continue
+            # a long stand is judged by its longest stretch without a stop event: a
+            # vehicle picking up riders as they arrive stands long and never waits
+            waited = _longest_without_event(st, events.get(vid, []))
+            if waited <= ctx.max_stand_s + TOL:
+                continue
+            if s in _idle_set_at(schedule, st.a) or s in _idle_set_at(schedule, st.b):
+                continue
+            if np.isinf(st.a) and ctx.scenario.engine.fleet_start != "idle-stops":
+                continue  # the fleet starts over all stops (docs/design.md §4)
+            detail = "" if waited == st.b - st.a else \
+                f" ({waited:.0f} s without a pickup or drop-off)"
+            out.append(f"vehicle {vid} stood {st.b - st.a:.0f} s at {st.stop}{detail}, "
+                       "not an idle stop")
+    return out
+

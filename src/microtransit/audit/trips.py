@@ -1,0 +1,110 @@
+"""Demand, trips and ride limits (rules 1 and 2 of :mod:`microtransit.audit`): every
+request of the day once, as asked, served in order by a vehicle, and every ride within its
+limit of the congested direct time recomputed from the raw graph (docs/design.md §1, §5)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from microtransit.audit._context import AuditContext
+from microtransit.audit.tolerances import RIDE_TOL_S, TOL
+
+
+def check_demand(ctx: AuditContext) -> list[str]:
+    """Every request of the demand in ``trips`` exactly once, as it was asked; nothing else."""
+    trips, demand, zone = ctx.trips, ctx.demand, ctx.zone
+    out = []
+    rows: dict[str, list[Any]] = {}
+    for row in trips.itertuples(index=False):
+        rows.setdefault(str(row.request_id), []).append(row)
+    asked = set(demand.request_id)
+    for n, rid in enumerate(demand.request_id):
+        found = rows.get(rid, [])
+        if not found:
+            out.append(f"request {rid}: in the day's demand but not in trips")
+            continue
+        if len(found) > 1:
+            out.append(f"request {rid}: {len(found)} rows in trips, one expected")
+        row = found[0]
+        want = {"user_id": demand.user_id[n],
+                "pickup_stop": zone.stop_id[int(demand.pickup[n])],
+                "dropoff_stop": zone.stop_id[int(demand.dropoff[n])],
+                "passengers": int(demand.passengers[n])}
+        for field, value in want.items():
+            got = getattr(row, field)
+            if str(got) != str(value):
+                out.append(f"request {rid}: trips say {field} {got}, the demand {value}")
+        t = float(demand.t_request[n])
+        if not abs(float(row.t_request) - t) <= TOL:
+            out.append(f"request {rid}: trips say t_request {float(row.t_request):.3f}, "
+                       f"the demand {t:.3f}")
+    for rid in rows:
+        if rid not in asked:
+            out.append(f"request {rid}: in trips but not in the day's demand")
+    return out
+
+
+def check_trips(ctx: AuditContext) -> list[str]:
+    """Each trip picked up once and dropped off later by a vehicle, assigned at an epoch
+    boundary between its request and its pickup."""
+    trips = ctx.trips
+    out = []
+    sc = ctx.scenario
+    epoch_s = sc.dispatch.epoch_s
+    rows: list[Any] = list(trips.itertuples(index=False))
+    for row in rows:
+        rid = row.request_id
+        if not np.isfinite(row.t_pickup) or not np.isfinite(row.t_dropoff):
+            out.append(f"request {rid}: not picked up and dropped off")
+            continue
+        if row.vehicle_id < 0:
+            out.append(f"request {rid}: no vehicle")
+        if row.t_pickup < row.t_request - TOL:
+            out.append(f"request {rid}: negative wait ({row.t_pickup - row.t_request:.1f} s)")
+        if not row.t_dropoff > row.t_pickup:
+            out.append(f"request {rid}: dropped off at {row.t_dropoff} not after pickup")
+        if not np.isfinite(row.t_assigned):
+            out.append(f"request {rid}: picked up but never assigned")
+            continue
+        if row.t_assigned < row.t_request - TOL:
+            out.append(f"request {rid}: assigned at {row.t_assigned:.1f}, before its request "
+                       f"at {row.t_request:.1f}")
+        if row.t_assigned > row.t_pickup + TOL:
+            out.append(f"request {rid}: assigned at {row.t_assigned:.1f}, after its pickup "
+                       f"at {row.t_pickup:.1f}")
+        k = (row.t_assigned - sc.service_window[0]) / epoch_s
+        if abs(k - round(k)) * epoch_s > TOL:
+            out.append(f"request {rid}: assigned at {row.t_assigned:.3f}, not an epoch boundary")
+    if trips["request_id"].duplicated().any():
+        out.append("a request id appears twice in trips")
+    return out
+
+
+def check_rides(ctx: AuditContext) -> list[str]:
+    """``direct_time_s`` as the raw graph gives it, and every ride within its limit."""
+    trips, roads = ctx.trips, ctx.roads
+    out = []
+    p = ctx.scenario.dispatch
+    index = ctx.zone.stop_index
+    for row in trips.itertuples(index=False):
+        rid = row.request_id
+        i, j = index.get(row.pickup_stop), index.get(row.dropoff_stop)
+        if i is None or j is None:
+            out.append(f"request {rid}: stop {row.pickup_stop if i is None else row.dropoff_stop}"
+                       " is not a stop of the zone")
+            continue
+        direct = float(roads.stop_times(int(i), np.array([j], dtype=np.int64))[0])
+        if not abs(float(row.direct_time_s) - direct) <= TOL * max(1.0, direct):
+            out.append(f"request {rid}: direct_time_s {float(row.direct_time_s):.3f} s, the "
+                       f"raw graph says {direct:.3f} s")
+        if not (np.isfinite(row.t_pickup) and np.isfinite(row.t_dropoff)):
+            continue
+        limit = max(p.ride_factor * direct, direct + p.ride_slack_s)
+        ride = float(row.t_dropoff - row.t_pickup)
+        if ride > limit + RIDE_TOL_S:
+            out.append(f"request {rid}: on board {ride:.1f} s, above its ride limit "
+                       f"{limit:.1f} s (max({p.ride_factor:g} x direct {direct:.1f} s, "
+                       f"direct + {p.ride_slack_s:g} s))")
+    return out
