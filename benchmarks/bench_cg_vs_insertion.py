@@ -56,7 +56,8 @@ from typing import Any
 
 import numpy as np
 
-from microtransit._atomic import atomic_write_text
+from microtransit.base._atomic import atomic_write_text
+from microtransit.base.paths import data_dir
 from microtransit.config import DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand import BASE_DAY, Demand, load_demand
 from microtransit.dispatch.types import (
@@ -65,7 +66,6 @@ from microtransit.dispatch.types import (
     DispatchResult,
     VehicleState,
 )
-from microtransit.paths import data_dir
 from microtransit.sim import make_dispatcher, simulate
 from microtransit.sim.run import json_safe
 from microtransit.zone import Zone, load_zone

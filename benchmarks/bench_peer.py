@@ -46,10 +46,10 @@ from typing import Any
 
 import numpy as np
 
-from microtransit._atomic import atomic_write_text
+from microtransit.base._atomic import atomic_write_text
+from microtransit.base.paths import data_dir
 from microtransit.config import DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand import Demand, load_demand, nyc_trip_files
-from microtransit.paths import data_dir
 from microtransit.sim import simulate
 from microtransit.sim.run import json_safe
 from microtransit.zone import Zone, load_zone

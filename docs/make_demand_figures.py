@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from microtransit.base.paths import data_dir
 from microtransit.demand import (
     default_response_times,
     load_demand,
@@ -24,7 +25,6 @@ from microtransit.demand import (
     synthetic_history,
 )
 from microtransit.demand.response import default_response_fit
-from microtransit.paths import data_dir
 from microtransit.zone import load_zone
 
 FIG = Path(__file__).resolve().parent / "figures"

@@ -35,10 +35,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from microtransit._atomic import atomic_write
+from microtransit.base._atomic import atomic_write
+from microtransit.base.paths import data_dir
 from microtransit.config import DispatchParams, EngineParams, RebalanceParams, Scenario
 from microtransit.demand import load_demand
-from microtransit.paths import data_dir
 from microtransit.sim import simulate
 from microtransit.zone import load_zone
 

@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 
+from microtransit.base.paths import SHIPPED_DATA, SHIPPED_MANIFEST, is_shipped
+from microtransit.base.paths import data_dir as resolve_data_dir
 from microtransit.config import zone_service_hours
 from microtransit.demand.io import read_requests
 from microtransit.demand.nyc import MORNINGS_DIR, nyc_requests, nyc_trip_files, trip_file_name
-from microtransit.paths import SHIPPED_DATA, SHIPPED_MANIFEST, is_shipped
-from microtransit.paths import data_dir as resolve_data_dir
 from microtransit.zone import ZONE_NAMES, Zone, ZoneParams, build_zone
 from microtransit.zone.cache import read_zone, save_zone
 from microtransit.zone.catalog import INPUTS

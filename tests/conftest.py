@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
+from microtransit.base.paths import data_dir as resolve_data_dir
+from microtransit.base.paths import is_shipped
 from microtransit.errors import InputError
-from microtransit.paths import data_dir as resolve_data_dir
-from microtransit.paths import is_shipped
 
 
 @cache
@@ -61,10 +61,10 @@ def raw_data() -> Path:
 @pytest.fixture(autouse=True, scope="session")
 def _output_key(tmp_path_factory: pytest.TempPathFactory) -> None:
     """Sign the outputs tests write with a key of their own, not the user's
-    (microtransit.outputs.key_path); subprocesses inherit it through the environment."""
+    (microtransit.base.outputs.key_path); subprocesses inherit it through the environment."""
     import os
 
-    from microtransit.outputs import KEY_ENV
+    from microtransit.base.outputs import KEY_ENV
 
     os.environ.setdefault(KEY_ENV, str(tmp_path_factory.mktemp("key") / "output.key"))
 

@@ -1,6 +1,6 @@
 """The output swap under SIGKILL, at every step, and on a full disk.
 
-microtransit.outputs writes a directory under a signed, tagged temporary sibling and
+microtransit.base.outputs writes a directory under a signed, tagged temporary sibling and
 swaps it into place. A writer killed at any step must leave the old or the new output at
 ``--out`` (never neither, never a mix), and the next call for that path must clean what
 it left, touching nothing else. The writer runs in a subprocess that kills itself at the
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from microtransit import outputs
+from microtransit.base import outputs
+from microtransit.base.outputs import MARKER, TAG, check_output_dir, output_dir, read_marker
 from microtransit.errors import InputError
-from microtransit.outputs import MARKER, TAG, check_output_dir, output_dir, read_marker
 
 OLD = {"a.txt": "old a\n", "sub/b.txt": "old b\n", "only-old.txt": "gone later\n"}
 NEW = {"a.txt": "new a\n", "sub/b.txt": "new b\n", "sub/deeper/c.txt": "new c\n"}
@@ -30,7 +30,7 @@ NEW = {"a.txt": "new a\n", "sub/b.txt": "new b\n", "sub/deeper/c.txt": "new c\n"
 WRITER = textwrap.dedent("""
     import os, signal, sys
     from pathlib import Path
-    import microtransit.outputs as o
+    import microtransit.base.outputs as o
 
     out, step, exchange = Path(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
     files = {"a.txt": "new a\\n", "sub/b.txt": "new b\\n", "sub/deeper/c.txt": "new c\\n"}

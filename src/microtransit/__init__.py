@@ -85,7 +85,7 @@ if TYPE_CHECKING:
 
 # the subpackages and modules users reach as ``mt.zone`` etc. (imported on first access)
 _SUBMODULES = ("zone", "demand", "dispatch", "control", "sim", "audit", "metrics", "experiments",
-               "report", "paper", "config", "errors", "paths")
+               "report", "paper", "config", "errors", "base")
 
 
 def __getattr__(name: str) -> Any:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from microtransit.paths import CACHE_ENV
+from microtransit.base.paths import CACHE_ENV
 
 Snapshot = dict[str, tuple[str, int, int, str]]
 
@@ -135,8 +135,8 @@ def refuse(work: Path, request: pytest.FixtureRequest) -> Refuse:
     Asserts exit code 2, one non-empty stderr line with no traceback that contains every
     string of ``says``, and that neither ``work`` nor the shared data directory changed.
     """
+    from microtransit.base.paths import data_dir
     from microtransit.errors import InputError
-    from microtransit.paths import data_dir
 
     try:
         shared: Path | None = data_dir()

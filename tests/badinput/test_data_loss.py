@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from microtransit.outputs import MARKER
+from microtransit.base.outputs import MARKER
 
 from .conftest import Refuse, invoke, snapshot
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from microtransit.outputs import write_marker
+from microtransit.base.outputs import write_marker
 
 from .conftest import Refuse
 

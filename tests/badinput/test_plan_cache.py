@@ -22,7 +22,7 @@ from typing import Any
 
 import pytest
 
-from microtransit.outputs import update_marker
+from microtransit.base.outputs import update_marker
 
 from .conftest import Refuse, invoke
 

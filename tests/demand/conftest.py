@@ -7,8 +7,8 @@ import dataclasses
 import pandas as pd
 import pytest
 
+from microtransit.base.paths import data_dir
 from microtransit.errors import InputError
-from microtransit.paths import data_dir
 from microtransit.zone import Zone, grid_zone
 
 

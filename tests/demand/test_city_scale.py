@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from microtransit.base.paths import SHIPPED_DATA
 from microtransit.cli import app
 from microtransit.demand import Demand, read_requests
 from microtransit.demand.city_scale import scale_mornings
 from microtransit.errors import InputError
-from microtransit.paths import SHIPPED_DATA
 
 SERVICE = (21600.0, 32400.0)
 

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from microtransit.base.outputs import MARKER, read_marker
 from microtransit.config import Scenario
 from microtransit.demand.model import Demand
 from microtransit.errors import InputError
@@ -25,7 +26,6 @@ from microtransit.experiments.fleet_sizing import (
     read_plan_cache,
     write_plan,
 )
-from microtransit.outputs import MARKER, read_marker
 from microtransit.sim import simulate
 from microtransit.zone import grid_zone
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from microtransit.base.offline import linked_resources
 from microtransit.config import Scenario
 from microtransit.experiments import (
     DaskExecutor,
@@ -13,7 +14,6 @@ from microtransit.experiments import (
     SerialExecutor,
     run_sweep,
 )
-from microtransit.offline import linked_resources
 from microtransit.report import write_tracks_map
 
 from .helpers import snapshot

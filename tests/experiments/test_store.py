@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
+from microtransit.base.outputs import write_marker
 from microtransit.config import Scenario
 from microtransit.errors import MicrotransitError
 from microtransit.experiments import ResultStore, run_sweep
 from microtransit.experiments.store import Task, _make_run_tmp, execute, run_key, scenario_hash
-from microtransit.outputs import write_marker
 
 from .standin import fake_run
 

@@ -17,8 +17,8 @@ import pandas as pd
 import pytest
 from folium.plugins import Fullscreen
 
+from microtransit.base.offline import LEAFLET_VERSION, linked_resources, new_map, render
 from microtransit.config import Scenario
-from microtransit.offline import LEAFLET_VERSION, linked_resources, new_map, render
 from microtransit.report import write_tracks_map
 from microtransit.report.html import _map_html, _page
 from microtransit.zone import Zone, grid_zone

@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from microtransit.base.offline import linked_resources
 from microtransit.errors import InputError
 from microtransit.experiments import ResultStore
-from microtransit.offline import linked_resources
 from microtransit.report import build_report, scenario_stats
 from microtransit.report.findings import check_findings
 from microtransit.report.tables import (

@@ -13,10 +13,10 @@ import pandas as pd
 import pytest
 
 from microtransit.audit.run_dir import audit_run_dir
+from microtransit.base.outputs import read_marker
 from microtransit.config import Scenario
 from microtransit.errors import AuditError
 from microtransit.experiments.store import ResultStore, run_key
-from microtransit.outputs import read_marker
 from microtransit.sim import run_scenario
 
 from .conftest import AppendDispatcher

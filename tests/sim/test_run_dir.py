@@ -8,9 +8,9 @@ import socket
 import pandas as pd
 import pytest
 
+from microtransit.base.outputs import file_entry, read_marker, sign
 from microtransit.config import Scenario
 from microtransit.errors import InputError
-from microtransit.outputs import file_entry, read_marker, sign
 from microtransit.sim import simulate, write_run
 from microtransit.zone import grid_zone
 

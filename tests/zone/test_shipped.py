@@ -13,12 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from microtransit import paths
+from microtransit.base import paths
+from microtransit.base.paths import SHIPPED_DATA, SHIPPED_MANIFEST
 from microtransit.config import Scenario
 from microtransit.demand import load_demand, nyc_trip_files
 from microtransit.demand.nyc import shipped_mornings
 from microtransit.errors import InputError
-from microtransit.paths import SHIPPED_DATA, SHIPPED_MANIFEST
 from microtransit.sim.run import run_scenario
 from microtransit.zone import (
     ZONE_NAMES,

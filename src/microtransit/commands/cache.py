@@ -19,7 +19,7 @@ def register(app: typer.Typer) -> None:
     @cache_app.command("list")
     def list_() -> None:
         """List the cached zone bundles: file, zone, size, when written."""
-        from microtransit.paths import cache_dir
+        from microtransit.base.paths import cache_dir
         from microtransit.zone.cache import cache_entries
 
         root = cache_dir(create=False)
@@ -43,7 +43,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Remove the cached zone bundles (only files the tool wrote; zones rebuild when
         next used)."""
-        from microtransit.paths import cache_dir
+        from microtransit.base.paths import cache_dir
         from microtransit.zone.cache import clear_cache
 
         root = cache_dir(create=False)

@@ -37,11 +37,11 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, help="Replace an existing file at --out."),
     ) -> None:
         """Write the requests of a scenario's day and print a summary."""
+        from microtransit.base.outputs import check_output_file
         from microtransit.config import Scenario
         from microtransit.demand import load_demand, read_history, write_requests
         from microtransit.demand.city_scale import MAX_SCALE, NYC_ZONE, nyc_scaled_morning
         from microtransit.errors import InputError
-        from microtransit.outputs import check_output_file
         from microtransit.schema import SettingError, rule_of, toml_repr
 
         seed_rule = rule_of(Scenario, "seed")  # the scenario's own: what numpy's generators take

@@ -28,9 +28,9 @@ def register(app: typer.Typer) -> None:
         Legs follow their road paths over the zone's roads and stops; the HTML file is
         self-contained and renders offline.
         """
+        from microtransit.base.outputs import check_output_file
         from microtransit.config import Scenario
         from microtransit.errors import InputError, MicrotransitError
-        from microtransit.outputs import check_output_file
         from microtransit.report import write_tracks_map
         from microtransit.zone import load_zone
 

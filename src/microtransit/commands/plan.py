@@ -67,6 +67,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Find, for each SFL, the smallest fleet whose runs meet the target; write
         plan.csv, plan.json and plan.html into OUT."""
+        from microtransit.base.paths import data_dir
         from microtransit.experiments import make_executor
         from microtransit.experiments.executors import workers_label
         from microtransit.experiments.fleet_sizing import (
@@ -78,7 +79,6 @@ def register(app: typer.Typer) -> None:
             read_plan_cache,
             write_plan,
         )
-        from microtransit.paths import data_dir
         from microtransit.zone import load_zone
         from microtransit.zone.custom import is_spec_path
 

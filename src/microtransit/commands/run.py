@@ -10,9 +10,9 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from microtransit.base.outputs import check_output_dir
 from microtransit.config import Scenario, rebalance_overrides
 from microtransit.errors import InputError
-from microtransit.outputs import check_output_dir
 
 
 def _clock(t: float) -> str:
@@ -125,7 +125,7 @@ def register(app: typer.Typer) -> None:
         quiet: bool = typer.Option(False, help="No progress bar."),
     ) -> None:
         """Simulate one service day and write trips, legs, epochs, summary and config."""
-        from microtransit.paths import data_dir
+        from microtransit.base.paths import data_dir
         from microtransit.sim import run_scenario
         from microtransit.zone.custom import is_spec_path
 

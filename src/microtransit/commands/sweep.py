@@ -8,6 +8,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from microtransit.base.outputs import check_output_dir
 from microtransit.errors import InputError
 from microtransit.experiments import (
     SweepProgress,
@@ -18,7 +19,6 @@ from microtransit.experiments import (
 )
 from microtransit.experiments.executors import workers_label
 from microtransit.experiments.grids import DEFAULT_SEEDS, MAX_SEEDS, describe
-from microtransit.outputs import check_output_dir
 
 
 def _eta(p: SweepProgress) -> str:

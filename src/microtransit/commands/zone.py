@@ -122,7 +122,7 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, help="Replace an existing file at --map."),
     ) -> None:
         """Print a zone's counts and travel times; optionally write its map."""
-        from microtransit.outputs import check_output_file
+        from microtransit.base.outputs import check_output_file
         from microtransit.zone import load_zone
 
         if map_file is not None:
@@ -147,8 +147,8 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, help="Replace an existing file at --csv."),
     ) -> None:
         """List a zone's stops: id, name, kind, lat, lon, idle (new-NNN are virtual stops)."""
-        from microtransit._atomic import atomic_write_text
-        from microtransit.outputs import check_output_file
+        from microtransit.base._atomic import atomic_write_text
+        from microtransit.base.outputs import check_output_file
         from microtransit.zone import load_zone
 
         if csv is not None:

@@ -21,11 +21,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from microtransit.base.paths import data_dir as resolve_data_dir
+from microtransit.base.paths import is_shipped
 from microtransit.demand.model import Demand
 from microtransit.demand.nyc import NYC_SERVICE, nyc_requests, nyc_trip_files, shipped_mornings
 from microtransit.errors import InputError
-from microtransit.paths import data_dir as resolve_data_dir
-from microtransit.paths import is_shipped
 
 if TYPE_CHECKING:
     from microtransit.zone.model import Zone

@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from microtransit._atomic import atomic_write
 from microtransit._types import IntArray
+from microtransit.base._atomic import atomic_write
 from microtransit.config import CAPACITY, SERVICE_HOURS
 from microtransit.demand.model import (
     OPTIONAL_COLUMNS,

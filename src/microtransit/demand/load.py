@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from microtransit.base.paths import data_dir as resolve_data_dir
+from microtransit.base.paths import is_shipped
 from microtransit.demand.model import Demand
 from microtransit.demand.nyc import NYC_SERVICE, nyc_requests, shipped_morning
 from microtransit.demand.scaling import DEFAULT_TOLERANCE_S, scale_ridership
 from microtransit.demand.synthetic import BASE_DAY, synthetic_history
 from microtransit.errors import InputError
-from microtransit.paths import data_dir as resolve_data_dir
-from microtransit.paths import is_shipped
 
 if TYPE_CHECKING:
     import pandas as pd

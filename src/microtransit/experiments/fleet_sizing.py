@@ -621,8 +621,8 @@ def _evaluate(sfl: str, fleet: int, runs: Sequence[Mapping[str, Any]], target: T
 
 def check_plan_dir(out: str | Path, *, force: bool = False) -> Path:
     """Refuse, before any run, a ``--out`` the plan may not write: anything but a new or
-    empty directory, or an earlier plan with ``force`` (:mod:`microtransit.outputs`)."""
-    from microtransit.outputs import check_output_dir
+    empty directory, or an earlier plan with ``force`` (:mod:`microtransit.base.outputs`)."""
+    from microtransit.base.outputs import check_output_dir
 
     return check_output_dir(out, "plan", force=force)
 
@@ -635,7 +635,7 @@ def read_plan_cache(out: str | Path) -> dict[str, dict[str, Any]]:
     is ignored whole, and an entry failing :func:`cached_run_problem` is left out, each
     with a warning; what is ignored is simulated again (it only costs time).
     """
-    from microtransit.outputs import read_marker
+    from microtransit.base.outputs import read_marker
 
     marker = read_marker(Path(out)) if Path(out).is_dir() else None
     path = Path(out) / "runs.json"
@@ -663,7 +663,7 @@ def write_plan(plan: Plan, out: str | Path, *, force: bool = False) -> Path:
     """Write plan.csv, evaluations.csv, plan.json, plan.html and runs.json into ``out``, all
     or nothing: a temporary sibling, marked and renamed into place when complete. An
     earlier plan in ``out`` is replaced only with ``force``."""
-    from microtransit.outputs import output_dir
+    from microtransit.base.outputs import output_dir
     from microtransit.report.fleet_sizing import plan_html
     from microtransit.sim.run import json_safe
 

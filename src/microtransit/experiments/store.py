@@ -38,10 +38,7 @@ from typing import Any
 
 import pandas as pd
 
-from microtransit.config import Scenario
-from microtransit.errors import InputError, MicrotransitError
-from microtransit.experiments.results import LeftOut, run_problem, warn_left_out
-from microtransit.outputs import (
+from microtransit.base.outputs import (
     check_output_dir,
     matches_marker,
     read_marker,
@@ -50,6 +47,9 @@ from microtransit.outputs import (
     verifies,
     write_marker,
 )
+from microtransit.config import Scenario
+from microtransit.errors import InputError, MicrotransitError
+from microtransit.experiments.results import LeftOut, run_problem, warn_left_out
 
 log = logging.getLogger("microtransit")
 

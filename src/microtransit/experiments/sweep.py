@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from microtransit.base.outputs import check_output_dir
 from microtransit.config import Scenario
 from microtransit.errors import InputError
 from microtransit.experiments.executors import Executor, SerialExecutor
@@ -23,7 +24,6 @@ from microtransit.experiments.store import (
     record_failure,
     run_key,
 )
-from microtransit.outputs import check_output_dir
 
 log = logging.getLogger("microtransit")
 

@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from microtransit._atomic import atomic_write, atomic_write_text
+from microtransit.base._atomic import atomic_write, atomic_write_text
+from microtransit.base.outputs import check_output_dir, output_dir
 from microtransit.config import Scenario
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.experiments.results import LeftOut, warn_left_out
 from microtransit.experiments.store import ResultStore, run_key
-from microtransit.outputs import check_output_dir, output_dir
 from microtransit.paper import COST_TABLES, DAILY_SERVICE_HOURS, EMPTY_KM_TABLE, ZONES
 from microtransit.report import plots
 from microtransit.report.findings import Finding, check_findings
@@ -135,7 +135,7 @@ def build_report(sweep_dir: str | Path, *, out_dir: str | Path | None = None,
     store.read_grid()  # a damaged sweep.json is refused now, not after the figures
     final = Path(out_dir) if out_dir is not None else store.root / "report"
     # a report is made from its sweep alone, so an earlier one is replaced without --force
-    # (never a directory holding anything else: microtransit.outputs)
+    # (never a directory holding anything else: microtransit.base.outputs)
     check_output_dir(final, "report", force=True)
     with output_dir(final, "report", force=True) as tmp:
         report = _write_report(store, summaries, tmp, map_run, left_out)

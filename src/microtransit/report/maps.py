@@ -8,7 +8,7 @@ without tiles; without a zone a leg is a straight segment. A "whole day" layer s
 every leg; the time slider (a few lines of our own script on Leaflet, no plugin: folium's
 ``TimestampedGeoJson`` needs jQuery, jQuery UI and moment from CDNs) shows the last
 ``TRAIL_S`` of each vehicle's path and a dot where it is. The page inlines Leaflet
-(:mod:`microtransit.offline`) and loads nothing; ``map.html#t=HH:MM`` opens it at a time.
+(:mod:`microtransit.base.offline`) and loads nothing; ``map.html#t=HH:MM`` opens it at a time.
 """
 
 from __future__ import annotations
@@ -25,9 +25,9 @@ import pandas as pd
 from branca.element import MacroElement
 from jinja2 import Template
 
-from microtransit._atomic import atomic_write_text
+from microtransit.base._atomic import atomic_write_text
+from microtransit.base.offline import new_map, render
 from microtransit.errors import InputError
-from microtransit.offline import new_map, render
 from microtransit.sim.tracks import driven_paths, straight
 from microtransit.zone.maps import roads_layer
 from microtransit.zone.model import Zone

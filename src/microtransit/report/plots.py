@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from microtransit._atomic import atomic_write
+from microtransit.base._atomic import atomic_write
 from microtransit.config import SFLS
 from microtransit.paper import MAX_KM_PER_SHUTTLE
 

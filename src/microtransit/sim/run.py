@@ -14,6 +14,7 @@ import pandas as pd
 from microtransit._types import FloatArray
 from microtransit._version import VERSION
 from microtransit.audit import audit_message, audit_run
+from microtransit.base.outputs import check_output_dir, output_dir
 from microtransit.config import Scenario
 from microtransit.control import MPCRebalancer, Rebalancer
 from microtransit.demand.model import Demand
@@ -21,7 +22,6 @@ from microtransit.demand.response import scenario_response_times
 from microtransit.dispatch.types import Dispatcher
 from microtransit.errors import AuditError
 from microtransit.metrics import summarize
-from microtransit.outputs import check_output_dir, output_dir
 from microtransit.sim.engine import simulate_day
 from microtransit.zone import Zone
 
@@ -206,7 +206,7 @@ def write_run(result: RunResult, out_dir: str | Path, *, force: bool = False,
     """Write trips/legs/epochs parquet, summary.json and config.toml, all or nothing.
 
     ``out_dir`` must be new, empty, or (with ``force``) an earlier run directory holding
-    only the tool's files (:mod:`microtransit.outputs`); anything else is refused.
+    only the tool's files (:mod:`microtransit.base.outputs`); anything else is refused.
     """
     # the marker says whether the run passed its audit (a failed run is kept for inspection)
     with output_dir(out_dir, "run", force=force, flag=flag,

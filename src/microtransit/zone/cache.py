@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from microtransit._atomic import atomic_write
+from microtransit.base._atomic import atomic_write
+from microtransit.base.outputs import probe_writable
+from microtransit.base.paths import CACHE_ENV, cache_dir, is_shipped
+from microtransit.base.paths import data_dir as resolve_data_dir
 from microtransit.errors import InputError
-from microtransit.outputs import probe_writable
-from microtransit.paths import CACHE_ENV, cache_dir, is_shipped
-from microtransit.paths import data_dir as resolve_data_dir
 from microtransit.zone import shipped
 from microtransit.zone.assemble import zone_from_graph
 from microtransit.zone.catalog import build_zone, check_zone_name, input_files
@@ -300,7 +300,7 @@ def load_zone(name: str, *, data_dir: str | Path | None = None,
 
     A cached bundle is used only if it records the same cache key (zone, inputs,
     parameters, code); any other is rebuilt. Without raw data (see
-    :func:`microtransit.paths.data_dir`) a built-in zone is read from the package's
+    :func:`microtransit.base.paths.data_dir`) a built-in zone is read from the package's
     shipped inputs instead of built (:mod:`microtransit.zone.shipped`; default parameters
     only). A cache directory that cannot be created or written (a file in its place,
     read-only, a full disk) degrades to building the zone without a cache, with a

@@ -13,9 +13,9 @@ import logging
 from collections.abc import Callable
 from pathlib import Path
 
+from microtransit.base.paths import data_dir as resolve_data_dir
+from microtransit.base.paths import is_shipped
 from microtransit.errors import InputError
-from microtransit.paths import data_dir as resolve_data_dir
-from microtransit.paths import is_shipped
 from microtransit.zone.build import (
     build_matrix_zone,
     build_network_zone,

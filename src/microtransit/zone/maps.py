@@ -1,6 +1,6 @@
 """A folium (Leaflet) map of a zone: polygon, roads, existing, new and idle stops.
 
-The written file is self-contained (Leaflet inlined, :mod:`microtransit.offline`) and the
+The written file is self-contained (Leaflet inlined, :mod:`microtransit.base.offline`) and the
 roads are drawn from the zone's own graph, so the map reads without a tile background
 (tiles come from the internet; offline they stay blank).
 """
@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from microtransit._atomic import atomic_write_text
-from microtransit.offline import new_map, render
+from microtransit.base._atomic import atomic_write_text
+from microtransit.base.offline import new_map, render
 from microtransit.zone.model import Zone
 from microtransit.zone.params import ACCESS_CLASS, CLASS_NAMES
 

@@ -29,8 +29,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from microtransit.base.paths import SHIPPED_MANIFEST
 from microtransit.errors import InputError
-from microtransit.paths import SHIPPED_MANIFEST
 from microtransit.zone.params import ZoneParams
 
 SHIPPED_FORMAT = 1

@@ -16,7 +16,8 @@ DATA_ENV = "MICROTRANSIT_DATA"
 CACHE_ENV = "MICROTRANSIT_CACHE"
 # Compact inputs derived from the raw data for the built-in zones, shipped in the package
 # (docs/zones.md, "Shipped inputs"); the manifest marks a directory of them.
-SHIPPED_DATA = Path(__file__).resolve().parent / "data"
+_PACKAGE = Path(__file__).resolve().parents[1]  # src/microtransit
+SHIPPED_DATA = _PACKAGE / "data"
 SHIPPED_MANIFEST = "shipped.json"
 
 
@@ -28,7 +29,7 @@ def is_shipped(path: str | Path) -> bool:
 def raw_data_candidates() -> list[Path]:
     """Where the raw data is looked for by default: ``../shared/data`` beside the checkout,
     then beside the working directory."""
-    repo_root = Path(__file__).resolve().parents[2]
+    repo_root = _PACKAGE.parents[1]
     return [repo_root.parent / "shared" / "data", Path.cwd().parent / "shared" / "data"]
 
 
