@@ -17,6 +17,7 @@ from typing import Any, Literal, TypeVar
 import tomli_w
 
 from microtransit import paper
+from microtransit.base.registry import DISPATCHERS, REBALANCERS
 from microtransit.errors import InputError
 from microtransit.schema import SettingError, check_fields, setting, toml_repr
 
@@ -249,7 +250,10 @@ class Scenario:
     # the seed of the demand's sampling (which earlier-day trips fill a 2x or 3x day):
     # None = ``seed``; the paper's grid fixes it at 0, as the pilot's demand was one record
     demand_seed: int | None = setting(None, "int", lo=0, hi=2**32 - 1, optional=True)
-    dispatcher: Literal["cg", "insertion"] = setting("cg", "choice", choices=("cg", "insertion"))
+    # a name of the dispatcher registry ("cg", "insertion", or one registered with
+    # microtransit.dispatch.registry.register_dispatcher); likewise the rebalancer
+    dispatcher: str = setting("cg", "choice", choices=DISPATCHERS)
+    rebalancer: str = setting("mpc", "choice", choices=REBALANCERS)
     # a day of the zone's history instead of the scaled base day
     day: str | None = setting(None, "str", optional=True)
     requests_file: str | None = setting(None, "str", optional=True)

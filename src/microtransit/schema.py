@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -37,7 +38,9 @@ class Rule:
     lo: float | None = None  # inclusive bounds (``lo_open``: lo itself excluded)
     hi: float | None = None
     lo_open: bool = False
-    choices: tuple[str, ...] = ()
+    # the accepted values; a live collection (a base.registry.Registry) also admits names
+    # registered after the field was declared
+    choices: Collection[str] = ()
     optional: bool = False  # None (TOML: the key left out) allowed
     unit: str = ""
 

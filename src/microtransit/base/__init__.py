@@ -6,6 +6,7 @@
   before work, the atomic swap; docs/simulation.md "Where the tool writes").
 - :mod:`~microtransit.base._atomic`: writing one file all at once.
 - :mod:`~microtransit.base.offline`: self-contained HTML maps (Leaflet inlined, no CDN).
+- :mod:`~microtransit.base.registry`: the dispatchers and rebalancers a scenario names.
 
 Nothing is imported here, so reaching one helper loads no other.
 """

@@ -18,6 +18,7 @@ from microtransit.control.rebalancer import (
     RebalanceDecision,
     Rebalancer,
 )
+from microtransit.control.registry import make_rebalancer, register_rebalancer
 from microtransit.control.relocation import relocate
 
 __all__ = [
@@ -27,6 +28,8 @@ __all__ = [
     "RebalanceDecision",
     "Rebalancer",
     "allocate",
+    "make_rebalancer",
+    "register_rebalancer",
     "relocate",
     "shift_idle_stops",
 ]

@@ -11,6 +11,7 @@ from microtransit.dispatch.cg import ColumnGenerationDispatcher
 from microtransit.dispatch.insertion import InsertionDispatcher
 from microtransit.dispatch.master import HighsSolver, LPOutcome, LPSolver, MIPOutcome
 from microtransit.dispatch.ortools_backend import SOLVERS, solver_factory
+from microtransit.dispatch.registry import make_dispatcher, register_dispatcher
 from microtransit.dispatch.types import (
     DayContext,
     Dispatcher,
@@ -36,5 +37,7 @@ __all__ = [
     "RequestTable",
     "VehicleState",
     "Visit",
+    "make_dispatcher",
+    "register_dispatcher",
     "solver_factory",
 ]

@@ -172,7 +172,7 @@ def grid_from_dict(
 _TOP_FIELDS = set(Scenario.__dataclass_fields__)
 _TABLE_FIELDS = {"dispatch", "engine", "rebalance", "driver"}
 _INT_FIELDS = {"fleet", "ridership", "seed"}
-_STR_FIELDS = {"zone", "sfl", "dispatcher", "day", "requests_file"}
+_STR_FIELDS = {"zone", "sfl", "dispatcher", "rebalancer", "day", "requests_file"}
 
 
 def _check_fields(flat: Mapping[str, Any], *, file: str | Path | None, where: str) -> None:

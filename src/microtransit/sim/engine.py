@@ -27,8 +27,9 @@ import numpy as np
 
 from microtransit._types import FloatArray, IntArray
 from microtransit.config import DispatchParams, Scenario
-from microtransit.control import IdleVehicle, MPCRebalancer, Rebalancer, shift_idle_stops
+from microtransit.control import IdleVehicle, Rebalancer, shift_idle_stops
 from microtransit.control.idle_stops import shift_windows
+from microtransit.control.registry import make_rebalancer
 from microtransit.demand.model import Demand
 from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import (
@@ -119,7 +120,7 @@ class Engine:
         self.scenario = scenario
         self.params = scenario.dispatch
         self.dispatcher = dispatcher
-        self.rebalancer = rebalancer or MPCRebalancer(scenario.rebalance)
+        self.rebalancer = rebalancer or make_rebalancer(scenario)
         self.progress = progress
         self.requests = request_table(zone, demand, scenario)
         self.times = zone.time_s

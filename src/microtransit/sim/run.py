@@ -16,9 +16,11 @@ from microtransit._version import VERSION
 from microtransit.audit import audit_message, audit_run
 from microtransit.base.outputs import check_output_dir, output_dir
 from microtransit.config import Scenario
-from microtransit.control import MPCRebalancer, Rebalancer
+from microtransit.control import Rebalancer
+from microtransit.control.registry import make_rebalancer
 from microtransit.demand.model import Demand
 from microtransit.demand.response import scenario_response_times
+from microtransit.dispatch.registry import make_dispatcher
 from microtransit.dispatch.types import Dispatcher
 from microtransit.errors import AuditError
 from microtransit.metrics import summarize
@@ -42,17 +44,6 @@ class RunResult:
         return write_run(self, out_dir, force=force)
 
 
-def make_dispatcher(scenario: Scenario) -> Dispatcher:
-    """The scenario's dispatcher: RTDARS column generation or greedy insertion."""
-    from microtransit.dispatch import ColumnGenerationDispatcher, InsertionDispatcher
-    from microtransit.dispatch.ortools_backend import solver_factory
-
-    if scenario.dispatcher == "insertion":
-        return InsertionDispatcher(scenario.dispatch)
-    return ColumnGenerationDispatcher(scenario.dispatch,
-                                      solver_factory=solver_factory(scenario.dispatch.solver))
-
-
 def simulate(
     zone: Zone,
     demand: Demand,
@@ -71,7 +62,9 @@ def simulate(
     zone, demand, scenario
         The problem: where, who asks for what when, and how the fleet works.
     dispatcher, rebalancer, response_times
-        Override the scenario's defaults (e.g. to plug in another dispatcher).
+        Override the components the scenario names (``dispatcher``, ``rebalancer``: by
+        default built by :func:`~microtransit.dispatch.registry.make_dispatcher` and
+        :func:`~microtransit.control.registry.make_rebalancer`) and its response times.
     progress
         Called with the epoch start time after every epoch.
     audit
@@ -81,7 +74,7 @@ def simulate(
         (so that it can still be written and inspected).
     """
     dispatcher = dispatcher or make_dispatcher(scenario)
-    rebalancer = rebalancer or MPCRebalancer(scenario.rebalance)
+    rebalancer = rebalancer or make_rebalancer(scenario)
     if response_times is None:
         response_times = scenario_response_times(scenario)
     day = simulate_day(zone, demand, scenario, dispatcher=dispatcher, rebalancer=rebalancer,
