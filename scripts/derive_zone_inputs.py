@@ -32,12 +32,11 @@ import numpy as np
 
 from microtransit.base.paths import SHIPPED_DATA, SHIPPED_MANIFEST, is_shipped
 from microtransit.base.paths import data_dir as resolve_data_dir
-from microtransit.config import zone_service_hours
 from microtransit.demand.io import read_requests
 from microtransit.demand.nyc import MORNINGS_DIR, nyc_requests, nyc_trip_files, trip_file_name
 from microtransit.zone import ZONE_NAMES, Zone, ZoneParams, build_zone
 from microtransit.zone.cache import read_zone, save_zone
-from microtransit.zone.catalog import INPUTS
+from microtransit.zone.catalog import INPUTS, zone_service_hours
 from microtransit.zone.shipped import DERIVATION, DERIVE_COMMAND, SHIPPED_FORMAT, ZONES_DIR
 
 # Where each raw source came from and its terms (the shared data's PROVENANCE.md).

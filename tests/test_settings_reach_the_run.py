@@ -15,11 +15,11 @@ from microtransit.config import (
     DriverParams,
     PricingParams,
     Scenario,
-    zone_service_hours,
 )
 from microtransit.experiments.grids import paper_grid
 from microtransit.sim.run import make_dispatcher, scenario_demand, scenario_response_times
 from microtransit.zone import load_zone
+from microtransit.zone.catalog import zone_service_hours
 
 HOUR = 3600.0
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +17,7 @@ import tomli_w
 
 from microtransit import paper
 from microtransit.base.registry import DISPATCHERS, REBALANCERS
+from microtransit.base.toml import read_toml
 from microtransit.errors import InputError
 from microtransit.schema import SettingError, check_fields, setting, toml_repr
 
@@ -32,13 +32,6 @@ SFLS: tuple[SFL, ...] = ("I", "II", "III", "IV")
 CAPACITY = paper.CAPACITY
 #: Service hours of the MARTA Reach pilot zones, 06:00-19:00 (microtransit.paper).
 SERVICE_HOURS: tuple[float, float] = paper.SERVICE_HOURS
-#: Zones whose service hours differ: the nyc-midtown taxi mornings are 06:00-09:00.
-ZONE_SERVICE_HOURS: dict[str, tuple[float, float]] = {"nyc-midtown": (6 * HOUR, 9 * HOUR)}
-
-
-def zone_service_hours(zone: str) -> tuple[float, float]:
-    """The service hours of a zone by name (:data:`SERVICE_HOURS` unless listed)."""
-    return ZONE_SERVICE_HOURS.get(zone, SERVICE_HOURS)
 
 
 @dataclass(frozen=True)
@@ -257,7 +250,8 @@ class Scenario:
     # a day of the zone's history instead of the scaled base day
     day: str | None = setting(None, "str", optional=True)
     requests_file: str | None = setting(None, "str", optional=True)
-    # service hours; None = the zone's (zone_service_hours: 06:00-19:00, nyc-midtown 06-09)
+    # service hours; None = the zone's (zone.catalog.zone_service_hours: 06:00-19:00,
+    # nyc-midtown 06:00-09:00)
     service_start_s: float | None = setting(None, "float", lo=0.0, hi=48 * HOUR, unit="s",
                                             optional=True)
     service_end_s: float | None = setting(None, "float", lo=0.0, hi=48 * HOUR, unit="s",
@@ -288,7 +282,11 @@ class Scenario:
     @property
     def service_window(self) -> tuple[float, float]:
         """``(start, end)`` of service in seconds after midnight: the fields when set, else
-        the zone's service hours (:func:`zone_service_hours`)."""
+        the zone's service hours (:func:`microtransit.zone.catalog.zone_service_hours`)."""
+        # the zone layer owns a zone's hours; imported here, where they are asked for, so
+        # that reading settings loads no zone code
+        from microtransit.zone.catalog import zone_service_hours
+
         start, end = zone_service_hours(self.zone)
         return (start if self.service_start_s is None else self.service_start_s,
                 end if self.service_end_s is None else self.service_end_s)
@@ -378,23 +376,6 @@ def rebalance_overrides(name: str, mode: str = "paper") -> dict[str, Any]:
     on = name in ("paper", "parked-aware")
     return {"rebalance.enabled": on, "rebalance.mode": name if on else mode,
             "rebalance.park": "anywhere" if name == "stay" else "idle-stops"}
-
-
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file, turning a missing, unreadable or malformed file into an InputError."""
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError("file not found", file=path) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, not a TOML file", file=path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc.strerror}", file=path) from None
-    except UnicodeDecodeError:
-        raise InputError("not a text file (TOML must be UTF-8)", file=path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"invalid TOML: {exc}", file=path) from None
 
 
 T = TypeVar("T")

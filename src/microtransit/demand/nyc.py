@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from microtransit.config import zone_service_hours
 from microtransit.demand.model import Demand
 from microtransit.errors import InputError
+from microtransit.zone.catalog import zone_service_hours
 from microtransit.zone.network import haversine_m
 
 if TYPE_CHECKING:
@@ -36,7 +36,7 @@ log = logging.getLogger("microtransit")
 TRIPS_DIR = Path("nyc_midtown_taxi") / "trips"
 #: Where the shipped inputs keep the mornings' requests (request-file schema, gzipped).
 MORNINGS_DIR = Path("nyc_midtown_mornings")
-NYC_SERVICE = zone_service_hours("nyc-midtown")  # 06:00-09:00, defined in config
+NYC_SERVICE = zone_service_hours("nyc-midtown")  # 06:00-09:00, the zone catalog's
 TRIP_COLUMNS = ("id", "ptime", "plat", "plong", "dlat", "dlong")
 
 

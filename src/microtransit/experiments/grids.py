@@ -28,7 +28,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from microtransit.config import SFLS, Scenario, flatten, read_toml
+from microtransit.base.toml import read_toml
+from microtransit.config import SFLS, Scenario, flatten
 from microtransit.errors import InputError
 from microtransit.paper import PAPER_FLEETS, RIDERSHIP_LEVELS
 

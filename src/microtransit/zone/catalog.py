@@ -13,6 +13,7 @@ import logging
 from collections.abc import Callable
 from pathlib import Path
 
+from microtransit import paper
 from microtransit.base.paths import data_dir as resolve_data_dir
 from microtransit.base.paths import is_shipped
 from microtransit.errors import InputError
@@ -43,6 +44,16 @@ from microtransit.zone.roads import (
 log = logging.getLogger("microtransit")
 
 ZONE_NAMES = ("belvedere", "west-atlanta", "nyc-midtown")
+
+#: Zones whose service hours differ from the pilot's 06:00-19:00 (paper.SERVICE_HOURS):
+#: the nyc-midtown taxi mornings are 06:00-09:00.
+ZONE_SERVICE_HOURS: dict[str, tuple[float, float]] = {"nyc-midtown": (6 * 3600.0, 9 * 3600.0)}
+
+
+def zone_service_hours(zone: str) -> tuple[float, float]:
+    """The service hours of a zone by name, in seconds after midnight (the pilot's
+    :data:`microtransit.paper.SERVICE_HOURS` unless listed in :data:`ZONE_SERVICE_HOURS`)."""
+    return ZONE_SERVICE_HOURS.get(zone, paper.SERVICE_HOURS)
 
 OSM_NODES = "atlanta_roads/city_of_atlanta_osm/nodes.csv"
 OSM_EDGES = "atlanta_roads/city_of_atlanta_osm/edges.csv"

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from microtransit.config import read_toml
+from microtransit.base.toml import read_toml
 from microtransit.errors import InputError
 from microtransit.zone.build import ExistingStops, build_network_zone, select_stops
 from microtransit.zone.io import (

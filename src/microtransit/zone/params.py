@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.config import read_toml
+from microtransit.base.toml import read_toml
 from microtransit.errors import InputError
 from microtransit.schema import SettingError, check_fields, setting, toml_repr
 
