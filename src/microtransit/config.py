@@ -372,10 +372,54 @@ def rebalance_overrides(name: str, mode: str = "paper") -> dict[str, Any]:
     ``mode`` is the table's current mode, kept when MPC is off."""
     if name not in REBALANCE_MODES:
         raise InputError("must be " + ", ".join(REBALANCE_MODES[:-1]) + " or "
-                         + REBALANCE_MODES[-1], field="--rebalance")
+                         + REBALANCE_MODES[-1], field="rebalance")
     on = name in ("paper", "parked-aware")
     return {"rebalance.enabled": on, "rebalance.mode": name if on else mode,
             "rebalance.park": "anywhere" if name == "stay" else "idle-stops"}
+
+
+def check_whole_day(base: Scenario, given: Mapping[str, Any], *,
+                    file: str | Path | None = None,
+                    names: Mapping[str, str] | None = None) -> None:
+    """A request file is the whole day: refuse ``given`` (dotted keys, None = not given)
+    when it names a ``requests_file`` with a ``ridership`` or ``day`` of its own, or over a
+    ``base`` (read from ``file``) that sets either. One error naming the keys as ``names``
+    says (the command line's flags), and the file.
+
+    ``Scenario`` itself refuses such a scenario too; this check says where each value
+    came from (issue 16 item 9).
+    """
+    if given.get("requests_file") is None:
+        return
+    names = names or {}
+    clash = [names.get(k, k) for k in ("ridership", "day") if given.get(k) is not None]
+    if clash:
+        raise InputError(f"a request file is the whole day: {' and '.join(clash)} cannot be "
+                         "given with it", field=clash[0])
+    keys = [k for k, set_ in (("ridership", base.ridership != 1), ("day", base.day is not None))
+            if set_]
+    if keys:
+        raise InputError(f"a request file ({names.get('requests_file', 'requests_file')}) is "
+                         f"the whole day: {' and '.join(keys)} cannot be given with it",
+                         file=file, field=keys[0])
+
+
+def apply_options(base: Scenario, given: Mapping[str, Any], *, rebalance: str | None = None,
+                  file: str | Path | None = None,
+                  names: Mapping[str, str] | None = None) -> Scenario:
+    """``base`` (read from ``file``, if it was) with a command's options: ``given`` as
+    dotted keys (None = not given), and a ``rebalance`` name (:func:`rebalance_overrides`),
+    checked (:func:`check_whole_day`) and applied in one step (:meth:`Scenario.with_overrides`);
+    errors name the keys as ``names`` says (``"rebalance"`` for the name)."""
+    options = {k: v for k, v in given.items() if v is not None}
+    check_whole_day(base, options, file=file, names=names)
+    if rebalance is not None:
+        try:
+            options.update(rebalance_overrides(rebalance, base.rebalance.mode))
+        except InputError as exc:
+            raise InputError(exc.reason, field=(names or {}).get("rebalance", "rebalance")
+                             ) from None
+    return base.with_overrides(options, names=names)
 
 
 T = TypeVar("T")

@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from microtransit.commands.run import check_whole_day
-from microtransit.config import SFLS, Scenario
+from microtransit.config import SFLS, Scenario, apply_options
 from microtransit.errors import InputError
-from microtransit.schema import SettingError, toml_repr
+
+#: The flag that sets each argument of the plan: errors name the flag, not the argument.
+FLAGS = {"sfl": "--sfl", "seeds": "--seeds", "max_fleet": "--max-fleet", "start": "--start",
+         "ridership": "--ridership", "requests_file": "--requests", "dispatcher": "--dispatcher"}
 
 
 def _hourly(text: str) -> tuple[int, ...]:
@@ -73,8 +74,8 @@ def register(app: typer.Typer) -> None:
         from microtransit.experiments.fleet_sizing import (
             Evaluation,
             Target,
+            check_plan,
             check_plan_dir,
-            check_search_bounds,
             plan_fleets,
             read_plan_cache,
             write_plan,
@@ -88,34 +89,15 @@ def register(app: typer.Typer) -> None:
             flag = ("--metric" if "metric" in str(exc) else "--over" if "over" in str(exc)
                     else "--target-min")
             raise InputError(str(exc), field=flag) from None
-        check_search_bounds(seeds=seeds, max_fleet=max_fleet, start=start,
-                            flags={"seeds": "--seeds", "max_fleet": "--max-fleet",
-                                   "start": "--start"})
-        levels = [s.strip().upper() for s in sfl.split(",") if s.strip()]
-        if not levels or any(s not in SFLS for s in levels) or len(set(levels)) != len(levels):
-            raise InputError(f"must be distinct levels among {','.join(SFLS)}, not {sfl!r}",
-                             field="--sfl")
-        if requests is not None and ridership is not None:
-            raise InputError("a request file is the whole day: --ridership cannot be given "
-                             "with it", field="--requests")
         hourly_costs = _hourly(hourly)
+        base = apply_options(Scenario.from_toml(config) if config else Scenario(),
+                             {"dispatcher": dispatcher}, file=config, names=FLAGS)
+        # every check plan_fleets makes, here before any work (it makes them again)
+        levels, base = check_plan(zone, sfls=[s.strip() for s in sfl.split(",") if s.strip()],
+                                  seeds=seeds, ridership=ridership, requests=requests,
+                                  base=base, max_fleet=max_fleet, start=start, file=config,
+                                  names=FLAGS)
         check_plan_dir(out, force=force)
-        base = Scenario.from_toml(config) if config else Scenario()
-        if requests is not None:
-            check_whole_day(base, config)
-        changes: dict[str, Any] = {"zone": zone}
-        if dispatcher is not None:
-            changes["dispatcher"] = dispatcher
-        if ridership is not None:  # checked against the --config file's requests_file now
-            changes["ridership"] = ridership
-        try:
-            base = base.replace(**changes)
-        except SettingError as exc:
-            raise InputError(f"expected {exc.expected}, got {toml_repr(exc.value)}",
-                             field={"ridership": "--ridership", "dispatcher": "--dispatcher"}
-                             .get(exc.key, exc.key)) from None
-        except (TypeError, ValueError) as exc:
-            raise InputError(str(exc)) from None
         data_path = data if is_spec_path(zone) else data_dir(data)
         # check the zone and the request file here, before any worker starts
         z = load_zone(zone, data_dir=data_path)
@@ -138,7 +120,7 @@ def register(app: typer.Typer) -> None:
                       f"{seeds_txt} {'meets' if e.meets else 'misses'}", highlight=False)
 
         result = plan_fleets(
-            zone, target=target, sfls=levels, seeds=seeds, ridership=ridership or 1,
+            zone, target=target, sfls=levels, seeds=seeds, ridership=ridership,
             requests=requests, base=base, max_fleet=max_fleet, start=start,
             hourly=hourly_costs, executor=ex, data_dir=data_path,
             cache=read_plan_cache(out), on_evaluation=on_evaluation)

@@ -11,8 +11,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from microtransit.base.outputs import check_output_dir
-from microtransit.config import Scenario, rebalance_overrides
-from microtransit.errors import InputError
+from microtransit.config import Scenario, apply_options
 
 
 def _clock(t: float) -> str:
@@ -65,17 +64,8 @@ FLAGS = {"zone": "--zone", "fleet": "--fleet", "sfl": "--sfl", "ridership": "--r
          "requests_file": "--requests", "dispatch.preset": "--preset",
          "dispatch.wait_weight": "--wait-weight", "dispatch.ride_weight": "--ride-weight",
          "dispatch.drive_weight": "--drive-weight", "engine.latency": "--latency",
-         "engine.reassign": "--reassign", "engine.fleet_start": "--start"}
-
-
-def check_whole_day(base: Scenario, config: Path | None) -> None:
-    """Refuse ``--requests`` over a ``--config`` file that sets ``ridership`` or ``day``
-    (a request file is the whole day), naming the file and the keys."""
-    keys = [k for k, given in (("ridership", base.ridership != 1), ("day", base.day is not None))
-            if given]
-    if keys:
-        raise InputError(f"a request file (--requests) is the whole day: {' and '.join(keys)} "
-                         "cannot be given with it", file=config, field=keys[0])
+         "engine.reassign": "--reassign", "engine.fleet_start": "--start",
+         "rebalance": "--rebalance"}
 
 
 def register(app: typer.Typer) -> None:
@@ -138,17 +128,7 @@ def register(app: typer.Typer) -> None:
                  "dispatch.ride_weight": ride_weight, "dispatch.drive_weight": drive_weight,
                  "engine.latency": latency, "engine.reassign": reassign,
                  "engine.fleet_start": fleet_start}
-        overrides = {k: v for k, v in given.items() if v is not None}
-        if requests is not None:
-            clash = [flag for flag, value in (("--ridership", ridership), ("--day", day))
-                     if value is not None]
-            if clash:
-                raise InputError(f"a request file is the whole day: {' and '.join(clash)} "
-                                 "cannot be given with it", field="--requests")
-            check_whole_day(base, config)
-        if rebalance is not None:
-            overrides.update(rebalance_overrides(rebalance, base.rebalance.mode))
-        scenario = base.with_overrides(overrides, names=FLAGS)
+        scenario = apply_options(base, given, rebalance=rebalance, file=config, names=FLAGS)
         check_output_dir(out, "run", force=force)  # before any work
         # a zone spec (.toml) brings its own files: the shared data is not needed
         data_path = data if is_spec_path(scenario.zone) else data_dir(data)

@@ -46,7 +46,7 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from microtransit.config import SFLS, Scenario
+from microtransit.config import SFLS, Scenario, check_whole_day
 from microtransit.errors import InputError
 from microtransit.experiments.executors import Executor, SerialExecutor
 from microtransit.experiments.grids import MAX_SEEDS, is_stochastic
@@ -337,7 +337,7 @@ def plan_fleets(
     target: Target | None = None,
     sfls: Sequence[str] = SFLS,
     seeds: int = 3,
-    ridership: int = 1,
+    ridership: int | None = None,
     requests: str | Path | None = None,
     base: Scenario | None = None,
     max_fleet: int = 30,
@@ -354,7 +354,8 @@ def plan_fleets(
     Parameters
     ----------
     zone, ridership, requests
-        The demand: the zone's base day x ``ridership``, or a request file (the whole day).
+        The demand: the zone's base day x ``ridership`` (default 1), or a request file (the
+        whole day: no ``ridership`` with it).
     target
         Default: p95 wait at most 15 minutes on every seed.
     sfls
@@ -381,13 +382,13 @@ def plan_fleets(
     Raises
     ------
     InputError
-        For bad arguments; and whatever a run raises (a failed run stops the plan).
+        For bad arguments (:func:`check_plan`); and whatever a run raises (a failed run
+        stops the plan).
     """
     t0 = time.perf_counter()
     target = target or Target()
-    levels = _plan_levels(sfls)
-    check_search_bounds(seeds=seeds, max_fleet=max_fleet, start=start)
-    base = _plan_base(base, zone, ridership, requests)
+    levels, base = check_plan(zone, sfls=sfls, seeds=seeds, ridership=ridership,
+                              requests=requests, base=base, max_fleet=max_fleet, start=start)
     default_run = run is None
     run = run or run_function(data_dir)
     executor = executor or SerialExecutor()
@@ -443,30 +444,36 @@ def check_search_bounds(*, seeds: int, max_fleet: int, start: int,
                              field=(flags or {}).get(name, name))
 
 
-def _plan_levels(sfls: Sequence[str]) -> list[str]:
-    """The SFLs to plan, upper-cased; InputError unless distinct known levels."""
+def check_plan(zone: str, *, sfls: Sequence[str], seeds: int, ridership: int | None,
+               requests: str | Path | None, base: Scenario | None, max_fleet: int, start: int,
+               file: str | Path | None = None, names: Mapping[str, str] | None = None,
+               ) -> tuple[list[str], Scenario]:
+    """The checked arguments of :func:`plan_fleets`: the SFLs to plan (upper-cased) and
+    the scenario every run varies (SFL, fleet, seed) on, ``base`` (read from ``file``, if
+    it was) with the demand (zone x ridership, or a request file) and seed 0.
+
+    Raises
+    ------
+    InputError
+        One per bad argument, naming it (or its flag in ``names``): SFLs that are not
+        distinct known levels, search bounds out of range (:func:`check_search_bounds`),
+        a ``ridership`` or ``day`` beside a request file
+        (:func:`~microtransit.config.check_whole_day`).
+    """
+    names = names or {}
     levels = [str(s).upper() for s in sfls]
-    bad = [s for s in levels if s not in SFLS]
-    if bad or not levels or len(set(levels)) != len(levels):
+    if not levels or any(s not in SFLS for s in levels) or len(set(levels)) != len(levels):
         raise InputError(f"SFLs must be distinct levels among {', '.join(SFLS)}, not "
-                         f"{','.join(map(str, sfls)) or 'none'}", field="sfl")
-    return levels
-
-
-def _plan_base(base: Scenario | None, zone: str, ridership: int,
-               requests: str | Path | None) -> Scenario:
-    """The scenario every run of the plan varies (SFL, fleet, seed) on: ``base`` with the
-    demand (zone x ridership, or a request file) and seed 0."""
-    changes: dict[str, Any] = {"zone": zone, "ridership": ridership, "seed": 0}
-    if requests is not None:
-        if ridership != 1:
-            raise InputError("a request file is the whole day: ridership cannot be given "
-                             "with it", field="ridership")
-        changes.update(requests_file=str(requests))
-    try:
-        return (base or Scenario()).replace(**changes)
-    except (TypeError, ValueError) as exc:
-        raise InputError(str(exc)) from None
+                         f"{','.join(map(str, sfls)) or 'none'}", field=names.get("sfl", "sfl"))
+    check_search_bounds(seeds=seeds, max_fleet=max_fleet, start=start, flags=names)
+    base = base or Scenario()
+    file_key = None if requests is None else str(requests)
+    check_whole_day(base, {"requests_file": file_key, "ridership": ridership}, file=file,
+                    names=names)
+    changes: dict[str, Any] = {"zone": zone, "ridership": ridership or 1, "seed": 0}
+    if file_key is not None:
+        changes["requests_file"] = file_key
+    return levels, base.with_overrides(changes, file=file, names=names)
 
 
 def _seed_scenarios(base: Scenario, sfl: str, fleet: int, seeds: int) -> list[Scenario]:
