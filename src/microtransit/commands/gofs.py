@@ -77,9 +77,9 @@ def register(app: typer.Typer) -> None:
         The files are those `microtransit serve` publishes at /gofs/1/en/; the dynamic
         wait_time query needs the running service.
         """
+        from microtransit.base.outputs import check_output_dir, output_dir
         from microtransit.config import Scenario
         from microtransit.gofs import build_feed, feed_settings, write_feed
-        from microtransit.outputs import check_output_dir, output_dir
         from microtransit.zone import load_zone
         from microtransit.zone.catalog import check_zone_name
 
