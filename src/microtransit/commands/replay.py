@@ -25,9 +25,9 @@ def register(app: typer.Typer) -> None:
         import httpx
         from rich.console import Console
 
+        from microtransit.base.outputs import check_output_dir
+        from microtransit.base.paths import data_dir
         from microtransit.commands.run import print_summary
-        from microtransit.outputs import check_output_dir
-        from microtransit.paths import data_dir
         from microtransit.service.replay import replay as run_replay
 
         check_output_dir(out, "run", force=force)  # before any work

@@ -49,7 +49,7 @@ def register(app: typer.Typer) -> None:
 
         import uvicorn
 
-        from microtransit.paths import data_dir
+        from microtransit.base.paths import data_dir
         from microtransit.service import Service, Store, create_app, sqlite_url
         from microtransit.zone import load_zone
         from microtransit.zone.custom import is_spec_path

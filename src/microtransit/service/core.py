@@ -27,7 +27,8 @@ import numpy as np
 
 from microtransit._types import FloatArray, IntArray
 from microtransit.config import Scenario
-from microtransit.control import IdleVehicle, MPCRebalancer, Rebalancer
+from microtransit.control import IdleVehicle, Rebalancer
+from microtransit.control.registry import make_rebalancer
 from microtransit.demand.model import Demand
 from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import (
@@ -220,7 +221,7 @@ class Service:
         self.store = store
         self.lock = threading.RLock()
         self._dispatcher = dispatcher or make_dispatcher(scenario)
-        self._rebalancer = rebalancer or MPCRebalancer(scenario.rebalance)
+        self._rebalancer = rebalancer or make_rebalancer(scenario)
         self._response_times = (scenario_response_times(scenario) if response_times is None
                                 else response_times)
         stored = store.get_meta("scenario")

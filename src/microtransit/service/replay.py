@@ -183,9 +183,9 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
     The service must run a virtual clock, at or before the start of service, with no
     other client. ``zone``: the service's zone, when it is not loadable by name.
     """
+    from microtransit.base.outputs import check_output_dir
     from microtransit.demand import read_requests
     from microtransit.demand.response import scenario_response_times
-    from microtransit.outputs import check_output_dir
     from microtransit.sim.run import finish_run, write_run
     from microtransit.zone import load_zone
 
