@@ -147,6 +147,21 @@ def test_bad_input_names_the_field_and_changes_nothing(open_service, what, body,
     assert service_of(client).store.inputs() == []
 
 
+def test_a_point_snaps_to_the_nearest_stop(open_service, grid) -> None:  # type: ignore[no-untyped-def]
+    client = open_service()
+    # 50 m north of stop s5, and a point just beyond the area (the stops' hull + 400 m)
+    lat, lon = float(grid.stop_lat[5]) + 50 / 111_195, float(grid.stop_lon[5])
+    r = client.post("/v1/requests", json={"pickup": {"lat": lat, "lon": lon},
+                                          "dropoff": {"stop": "s0"}})
+    assert r.status_code == 201, r.text
+    assert client.get("/v1/requests/0").json()["pickup_stop"] == "s5"
+    far = float(grid.stop_lat.min()) - 450 / 111_195
+    r = client.post("/v1/requests", json={"pickup": {"lat": far, "lon": lon},
+                                          "dropoff": {"stop": "s0"}})
+    assert r.status_code == 422
+    assert r.json()["error"]["field"] == "pickup"
+
+
 def test_clock_does_not_go_back(open_service) -> None:  # type: ignore[no-untyped-def]
     client = open_service()
     assert client.post("/v1/clock/advance", json={"to": T0 + 100}).json()["epochs"] == 4

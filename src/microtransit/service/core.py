@@ -42,13 +42,11 @@ from microtransit.dispatch.types import (
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.service.store import Store, body_hash
 from microtransit.sim.engine import Engine
+from microtransit.zone.area import contains, service_area
 from microtransit.zone.model import Zone
 
 logger = logging.getLogger("microtransit")
 
-#: A point given as lat/lon is snapped to the nearest stop within this many metres
-#: (a zone without a polygon); farther, or outside the zone's polygon, is refused.
-SNAP_MAX_M = 1000.0
 #: How far ahead of the clock a ride may be booked, seconds.
 BOOKING_HORIZON_S = 24 * 3600.0
 STATUSES = ("pending", "assigned", "onboard", "completed", "cancelled")
@@ -169,6 +167,8 @@ class Rider:
 
     request_id: str
     user_id: str
+    pickup: int
+    dropoff: int
     cancelled: bool = False
 
 
@@ -217,6 +217,7 @@ class Service:
             raise InputError(f"unknown clock {clock!r}: virtual or wall", field="--clock")
         self.clock = clock
         self.zone = zone
+        self.area = service_area(zone)  # the one the GOFS feed publishes
         self.scenario = scenario
         self.store = store
         self.lock = threading.RLock()
@@ -259,7 +260,8 @@ class Service:
             n = self.engine.add_request(pickup=body["pickup"], dropoff=body["dropoff"],
                                         passengers=body["passengers"],
                                         t_request=body["t_request"])
-            self.riders.append(Rider(body["request_id"], body["user_id"]))
+            self.riders.append(Rider(body["request_id"], body["user_id"], body["pickup"],
+                                     body["dropoff"]))
             self.by_request_id[body["request_id"]] = n
             return {"id": n}
         if kind == "advance":
@@ -320,16 +322,9 @@ class Service:
         assert isinstance(lon, int | float)
         dist = haversine_m(float(lat), float(lon), self.zone.stop_lat, self.zone.stop_lon)
         k = int(np.argmin(dist))
-        outside = False
-        if self.zone.polygon is not None:
-            from shapely.geometry import Point
-
-            outside = not self.zone.polygon.covers(Point(float(lon), float(lat)))
-        elif dist[k] > SNAP_MAX_M:
-            outside = True
-        if outside:
-            raise InputError(f"({lat}, {lon}) is outside zone {self.zone.name} (the nearest "
-                             f"stop is {dist[k]:.0f} m away)", field=name)
+        if not contains(self.area, float(lat), float(lon)):
+            raise InputError(f"({lat}, {lon}) is outside zone {self.zone.name}'s service area "
+                             f"(the nearest stop is {dist[k]:.0f} m away)", field=name)
         return k
 
     def submit(self, body: dict[str, Any], idem_key: str | None = None,
@@ -427,8 +422,8 @@ class Service:
             status = "pending"
         view: dict[str, Any] = {"id": n, "request_id": rider.request_id, "status": status,
                                 "vehicle": vid if vid >= 0 else None,
-                                "pickup_stop": self.zone.stop_id[int(eng.requests.pickup[n])]
-                                if known else None}
+                                "pickup_stop": self.zone.stop_id[rider.pickup],
+                                "dropoff_stop": self.zone.stop_id[rider.dropoff]}
         if status in ("assigned", "onboard"):
             view["eta_pickup_s"], view["eta_dropoff_s"] = self._etas(n, vid)
         if status == "completed":
@@ -608,13 +603,19 @@ class Service:
                 raise ServiceError(409, f"the clock is at {self.now:g} s: it cannot go back "
                                    f"to {to:g} s", field="to")
             if to == self.now:
-                return 200, {"t": self.now, "epochs": 0, "finished": self.engine.finished}
+                return 200, {"t": self.now, "epochs": 0, "finished": self.engine.finished,
+                             "open": self._open()}
             body = {"to": to}
             reply = {"t": to, "epochs": None}
             self._commit("advance", body, 200, reply, None)
             ran = self._apply("advance", body)
             return 200, {"t": self.now, "epochs": ran["epochs"],
-                         "finished": self.engine.finished}
+                         "finished": self.engine.finished, "open": self._open()}
+
+    def _open(self) -> int:
+        """Requests booked and not yet dropped off."""
+        eng = self.engine
+        return eng.n + len(eng._added) - eng.dropped
 
     def run_wall_clock(self, stop: threading.Event) -> None:
         """Move the clock with the local time of day until ``stop`` is set (the epoch

@@ -123,6 +123,10 @@ class VehiclePlayer:
         self.last_t = [float("-inf")] * fleet  # the vehicle's last reported time
         self.events = 0
 
+    def idle(self) -> bool:
+        """No vehicle has a visit ahead in the plans last read."""
+        return not any(self.plans)
+
     def read(self) -> None:
         """Take every vehicle's plan (``GET /v1/vehicles``)."""
         for p in self.client.call("plans", "GET", "/v1/vehicles"):
@@ -207,10 +211,13 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
     now = float(health["t"])
     player = VehiclePlayer(client, scenario.fleet, scenario.dispatch.dwell_s)
 
+    open_requests = 1  # not known before the first advance
+
     def advance(to: float) -> bool:
-        nonlocal now
+        nonlocal now, open_requests
         reply = client.call("advance", "POST", "/v1/clock/advance", json={"to": to})
         now = max(now, to)
+        open_requests = int(reply["open"])
         player.report(now)
         player.read()
         if progress is not None:
@@ -223,6 +230,11 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
     for k in range(len(demand)):
         t_req = float(demand.t_request[k])
         while next_boundary(now) <= t_req:
+            if open_requests == 0 and player.idle():
+                # nothing to report until this request: the service runs those epochs
+                # (the same ones) in one call
+                advance(t_req)
+                break
             advance(next_boundary(now))
         if t_req > now:
             advance(t_req)
