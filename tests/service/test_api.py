@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 import pandas as pd
 import pytest
@@ -209,3 +210,32 @@ def test_failing_solver_falls_back_as_in_the_simulator(open_service, grid) -> No
         "injected").all()
     assert [client.get(f"/v1/requests/{k}").json()["status"] for k in range(len(rows))] == \
         ["completed"] * len(rows)
+
+
+def test_wall_clock_follows_the_time_of_day(open_service) -> None:  # type: ignore[no-untyped-def]
+    import datetime as dt
+    import threading
+
+    client = open_service(clock="wall")
+    r = client.post("/v1/clock/advance", json={"to": T0 + 60})
+    assert r.status_code == 409
+    assert r.json()["error"]["field"] == "to"
+    svc = service_of(client)
+    stop = threading.Event()
+    ticker = threading.Thread(target=svc.run_wall_clock, args=(stop,))
+    ticker.start()
+    try:
+        now = dt.datetime.now()
+        tod = now.hour * 3600 + now.minute * 60 + now.second
+        deadline = time.monotonic() + 120
+        while svc.now < min(tod, T0 + 1) and tod > T0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        stop.set()
+        ticker.join(timeout=60)
+    assert not ticker.is_alive()
+    if tod > T0:  # after the start of service: the clock is the time of day
+        assert tod - 5 <= svc.now <= tod + 120
+        assert svc.engine.t_epoch >= svc.now  # every epoch started before it decided
+    else:
+        assert svc.now == T0
