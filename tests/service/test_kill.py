@@ -103,7 +103,11 @@ def test_kill_9_during_a_replayed_day(tmp_path: Path) -> None:
             proc.send_signal(signal.SIGKILL)
             proc.wait()
     driver.join(timeout=5)
-    assert "error" not in outcome, outcome.get("error")
+    if "error" in outcome:  # what the journal holds, for the failure's message
+        store = Store(sqlite_url(tmp_path / "svc"))
+        kinds = [(i.seq, i.kind, i.body) for i in store.inputs() if i.kind != "advance"]
+        store.close()
+        raise AssertionError(f"{outcome['error']}; lives {lives}; journal {kinds}")
     kills = [life for life in lives if life[1] == -signal.SIGKILL]
     inside = [p for p, _ in kills if p is not None and p.split(":")[0] in ("solved", "recorded")]
     assert len(kills) >= 20, lives

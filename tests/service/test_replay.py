@@ -23,11 +23,19 @@ def write_day(path, rows) -> None:  # type: ignore[no-untyped-def]
     }).to_csv(path, index=False)
 
 
-@pytest.mark.parametrize(("sfl", "preset"), [("II", "paper"), ("I", "paper"),
-                                             ("III", "service")])
-def test_replay_equals_run(open_service, grid, tmp_path, sfl, preset) -> None:  # type: ignore[no-untyped-def]
+def sparse_rows() -> list[tuple[int, int, float, int]]:
+    """Requests far apart: the replay jumps the clock between them (nothing open)."""
+    t0 = 6 * 3600.0
+    return [(0, 5, t0 + 100.0, 1), (3, 12, t0 + 1900.0, 2), (15, 1, t0 + 1905.5, 1),
+            (15, 0, t0 + 5000.0, 1)]
+
+
+@pytest.mark.parametrize(("sfl", "preset", "sparse"), [
+    ("II", "paper", False), ("I", "paper", False), ("III", "service", False),
+    ("II", "paper", True), ("III", "service", True)])
+def test_replay_equals_run(open_service, grid, tmp_path, sfl, preset, sparse) -> None:  # type: ignore[no-untyped-def]
     day = tmp_path / "day.csv"
-    write_day(day, day_rows(5, 25))
+    write_day(day, sparse_rows() if sparse else day_rows(5, 25))
     scenario = grid_scenario(sfl=sfl).with_overrides({"dispatch.preset": preset})
     client = open_service(scenario)
     out = replay(day, client, out_dir=tmp_path / "run", zone=grid)

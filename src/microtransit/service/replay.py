@@ -244,6 +244,7 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
                 "request_id": demand.request_id[k], "user_id": demand.user_id[k]}
         reply = client.call("bookings", "POST", "/v1/requests", json=body,
                             headers={"Idempotency-Key": f"replay-{demand.request_id[k]}"})
+        open_requests += 1  # open until the service says otherwise
         if int(reply["id"]) != k:
             raise MicrotransitError(f"the service gave request {demand.request_id[k]} id "
                                     f"{reply['id']}, not {k}: it had other requests (a "
