@@ -239,3 +239,45 @@ def test_wall_clock_follows_the_time_of_day(open_service) -> None:  # type: igno
         assert svc.engine.t_epoch >= svc.now  # every epoch started before it decided
     else:
         assert svc.now == T0
+
+
+def test_vehicle_events_are_checked_against_the_plan(open_service) -> None:  # type: ignore[no-untyped-def]
+    client = open_service()
+    assert book(client, 5, 10, T0 + 10).status_code == 201
+    assert book(client, 6, 9, T0 + 10).status_code == 201
+    client.post("/v1/clock/advance", json={"to": T0 + 90})
+    svc = service_of(client)
+    vid = client.get("/v1/requests/0").json()["vehicle"]
+    other = client.get("/v1/requests/1").json()["vehicle"]
+    assert vid is not None
+    assert other is not None
+    mine, theirs = (0, 1) if vid != other else (0, None)
+
+    def post(body, v=vid):  # type: ignore[no-untyped-def]
+        return client.post(f"/v1/vehicles/{v}/events", json=body)
+
+    def refused(body, status, field, v=vid):  # type: ignore[no-untyped-def]
+        before = [list(e) for e in svc.vehicle_events]
+        r = post(body, v)
+        assert r.status_code == status, (body, r.text)
+        assert r.json()["error"]["field"] == field
+        assert [list(e) for e in svc.vehicle_events] == before  # nothing changed
+
+    refused({"type": "picked_up", "request": mine, "t": T0 + 60}, 409, "type")  # not arrived
+    refused({"type": "teleported", "t": T0 + 60}, 422, "type")
+    refused({"type": "arrived", "stop": "nowhere", "t": T0 + 60}, 422, "stop")
+    refused({"type": "arrived", "stop": "s5", "t": T0 + 500}, 422, "t")  # after the clock
+    assert post({"type": "arrived", "stop": "s5", "t": T0 + 70}).status_code == 201
+    refused({"type": "departed", "stop": "s6", "t": T0 + 71}, 409, "type")
+    refused({"type": "arrived", "stop": "s6", "t": T0 + 60}, 409, "t")  # out of order
+    if theirs is not None:  # a request on another vehicle's plan
+        refused({"type": "picked_up", "request": theirs, "t": T0 + 75}, 422, "request")
+    refused({"type": "picked_up", "request": 99, "t": T0 + 75}, 422, "request")
+    refused({"type": "dropped_off", "request": mine, "t": T0 + 75}, 409, "type")
+    assert post({"type": "picked_up", "request": mine, "t": T0 + 75}).status_code == 201
+    refused({"type": "picked_up", "request": mine, "t": T0 + 76}, 409, "request")  # twice
+    assert post({"type": "departed", "stop": "s5", "t": T0 + 80}).status_code == 201
+    assert post({"type": "position", "lat": 33.7, "lon": -84.3, "t": T0 + 85}).status_code == 201
+    refused({"type": "dropped_off", "request": mine, "t": T0 + 86}, 409, "type")
+    assert client.get("/v1/requests/0").json()["reported"] == {"picked_up": T0 + 75}
+    refused({"type": "arrived", "stop": "s5", "t": T0 + 60}, 404, "id", v=42)
