@@ -281,3 +281,38 @@ def test_vehicle_events_are_checked_against_the_plan(open_service) -> None:  # t
     refused({"type": "dropped_off", "request": mine, "t": T0 + 86}, 409, "type")
     assert client.get("/v1/requests/0").json()["reported"] == {"picked_up": T0 + 75}
     refused({"type": "arrived", "stop": "s5", "t": T0 + 60}, 404, "id", v=42)
+
+
+def test_store_migrates_one_version_at_a_time(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import sqlalchemy as sa
+
+    from microtransit.service import store as store_mod
+
+    url = sqlite_url(tmp_path)
+    first = Store(url)
+    first.append("advance", {"to": 1.0}, status_code=200, response={})
+    first.close()
+
+    def add_note(conn) -> None:  # type: ignore[no-untyped-def]
+        conn.execute(sa.text("ALTER TABLE inputs ADD COLUMN note TEXT"))
+
+    monkeypatch.setattr(store_mod, "SCHEMA_VERSION", SCHEMA_VERSION + 1)
+    monkeypatch.setattr(store_mod, "MIGRATIONS", [*store_mod.MIGRATIONS,
+                                                  (SCHEMA_VERSION + 1, add_note)])
+    upgraded = Store(url)
+    assert upgraded.version == SCHEMA_VERSION + 1
+    assert [i.body for i in upgraded.inputs()] == [{"to": 1.0}]  # the journal kept
+    with upgraded.engine.connect() as conn:
+        cols = {r[1] for r in conn.execute(sa.text("PRAGMA table_info(inputs)"))}
+    assert "note" in cols
+    upgraded.close()
+    assert Store(url).version == SCHEMA_VERSION + 1  # opening again migrates nothing
+
+
+def test_store_of_another_scenario_is_refused(open_service, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from microtransit.errors import InputError
+
+    open_service(grid_scenario(fleet=3))
+    with pytest.raises(InputError) as exc:
+        open_service(grid_scenario(fleet=4))
+    assert exc.value.field == "--db"
