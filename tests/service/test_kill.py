@@ -112,6 +112,7 @@ def test_kill_9_during_a_replayed_day(tmp_path: Path) -> None:
     inside = [p for p, _ in kills if p is not None and p.split(":")[0] in ("solved", "recorded")]
     assert len(kills) >= 20, lives
     assert len(inside) >= 6, lives
+    print(f"kill -9: {len(kills)} kills ({len(inside)} inside a decision): {lives}")
 
     scenario = build_service_scenario(str(ZONE), 3, "II", None, None, None)
     demand = read_requests(day, zone, capacity=scenario.dispatch.capacity,
