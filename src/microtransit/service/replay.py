@@ -30,6 +30,8 @@ logger = logging.getLogger("microtransit")
 
 #: How long a call is retried while the service does not answer (a restart), seconds.
 RETRY_S = 180.0
+#: How long the first call waits for a service to answer at all, seconds.
+CONNECT_S = 60.0
 
 
 @dataclass
@@ -197,7 +199,8 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
     if out_dir is not None:
         check_output_dir(out_dir, "run", force=force, flag="--out")
     client = Client(http, retry_s=retry_s, on_retry=on_retry)
-    health = client.call("health", "GET", "/v1/health", retry_s=min(retry_s, 15.0))
+    # a service just started may take a while to answer (it rebuilds its state first)
+    health = client.call("health", "GET", "/v1/health", retry_s=min(retry_s, CONNECT_S))
     if health.get("clock") != "virtual":
         raise InputError("the service runs on the wall clock: a replay needs "
                          "--clock virtual", field="--url")
