@@ -221,6 +221,7 @@ class Service:
         self.scenario = scenario
         self.store = store
         self.lock = threading.RLock()
+        self._times_cache: dict[int, list[tuple[Visit, float]]] | None = None
         self._dispatcher = dispatcher or make_dispatcher(scenario)
         self._rebalancer = rebalancer or make_rebalancer(scenario)
         self._response_times = (scenario_response_times(scenario) if response_times is None
@@ -445,6 +446,13 @@ class Service:
         return (None if math.isnan(pick) else pick), (None if math.isnan(drop) else drop)
 
     def _plan_times(self, vid: int) -> list[tuple[Visit, float]]:
+        if self._times_cache is not None:
+            if vid not in self._times_cache:
+                self._times_cache[vid] = self._eval_plan(vid)
+            return self._times_cache[vid]
+        return self._eval_plan(vid)
+
+    def _eval_plan(self, vid: int) -> list[tuple[Visit, float]]:
         """Vehicle ``vid``'s remaining visits with their planned times (a vehicle on a leg
         goes on from the leg's end: its first visit is there, or it is a human driver)."""
         eng = self.engine
@@ -646,7 +654,11 @@ class Service:
                                    if v.drive is not None else None),
                     "load": v.load, "onboard": sorted(v.onboard),
                     "plan": [[x.request, "pickup" if x.pickup else "dropoff"] for x in v.plan]})
-            views = [self._request_view(n) for n in range(len(self.riders))]
+            self._times_cache = {}  # each vehicle's plan timed once for all its riders
+            try:
+                views = [self._request_view(n) for n in range(len(self.riders))]
+            finally:
+                self._times_cache = None
             open_ = [r for r in views if r["status"] in ("pending", "assigned", "onboard")]
             done = [n for n, r in enumerate(views) if r["status"] == "completed"]
             waits = [float(eng.log.t_pickup[n] - eng.requests.t_request[n]) for n in done]
