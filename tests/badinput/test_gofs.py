@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from tests.badinput.conftest import Refuse
+
+from .conftest import Refuse
 
 CASES: dict[str, tuple[tuple[str, ...], str]] = {
     "timezone": (("--timezone", "Mars/Base"), "field '--timezone'"),
