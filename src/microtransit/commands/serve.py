@@ -22,10 +22,17 @@ def build_service_scenario(zone: str | None, fleet: int | None, sfl: str | None,
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``serve`` command to ``app`` (called by :mod:`microtransit.cli`)."""
+    """Add the ``serve`` command to ``app`` (called by :mod:`microtransit.cli`), with its
+    ``token`` subcommands (:mod:`microtransit.commands.serve_token`)."""
+    from microtransit.commands.serve_token import register_tokens
 
-    @app.command()
+    serve_app = typer.Typer(no_args_is_help=False, add_completion=False)
+    app.add_typer(serve_app, name="serve")
+    register_tokens(serve_app)
+
+    @serve_app.callback(invoke_without_command=True)
     def serve(
+        ctx: typer.Context,
         zone: str | None = typer.Option(
             None, help="belvedere (default) | west-atlanta | nyc-midtown | SPEC.toml"),
         fleet: int | None = typer.Option(None, min=1, help="Number of shuttles (default 4)."),
@@ -43,14 +50,33 @@ def register(app: typer.Typer) -> None:
         host: str = typer.Option("127.0.0.1", help="Address to listen on."),
         port: int = typer.Option(8000, min=0, max=65535, help="Port to listen on."),
         data: Path | None = typer.Option(None, help="Shared data directory."),
+        rate: float = typer.Option(50.0, min=0.1, help="Requests a second each token (or "
+                                   "client address) may make; past it, 429."),
+        burst: int = typer.Option(100, min=1, help="Requests above --rate a token may make "
+                                  "at once."),
+        ssl_certfile: Path | None = typer.Option(None, help="TLS: the certificate (PEM), "
+                                                 "passed to uvicorn."),
+        ssl_keyfile: Path | None = typer.Option(None, help="TLS: the private key (PEM), "
+                                                "passed to uvicorn."),
     ) -> None:
-        """Serve the dispatcher over HTTP (API v1), every input and decision stored."""
+        """Serve the dispatcher over HTTP (API v1), every input and decision stored.
+
+        'serve token add' issues the access tokens (docs/service.md).
+        """
+        if ctx.invoked_subcommand is not None:
+            return
         import threading
 
         import uvicorn
 
         from microtransit.base.paths import data_dir
+        from microtransit.errors import InputError
         from microtransit.service import Service, Store, create_app, sqlite_url
+        from microtransit.service.auth import RateLimiter
+
+        if (ssl_certfile is None) != (ssl_keyfile is None):
+            raise InputError("TLS needs both the certificate and the key",
+                             field="--ssl-keyfile" if ssl_keyfile is None else "--ssl-certfile")
         from microtransit.zone import load_zone
         from microtransit.zone.custom import is_spec_path
 
@@ -68,7 +94,10 @@ def register(app: typer.Typer) -> None:
                    f"{scenario.sfl}, {clock} clock, store {store.url}; {svc.restored} stored "
                    f"inputs replayed; http://{host}:{port}/v1/health", err=True)
         try:
-            uvicorn.run(create_app(svc), host=host, port=port, log_level="warning")
+            tls = {} if ssl_certfile is None else {"ssl_certfile": str(ssl_certfile),
+                                                   "ssl_keyfile": str(ssl_keyfile)}
+            uvicorn.run(create_app(svc, limiter=RateLimiter(rate, burst)), host=host,
+                        port=port, log_level="warning", **tls)  # type: ignore[arg-type]
         finally:
             stop.set()
             if ticker is not None:

@@ -20,7 +20,8 @@ from fastapi.responses import JSONResponse
 
 from microtransit._version import VERSION
 from microtransit.errors import InputError
-from microtransit.service import api
+from microtransit.service import api, console, gofs_routes
+from microtransit.service.auth import Guard, RateLimiter, Tokens
 from microtransit.service.core import Service, ServiceError
 
 #: Bodies above this many bytes are refused with 413 before they are read whole.
@@ -93,12 +94,16 @@ def _field_of(loc: Sequence[Any]) -> str:
     return ".".join(parts) or "body"
 
 
-def create_app(svc: Service, *, routers: Sequence[APIRouter] | None = None) -> FastAPI:
+def create_app(svc: Service, *, routers: Sequence[APIRouter] | None = None,
+               limiter: RateLimiter | None = None) -> FastAPI:
     """The ASGI app serving ``svc``: :data:`ROUTERS` (or ``routers``), JSON errors, the
-    body limit and the OpenAPI page at ``/docs``."""
+    body limit, the token guard (:mod:`microtransit.service.auth`; ``limiter``: the rate
+    limits, by default :class:`RateLimiter()`) and the OpenAPI page at ``/docs``."""
     app = FastAPI(title="microtransit", version=VERSION,
                   description="On-demand shuttle dispatch (docs/service.md)")
     app.state.service = svc
+    app.state.tokens = Tokens(svc.store)
+    app.state.limiter = limiter or RateLimiter()
     for router in ROUTERS if routers is None else routers:
         app.include_router(router)
 
@@ -120,8 +125,13 @@ def create_app(svc: Service, *, routers: Sequence[APIRouter] | None = None) -> F
                                        _field_of(first.get("loc", ()))), status_code=422)
 
     app.add_middleware(BodyLimit)
+    # added last, so outermost: a request without a valid token is refused unread
+    app.add_middleware(Guard, tokens=lambda: app.state.tokens,
+                       rider_of=lambda: app.state.service.rider_of,
+                       limiter=lambda: app.state.limiter,
+                       login_pages={"/console": console.LOGIN_PAGE})
     return app
 
 
 #: The routers of every app (the API v1); others append theirs.
-ROUTERS: list[APIRouter] = [api.router]
+ROUTERS: list[APIRouter] = [api.router, gofs_routes.router, console.router]

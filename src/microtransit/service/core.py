@@ -398,6 +398,12 @@ class Service:
             best = min(best, max(end_t, t_dec) + float(row[pickup]))
         return best
 
+    def rider_of(self, n: int) -> str | None:
+        """The user id request ``n`` was booked as (None: no such request); the token
+        guard lets a rider see only its own (:mod:`microtransit.service.auth`)."""
+        riders = self.riders
+        return riders[n].user_id if 0 <= n < len(riders) else None
+
     def request(self, n: int) -> dict[str, Any]:
         """``GET /v1/requests/{id}``: status, vehicle and current ETA."""
         with self.lock:

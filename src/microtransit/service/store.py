@@ -7,7 +7,8 @@ The store keeps what came in and what was decided, in order:
   its idempotency key, the hash of its body and the reply that was sent;
 - ``decisions``: every dispatch and rebalancing decision, keyed by its epoch start, with
   the plans it set (one row, so a decision and its plan changes commit together);
-- ``meta``: the schema version and the scenario the service runs.
+- ``meta``: the schema version and the scenario the service runs;
+- ``tokens`` (version 2): the hashes of the access tokens, their roles and vehicles.
 
 A restart replays ``inputs`` in order through the engine, taking each decision from
 ``decisions`` instead of solving again, which gives back the state bit for bit.
@@ -29,7 +30,7 @@ from sqlalchemy.engine import Connection, Engine
 from microtransit.errors import InputError, MicrotransitError
 
 #: The schema version this code writes; a store at a newer version is refused.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 metadata = sa.MetaData()
 
@@ -58,13 +59,32 @@ decisions_table = sa.Table(
 )
 
 
+#: Access tokens (version 2; :mod:`microtransit.service.auth`): only a token's SHA-256 is
+#: kept, with its role, its vehicle (vehicle tokens) and when it expires (POSIX seconds).
+tokens_table = sa.Table(
+    "tokens", metadata,
+    sa.Column("id", sa.Integer, primary_key=True, autoincrement=True),
+    sa.Column("token_hash", sa.String(64), unique=True, nullable=False),
+    sa.Column("role", sa.String(16), nullable=False),  # rider | vehicle | operator
+    sa.Column("vehicle", sa.Integer, nullable=True),
+    sa.Column("created_at", sa.Float, nullable=False),
+    sa.Column("expires_at", sa.Float, nullable=True),  # None: never
+    sa.Column("label", sa.String(200), nullable=True),
+)
+
+
 def _create_v1(conn: Connection) -> None:
     metadata.create_all(conn, tables=[inputs_table, decisions_table])
 
 
+def _create_v2(conn: Connection) -> None:
+    metadata.create_all(conn, tables=[tokens_table])
+
+
 #: ``(version, upgrade)``: ``upgrade`` takes a store at ``version - 1`` to ``version``,
 #: inside the transaction that records the new version. Append, never edit.
-MIGRATIONS: list[tuple[int, Callable[[Connection], None]]] = [(1, _create_v1)]
+MIGRATIONS: list[tuple[int, Callable[[Connection], None]]] = [(1, _create_v1),
+                                                                (2, _create_v2)]
 
 
 @dataclass(frozen=True)
