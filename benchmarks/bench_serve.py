@@ -1,0 +1,388 @@
+"""Load on ``microtransit serve`` (issue 22): vehicles posting positions and riders booking,
+while the epoch loop dispatches a large fleet; SQLite and PostgreSQL stores.
+
+Usage::
+
+    python benchmarks/bench_serve.py                      # 1,000 vehicles, 20 bookings/s, 10 min
+    python benchmarks/bench_serve.py --minutes 2 --db sqlite --out bench-serve
+    python benchmarks/bench_serve.py --vehicles 200 --bookings 5 --minutes 1   # a quick look
+
+It starts ``microtransit serve`` on 127.0.0.1 (nyc-midtown, ``--fleet VEHICLES``, the
+service preset, SFL III, virtual clock, tokens on), issues one vehicle token per vehicle,
+some rider tokens and an operator token, then for ``--minutes`` of wall clock, open loop
+(each call at its planned time, whatever the replies before it):
+
+- every vehicle posts a ``position`` event every ``--period`` seconds (1,000 vehicles every
+  5 s: 200 a second), spread evenly;
+- riders book ``--bookings`` rides a second (random stops of the zone, an idempotency key
+  each; one in fifty is sent twice, as a client retrying would);
+- the operator advances the clock one epoch for every epoch of wall clock (the epoch loop
+  of a service on the wall clock, measured from outside: the advance's reply comes once
+  the epoch is decided and journalled).
+
+Every call is bounded (``--timeout``) and counted. At the end the store is read directly:
+the bookings and events it holds against those acknowledged (201), so a lost or
+duplicated one shows. Writes ``OUT.json`` and ``OUT.md``: per endpoint the count,
+throughput, p50 / p99 / max latency and refusals; the epoch decisions (count, mean, p95,
+max, and how many took longer than the epoch); losses; the server's and this client's CPU
+seconds; the load average (2 cores: above 2 means other jobs competed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import random
+import resource
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import sqlalchemy as sa
+
+START_S = 6 * 3600.0
+EPOCH_S = 30.0
+RETRY_EVERY = 50
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def proc_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a running process (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def start_postgres(where: Path) -> tuple[Any, str]:
+    import pgserver
+
+    server = pgserver.get_server(where, cleanup_mode="delete")
+    server.psql("CREATE DATABASE bench;")
+    return server, str(server.get_uri("bench"))
+
+
+def issue_tokens(db: str, vehicles: int, riders: int) -> tuple[str, list[str], list[str]]:
+    """Operator, vehicle and rider tokens, issued in this process (one store session:
+    ``serve token add`` once per token would take a process start each)."""
+    from microtransit.service.auth import Tokens
+    from microtransit.service.store import Store
+
+    store = Store(db)
+    try:
+        t = Tokens(store)
+        op = t.add("operator", label="bench")[1]
+        cars = [t.add("vehicle", vehicle=v, label="bench")[1] for v in range(vehicles)]
+        people = [t.add("rider", label="bench")[1] for _ in range(riders)]
+    finally:
+        store.close()
+    return op, cars, people
+
+
+class Recorder:
+    """Latencies and statuses per endpoint."""
+
+    def __init__(self) -> None:
+        self.lat: dict[str, list[float]] = {}
+        self.status: dict[str, dict[str, int]] = {}
+
+    def add(self, name: str, seconds: float, status: int | str) -> None:
+        self.lat.setdefault(name, []).append(seconds)
+        bucket = self.status.setdefault(name, {})
+        bucket[str(status)] = bucket.get(str(status), 0) + 1
+
+    def table(self, wall_s: float) -> dict[str, dict[str, Any]]:
+        out = {}
+        for name, xs in sorted(self.lat.items()):
+            a = np.asarray(xs) * 1000.0
+            out[name] = {"count": len(xs), "per_s": len(xs) / wall_s,
+                         "p50_ms": float(np.percentile(a, 50)),
+                         "p99_ms": float(np.percentile(a, 99)), "max_ms": float(a.max()),
+                         "status": self.status[name]}
+        return out
+
+
+def build_plan(n_cars: int, args: argparse.Namespace) -> list[tuple[float, int, int]]:
+    """Every call of the run, ``(seconds from the start, kind, index)`` in time order:
+    kind 0 a vehicle's position, 1 a booking, 2 a clock advance."""
+    end = args.minutes * 60.0
+    plan: list[tuple[float, int, int]] = []
+    for cycle in range(int(end / args.period) + 1):
+        for v in range(n_cars):
+            t = cycle * args.period + v * args.period / n_cars
+            if t < end:
+                plan.append((t, 0, v))
+    plan += [(k / args.bookings, 1, k) for k in range(int(end * args.bookings))]
+    plan += [((e + 1) * EPOCH_S, 2, e) for e in range(int(end / EPOCH_S))]
+    plan.sort()
+    return plan
+
+
+def http_slots(http: httpx.AsyncClient) -> int:
+    """The connections of the client's pool (the calls it may have in flight)."""
+    return int(getattr(http, "_bench_connections", 64))
+
+
+class Load:
+    """One open-loop run against a served day: the calls of :func:`build_plan`, each at
+    its time, their latencies and statuses, and what the server acknowledged."""
+
+    def __init__(self, http: httpx.AsyncClient, op: str, cars: list[str], riders: list[str],
+                 stops: list[str], seed: int) -> None:
+        self.http, self.op, self.cars, self.riders, self.stops = http, op, cars, riders, stops
+        self.rec = Recorder()
+        self.t = START_S  # the service's clock, as last advanced
+        self.acked: dict[str, int] = {}  # idempotency key -> request id
+        self.events_acked = [0] * len(cars)
+        self.epochs: list[float] = []
+        self.rng = random.Random(seed)
+        # calls in flight at most: httpx's pool scans every waiting request on each event,
+        # so thousands queued there stall the client; beyond this they wait here, cheaply
+        self.slots = asyncio.Semaphore(http_slots(http))
+        self.queued = Recorder()  # from the planned time to the reply (client queue too)
+
+    async def call(self, name: str, path: str, tok: str, body: dict[str, Any],
+                   key: str | None = None) -> httpx.Response | None:
+        headers = {"Authorization": f"Bearer {tok}"}
+        if key is not None:
+            headers["Idempotency-Key"] = key
+        planned = time.perf_counter()
+        async with self.slots:
+            t0 = time.perf_counter()
+            try:
+                r = await self.http.post(path, json=body, headers=headers)
+                status: int | str = r.status_code
+            except httpx.HTTPError as exc:
+                r, status = None, type(exc).__name__
+            t1 = time.perf_counter()
+        self.rec.add(name, t1 - t0, status)
+        self.queued.add(name, t1 - planned, status)
+        return r
+
+    async def position(self, v: int) -> None:
+        r = await self.call("POST /v1/vehicles/{id}/events", f"/v1/vehicles/{v}/events",
+                            self.cars[v], {"type": "position", "t": self.t,
+                                           "lat": 40.75 + self.rng.random() * 0.01,
+                                           "lon": -73.99 + self.rng.random() * 0.01})
+        if r is not None and r.status_code == 201:
+            self.events_acked[v] += 1
+
+    async def book(self, k: int) -> None:
+        p, d = self.rng.sample(self.stops, 2)
+        key = f"bench-{k}"
+        body = {"pickup": {"stop": p}, "dropoff": {"stop": d}, "passengers": 1}
+        for _ in range(2 if k % RETRY_EVERY == 0 else 1):  # a client retrying, now and then
+            r = await self.call("POST /v1/requests", "/v1/requests",
+                                self.riders[k % len(self.riders)], body, key)
+            if r is not None and r.status_code == 201:
+                rid = int(r.json()["id"])
+                if self.acked.setdefault(key, rid) != rid:
+                    raise AssertionError(f"{key}: two ids {self.acked[key]} and {rid}")
+
+    async def advance(self) -> None:
+        t = self.t + EPOCH_S
+        t0 = time.perf_counter()
+        r = await self.call("POST /v1/clock/advance", "/v1/clock/advance", self.op, {"to": t})
+        if r is not None and r.status_code == 200:
+            self.t = t
+            self.epochs.append(time.perf_counter() - t0)
+
+
+async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops: list[str],
+                   args: argparse.Namespace) -> dict[str, Any]:
+    """Play the plan against ``url``; what it measured."""
+    limits = httpx.Limits(max_connections=args.connections,
+                          max_keepalive_connections=args.connections)
+    tasks: set[asyncio.Future[None]] = set()
+    async with httpx.AsyncClient(base_url=url, limits=limits, timeout=args.timeout) as http:
+        http._bench_connections = args.connections  # type: ignore[attr-defined]
+        load = Load(http, op, cars, riders, stops, args.seed)
+        plan = build_plan(len(cars), args)
+        loop = asyncio.get_running_loop()
+        t_start = loop.time()
+        late = 0
+        for t, kind, idx in plan:
+            delay = t_start + t - loop.time()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            elif delay < -0.05:
+                late += 1
+            coro = (load.position(idx) if kind == 0 else load.book(idx) if kind == 1
+                    else load.advance())
+            task = asyncio.ensure_future(coro)
+            tasks.add(task)
+            task.add_done_callback(tasks.discard)
+        if tasks:
+            await asyncio.wait(tasks, timeout=args.timeout * 2)
+        wall = loop.time() - t_start
+    return {"rec": load.rec, "queued": load.queued, "wall_s": wall, "acked": load.acked,
+            "events_acked": load.events_acked, "epochs_s": load.epochs,
+            "late_launches": late, "planned": len(plan)}
+
+
+def count_store(db: str) -> dict[str, Any]:
+    """Bookings and events as the store holds them (read directly)."""
+    engine = sa.create_engine(db.replace("postgresql://", "postgresql+psycopg://", 1)
+                              if db.startswith("postgresql://") else db)
+    with engine.connect() as conn:
+        rows = conn.execute(sa.text("select kind, idem_key, body from inputs")).all()
+    engine.dispose()
+    keys = [r[1] for r in rows if r[0] == "request" and r[1] is not None]
+    per_vehicle: dict[int, int] = {}
+    for kind, _key, body in rows:
+        if kind == "event":
+            v = int(json.loads(body)["vehicle"])
+            per_vehicle[v] = per_vehicle.get(v, 0) + 1
+    return {"requests": sum(r[0] == "request" for r in rows), "request_keys": keys,
+            "events": per_vehicle}
+
+
+def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any]:
+    pg = None
+    if db_kind == "postgresql":
+        pg, db = start_postgres(work / "pg")
+    else:
+        db = f"sqlite:///{work / 'svc' / 'service.sqlite'}"
+    config = work / "scenario.toml"
+    config.write_text(f'zone = "nyc-midtown"\nfleet = {args.vehicles}\nsfl = "III"\n'
+                      f'dispatcher = "{args.dispatcher}"\n[dispatch]\npreset = "service"\n')
+    port = free_port()
+    # tokens first: the store is created (and its schema migrated) by the first open
+    from microtransit.service.store import Store
+
+    Store(db).close()
+    op, cars, riders = issue_tokens(db, args.vehicles, args.riders)
+    cmd = [sys.executable, "-m", "microtransit.cli", "serve", "--config", str(config),
+           "--clock", "virtual", "--db", db, "--port", str(port), "--rate", "1000",
+           "--burst", "2000"]
+    server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              start_new_session=True)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 300
+        while True:
+            if server.poll() is not None:
+                raise RuntimeError(f"serve exited: {server.stderr.read().decode()[-2000:]}")  # type: ignore[union-attr]
+            try:
+                if httpx.get(url + "/v1/health", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError("serve did not answer /v1/health in 300 s")
+            time.sleep(0.5)
+        from microtransit.zone import load_zone
+
+        stops = list(load_zone("nyc-midtown").stop_id)
+        cpu0 = proc_cpu_s(server.pid)
+        me0 = resource.getrusage(resource.RUSAGE_SELF)
+        got = asyncio.run(run_load(url, op, cars, riders, stops, args))
+        me1 = resource.getrusage(resource.RUSAGE_SELF)
+        server_cpu = proc_cpu_s(server.pid) - cpu0
+        load = os.getloadavg()[0]
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait()
+    stored = count_store(db)
+    if pg is not None:
+        pg.cleanup()
+    acked = got["acked"]
+    keys = stored["request_keys"]
+    lost_bookings = sorted(set(acked) - {k.removeprefix("request:") for k in keys})
+    dup_keys = len(keys) - len(set(keys))
+    ev = got["events_acked"]
+    lost_events = sum(max(0, a - stored["events"].get(v, 0)) for v, a in enumerate(ev))
+    extra_events = sum(max(0, stored["events"].get(v, 0) - a) for v, a in enumerate(ev))
+    ep = np.asarray(got["epochs_s"]) if got["epochs_s"] else np.zeros(1)
+    return {
+        "db": db_kind, "vehicles": args.vehicles, "bookings_per_s": args.bookings,
+        "period_s": args.period, "minutes": args.minutes, "dispatcher": args.dispatcher,
+        "wall_s": got["wall_s"], "endpoints": got["rec"].table(got["wall_s"]),
+        "endpoints_from_planned": got["queued"].table(got["wall_s"]),
+        "calls_planned": got["planned"], "launched_late": got["late_launches"],
+        "epochs": {"count": len(got["epochs_s"]), "mean_s": float(ep.mean()),
+                   "p95_s": float(np.percentile(ep, 95)), "max_s": float(ep.max()),
+                   "over_epoch": int(np.sum(ep > EPOCH_S))},
+        "bookings_acked": len(acked), "bookings_stored": stored["requests"],
+        "bookings_lost": len(lost_bookings), "booking_keys_duplicated": dup_keys,
+        "events_acked": int(sum(ev)), "events_stored": int(sum(stored["events"].values())),
+        "events_lost": lost_events, "events_extra": extra_events,
+        "server_cpu_s": server_cpu,
+        "client_cpu_s": (me1.ru_utime - me0.ru_utime) + (me1.ru_stime - me0.ru_stime),
+        "load_avg_1min": load,
+    }
+
+
+def markdown(results: list[dict[str, Any]]) -> str:
+    lines = []
+    for r in results:
+        lines += [f"### {r['db']}: {r['vehicles']} vehicles every {r['period_s']:g} s, "
+                  f"{r['bookings_per_s']:g} bookings/s, {r['minutes']:g} min "
+                  f"({r['dispatcher']} dispatcher)", "",
+                  "| endpoint | calls | per s | p50 ms | p99 ms | max ms | p99 ms from planned "
+                  "| statuses |", "|---|---|---|---|---|---|---|---|"]
+        for name, e in r["endpoints"].items():
+            st = ", ".join(f"{k}: {v}" for k, v in sorted(e["status"].items()))
+            q = r["endpoints_from_planned"][name]
+            lines.append(f"| {name} | {e['count']} | {e['per_s']:.1f} | {e['p50_ms']:.1f} | "
+                         f"{e['p99_ms']:.1f} | {e['max_ms']:.1f} | {q['p99_ms']:.1f} | {st} |")
+        ep = r["epochs"]
+        lines += ["", f"Epochs decided: {ep['count']}, mean {ep['mean_s']:.2f} s, p95 "
+                  f"{ep['p95_s']:.2f} s, max {ep['max_s']:.2f} s; longer than the epoch: "
+                  f"{ep['over_epoch']}. Bookings acknowledged {r['bookings_acked']}, in the "
+                  f"store {r['bookings_stored']} (lost {r['bookings_lost']}, keys twice "
+                  f"{r['booking_keys_duplicated']}); events acknowledged "
+                  f"{r['events_acked']}, stored {r['events_stored']} (lost {r['events_lost']}"
+                  f", extra {r['events_extra']}). Server CPU {r['server_cpu_s']:.0f} s, "
+                  f"client CPU {r['client_cpu_s']:.0f} s over {r['wall_s']:.0f} s of wall; "
+                  f"calls launched late (> 50 ms): {r['launched_late']} of "
+                  f"{r['calls_planned']}; load average {r['load_avg_1min']:.1f}.", ""]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--vehicles", type=int, default=1000)
+    ap.add_argument("--period", type=float, default=5.0, help="seconds between positions")
+    ap.add_argument("--bookings", type=float, default=20.0, help="bookings a second")
+    ap.add_argument("--riders", type=int, default=100)
+    ap.add_argument("--dispatcher", default="insertion", choices=("insertion", "cg"))
+    ap.add_argument("--db", default="both", choices=("sqlite", "postgresql", "both"))
+    ap.add_argument("--connections", type=int, default=64)
+    ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=Path("bench-serve"))
+    args = ap.parse_args()
+    if not 0 < args.minutes <= 60:
+        ap.error("--minutes must be in (0, 60]")
+    dbs = ["sqlite", "postgresql"] if args.db == "both" else [args.db]
+    results = []
+    with tempfile.TemporaryDirectory(prefix="bench-serve-") as tmp:
+        for kind in dbs:
+            work = Path(tmp) / kind
+            work.mkdir()
+            results.append(measure(kind, args, work))
+            print(markdown(results[-1:]), flush=True)
+    args.out.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
+    args.out.with_suffix(".md").write_text(markdown(results) + "\n")
+
+
+if __name__ == "__main__":
+    main()
