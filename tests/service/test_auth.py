@@ -204,3 +204,21 @@ def test_a_vehicle_token_is_for_a_vehicle_of_the_fleet(open_service) -> None:  #
     client = open_service()  # three shuttles
     with pytest.raises(Exception, match="not in the fleet"):
         _tokens(client).add("vehicle", vehicle=3, fleet=3)
+
+
+def test_replay_runs_with_an_operator_token(open_service, grid, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from microtransit.service.replay import replay
+
+    from .conftest import day_rows
+    from .test_replay import write_day
+
+    day = tmp_path / "day.csv"
+    write_day(day, day_rows(5, 8))
+    client = open_service()
+    _, op = _tokens(client).add("operator")
+    with pytest.raises(Exception, match="401"):  # the guard is on: no token, no replay
+        replay(day, client, out_dir=tmp_path / "refused", zone=grid)
+    client.headers["Authorization"] = f"Bearer {op}"
+    out = replay(day, client, out_dir=tmp_path / "run", zone=grid)
+    assert out.result.summary["audit"] == "passed"
+    assert len(out.result.trips) == 8

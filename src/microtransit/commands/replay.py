@@ -19,6 +19,9 @@ def register(app: typer.Typer) -> None:
                                  "empty, or an earlier run with --force)."),
         force: bool = typer.Option(False, help="Replace an earlier run directory at --out."),
         data: Path | None = typer.Option(None, help="Shared data directory."),
+        token: str | None = typer.Option(None, envvar="MICROTRANSIT_TOKEN",
+                                         help="An operator token, when the service has "
+                                         "tokens (default $MICROTRANSIT_TOKEN)."),
     ) -> None:
         """Submit every request at its time, play every vehicle through the API, and
         write the run directory of what the service did."""
@@ -31,7 +34,8 @@ def register(app: typer.Typer) -> None:
         from microtransit.service.replay import replay as run_replay
 
         check_output_dir(out, "run", force=force)  # before any work
-        with httpx.Client(base_url=url, timeout=600.0) as http:
+        auth = {} if token is None else {"Authorization": f"Bearer {token}"}
+        with httpx.Client(base_url=url, timeout=600.0, headers=auth) as http:
             outcome = run_replay(requests, http, out_dir=out, force=force,
                                  data_dir=data_dir(data))
         print_summary(Console(), outcome.result.summary, outcome.result.scenario)
