@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import os
 import random
@@ -139,9 +140,10 @@ class Load:
     """One open-loop run against a served day: the calls of :func:`build_plan`, each at
     its time, their latencies and statuses, and what the server acknowledged."""
 
-    def __init__(self, http: httpx.AsyncClient, op: str, cars: list[str], riders: list[str],
-                 stops: list[str], seed: int) -> None:
+    def __init__(self, http: httpx.AsyncClient, clock_http: httpx.AsyncClient, op: str,
+                 cars: list[str], riders: list[str], stops: list[str], seed: int) -> None:
         self.http, self.op, self.cars, self.riders, self.stops = http, op, cars, riders, stops
+        self.clock_http = clock_http
         self.rec = Recorder()
         self.t = START_S  # the service's clock, as last advanced
         self.acked: dict[str, int] = {}  # idempotency key -> request id
@@ -154,17 +156,18 @@ class Load:
         self.queued = Recorder()  # from the planned time to the reply (client queue too)
 
     async def call(self, name: str, path: str, tok: str, body: dict[str, Any],
-                   key: str | None = None) -> httpx.Response | None:
+                   key: str | None = None, *, http: httpx.AsyncClient | None = None,
+                   ) -> httpx.Response | None:
         headers = {"Authorization": f"Bearer {tok}"}
         if key is not None:
             headers["Idempotency-Key"] = key
         planned = time.perf_counter()
-        async with self.slots:
+        async with self.slots if http is None else contextlib.nullcontext():
             t0 = time.perf_counter()
             try:
-                r = await self.http.post(path, json=body, headers=headers)
+                r = await (http or self.http).post(path, json=body, headers=headers)
                 status: int | str = r.status_code
-            except httpx.HTTPError as exc:
+            except (httpx.HTTPError, RuntimeError) as exc:  # RuntimeError: client closed
                 r, status = None, type(exc).__name__
             t1 = time.perf_counter()
         self.rec.add(name, t1 - t0, status)
@@ -194,7 +197,9 @@ class Load:
     async def advance(self) -> None:
         t = self.t + EPOCH_S
         t0 = time.perf_counter()
-        r = await self.call("POST /v1/clock/advance", "/v1/clock/advance", self.op, {"to": t})
+        # the epoch loop has a connection of its own: it never waits behind the load
+        r = await self.call("POST /v1/clock/advance", "/v1/clock/advance", self.op, {"to": t},
+                            http=self.clock_http)
         if r is not None and r.status_code == 200:
             self.t = t
             self.epochs.append(time.perf_counter() - t0)
@@ -206,9 +211,10 @@ async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops:
     limits = httpx.Limits(max_connections=args.connections,
                           max_keepalive_connections=args.connections)
     tasks: set[asyncio.Future[None]] = set()
-    async with httpx.AsyncClient(base_url=url, limits=limits, timeout=args.timeout) as http:
+    async with httpx.AsyncClient(base_url=url, limits=limits, timeout=args.timeout) as http, \
+            httpx.AsyncClient(base_url=url, timeout=args.timeout) as clock_http:
         http._bench_connections = args.connections  # type: ignore[attr-defined]
-        load = Load(http, op, cars, riders, stops, args.seed)
+        load = Load(http, clock_http, op, cars, riders, stops, args.seed)
         plan = build_plan(len(cars), args)
         loop = asyncio.get_running_loop()
         t_start = loop.time()
@@ -227,9 +233,12 @@ async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops:
         if tasks:
             await asyncio.wait(tasks, timeout=args.timeout * 2)
         wall = loop.time() - t_start
+        for task in list(tasks):  # still waiting after that: counted as not answered
+            task.cancel()
+        unanswered = len(tasks)
     return {"rec": load.rec, "queued": load.queued, "wall_s": wall, "acked": load.acked,
             "events_acked": load.events_acked, "epochs_s": load.epochs,
-            "late_launches": late, "planned": len(plan)}
+            "late_launches": late, "planned": len(plan), "unanswered": unanswered}
 
 
 def count_store(db: str) -> dict[str, Any]:
@@ -316,6 +325,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "wall_s": got["wall_s"], "endpoints": got["rec"].table(got["wall_s"]),
         "endpoints_from_planned": got["queued"].table(got["wall_s"]),
         "calls_planned": got["planned"], "launched_late": got["late_launches"],
+        "calls_unanswered": got["unanswered"],
         "epochs": {"count": len(got["epochs_s"]), "mean_s": float(ep.mean()),
                    "p95_s": float(np.percentile(ep, 95)), "max_s": float(ep.max()),
                    "over_epoch": int(np.sum(ep > EPOCH_S))},
@@ -349,10 +359,12 @@ def markdown(results: list[dict[str, Any]]) -> str:
                   f"store {r['bookings_stored']} (lost {r['bookings_lost']}, keys twice "
                   f"{r['booking_keys_duplicated']}); events acknowledged "
                   f"{r['events_acked']}, stored {r['events_stored']} (lost {r['events_lost']}"
-                  f", extra {r['events_extra']}). Server CPU {r['server_cpu_s']:.0f} s, "
+                  f", stored without an acknowledgement {r['events_extra']}: replies lost to "
+                  f"client errors). Server CPU {r['server_cpu_s']:.0f} s, "
                   f"client CPU {r['client_cpu_s']:.0f} s over {r['wall_s']:.0f} s of wall; "
                   f"calls launched late (> 50 ms): {r['launched_late']} of "
-                  f"{r['calls_planned']}; load average {r['load_avg_1min']:.1f}.", ""]
+                  f"{r['calls_planned']}, never answered {r['calls_unanswered']}; load "
+                  f"average {r['load_avg_1min']:.1f}.", ""]
     return "\n".join(lines)
 
 
