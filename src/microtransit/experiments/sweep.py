@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import functools
+import json
 import logging
+import threading
 import time
 import traceback
+import uuid
+from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from microtransit.base.outputs import check_output_dir
 from microtransit.config import Scenario
@@ -25,23 +31,119 @@ from microtransit.experiments.store import (
     run_key,
 )
 
+if TYPE_CHECKING:
+    from microtransit.demand.model import Demand
+    from microtransit.zone import Zone
+
 log = logging.getLogger("microtransit")
 
 
+#: Scenario fields that :func:`~microtransit.sim.run.scenario_demand` does not read: the
+#: runs of a sweep that differ only in these share one loaded day of requests (the seed
+#: only through :attr:`Scenario.demand_seed_used`). tests/experiments/test_input_cache.py
+#: checks that changing them does not change the demand.
+DEMAND_BLIND_FIELDS = ("fleet", "sfl", "seed", "demand_seed")
+
+
+class RunInputs:
+    """The zones and days of requests one process has loaded for the runs of a sweep.
+
+    A sweep runs many scenarios on few inputs (the paper's 234 runs on 2 zones and 6 days
+    of requests), and loading them is a large part of a short run. Each entry is keyed by
+    everything its loader reads and by the sweep's token, so a long-lived worker (a Dask
+    cluster's) never reuses an input across sweeps, when the files may have changed. Both
+    kinds are kept least recently used first, a few at a time. A demand's arrays are made
+    read-only, so a run that tried to change the shared copy would fail, not leak.
+    """
+
+    MAX_ZONES = 3
+    MAX_DEMANDS = 24
+
+    def __init__(self) -> None:
+        self._zones: OrderedDict[tuple[str, ...], Zone] = OrderedDict()
+        self._demands: OrderedDict[tuple[str, ...], Demand] = OrderedDict()
+        self._lock = threading.Lock()  # a Dask worker may run several threads
+
+    def zone(self, token: str, scenario: Scenario, data_dir: str | None) -> Zone:
+        """The scenario's zone, as :func:`~microtransit.zone.load_zone` gives it."""
+        from microtransit.zone import load_zone
+
+        key = (token, scenario.zone, str(data_dir))
+        with self._lock:
+            if key in self._zones:
+                self._zones.move_to_end(key)
+                return self._zones[key]
+        zone = load_zone(scenario.zone, data_dir=data_dir)
+        with self._lock:
+            _put(self._zones, key, zone, self.MAX_ZONES)
+        return zone
+
+    def demand(self, token: str, scenario: Scenario, zone: Zone,
+               data_dir: str | None) -> Demand:
+        """The scenario's day of requests, as :func:`~microtransit.sim.run.scenario_demand`
+        gives it."""
+        from microtransit.sim.run import scenario_demand
+
+        fields = {k: v for k, v in scenario.to_dict().items() if k not in DEMAND_BLIND_FIELDS}
+        fields["demand_seed_used"] = scenario.demand_seed_used
+        key = (token, str(data_dir), json.dumps(fields, sort_keys=True, default=str))
+        with self._lock:
+            if key in self._demands:
+                self._demands.move_to_end(key)
+                return self._demands[key]
+        demand = scenario_demand(scenario, zone, data_dir=data_dir)
+        for value in vars(demand).values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        with self._lock:
+            _put(self._demands, key, demand, self.MAX_DEMANDS)
+        return demand
+
+    def clear(self) -> None:
+        """Forget every loaded input."""
+        with self._lock:
+            self._zones.clear()
+            self._demands.clear()
+
+
+def _put(cache: OrderedDict[Any, Any], key: Any, value: Any, size: int) -> None:
+    cache[key] = value
+    cache.move_to_end(key)
+    while len(cache) > size:
+        cache.popitem(last=False)
+
+
+#: This process's inputs (a pool or Dask worker keeps them between the tasks it runs).
+RUN_INPUTS = RunInputs()
+
+
 def simulate_into(
-    scenario: Scenario, out_dir: Path, *, data_dir: str | Path | None = None
+    scenario: Scenario, out_dir: Path, *, data_dir: str | Path | None = None,
+    inputs_token: str | None = None,
 ) -> Mapping[str, Any]:
     """The default run function of a sweep: :func:`microtransit.sim.run_scenario`, writing
     the run directory (trips, legs, epochs, summary, config) into ``out_dir``; returns the
-    summary. (:func:`microtransit.sim.simulate` is the in-memory run of a zone and demand.)"""
+    summary. (:func:`microtransit.sim.simulate` is the in-memory run of a zone and demand.)
+
+    With ``inputs_token`` (one per sweep), the zone and the day of requests come from this
+    process's :data:`RUN_INPUTS`, loaded by the first run that needs them.
+    """
     from microtransit.sim import run_scenario  # type: ignore[attr-defined,unused-ignore]
 
-    return dict(run_scenario(scenario, data_dir=data_dir, out_dir=out_dir).summary)
+    if inputs_token is None:
+        return dict(run_scenario(scenario, data_dir=data_dir, out_dir=out_dir).summary)
+    root = None if data_dir is None else str(data_dir)
+    zone = RUN_INPUTS.zone(inputs_token, scenario, root)
+    demand = RUN_INPUTS.demand(inputs_token, scenario, zone, root)
+    return dict(run_scenario(scenario, data_dir=data_dir, out_dir=out_dir, zone=zone,
+                             demand=demand).summary)
 
 
 def simulator(data_dir: str | Path | None = None) -> RunFunction:
-    """:func:`simulate_into` bound to a data directory (picklable, for worker processes)."""
-    return functools.partial(simulate_into, data_dir=None if data_dir is None else str(data_dir))
+    """:func:`simulate_into` bound to a data directory and a new inputs token (picklable,
+    for worker processes): the runs it makes share each worker's loaded inputs."""
+    return functools.partial(simulate_into, data_dir=None if data_dir is None else str(data_dir),
+                             inputs_token=uuid.uuid4().hex)
 
 
 @dataclass

@@ -140,6 +140,8 @@ def run_scenario(
     out_dir: str | Path | None = None,
     progress: Callable[[float], None] | None = None,
     force: bool = False,
+    zone: Zone | None = None,
+    demand: Demand | None = None,
 ) -> RunResult:
     """Load the scenario's zone and day of requests, simulate, and optionally write the run.
 
@@ -147,14 +149,20 @@ def run_scenario(
     fails its audit is still written there, marked failed (``summary.json`` ``"audit":
     "failed"`` with the violations, and the marker's ``audit`` field), so that it can be
     inspected; then the :class:`~microtransit.errors.AuditError` is raised.
+
+    ``zone`` and ``demand``, when given, must be what :func:`~microtransit.zone.load_zone`
+    and :func:`scenario_demand` return for this scenario (a sweep's worker loads them once
+    for many runs, :mod:`microtransit.experiments.sweep`); they are not loaded again.
     """
     from microtransit.zone import load_zone
 
     if out_dir is not None:
         check_output_dir(out_dir, "run", force=force, flag="out_dir")
 
-    zone = load_zone(scenario.zone, data_dir=data_dir)
-    demand = scenario_demand(scenario, zone, data_dir=data_dir)
+    if zone is None:
+        zone = load_zone(scenario.zone, data_dir=data_dir)
+    if demand is None:
+        demand = scenario_demand(scenario, zone, data_dir=data_dir)
     try:
         result = simulate(zone, demand, scenario, progress=progress)
     except AuditError as exc:
