@@ -45,17 +45,7 @@ def test_process_pool_gives_identical_results(tmp_path: Path, reference: dict) -
     assert seen[-1] == (8, 0, 8)
 
 
-def test_dask_existing_cluster_gives_identical_results(tmp_path: Path, reference: dict) -> None:
-    # an existing cluster reached by its address (the default LocalCluster is exercised in
-    # test_real_sweep.py)
-    from distributed import LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as cluster:
-        ex = DaskExecutor(scheduler=cluster.scheduler_address)
-        res = run_sweep(small_grid(), tmp_path, run_fn=fake_run, executor=ex)
-    assert res.done == len(small_grid())
-    assert snapshot(tmp_path) == reference
+# an existing cluster reached by its address: test_dask_cluster.py (dask scheduler/worker)
 
 
 def test_dask_unreachable_scheduler_is_an_input_error(tmp_path: Path) -> None:

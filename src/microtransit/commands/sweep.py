@@ -42,7 +42,9 @@ def register(app: typer.Typer) -> None:
         seeds: int | None = typer.Option(
             None, min=1, help=f"Seeds for SFL I (paper: {DEFAULT_SEEDS}; TOML: its own)."),
         scheduler: str | None = typer.Option(
-            None, help="Address of an existing Dask scheduler (with --executor dask)."),
+            None, help="Address tcp://HOST:PORT of a running Dask cluster (`dask scheduler`, "
+                       "`dask worker`; with --executor dask). Its workers must see OUT at the "
+                       "same path."),
         data: Path | None = typer.Option(None, help="Shared data directory."),
     ) -> None:
         """Run every scenario of GRID not yet finished in OUT (failed runs are retried)."""
@@ -54,8 +56,9 @@ def register(app: typer.Typer) -> None:
                      else grid_from_toml(grid, seeds=seeds))
         ex = make_executor(executor, workers=workers, scheduler=scheduler)
         console = Console(stderr=True)
-        console.print(f"{describe(scenarios)} on the {ex.name} executor "
-                      f"({workers_label(ex.workers)}) into {out}")
+        where = (f"the Dask cluster at {scheduler}" if scheduler else
+                 f"the {ex.name} executor ({workers_label(ex.workers)})")
+        console.print(f"{describe(scenarios)} on {where} into {out}")
         with Progress(
             TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
             TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),

@@ -140,9 +140,35 @@ class ProcessExecutor:
                     yield (item, None, exc) if exc is not None else (item, fut.result(), None)
 
 
+SCHEDULER_SCHEMES = ("tcp", "tls")
+
+
+def scheduler_address(address: str) -> str:
+    """``address`` checked as a Dask scheduler's: ``tcp://HOST:PORT`` (or ``tls://``), a
+    port from 1 to 65535; a bare ``HOST:PORT`` means ``tcp://``.
+
+    Raises
+    ------
+    InputError
+        Naming the ``scheduler`` field, for anything else.
+    """
+    text = address.strip()
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    host, colon, port = rest.rpartition(":")
+    host = host.strip("[]")  # an IPv6 literal: tcp://[::1]:8786
+    if (scheme not in SCHEDULER_SCHEMES or not colon or not host or "/" in rest
+            or not port.isdigit() or not 1 <= int(port) <= 65535):
+        raise InputError(f"not a Dask scheduler address: {address!r} (expected "
+                         "tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786)", field="scheduler")
+    return f"{scheme}://{rest}"
+
+
 class DaskExecutor:
     """Dask distributed: a ``LocalCluster`` of processes by default, or an existing
-    cluster at ``scheduler`` (``tcp://host:8786``).
+    cluster at ``scheduler`` (``tcp://host:8786``, started with ``dask scheduler`` and
+    ``dask worker``).
 
     With an existing cluster, the workers must see the sweep directory at the same path
     (a shared file system): they write each run's results there themselves.
@@ -158,7 +184,7 @@ class DaskExecutor:
         threads_per_worker: int = 1,
         connect_timeout_s: float = 30.0,
     ) -> None:
-        self.scheduler = scheduler
+        self.scheduler = None if scheduler is None else scheduler_address(scheduler)
         self.connect_timeout_s = connect_timeout_s
         self.workers = workers or os.cpu_count() or 1
         self.threads_per_worker = threads_per_worker
@@ -185,12 +211,7 @@ class DaskExecutor:
             )
             client = Client(cluster)
         else:
-            try:
-                client = Client(self.scheduler, timeout=self.connect_timeout_s)
-            except OSError as exc:
-                raise InputError(
-                    f"cannot reach the Dask scheduler: {exc}", field="scheduler"
-                ) from None
+            client = self._connect(Client)
         try:
             items = list(items)
             futures = [client.submit(fn, item, pure=False) for item in items]
@@ -206,6 +227,25 @@ class DaskExecutor:
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+    def _connect(self, client_class: Any) -> Any:
+        """A client of the cluster at ``scheduler`` that has at least one worker."""
+        try:
+            client = client_class(self.scheduler, timeout=self.connect_timeout_s)
+        except (OSError, ValueError) as exc:
+            raise InputError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc} "
+                             "(is `dask scheduler` running there?)", field="scheduler") from None
+        try:
+            client.wait_for_workers(1, timeout=self.connect_timeout_s)
+        except (TimeoutError, OSError):
+            client.close()
+            raise InputError(f"the Dask scheduler at {self.scheduler} has no worker after "
+                             f"{self.connect_timeout_s:g} s (start one with `dask worker "
+                             f"{self.scheduler}`)", field="scheduler") from None
+        # the cluster's size, for messages (it may change while the sweep runs)
+        self.workers = max(1, len(client.nthreads()))
+        return client
 
 
 def make_executor(

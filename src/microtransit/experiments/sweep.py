@@ -22,6 +22,7 @@ from microtransit.config import Scenario
 from microtransit.errors import InputError
 from microtransit.experiments.executors import Executor, SerialExecutor
 from microtransit.experiments.store import (
+    SUMMARY,
     Outcome,
     ResultStore,
     RunFunction,
@@ -252,6 +253,13 @@ def _run_locked(store: ResultStore, scenarios: Sequence[Scenario], fn: RunFuncti
                 tb = "".join(traceback.format_exception(error)) if error else ""
                 record_failure(store.root, task.key, task.scenario, message, tb, 0.0)
                 outcome = Outcome(task.key, ok=False, wall_s=0.0, error=message)
+            elif outcome.ok and not (store.runs_dir / task.key / SUMMARY).is_file():
+                # a worker of a cluster that does not see this directory wrote elsewhere
+                message = (f"the worker reported run {task.key} finished, but it is not in "
+                           f"{store.runs_dir}: the workers must see the sweep directory at "
+                           "the same path (a shared file system)")
+                record_failure(store.root, task.key, task.scenario, message, "", outcome.wall_s)
+                outcome = Outcome(task.key, ok=False, wall_s=outcome.wall_s, error=message)
             if outcome.ok:
                 state.done += 1
             else:
