@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 import signal
@@ -116,3 +117,32 @@ def test_sigkill_midway_then_resume_gives_identical_results(
     assert res.done == len(small_grid()) - finished
     assert list((out / ".tmp").iterdir()) == []
     assert snapshot(out) == reference
+
+
+class _WorkerSeesAnotherDisk:
+    """An executor whose worker writes each run under another root: a cluster's worker on
+    a machine that does not share the sweep directory."""
+
+    name = "elsewhere"
+    workers = 1
+
+    def __init__(self, other: Path) -> None:
+        self.other = other
+
+    def imap_unordered(self, fn, items):  # type: ignore[no-untyped-def]
+        for task in items:
+            yield task, fn(dataclasses.replace(task, root=str(self.other), lease="")), None
+
+
+def test_runs_a_worker_wrote_out_of_sight_are_failures(tmp_path: Path) -> None:
+    res = run_sweep(small_grid(), tmp_path / "out", run_fn=fake_run,
+                    executor=_WorkerSeesAnotherDisk(tmp_path / "elsewhere"))
+    assert (res.done, res.failed) == (0, len(small_grid()))
+    assert "shared file system" in (res.failures[0].error or "")
+    store = ResultStore(tmp_path / "out")
+    assert store.finished_keys() == []
+    assert len(store.failures()) == len(small_grid())
+    # rerun on an executor that shares the directory: every run done, records cleared
+    again = run_sweep(small_grid(), tmp_path / "out", run_fn=fake_run)
+    assert (again.done, again.failed) == (len(small_grid()), 0)
+    assert store.failures() == []
