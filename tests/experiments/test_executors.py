@@ -146,3 +146,28 @@ def test_runs_a_worker_wrote_out_of_sight_are_failures(tmp_path: Path) -> None:
     again = run_sweep(small_grid(), tmp_path / "out", run_fn=fake_run)
     assert (again.done, again.failed) == (len(small_grid()), 0)
     assert store.failures() == []
+
+
+class _Recording(SerialExecutor):
+    def __init__(self) -> None:
+        self.order: list[str] = []
+
+    def imap_unordered(self, fn, items):  # type: ignore[no-untyped-def]
+        for task in items:
+            self.order.append(task.key)
+            yield task, fn(task), None
+
+
+def test_runs_are_submitted_longest_first_in_grid_order_among_equals(tmp_path: Path) -> None:
+    from microtransit.config import Scenario
+    from microtransit.experiments.store import run_key
+
+    grid = [Scenario(zone="belvedere", fleet=f, sfl="II", ridership=r)
+            for f, r in ((3, 1), (2, 3), (3, 3), (4, 2), (5, 3), (6, 1))]
+    ex = _Recording()
+    run_sweep(grid, tmp_path, run_fn=fake_run, executor=ex)
+    # ridership x fleet: 15, 9, 8, then 6 twice (in grid order), then 3
+    expected = [grid[i] for i in (4, 2, 3, 1, 5, 0)]
+    assert ex.order == [run_key(s) for s in expected]
+    # the grid file keeps the grid's order
+    assert [sc.fleet for sc in ResultStore(tmp_path).read_grid()] == [3, 2, 3, 4, 5, 6]

@@ -184,6 +184,13 @@ class SweepResult:
     failures: list[Outcome] = field(default_factory=list)
 
 
+def expected_cost(scenario: Scenario) -> float:
+    """A run's relative cost, to start the longest runs first: ridership x fleet (a day's
+    work grows with its requests and with the shuttles each is priced for; the paper's
+    larger zone has the larger fleets). Only the order of submission depends on it."""
+    return float(scenario.ridership * scenario.fleet)
+
+
 def run_sweep(
     scenarios: Sequence[Scenario],
     out: str | Path,
@@ -241,7 +248,9 @@ def _run_locked(store: ResultStore, scenarios: Sequence[Scenario], fn: RunFuncti
         if stale:
             log.info("removed %d unfinished runs left by an interrupted sweep", stale)
         store.write_grid(scenarios)
-        todo = [s for s in scenarios if not store.is_done(s)]
+        # longest first, so that no long run starts last while the other workers idle
+        todo = sorted((s for s in scenarios if not store.is_done(s)), key=expected_cost,
+                      reverse=True)
         state = SweepProgress(total=len(todo), skipped=len(scenarios) - len(todo))
         if progress:
             progress(state)
