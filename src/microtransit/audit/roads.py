@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,6 +13,26 @@ from scipy.sparse.csgraph import dijkstra
 from microtransit._types import FloatArray, IntArray
 from microtransit.audit.tolerances import TOL, TOL_DEG
 from microtransit.zone.model import Zone
+
+_PathCaches = tuple[dict[int, tuple[FloatArray, FloatArray]], dict[int, FloatArray],
+                    dict[int, FloatArray]]
+_PATHS: weakref.WeakKeyDictionary[Zone, _PathCaches] = weakref.WeakKeyDictionary()
+
+
+def _shared_paths(zone: Zone) -> _PathCaches:
+    """The fastest-path caches of ``zone`` (from a node, longest from a node, to a stop),
+    kept while the zone object lives. Their values depend on the zone's raw graph only."""
+    caches = _PATHS.get(zone)
+    if caches is None:
+        caches = _PATHS.setdefault(zone, ({}, {}, {}))
+    return caches
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    """``a`` made read-only: a shared path array is never changed by one audit for the
+    next."""
+    a.flags.writeable = False
+    return a
 
 
 class Roads:
@@ -27,9 +48,9 @@ class Roads:
         self.a, self.b = float(zone.congestion_a_s), float(zone.congestion_b)
         g = zone.graph
         self.graph = g is not None and zone.stop_node is not None
-        self._from: dict[int, tuple[FloatArray, FloatArray]] = {}
-        self._lmax: dict[int, FloatArray] = {}
-        self._to: dict[int, FloatArray] = {}
+        # the paths are the zone's alone: every audit of this zone object in this process
+        # (a sweep worker audits hundreds of runs of one zone) shares them
+        self._from, self._lmax, self._to = _shared_paths(zone)
         self.ties = False  # fastest paths of unequal lengths taken into account
         if g is None or zone.stop_node is None:
             return
@@ -68,7 +89,7 @@ class Roads:
             sub = csr_matrix((np.maximum(self.len[tight], 1e-12),
                               (self.tail[tight], self.head[tight])), shape=(self.n, self.n))
             lmin = np.asarray(dijkstra(sub, directed=True, indices=u), dtype=np.float64)
-            self._from[u] = (d, lmin)
+            self._from[u] = (_frozen(d), _frozen(lmin))
         return self._from[u]
 
     def lmax_from(self, u: int) -> FloatArray:
@@ -89,7 +110,7 @@ class Roads:
                 if np.array_equal(new, lmax):
                     break
                 lmax = new
-            self._lmax[u] = lmax
+            self._lmax[u] = _frozen(lmax)
         return self._lmax[u]
 
     def _tight(self, d: FloatArray) -> np.ndarray:
@@ -100,8 +121,9 @@ class Roads:
     def to_stop(self, k: int) -> FloatArray:
         """Free-flow seconds from every node to stop ``k``."""
         if k not in self._to:
-            self._to[k] = np.asarray(dijkstra(self.rev, directed=True,
-                                              indices=int(self.node[k])), dtype=np.float64)
+            self._to[k] = _frozen(np.asarray(dijkstra(self.rev, directed=True,
+                                                      indices=int(self.node[k])),
+                                             dtype=np.float64))
         return self._to[k]
 
     def stop_times(self, i: int, js: IntArray) -> FloatArray:
