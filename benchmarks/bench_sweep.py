@@ -3,7 +3,7 @@ results.
 
     python benchmarks/bench_sweep.py [--executors serial,process,dask] [--workers 2]
                                      [--seeds 10] [--out DIR] [--data DIR]
-                                     [--scheduler tcp://HOST:PORT]
+                                     [--scheduler tcp://HOST:PORT] [--every K]
 
 Each executor sweeps into a fresh directory under --out (default: a temporary one,
 removed afterwards). Printed per executor: wall time; CPU time (user + system) of this
@@ -12,7 +12,8 @@ workers), or with --scheduler of the cluster's worker processes (read through th
 scheduler before and after); the load average before and after; peak resident memory
 (getrusage); and a digest of every result (each run's summary without its timing fields,
 its tables without their timing column, its config): equal digests mean identical
-results.
+results. ``--every K`` takes every K-th run of the grid (a sample that keeps its mix of
+zones, fleets, SFLs and ridership levels, for a machine too busy for the whole grid).
 """
 
 from __future__ import annotations
@@ -107,8 +108,9 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=None)
     ap.add_argument("--scheduler", default=None,
                     help="an existing Dask cluster (with --executors dask)")
+    ap.add_argument("--every", type=int, default=1, help="every K-th run of the grid")
     args = ap.parse_args()
-    grid = paper_grid(args.seeds)
+    grid = paper_grid(args.seeds)[::args.every]
     base = args.out or Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     try:
         for name in args.executors.split(","):
