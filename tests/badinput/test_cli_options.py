@@ -102,6 +102,10 @@ OTHER_CASES: dict[str, tuple[tuple[str, ...], str]] = {
                                     "--ridership cannot be given with it"),
     "plan-executor": (("plan", "--executor", "threads"), "field 'executor'"),
     "plan-workers-zero": (("plan", "--workers", "0"), "'--workers'"),
+    "plan-scheduler-without-dask": (("plan", "--scheduler", "tcp://127.0.0.1:8786"),
+                                    "--scheduler needs --executor dask"),
+    "plan-scheduler-bad": (("plan", "--executor", "dask", "--scheduler", "tcp://h:0"),
+                           "not a Dask scheduler address"),
     "plan-zone-unknown": (("plan", "--zone", "atlantis"), "unknown zone"),
     # issue 16 item 11: a numpy traceback, a silent hang, a traceback
     "demand-seed-negative": (("demand", "belvedere", "--seed", "-1", "--out", "d.csv"),

@@ -64,6 +64,9 @@ def register(app: typer.Typer) -> None:
         executor: str = typer.Option("process", help="serial | process | dask"),
         workers: int | None = typer.Option(
             None, min=1, help="Worker processes (default: CPU count)."),
+        scheduler: str | None = typer.Option(
+            None, help="Address tcp://HOST:PORT of a running Dask cluster (`dask scheduler`, "
+                       "`dask worker`; with --executor dask)."),
         data: Path | None = typer.Option(None, help="Shared data directory."),
     ) -> None:
         """Find, for each SFL, the smallest fleet whose runs meet the target; write
@@ -106,7 +109,7 @@ def register(app: typer.Typer) -> None:
 
             read_requests(requests, z, capacity=base.dispatch.capacity,
                           service=base.service_window)
-        ex = make_executor(executor, workers=workers)
+        ex = make_executor(executor, workers=workers, scheduler=scheduler)
         err = Console(stderr=True)
         err.print(f"planning {zone} ({'x' + str(ridership or 1) if requests is None else requests})"
                   f", SFL {','.join(levels)}: {target.label}, {seeds} seeds, fleets up to "
