@@ -19,6 +19,7 @@ from microtransit import paper
 from microtransit.base.registry import DISPATCHERS, REBALANCERS
 from microtransit.base.toml import read_toml
 from microtransit.errors import InputError
+from microtransit.fleet import FleetGroup, parse_fleet
 from microtransit.schema import SettingError, check_fields, setting, toml_repr
 
 log = logging.getLogger("microtransit")
@@ -260,9 +261,17 @@ class Scenario:
     engine: EngineParams = field(default_factory=EngineParams)
     rebalance: RebalanceParams = field(default_factory=RebalanceParams)
     driver: DriverParams = field(default_factory=DriverParams)
+    # vehicle types, places, shifts and breaks per group (``[[fleet]]`` in TOML, instead of
+    # ``fleet = N``; microtransit.fleet); empty: ``fleet`` paper shuttles all day
+    fleet_groups: tuple[FleetGroup, ...] = ()
 
     def __post_init__(self) -> None:
         check_fields(self, "")
+        if self.fleet_groups:
+            total = sum(g.count for g in self.fleet_groups)
+            if total != self.fleet:
+                raise ValueError(f"fleet = {self.fleet} but the [[fleet]] groups hold {total} "
+                                 "vehicles: give one or the other")
         for name in ("dispatch", "engine", "rebalance", "driver"):
             cls = _NESTED[name]
             if not isinstance(getattr(self, name), cls):
@@ -318,8 +327,13 @@ class Scenario:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """The scenario as nested plain dicts, unset (None) fields left out, as TOML writes it."""
-        return _drop_none(dataclasses.asdict(self))
+        """The scenario as nested plain dicts, unset (None) fields left out, as TOML writes it
+        (fleet groups as the ``[[fleet]]`` array of tables, in place of ``fleet``)."""
+        out = _drop_none(dataclasses.asdict(self))
+        del out["fleet_groups"]
+        if self.fleet_groups:
+            out["fleet"] = [g.to_dict() for g in self.fleet_groups]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *,
@@ -523,8 +537,13 @@ def _from_dict(cls: type[T], data: dict[str, Any], *, file: str | Path | None) -
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         name = f"{table}.{key}" if table else key
-        if key not in known:
-            raise InputError(f"unknown key (known: {', '.join(known)})", file=file, field=name)
+        if key not in known or name == "fleet_groups":
+            names = ", ".join(k for k in known if k != "fleet_groups")
+            raise InputError(f"unknown key (known: {names})", file=file, field=name)
+        if name == "fleet" and isinstance(value, list):  # [[fleet]] groups
+            kwargs["fleet_groups"] = parse_fleet(value, file=file)
+            kwargs["fleet"] = sum(g.count for g in kwargs["fleet_groups"])
+            continue
         sub = _NESTED.get(name)
         if sub is not None:
             if not isinstance(value, dict):

@@ -2,8 +2,9 @@
 
 Schema (docs/design.md §3): ``request_id, user_id, passengers, pickup_stop, dropoff_stop,
 t_request`` (seconds since midnight), and optionally ``day`` (ISO date), ``kind``
-(``station`` | ``direct`` | empty) and ``source_day`` (the history day a scaled request
-came from). Validation checks every row before anything is built and raises one
+(``station`` | ``direct`` | empty), ``source_day`` (the history day a scaled request
+came from) and ``wheelchair`` (true/false: the request needs a wheelchair place).
+Validation checks every row before anything is built and raises one
 :class:`~microtransit.errors.InputError` for the first bad row (1-based over data rows),
 naming the file, the row and the field.
 """
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import datetime as dt
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +35,8 @@ if TYPE_CHECKING:
     from microtransit.zone.model import Zone
 
 DEFAULT_SERVICE = SERVICE_HOURS  # 06:00-19:00 (microtransit.config)
+#: What a request must fit: every vehicle's seats, or the fleet's (seats, wheelchair places)
+Places = int | Sequence[tuple[int, int]]
 
 
 class _CellError(Exception):
@@ -114,12 +117,26 @@ def _as_kind(v: Any) -> str:
     return s
 
 
+def _as_bool(v: Any) -> bool:
+    """true/false (also 1/0, yes/no), as a CSV or a Parquet boolean column holds it."""
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    if isinstance(v, int | np.integer) and int(v) in (0, 1):
+        return bool(v)
+    text = str(v).strip().lower()
+    if text in ("true", "1", "yes"):
+        return True
+    if text in ("false", "0", "no", ""):
+        return False
+    raise _CellError(f"expected true or false, got {v!r}")
+
+
 _PARSERS: dict[str, Callable[[Any], Any]] = {
     "request_id": _as_text, "user_id": _as_text, "passengers": _as_int,
     "pickup_stop": _as_text, "dropoff_stop": _as_text, "t_request": _as_float,
-    "day": _as_day, "kind": _as_kind, "source_day": _as_day,
+    "day": _as_day, "kind": _as_kind, "source_day": _as_day, "wheelchair": _as_bool,
 }
-_OPTIONAL_EMPTY = {"day": "", "kind": "", "source_day": ""}
+_OPTIONAL_EMPTY: dict[str, Any] = {"day": "", "kind": "", "source_day": "", "wheelchair": False}
 
 
 def validate_frame(
@@ -127,11 +144,14 @@ def validate_frame(
     zone: Zone,
     *,
     file: str | Path | None = None,
-    capacity: int = CAPACITY,
+    capacity: Places = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
     require_day: bool = False,
 ) -> dict[str, Any]:
     """Check a request table row by row; return its parsed columns.
+
+    ``capacity``: the seats of every vehicle, or the fleet's vehicle kinds as ``(seats,
+    wheelchair places)`` pairs (fleet groups: a row must fit one kind whole).
 
     Returns a dict of lists/arrays keyed by column, with ``pickup`` and ``dropoff`` as
     zone stop indices. Rows are reported 1-based over data rows.
@@ -159,7 +179,7 @@ def validate_frame(
     parsed["pickup"] = list(pick)
     parsed["dropoff"] = list(drop)
     for col in OPTIONAL_COLUMNS:
-        parsed.setdefault(col, [""] * len(df))
+        parsed.setdefault(col, [_OPTIONAL_EMPTY[col]] * len(df))
     return parsed
 
 
@@ -188,7 +208,7 @@ def _parse_cells(df: pd.DataFrame, columns: list[str], problems: list[tuple[int,
 
 
 def _check_rows(parsed: dict[str, list[Any]], columns: list[str], zone: Zone,
-                problems: list[tuple[int, int, str, str]], *, capacity: int,
+                problems: list[tuple[int, int, str, str]], *, capacity: Places,
                 service: tuple[float, float]) -> tuple[IntArray, IntArray]:
     """The rules across a row's cells and across rows; the pickup and drop-off stop indices
     (-1 where unknown)."""
@@ -219,9 +239,12 @@ def _check_rows(parsed: dict[str, list[Any]], columns: list[str], zone: Zone,
             problems.append((i + 1, pos["dropoff_stop"], "dropoff_stop",
                              "drop-off stop equals pickup stop"))
         p = parsed["passengers"][i]
-        if p is not None and not 1 <= p <= capacity:
-            problems.append((i + 1, pos["passengers"], "passengers",
-                             f"group of {p} outside 1..{capacity} (vehicle capacity)"))
+        if isinstance(capacity, int):
+            if p is not None and not 1 <= p <= capacity:
+                problems.append((i + 1, pos["passengers"], "passengers",
+                                 f"group of {p} outside 1..{capacity} (vehicle capacity)"))
+        elif p is not None:
+            _check_places(i, p, parsed.get("wheelchair"), capacity, pos, problems)
         t = parsed["t_request"][i]
         if t is not None and not start <= t <= end:
             problems.append((i + 1, pos["t_request"], "t_request",
@@ -230,12 +253,28 @@ def _check_rows(parsed: dict[str, list[Any]], columns: list[str], zone: Zone,
     return pick, drop
 
 
+def _check_places(i: int, p: int, wheelchair: list[Any] | None,
+                  kinds: Sequence[tuple[int, int]], pos: dict[str, int],
+                  problems: list[tuple[int, int, str, str]]) -> None:
+    """Row ``i``'s group of ``p`` (needing a wheelchair place or not) against the fleet's
+    vehicle kinds ``(seats, wheelchair places)``: some kind must carry it whole."""
+    w = 1 if wheelchair is not None and wheelchair[i] else 0
+    if p < 1:
+        problems.append((i + 1, pos["passengers"], "passengers", f"group of {p} below 1"))
+    elif not any(seats >= p - w and wc >= w for seats, wc in kinds):
+        what = f"a wheelchair place and {p - 1} seat(s)" if w else f"{p} seat(s)"
+        have = ", ".join(f"{s} seats + {wc} wheelchair" for s, wc in sorted(set(kinds)))
+        col = "wheelchair" if w else "passengers"
+        problems.append((i + 1, pos[col], col, f"needs {what}, which no vehicle of the fleet "
+                         f"has ({have})"))
+
+
 def demand_from_frame(
     df: pd.DataFrame,
     zone: Zone,
     *,
     file: str | Path | None = None,
-    capacity: int = CAPACITY,
+    capacity: Places = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> Demand:
     """Validate one day's request table and build its :class:`Demand`."""
@@ -252,7 +291,8 @@ def demand_from_frame(
                   np.asarray(p["pickup"], dtype=np.int64),
                   np.asarray(p["dropoff"], dtype=np.int64),
                   np.asarray(p["t_request"], dtype=np.float64), tuple(p["kind"]),
-                  first or None, tuple(p["source_day"]))
+                  first or None, tuple(p["source_day"]),
+                  np.asarray(p["wheelchair"], dtype=bool))
 
 
 def _read_table(path: str | Path) -> pd.DataFrame:
@@ -282,7 +322,7 @@ def read_requests(
     path: str | Path,
     zone: Zone,
     *,
-    capacity: int = CAPACITY,
+    capacity: Places = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> Demand:
     """Read and validate one day's request file (CSV, or Parquet by suffix).
@@ -303,7 +343,7 @@ def history_from_frame(
     zone: Zone,
     *,
     file: str | Path | None = None,
-    capacity: int = CAPACITY,
+    capacity: Places = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> pd.DataFrame:
     """Validate a multi-day history (the request schema plus a ``day`` column).
@@ -328,7 +368,7 @@ def read_history(
     path: str | Path,
     zone: Zone,
     *,
-    capacity: int = CAPACITY,
+    capacity: Places = CAPACITY,
     service: tuple[float, float] = DEFAULT_SERVICE,
 ) -> pd.DataFrame:
     """Read and validate a trip history (CSV or Parquet) for :func:`scale_ridership`."""

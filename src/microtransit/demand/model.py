@@ -9,12 +9,12 @@ built and never changes during a run.
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from microtransit._types import FloatArray, IntArray
+from microtransit._types import BoolArray, FloatArray, IntArray
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -26,7 +26,7 @@ REQUEST_KINDS = ("station", "direct", "")
 # File schema (docs/design.md §3): required columns, then the optional ones this package writes.
 REQUIRED_COLUMNS = ("request_id", "user_id", "passengers", "pickup_stop", "dropoff_stop",
                     "t_request")
-OPTIONAL_COLUMNS = ("day", "kind", "source_day")
+OPTIONAL_COLUMNS = ("day", "kind", "source_day", "wheelchair")
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,8 @@ class Demand:
     ``kind`` is ``"station"`` (a trip to or from a rail station), ``"direct"`` or ``""``
     (unknown). ``day`` is the scenario's day; ``source_day`` (optional, per request) is
     the history day a request was taken from when ridership was scaled (docs/design.md §9).
+    ``wheelchair`` (optional, per request): the request needs a wheelchair place
+    (docs/operating-rules.md "Places"); empty: none does.
     """
 
     zone: str
@@ -62,6 +64,7 @@ class Demand:
     kind: tuple[str, ...]
     day: str | None = None
     source_day: tuple[str, ...] = ()
+    wheelchair: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     def __post_init__(self) -> None:
         n = len(self.request_id)
@@ -74,8 +77,10 @@ class Demand:
         set_(self, "user_id", tuple(str(u) for u in self.user_id))
         set_(self, "kind", tuple(self.kind) if len(self.kind) else ("",) * n)
         set_(self, "source_day", tuple(self.source_day) if len(self.source_day) else ("",) * n)
+        set_(self, "wheelchair", np.asarray(self.wheelchair, dtype=bool) if len(self.wheelchair)
+             else np.zeros(n, dtype=bool))
         arrays = (self.user_id, self.passengers, self.pickup, self.dropoff, self.t_request,
-                  self.kind, self.source_day)
+                  self.kind, self.source_day, self.wheelchair)
         if any(len(a) != n for a in arrays):
             raise ValueError("every Demand field must have one entry per request")
         if len(set(self.request_id)) != n:
@@ -91,9 +96,9 @@ class Demand:
             for name in ("request_id", "user_id", "kind", "source_day"):
                 seq = getattr(self, name)
                 set_(self, name, tuple(seq[i] for i in order))
-            for name in ("passengers", "pickup", "dropoff", "t_request"):
+            for name in ("passengers", "pickup", "dropoff", "t_request", "wheelchair"):
                 set_(self, name, getattr(self, name)[idx])
-        for name in ("passengers", "pickup", "dropoff", "t_request"):
+        for name in ("passengers", "pickup", "dropoff", "t_request", "wheelchair"):
             getattr(self, name).setflags(write=False)
 
     # ----- counts -------------------------------------------------------------------
@@ -159,7 +164,7 @@ class Demand:
                       tuple(self.user_id[i] for i in idx), self.passengers[idx],
                       self.pickup[idx], self.dropoff[idx], self.t_request[idx],
                       tuple(self.kind[i] for i in idx), self.day,
-                      tuple(self.source_day[i] for i in idx))
+                      tuple(self.source_day[i] for i in idx), self.wheelchair[idx])
 
     @classmethod
     def from_requests(cls, zone: str, requests: Sequence[Request], *,
@@ -190,4 +195,5 @@ class Demand:
             "day": [self.day or ""] * len(self),
             "kind": list(self.kind),
             "source_day": list(self.source_day),
+            **({"wheelchair": self.wheelchair.astype(bool)} if self.wheelchair.any() else {}),
         })

@@ -68,7 +68,8 @@ def _state_key(v: VehicleState) -> tuple[object, ...]:
     otimes = None if v.origin_times is None else np.asarray(v.origin_times,
                                                             dtype=np.float64).tobytes()
     return (v.origin_stop, v.t_ready, v.onboard, v.plan, otimes,
-            tuple(sorted(v.ride_allow.items())))
+            tuple(sorted(v.ride_allow.items())), v.seats, v.wheelchair_places, v.end_by,
+            v.end_stop)
 
 
 def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] = frozenset(),

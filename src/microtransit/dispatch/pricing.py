@@ -18,7 +18,8 @@ import numpy as np
 
 from microtransit.config import DispatchParams, PricingParams
 from microtransit.dispatch.master import Column
-from microtransit.dispatch.routes import Codes, VehicleContext
+from microtransit.dispatch.places import OVER
+from microtransit.dispatch.routes import RIDE_TOL_S, Codes, VehicleContext
 
 
 def reach_bound(vc: VehicleContext, n: int) -> float:
@@ -74,6 +75,12 @@ class ReachTable:
         # into their empty route has a closed form (:meth:`empty_route_costs`)
         self.free = np.asarray([not vc.keep and not vc.onboard and not vc.overloaded
                                 for vc in vcs], dtype=bool)
+        # per vehicle: its packed start load (places.py), and its route end limit
+        self.start_load = np.asarray([vc.load0 for vc in vcs], dtype=np.int64)
+        self.timed = any(vc.timed for vc in vcs)
+        if self.timed:
+            self.end_by = np.asarray([vc.end_by for vc in vcs], dtype=np.float64)
+            self.end_stop = np.asarray([vc.end_stop for vc in vcs], dtype=np.int64)
 
     def reach(self, n: int) -> np.ndarray:
         """:func:`reach_bound` of request ``n`` for every vehicle."""
@@ -95,7 +102,8 @@ class ReachTable:
         ctx = self._ctx
         p, d = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1]
         tr = ctx.treq[n]
-        if ctx.pax[n] > ctx.cap:
+        fits = ((self.start_load + ctx.pax[n]) & OVER) == 0  # places of every kind
+        if not fits.any():
             return np.full(self.n, np.inf)
         hop = self.hops[:, p]
         cost = 0.0 + ctx.wd * hop  # the hop to the pickup (0 at the origin itself)
@@ -109,7 +117,13 @@ class ReachTable:
             a_d = (arr + ctx.dwell) + h_d
         ride = a_d - arr
         out = (cost + ctx.wd * h_d) + ctx.wr * ride
-        return np.where(ride <= ctx.limit[n], out, np.inf)
+        ok = fits & (ride <= ctx.limit[n])
+        if self.timed:  # back at the end stop by the end limit (VehicleContext.in_time)
+            back = np.where(self.end_stop >= 0,
+                            ctx.T_array[d, np.maximum(self.end_stop, 0)], 0.0)
+            back = np.where(self.end_stop == d, 0.0, back)
+            ok &= (a_d + ctx.dwell) + back <= self.end_by + RIDE_TOL_S
+        return np.where(ok, out, np.inf)
 
     @staticmethod
     def order(bounds: np.ndarray) -> np.ndarray:

@@ -12,10 +12,12 @@ The timing rules (the contract with the simulator, docs/design.md §4-§5):
   waits, and the dwell restarts at ``t_request`` (never the case for the simulator's
   pending requests, which arrived before the epoch).
 - Feasible iff the load (persons, starting from the on-board passengers) never exceeds
-  the capacity, each pickup precedes its drop-off, every mandatory visit (the current
+  the vehicle's places of each kind (seats, wheelchair places: docs/operating-rules.md
+  "Places"), each pickup precedes its drop-off, every mandatory visit (the current
   plan: on-board drop-offs, assigned pickups and drop-offs) is present, and every ride
   time (drop-off minus pickup, including on-board requests) is within its limit:
-  ``ride_allow[n]`` if given, else ``max_ride_s[n]``.
+  ``ride_allow[n]`` if given, else ``max_ride_s[n]``; and the route, with the drive to the
+  vehicle's ``end_stop``, ends by its ``end_by`` (a shift end or a break's latest start).
 - ``c_r`` = ``wait_weight`` x the sum over requests picked up on the route of
   ``pickup time - t_request`` (the paper's cost: weights 1, 0, 0), plus ``ride_weight`` x
   the sum over requests dropped off on the route (on-board ones included) of ``drop-off
@@ -39,6 +41,7 @@ import numpy as np
 
 from microtransit._types import FloatArray
 from microtransit.config import DispatchParams
+from microtransit.dispatch.places import FIELD_BITS, OVER, start_offset
 from microtransit.dispatch.types import RequestTable, VehicleState, Visit
 
 RIDE_TOL_S = 1e-6  # ride-time limits are checked with this slack against float round-off
@@ -108,10 +111,23 @@ def evaluate_route(
     w_wait, w_ride, w_drive = (float(params.wait_weight), float(params.ride_weight),
                                float(params.drive_weight))
     onboard = {int(n): float(t) for n, t in vehicle.onboard}
-    load = int(sum(int(requests.passengers[n]) for n in onboard))
+    seats = params.capacity if vehicle.seats is None else int(vehicle.seats)
+    wheel_places = int(vehicle.wheelchair_places)
+    wc = requests.wheelchair
+    # a wheelchair rider takes a wheelchair place, the rest of its group seats
+    need_w = [0] * 0 if wc is None else wc
+
+    def places(n: int) -> tuple[int, int]:
+        w = 1 if len(need_w) and bool(need_w[n]) else 0
+        return int(requests.passengers[n]) - w, w
+
+    load = sum(places(n)[0] for n in onboard)
+    wload = sum(places(n)[1] for n in onboard)
     reasons: list[str] = []
-    if load > params.capacity:
-        reasons.append(f"on-board load {load} above capacity {params.capacity}")
+    if load > seats:
+        reasons.append(f"on-board load {load} above capacity {seats}")
+    if wload > wheel_places:
+        reasons.append(f"on-board wheelchairs {wload} above {wheel_places} places")
     reasons += _visit_set_violations(vehicle, visits, onboard)
 
     stop = int(vehicle.origin_stop)
@@ -121,7 +137,7 @@ def evaluate_route(
         raise ValueError(f"vehicle {vehicle.vid} is mid-leg but has no origin_times")
     ptime = dict(onboard)
     cost = 0.0
-    max_load = load
+    max_load = load + wload
     out: list[float] = []
     for v in visits:
         n = v.request
@@ -134,15 +150,21 @@ def evaluate_route(
         if v.pickup:
             tr = float(requests.t_request[n])
             arr = max(arr, tr)
-            load += int(requests.passengers[n])
-            max_load = max(max_load, load)
-            if load > params.capacity:
-                reasons.append(f"load {load} above capacity {params.capacity} at {v}")
+            ps, pw = places(n)
+            load += ps
+            wload += pw
+            max_load = max(max_load, load + wload)
+            if load > seats:
+                reasons.append(f"load {load} above capacity {seats} at {v}")
+            if wload > wheel_places:
+                reasons.append(f"wheelchairs {wload} above {wheel_places} places at {v}")
             if n not in ptime:
                 ptime[n] = arr
                 cost += w_wait * (arr - tr)
         else:
-            load -= int(requests.passengers[n])
+            ps, pw = places(n)
+            load -= ps
+            wload -= pw
             if n not in ptime:
                 reasons.append(f"drop-off of request {n} before its pickup")
             else:
@@ -153,6 +175,13 @@ def evaluate_route(
                     reasons.append(f"ride time {ride:.1f} s of request {n} above {limit:.1f} s")
         free = arr + dwell
         out.append(arr)
+    if math.isfinite(vehicle.end_by):
+        e = int(vehicle.end_stop)
+        back = 0.0 if e < 0 or e == stop else float(
+            times[stop, e] if stop >= 0 else origin_row[e])  # type: ignore[index]
+        if free + back > vehicle.end_by + RIDE_TOL_S:
+            reasons.append(f"ends at {free + back:.1f} s (back at stop {e}), after its "
+                           f"limit {vehicle.end_by:.1f} s")
     return RouteEval(not reasons, cost, tuple(out), free, max_load, reasons[0] if reasons else "")
 
 
@@ -215,7 +244,8 @@ class RouteContext:
         for v in vehicles:
             for n, lim in v.ride_allow.items():
                 self.limit[int(n)] = float(lim) + RIDE_TOL_S
-        self.cap = int(params.capacity)
+        self.cap = int(params.capacity)  # seats of a vehicle that gives none
+        self.over = OVER
         self.dwell = float(params.dwell_s)
         # the route cost's weights (waiting, in-vehicle, driving seconds)
         self.ww = float(params.wait_weight)
@@ -235,7 +265,12 @@ class RequestLists:
         codes[0::2] = requests.pickup
         codes[1::2] = requests.dropoff
         self.stop_of: list[int] = codes.tolist()
-        self.pax: list[int] = np.asarray(requests.passengers, dtype=np.int64).tolist()
+        # places taken, packed per kind (microtransit.dispatch.places)
+        pax = np.asarray(requests.passengers, dtype=np.int64)
+        if requests.wheelchair is not None:
+            w = np.asarray(requests.wheelchair, dtype=np.int64)
+            pax = pax - w + (w << FIELD_BITS)
+        self.pax: list[int] = pax.tolist()
         self.treq: list[float] = np.asarray(requests.t_request, dtype=np.float64).tolist()
         self.limit: list[float] = (np.asarray(requests.max_ride_s, dtype=np.float64)
                                    + RIDE_TOL_S).tolist()
@@ -254,8 +289,23 @@ class VehicleContext:
             [] if v.origin_times is None else np.asarray(v.origin_times, dtype=np.float64).tolist())
         self.t_ready = float(v.t_ready)
         self.onboard: dict[int, float] = {int(n): float(t) for n, t in v.onboard}
-        self.load0 = sum(ctx.pax[n] for n in self.onboard)
-        self.overloaded = self.load0 > ctx.cap  # an impossible state: no route is feasible
+        self.seats = ctx.cap if v.seats is None else int(v.seats)
+        self.wheelchair_places = int(v.wheelchair_places)
+        # loads are packed places from this offset: ``load & OVER`` means over (places.py)
+        self.offset = start_offset(self.seats, self.wheelchair_places)
+        self.load0 = self.offset + sum(ctx.pax[n] for n in self.onboard)
+        self.overloaded = bool(self.load0 & OVER)  # an impossible state: no route is feasible
+        # the route's end limit (a shift end, a break): the end of the last dwell plus the
+        # drive to end_stop, per last stop (empty when there is no limit)
+        self.end_by = float(v.end_by)
+        self.timed = math.isfinite(self.end_by)
+        e = int(v.end_stop)
+        self.end_stop = e
+        self.back: list[float] = ([] if not self.timed else
+                                  [0.0] * len(ctx.T) if e < 0 else
+                                  [row[e] for row in ctx.T])
+        if self.timed and e >= 0:
+            self.back[e] = 0.0
         self.keep: Codes = encode_all(v.plan)
         for n in self.onboard:  # an on-board drop-off missing from the plan is still mandatory
             if 2 * n + 1 not in self.keep:
@@ -282,7 +332,7 @@ class VehicleContext:
             return None
         ctx = self.ctx
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
-        cap, dwell, orow = ctx.cap, ctx.dwell, self.origin_row
+        over, dwell, orow = OVER, ctx.dwell, self.origin_row
         ww, wr, wd = ctx.ww, ctx.wr, ctx.wd
         stop, arr, free, load, cost, pt0 = state if state is not None else self.start
         pt = dict(pt0)
@@ -306,12 +356,23 @@ class VehicleContext:
                 if tr > arr:
                     arr = tr
                 load += pax[n]
-                if load > cap or n in pt:
+                if load & over or n in pt:
                     return None
                 pt[n] = arr
                 cost += ww * (arr - tr)
             free = arr + dwell
+        if self.timed and not self.in_time(stop, free):
+            return None
         return cost
+
+    def in_time(self, stop: int, free: float) -> bool:
+        """Whether a route whose last dwell at ``stop`` ends at ``free`` is back at the end
+        stop by ``end_by`` (always, without a limit)."""
+        if not self.timed:
+            return True
+        back = self.back[stop] if stop >= 0 else (
+            self.origin_row[self.end_stop] if self.end_stop >= 0 else 0.0)
+        return free + back <= self.end_by + RIDE_TOL_S
 
     def step(self, state: State, c: int) -> State | None:
         """The state after one more visit, None if that visit is infeasible."""
@@ -337,7 +398,7 @@ class VehicleContext:
             if tr > arr:
                 arr = tr
             load += ctx.pax[n]
-            if load > ctx.cap or n in pt:
+            if load & OVER or n in pt:
                 return None
             pt = dict(pt)
             pt[n] = arr
@@ -469,9 +530,11 @@ class VehicleContext:
         ``i`` (``st``: the state right after that pickup), drop-off position by position."""
         ctx = self.ctx
         T, stop_of, limit, pax, treq = ctx.T, ctx.stop_of, ctx.limit, ctx.pax, ctx.treq
-        cap, dwell, ww, wr, wd = ctx.cap, ctx.dwell, ctx.ww, ctx.wr, ctx.wd
+        over, dwell, ww, wr, wd = OVER, ctx.dwell, ctx.ww, ctx.wr, ctx.wd
         L = len(codes)
         limit_n, sd = limit[n], stop_of[2 * n + 1]
+        timed, in_time = self.timed, self.in_time
+        last_stop, last_free = states[L][0], states[L][2]
         base_cost = states[L][4]
         rerun = self._rerun
         # walk the middle segment codes[i:j] by hand (step() inlined, one dict per i:
@@ -486,7 +549,8 @@ class VehicleContext:
             if a_d - t_pick <= limit_n:
                 cost_d = cost + wd * h_d + wr * (a_d - t_pick)
                 if j == L:
-                    out.append((cost_d, i, j))
+                    if not timed or in_time(sd, a_d + dwell):
+                        out.append((cost_d, i, j))
                 elif tail is not None and tail[0][j]:
                     # no pickup of the suffix waits for its request time: the suffix
                     # runs as in the base route, shifted by delta >= 0; the loads are
@@ -507,9 +571,11 @@ class VehicleContext:
                                 break
                             picked += q
                         else:
-                            out.append((cost_d + base_cost - states[j][4]
-                                        + wd * (h_j - tail[3][j]) + delta * tail[2][j]
-                                        + wr * (tail[4][j] - picked), i, j))
+                            # the base route's end moves by delta too
+                            if not timed or in_time(last_stop, last_free + delta):
+                                out.append((cost_d + base_cost - states[j][4]
+                                            + wd * (h_j - tail[3][j]) + delta * tail[2][j]
+                                            + wr * (tail[4][j] - picked), i, j))
                     else:  # only without the triangle inequality
                         out += rerun(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt),
                                      i, j)
@@ -538,7 +604,7 @@ class VehicleContext:
                 tr = treq[m]
                 arr = tr if tr > arr else arr  # a pickup never happens before its request
                 load += pax[m]
-                if load > cap or m in pt or arr - t_pick > limit_n:
+                if load & over or m in pt or arr - t_pick > limit_n:
                     break
                 pt[m] = arr
                 cost += ww * (arr - tr)
@@ -630,7 +696,8 @@ class VehicleContext:
 
         ctx = self.ctx
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
-        cap, dwell, orow, dead = ctx.cap, ctx.dwell, self.origin_row, self.overloaded
+        over, dwell, orow, dead = OVER, ctx.dwell, self.origin_row, self.overloaded
+        timed, in_time = self.timed, self.in_time
         ww, wr, wd = ctx.ww, ctx.wr, ctx.wd
         pt = dict(self.onboard)  # pickup times so far; undone on backtracking
 
@@ -638,6 +705,8 @@ class VehicleContext:
         def dfs(stop: int, arr: float, free: float, load: int, cost: float,
                 seq: list[int], rest: list[int]) -> None:
             if not rest:
+                if timed and not in_time(stop, free):
+                    return
                 found.append((cost, tuple(seq)))
                 if keep is not None:
                     bisect.insort(best, cost)
@@ -670,7 +739,7 @@ class VehicleContext:
                     tr = treq[n]
                     if tr > a:
                         a = tr
-                    if load + pax[n] > cap or n in pt:
+                    if (load + pax[n]) & over or n in pt:
                         continue
                     pt[n] = a
                     seq.append(c)

@@ -9,11 +9,12 @@ their zone index. A vehicle's *plan* is the ordered tuple of its remaining
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
-from microtransit._types import FloatArray, IntArray  # re-exported for dispatchers
+from microtransit._types import BoolArray, FloatArray, IntArray  # re-exported for dispatchers
 from microtransit.config import DispatchParams
 
 
@@ -30,6 +31,7 @@ class RequestTable:
     """The day's requests as arrays (immutable problem data).
 
     ``max_ride_s[n] = max(ride_factor * direct_s[n], direct_s[n] + ride_slack_s)``.
+    ``wheelchair[n]``: the request needs a wheelchair place (None: no request does).
     """
 
     pickup: IntArray
@@ -38,6 +40,7 @@ class RequestTable:
     t_request: FloatArray
     direct_s: FloatArray
     max_ride_s: FloatArray
+    wheelchair: BoolArray | None = None
 
     def __len__(self) -> int:
         return len(self.pickup)
@@ -81,6 +84,11 @@ class VehicleState:
       plan is always feasible even after a delay.
     - ``movable``: requests of the plan assigned but not yet picked up that may move to
       another vehicle (re-assignment, ``EngineParams.reassign``); empty in the paper.
+    - ``seats`` / ``wheelchair_places``: the vehicle's places per kind (``seats`` None:
+      ``params.capacity``, the paper's shuttle; docs/operating-rules.md "Places").
+    - ``end_by``: every route must end, with the drive to ``end_stop`` (``-1``: none),
+      by then: the shift end, or a break's latest start (docs/operating-rules.md
+      "Shifts"); ``inf`` (the paper): no limit.
     """
 
     vid: int
@@ -91,6 +99,10 @@ class VehicleState:
     origin_times: FloatArray | None = None
     ride_allow: dict[int, float] = field(default_factory=dict)
     movable: tuple[int, ...] = ()
+    seats: int | None = None
+    wheelchair_places: int = 0
+    end_by: float = math.inf
+    end_stop: int = -1
 
     @property
     def is_idle(self) -> bool:

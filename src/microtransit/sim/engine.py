@@ -41,6 +41,7 @@ from microtransit.dispatch.types import (
     Visit,
 )
 from microtransit.errors import InputError, MicrotransitError
+from microtransit.fleet import VehicleSpec, check_places, vehicle_specs
 from microtransit.sim.feasibility import (
     check_capacity,
     check_serving_pays,
@@ -78,7 +79,18 @@ def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTabl
     d = np.asarray(demand.dropoff, dtype=np.int64)
     direct = zone.time_s[p, d]
     params = scenario.dispatch
-    check_capacity(demand, params)  # a generated day's groups (request files: when read)
+    # a generated day's groups (request files: checked row by row when read)
+    if scenario.fleet_groups:
+        check_places(demand.passengers.tolist(), demand.wheelchair.tolist(),
+                     vehicle_specs(scenario.fleet_groups, fleet=scenario.fleet,
+                                   seats=params.capacity), demand.request_id)
+    else:
+        check_capacity(demand, params)
+        if demand.wheelchair.any():
+            n = int(np.flatnonzero(demand.wheelchair)[0])
+            raise InputError(f"request {demand.request_id[n]} needs a wheelchair place, but "
+                             f"fleet = {scenario.fleet} shuttles have none: give [[fleet]] "
+                             "groups with wheelchair_places", field="wheelchair")
     max_ride = np.maximum(params.ride_factor * direct, direct + params.ride_slack_s)
     # a ride lasts at least the boarding dwell plus the direct trip: a request whose limit
     # is shorter can never be served (a short trip when ride_slack_s < dwell_s)
@@ -97,6 +109,7 @@ def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTabl
         t_request=np.asarray(demand.t_request, dtype=np.float64),
         direct_s=direct,
         max_ride_s=max_ride,
+        wheelchair=demand.wheelchair.copy() if demand.wheelchair.any() else None,
     )
 
 
@@ -154,6 +167,13 @@ class Engine:
         self._apply_idle_stops(start)
         starts = start_stops(scenario.engine.fleet_start, scenario.fleet, self.idle_stops,
                              self.times)
+        # each vehicle's type, places and shifts (fleet groups; else paper shuttles)
+        self.specs: list[VehicleSpec] = vehicle_specs(
+            scenario.fleet_groups, fleet=scenario.fleet, seats=self.params.capacity,
+            stop_index=zone.stop_index, zone_name=zone.name)
+        self.grouped = bool(scenario.fleet_groups)
+        starts = [sp.start_stop if sp.start_stop >= 0 else s
+                  for sp, s in zip(self.specs, starts, strict=True)]
         self.vehicles = [Vehicle(vid=v, stop=s, free_at=start, target=s)
                          for v, s in enumerate(starts)]
         self.reroute = scenario.reroute
@@ -559,6 +579,9 @@ class Engine:
         states, committed = [], [0] * len(self.vehicles)
         for i in self._vehicle_order():
             st, k = self._planning_state(self.vehicles[i], t_next)
+            if self.grouped:
+                sp = self.specs[i]
+                st = replace(st, seats=sp.seats, wheelchair_places=sp.wheelchair_places)
             states.append(self._with_ride_allowance(st))
             committed[i] = k
         pending = list(self.unassigned)

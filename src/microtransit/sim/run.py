@@ -185,7 +185,10 @@ def scenario_demand(scenario: Scenario, zone: Zone, *,
     from microtransit.demand import load_demand, read_requests
 
     if scenario.requests_file:
-        return read_requests(scenario.requests_file, zone, capacity=scenario.dispatch.capacity,
+        # fleet groups: each row must fit one vehicle kind, seats and wheelchair places
+        kinds = [(g.seats, g.wheelchair_places) for g in scenario.fleet_groups if g.count]
+        return read_requests(scenario.requests_file, zone,
+                             capacity=kinds or scenario.dispatch.capacity,
                              service=scenario.service_window)
     return load_demand(zone, ridership=scenario.ridership, day=scenario.day,
                        data_dir=data_dir, seed=scenario.demand_seed_used)
