@@ -99,3 +99,48 @@ def test_groups_of_paper_shuttles_run_as_fleet_n(zone, demand_of):
         {"zone": "grid", "sfl": "II", "fleet": [{"type": "shuttle", "count": 2}]}))
     assert plain.trips.equals(groups.trips)
     assert plain.legs.equals(groups.legs)
+
+
+# ----- shifts and breaks ------------------------------------------------------------------
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_vehicle_enters_service_at_its_shift_start(zone, demand_of, dispatcher):
+    # one van at s0, shift from 06:30; r0 asks at 06:10 (s0 -> s2): it waits for the shift.
+    # The first decision at or after 06:30:00 is at 06:30:00 (the epoch from 06:29:30):
+    # picked up there and then, at s0
+    fleet = [{"type": "van", "count": 1, "start_stop": "s0", "shift": [T0 + 1800, T0 + 7200]}]
+    res = simulate(zone, demand_of([(0, 2, T0 + 600)]), grouped(fleet, dispatcher=dispatcher))
+    assert res.trips.t_pickup.iloc[0] == T0 + 1800
+    assert res.legs.t_depart.min() >= T0 + 1800
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_a_break_moves_a_pickup(zone, demand_of, dispatcher):
+    # one van at s0, a 600 s break from 06:05 at the earliest (latest 06:20). Idle at the
+    # decision of 06:05:00, it breaks until 06:15:00; r0 asks at 06:06 (s0 -> s2), seen at
+    # 06:06:30: without the break it is picked up at 06:07:00, with it at 06:15:00
+    shift = [T0, T0 + 7200]
+    plain = [{"type": "van", "count": 1, "start_stop": "s0", "shift": shift}]
+    brk = [{**plain[0], "breaks": [{"length_s": 600, "earliest_s": T0 + 300,
+                                    "latest_s": T0 + 1200}]}]
+    day = demand_of([(0, 2, T0 + 360)])
+    assert simulate(zone, day, grouped(plain, dispatcher=dispatcher)).trips.t_pickup.iloc[0] \
+        == T0 + 420
+    res = simulate(zone, day, grouped(brk, dispatcher=dispatcher))
+    assert res.trips.t_pickup.iloc[0] == T0 + 900
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_shift_end_refuses_work_it_cannot_finish(zone, demand_of, dispatcher):
+    # van 0 at s0 ends its shift at 06:15 (back at s0); van 1 at s8 works all day. r0
+    # (s0 -> s8, at 06:10) would end at s8 at 06:12:20 + dwell, 160 s from s0: home at
+    # 06:15:30 > 06:15 - one epoch: only van 1 may take it (s8 -> s0: 160 s, pickup 06:13:40)
+    fleet = [{"type": "van", "count": 1, "start_stop": "s0", "shift": [T0, T0 + 900]},
+             {"type": "van", "count": 1, "start_stop": "s8"}]
+    res = simulate(zone, demand_of([(0, 8, T0 + 600)]), grouped(fleet, dispatcher=dispatcher))
+    assert res.trips.vehicle_id.iloc[0] == 1
+    assert res.trips.t_pickup.iloc[0] == T0 + 660 + 160
+    # with the shift to 06:20 van 0 takes it at once
+    fleet[0]["shift"] = [T0, T0 + 1200]
+    res = simulate(zone, demand_of([(0, 8, T0 + 600)]), grouped(fleet, dispatcher=dispatcher))
+    assert res.trips.vehicle_id.iloc[0] == 0
+    assert res.trips.t_pickup.iloc[0] == T0 + 660

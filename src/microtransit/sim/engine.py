@@ -19,6 +19,7 @@ every vehicle is parked at an idle stop.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -50,6 +51,7 @@ from microtransit.sim.feasibility import (
     price_text,
 )
 from microtransit.sim.log import EventLog
+from microtransit.sim.roster import Roster
 from microtransit.sim.vehicle import Drive, Vehicle
 from microtransit.zone.model import Zone
 
@@ -172,6 +174,7 @@ class Engine:
             scenario.fleet_groups, fleet=scenario.fleet, seats=self.params.capacity,
             stop_index=zone.stop_index, zone_name=zone.name)
         self.grouped = bool(scenario.fleet_groups)
+        self.roster = Roster(self.specs, self.params.epoch_s)
         starts = [sp.start_stop if sp.start_stop >= 0 else s
                   for sp, s in zip(self.specs, starts, strict=True)]
         self.vehicles = [Vehicle(vid=v, stop=s, free_at=start, target=s)
@@ -241,6 +244,8 @@ class Engine:
         t_dec = t_next if self.latency else t_tau
         for v in self.vehicles:
             self._advance(v, t_dec)
+        if self.roster.timed:
+            self._update_duty(t_dec)
         self._reveal(t_tau)
         stats = self._dispatch(t_tau, t_dec)
         moving, relocations = self._rebalance(t_tau, t_dec)
@@ -378,13 +383,61 @@ class Engine:
         return (f"fleet = {self.scenario.fleet} shuttle(s) too small for the day{slow}, or a "
                 "dispatch error")
 
+    # ----- shifts and breaks (sim/roster.py) -------------------------------------------
+    def _time_home(self, v: Vehicle, t: float) -> float:
+        """Seconds from ``t`` until ``v`` can be at its end stop (0 without one)."""
+        e = self.specs[v.vid].end_stop
+        if e < 0:
+            return 0.0
+        if v.drive is None:
+            return 0.0 if v.stop == e else float(self.times[v.stop, e])
+        if self.reroute:
+            return float(self.zone.times_from(v.drive.position(t))[e])
+        end = v.drive.leg.end_stop
+        return (v.drive.t_arrive - t) + (0.0 if end == e else float(self.times[end, e]))
+
+    def _update_duty(self, t: float) -> None:
+        """Shift starts and ends, breaks, and the drive back to the end stop, at ``t``."""
+        for v in self.vehicles:
+            idle = v.is_idle and not v.plan
+            action = self.roster.update(v.vid, t, idle=idle, standing=v.drive is None,
+                                        time_home=self._time_home(v, t), since=v.free_at)
+            if action == "go-home":
+                e = self.specs[v.vid].end_stop
+                if v.target == e:
+                    continue
+                v.target = e
+                v.respond_at = None  # the driver knows the shift ends: no response delay
+                if v.drive is not None:
+                    if self.reroute and v.drive.leg.end_stop != e:
+                        self._reroute(v, e, t, "relocate")
+                else:
+                    v.free_at = max(v.free_at, t)
+
+    def _with_end_limit(self, st: VehicleState) -> VehicleState:
+        """The vehicle's end limit (a shift end, a break's latest start), widened to where
+        its current plan ends, so keeping the plan stays feasible (as ride_allow)."""
+        end_by, end_stop = self.roster.end_limit(st.vid)
+        if not math.isfinite(end_by):
+            return st
+        st = replace(st, end_by=math.inf, end_stop=end_stop)
+        if st.plan or st.onboard:
+            ev = evaluate_route(st, st.plan, self.requests, self.times, self.params)
+            stop = self.requests.stop_of(st.plan[-1]) if st.plan else st.origin_stop
+            back = 0.0 if end_stop < 0 or stop == end_stop else float(
+                self.times[stop, end_stop] if stop >= 0
+                else np.asarray(st.origin_times)[end_stop])
+            end_by = max(end_by, ev.end_s + back)
+        return replace(st, end_by=end_by)
+
     def _finished(self) -> bool:
         if self.next_arrival < self.n or self.unassigned or self.dropped < self.n:
             return False
         idle = set(self.idle_stops.tolist())
         return all(
-            v.drive is None and v.is_idle and (self.park_anywhere or v.stop in idle)
-            and v.target in (None, v.stop)
+            self.roster.done(v.vid) or (
+                v.drive is None and v.is_idle and (self.park_anywhere or v.stop in idle)
+                and v.target in (None, v.stop) and self.roster.on_duty(v.vid))
             for v in self.vehicles
         )
 
@@ -578,12 +631,17 @@ class Engine:
             return DispatchStats()
         states, committed = [], [0] * len(self.vehicles)
         for i in self._vehicle_order():
+            if not self.roster.on_duty(i):
+                continue  # off duty, on a break or going home: it keeps its (empty) plan
             st, k = self._planning_state(self.vehicles[i], t_next)
             if self.grouped:
                 sp = self.specs[i]
                 st = replace(st, seats=sp.seats, wheelchair_places=sp.wheelchair_places)
-            states.append(self._with_ride_allowance(st))
+            st = self._with_ride_allowance(st)
+            states.append(self._with_end_limit(st) if self.roster.timed else st)
             committed[i] = k
+        if not states:
+            return DispatchStats()
         pending = list(self.unassigned)
         wall0 = time.perf_counter()
         result = self.dispatcher.dispatch(t_epoch=t_tau, vehicles=states, pending=pending)
@@ -670,7 +728,7 @@ class Engine:
         commit_s = self.scenario.rebalance.commit_s
         move_parked = self.scenario.rebalance.move_parked  # parked shuttles join V_idle_hat
         for v in self.vehicles:
-            if not v.is_idle:
+            if not v.is_idle or not self.roster.on_duty(v.vid):
                 continue
             if v.drive is not None and not self.reroute:
                 # V_idle_hat is "idle and not at an idle stop" (paper Section 3.4): a human

@@ -1,0 +1,122 @@
+"""Who is on duty: shifts, the drive back to the end stop, and breaks (docs/operating-rules.md
+"Shifts and breaks").
+
+A vehicle with shifts is, at each decision time, one of
+
+- ``off``: before a shift, or after it (back at its end stop): not dispatched, not
+  rebalanced, not counted anywhere;
+- ``on``: in service; the dispatcher gives it only routes that end, with the drive to its
+  end stop, one epoch before its shift ends (the engine acts once per epoch, so a vehicle
+  idle then still reaches its end stop by the shift end), and, while a break is due, that
+  end (without a drive back) one epoch before the break's latest start;
+- ``home``: its shift is ending: it finishes nothing new and drives to its end stop, then
+  goes ``off``;
+- ``break``: taking a break where it stands, idle, for the break's length.
+
+A break is taken at the first decision time from its earliest start at which the vehicle
+is idle and standing at a stop; the end limit above makes it idle by the latest start. A
+vehicle without shifts is always ``on`` (the paper).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from microtransit.fleet import VehicleSpec
+
+
+@dataclass
+class Duty:
+    """One vehicle's duty state and record."""
+
+    state: str  # "off" | "on" | "home" | "break"
+    shift: int = 0  # index of the current (or next) shift
+    next_break: int = 0  # index of the next break not yet taken
+    break_until: float = -math.inf
+    # (start, end of service, back at the end stop) per shift worked
+    shifts_worked: list[tuple[float, float, float]] = field(default_factory=list)
+    breaks_taken: list[tuple[float, float]] = field(default_factory=list)  # (start, end)
+
+
+class Roster:
+    """The duty of every vehicle over the day (see the module docstring)."""
+
+    def __init__(self, specs: list[VehicleSpec], epoch_s: float) -> None:
+        self.specs = specs
+        self.epoch_s = float(epoch_s)
+        self.timed = any(sp.shifts for sp in specs)
+        self.duty = [Duty("off" if sp.shifts else "on") for sp in specs]
+        self._started: list[float] = [math.nan] * len(specs)
+        self._ended: list[float] = [math.nan] * len(specs)
+
+    def on_duty(self, i: int) -> bool:
+        """Whether vehicle ``i`` may be given work (dispatched) or rebalanced."""
+        return self.duty[i].state == "on"
+
+    def done(self, i: int) -> bool:
+        """Whether vehicle ``i`` is out of service for good or between shifts."""
+        return self.duty[i].state == "off"
+
+    def end_limit(self, i: int) -> tuple[float, int]:
+        """``(end_by, end_stop)`` of vehicle ``i``'s routes (``inf, -1``: no limit)."""
+        sp, d = self.specs[i], self.duty[i]
+        if not sp.shifts or d.shift >= len(sp.shifts):
+            return math.inf, -1
+        end = sp.shifts[d.shift][1]
+        if d.next_break < len(sp.breaks):
+            b = sp.breaks[d.next_break]
+            if b.latest_s < end:
+                return b.latest_s - self.epoch_s, -1
+        return end - self.epoch_s, sp.end_stop
+
+    def update(self, i: int, t: float, *, idle: bool, standing: bool, time_home: float,
+               since: float = math.nan) -> str:
+        """Advance vehicle ``i``'s duty at decision time ``t``; returns what the engine must
+        do: ``"go-home"`` (send it to its end stop), ``"arrived"`` or ``""``.
+
+        ``idle``: nothing on board or planned; ``standing``: at a stop, not driving;
+        ``time_home``: seconds from ``t`` to its end stop (0 at it, or without one);
+        ``since``: when it reached the stop it stands at (recorded as its return).
+        """
+        sp, d = self.specs[i], self.duty[i]
+        if not sp.shifts:
+            return ""
+        if d.state == "off":
+            if d.shift < len(sp.shifts) and t >= sp.shifts[d.shift][0]:
+                d.state = "on"
+                self._started[i] = t
+            else:
+                return ""
+        if d.state == "break":
+            if t < d.break_until:
+                return ""
+            d.state = "on"
+        if d.state == "on":
+            end = sp.shifts[d.shift][1]
+            if idle and t + self.epoch_s + time_home > end - self.epoch_s:
+                d.state = "home"
+                self._ended[i] = t
+            elif (idle and standing and d.next_break < len(sp.breaks)
+                  and t >= sp.breaks[d.next_break].earliest_s):
+                b = sp.breaks[d.next_break]
+                d.state = "break"
+                d.break_until = t + b.length_s
+                d.breaks_taken.append((t, d.break_until))
+                d.next_break += 1
+                return ""
+            else:
+                return ""
+        if d.state == "home":
+            if standing and time_home == 0.0:
+                back = t if math.isnan(since) else min(max(since, self._ended[i]), t)
+                d.shifts_worked.append((self._started[i], self._ended[i], back))
+                d.state = "off"
+                d.shift += 1
+                # breaks of the shift just ended that were never taken are skipped
+                while (d.next_break < len(sp.breaks) and d.shift < len(sp.shifts)
+                       and sp.breaks[d.next_break].earliest_s < sp.shifts[d.shift][0]):
+                    d.next_break += 1
+                return "arrived"
+            return "go-home"
+        return ""
