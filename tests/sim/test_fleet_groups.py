@@ -144,3 +144,34 @@ def test_shift_end_refuses_work_it_cannot_finish(zone, demand_of, dispatcher):
     res = simulate(zone, demand_of([(0, 8, T0 + 600)]), grouped(fleet, dispatcher=dispatcher))
     assert res.trips.vehicle_id.iloc[0] == 0
     assert res.trips.t_pickup.iloc[0] == T0 + 660
+
+
+def test_vehicles_table_and_group_kpis(zone, demand_of, tmp_path):
+    # the van of the break test: one row, its break taken 06:05:00-06:15:00, its shift
+    # worked from 06:00:00 until it went home, and the per-type and per-group KPIs
+    fleet = [{"type": "van", "count": 1, "start_stop": "s0", "shift": [T0, T0 + 3600],
+              "breaks": [{"length_s": 600, "earliest_s": T0 + 300, "latest_s": T0 + 1200}]},
+             {"type": "sedan", "count": 1, "start_stop": "s8"}]
+    day = wheelchair_day(demand_of, [(0, 2, T0 + 360), (8, 6, T0 + 400)], [True, False])
+    res = simulate(zone, day, grouped(fleet))
+    v = res.vehicles.set_index("vehicle_id")
+    assert list(v["type"]) == ["van", "sedan"]
+    assert list(v["seats"]) == [6, 4] and list(v["wheelchair_places"]) == [1, 0]
+    assert [list(b) for b in v.loc[0, "breaks"]] == [[T0 + 300, T0 + 900]]
+    # on duty from 06:00:00; idle at s2, 80 s from its end stop s0, it goes home at the
+    # first decision after which the next would be too late (t + 30 + 80 > 07:00 - 30 s:
+    # 06:58:00) and is back at 06:59:20
+    assert [list(w) for w in v.loc[0, "service"]] == [[T0, T0 + 3480, T0 + 3560]]
+    assert v.loc[0, "hours_in_service"] == pytest.approx(3560 / 3600)
+    assert v.loc[0, "km"] == pytest.approx(0.8 + 0.8)  # s0 -> s2 and home, 400 m a block
+    kpi = res.summary["by_vehicle_type"]
+    assert kpi["van"]["trips"] == 1 and kpi["van"]["breaks_taken"] == 1
+    assert kpi["sedan"]["trips"] == 1
+    groups = res.summary["by_request_group"]
+    assert groups["wheelchair"]["trips"] == 1 and groups["other"]["trips"] == 1
+    assert groups["wheelchair"]["wait_mean_s"] == 900 - 360
+    out = res.write(tmp_path / "run")
+    assert (out / "vehicles.parquet").is_file()
+    import pandas as pd
+    back_in = pd.read_parquet(out / "vehicles.parquet")
+    assert list(back_in["type"]) == ["van", "sedan"]

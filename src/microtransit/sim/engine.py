@@ -73,6 +73,8 @@ class DayLog:
     idle_schedule: list[tuple[float, tuple[int, ...]]]
     wall_s: float
     responses: list[tuple[int, float, float]] = field(default_factory=list)
+    # one record per vehicle (type, places, shifts and breaks), with fleet groups only
+    vehicles: list[dict[str, object]] = field(default_factory=list)
 
 
 def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTable:
@@ -362,7 +364,36 @@ class Engine:
         """What the day has produced so far (all of it, after :meth:`run`)."""
         self._merge_added()
         wall = 0.0 if self._wall0 is None else time.perf_counter() - self._wall0
-        return DayLog(self.log, self.requests, self.idle_schedule, wall, self.log.responses)
+        return DayLog(self.log, self.requests, self.idle_schedule, wall, self.log.responses,
+                      self._vehicle_records() if self.grouped else [])
+
+    def _vehicle_records(self) -> list[dict[str, object]]:
+        """Each vehicle's type, places, configured shifts and breaks, and what it did:
+        ``service`` = ``[start, end of service, back at the end stop]`` per shift worked
+        (the whole day, to its last arrival, without shifts), ``breaks`` = ``[start, end]``
+        per break taken (the ``vehicles`` table, docs/operating-rules.md "Outputs")."""
+        stop_id = self.zone.stop_id
+        out: list[dict[str, object]] = []
+        for sp, d in zip(self.specs, self.roster.duty, strict=True):
+            worked = [list(w) for w in self.roster.worked(sp.vid)]
+            if not sp.shifts:
+                legs = [leg for leg in self.log.legs if leg[0] == sp.vid]
+                last = max((float(leg[2]) for leg in legs), default=self.service_start_s)
+                worked = [[self.service_start_s, self.service_end_s,
+                           max(last, self.service_end_s)]]
+            out.append({
+                "vehicle_id": sp.vid, "type": sp.type, "group": sp.group + 1,
+                "seats": sp.seats, "wheelchair_places": sp.wheelchair_places,
+                "start_stop": stop_id[sp.start_stop] if sp.start_stop >= 0 else "",
+                "end_stop": stop_id[sp.end_stop] if sp.end_stop >= 0 else "",
+                "shifts": [list(s) for s in sp.shifts],
+                "breaks_configured": [[b.length_s, b.earliest_s, b.latest_s]
+                                      for b in sp.breaks],
+                "service": worked,
+                "breaks": [list(b) for b in d.breaks_taken],
+                "hours_in_service": sum(w[2] - w[0] for w in worked) / 3600.0,
+            })
+        return out
 
     def _why_unfinished(self) -> str:
         """The likely setting behind a day that did not finish, for its error."""
@@ -435,9 +466,10 @@ class Engine:
             return False
         idle = set(self.idle_stops.tolist())
         return all(
-            self.roster.done(v.vid) or (
+            # a vehicle with shifts: out of service (its shift over, back at its end stop)
+            self.roster.done(v.vid) if self.specs[v.vid].shifts else (
                 v.drive is None and v.is_idle and (self.park_anywhere or v.stop in idle)
-                and v.target in (None, v.stop) and self.roster.on_duty(v.vid))
+                and v.target in (None, v.stop))
             for v in self.vehicles
         )
 

@@ -85,7 +85,8 @@ class Roster:
         if d.state == "off":
             if d.shift < len(sp.shifts) and t >= sp.shifts[d.shift][0]:
                 d.state = "on"
-                self._started[i] = t
+                # in service from its shift start (the engine first sees it at a decision)
+                self._started[i] = sp.shifts[d.shift][0]
             else:
                 return ""
         if d.state == "break":
@@ -120,3 +121,14 @@ class Roster:
                 return "arrived"
             return "go-home"
         return ""
+
+    def worked(self, i: int) -> list[tuple[float, float, float]]:
+        """Vehicle ``i``'s shifts worked, ``(start, end of service, back at the end stop)``;
+        a shift still running (the day ran out of work before it ended) is counted as
+        worked to its end, where the vehicle stands."""
+        sp, d = self.specs[i], self.duty[i]
+        out = list(d.shifts_worked)
+        if sp.shifts and d.state in ("on", "break", "home") and d.shift < len(sp.shifts):
+            end = sp.shifts[d.shift][1]
+            out.append((self._started[i], end, end))
+        return out

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from microtransit._types import FloatArray
@@ -38,10 +39,58 @@ class RunResult:
     epochs: pd.DataFrame
     summary: dict[str, Any]
     responses: pd.DataFrame = field(default_factory=pd.DataFrame)
+    # one row per vehicle (fleet groups only; docs/operating-rules.md "Outputs")
+    vehicles: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     def write(self, out_dir: str | Path, *, force: bool = False) -> Path:
         """Write the run directory atomically (a temporary sibling renamed when complete)."""
         return write_run(self, out_dir, force=force)
+
+
+def vehicles_frame(records: list[dict[str, Any]], legs: pd.DataFrame) -> pd.DataFrame:
+    """The ``vehicles`` table: the engine's records with each vehicle's km (empty without
+    fleet groups)."""
+    if not records:
+        return pd.DataFrame()
+    out = pd.DataFrame(records)
+    km = legs.groupby("vehicle_id")["distance_m"].sum() / 1000.0 if len(legs) else pd.Series()
+    out.insert(out.columns.get_loc("hours_in_service"), "km",
+               [float(km.get(v, 0.0)) for v in out["vehicle_id"]])
+    return out
+
+
+def group_kpis(trips: pd.DataFrame, vehicles: pd.DataFrame) -> dict[str, Any]:
+    """KPIs per vehicle type (vehicles, km, hours, trips and riders carried, mean wait) and
+    per group of requests (wheelchair or not: trips, served, mean and 95th-percentile
+    wait), for the summary (docs/operating-rules.md "Outputs")."""
+    served = trips[np.isfinite(trips["t_dropoff"].to_numpy(dtype=float))]
+    wait = served["t_pickup"] - served["t_request"]
+    out: dict[str, Any] = {}
+    if len(vehicles):
+        vtype = dict(zip(vehicles["vehicle_id"], vehicles["type"], strict=True))
+        by_type: dict[str, Any] = {}
+        for t, vs in vehicles.groupby("type", sort=True):
+            mine = served["vehicle_id"].map(vtype) == t
+            by_type[str(t)] = {
+                "vehicles": len(vs), "km": float(vs["km"].sum()),
+                "hours_in_service": float(vs["hours_in_service"].sum()),
+                "breaks_taken": int(vs["breaks"].map(len).sum()),
+                "trips": int(mine.sum()), "users": int(served.loc[mine, "passengers"].sum()),
+                "wait_mean_s": float(wait[mine].mean()) if mine.any() else float("nan"),
+            }
+        out["by_vehicle_type"] = by_type
+    wc = (trips["wheelchair"].to_numpy(dtype=bool) if "wheelchair" in trips
+          else np.zeros(len(trips), dtype=bool))
+    groups: dict[str, Any] = {}
+    for name, mask in (("wheelchair", wc), ("other", ~wc)):
+        rows = trips[mask]
+        ok = np.isfinite(rows["t_dropoff"].to_numpy(dtype=float))
+        w = (rows["t_pickup"] - rows["t_request"]).to_numpy(dtype=float)[ok]
+        groups[name] = {"trips": int(mask.sum()), "served": int(ok.sum()),
+                        "wait_mean_s": float(w.mean()) if len(w) else float("nan"),
+                        "wait_p95_s": float(np.percentile(w, 95)) if len(w) else float("nan")}
+    out["by_request_group"] = groups
+    return out
 
 
 def simulate(
@@ -80,10 +129,14 @@ def simulate(
     day = simulate_day(zone, demand, scenario, dispatcher=dispatcher, rebalancer=rebalancer,
                        response_times=response_times, progress=progress)
     trips = day.log.trips_frame(day.requests, demand.request_id, demand.user_id)
+    if day.requests.wheelchair is not None:  # the column only where some request needs it
+        trips["wheelchair"] = np.asarray(day.requests.wheelchair, dtype=bool)
+    legs = day.log.legs_frame()
     responses = pd.DataFrame(day.responses, columns=["vehicle_id", "t", "delay_s"])
-    return finish_run(zone, demand, scenario, trips, day.log.legs_frame(),
+    return finish_run(zone, demand, scenario, trips, legs,
                       day.log.epochs_frame(), responses, day.idle_schedule, wall_s=day.wall_s,
-                      response_times=response_times, audit=audit)
+                      response_times=response_times, audit=audit,
+                      vehicles=vehicles_frame(day.vehicles, legs))
 
 
 def finish_run(
@@ -99,10 +152,13 @@ def finish_run(
     wall_s: float,
     response_times: FloatArray | None,
     audit: bool = True,
+    vehicles: pd.DataFrame | None = None,
 ) -> RunResult:
     """A day's tables, audited and summarized, as a :class:`RunResult` (what
     :func:`simulate` returns; the service's replay builds one from what the service did).
-    Raises :class:`~microtransit.errors.AuditError` as :func:`simulate` does."""
+    Raises :class:`~microtransit.errors.AuditError` as :func:`simulate` does. ``vehicles``:
+    the vehicles table (fleet groups only)."""
+    vehicles = pd.DataFrame() if vehicles is None else vehicles
     responses = responses.astype(
         {"vehicle_id": "int64", "t": "float64", "delay_s": "float64"})
     problems: list[str] = []
@@ -125,9 +181,11 @@ def finish_run(
         "microtransit_version": VERSION,
         "wall_s": wall_s,
     })
+    if len(vehicles) or "wheelchair" in trips:
+        summary.update(group_kpis(trips, vehicles))
     if problems:
         summary["audit_violations"] = problems
-    result = RunResult(scenario, trips, legs, epochs, summary, responses)
+    result = RunResult(scenario, trips, legs, epochs, summary, responses, vehicles)
     if problems:
         raise AuditError(audit_message(problems), violations=problems, result=result)
     return result
@@ -220,6 +278,8 @@ def write_run(result: RunResult, out_dir: str | Path, *, force: bool = False,
         result.epochs.to_parquet(tmp / "epochs.parquet", index=False)
         if len(result.responses):
             result.responses.to_parquet(tmp / "responses.parquet", index=False)
+        if len(result.vehicles):
+            result.vehicles.to_parquet(tmp / "vehicles.parquet", index=False)
         (tmp / "summary.json").write_text(
             json.dumps(json_safe(result.summary), indent=2, sort_keys=True) + "\n")
         (tmp / "config.toml").write_text(rerunnable(result.scenario).to_toml())
