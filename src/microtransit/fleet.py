@@ -13,6 +13,7 @@ A scenario's fleet is either ``fleet = N`` (the paper: N identical shuttles of
     start_stop = "S12"       # optional: the stop each shift starts at (the depot)
     end_stop = "S12"         # optional: the stop each shift ends at (default: start_stop)
     breaks = [{length_s = 1800, earliest_s = 36000, latest_s = 43200}]
+    break_rule = "when-idle" # or "staggered" (docs/operating-rules.md "Shifts and breaks")
 
 Each group expands to ``count`` vehicles (:class:`VehicleSpec`), numbered group by group.
 Stop ids are the zone's; they are resolved (and checked) when the zone is known
@@ -66,6 +67,9 @@ class FleetGroup:
     # what the file gave for seats / wheelchair_places (None: the type's), for to_dict
     seats_given: int | None = None
     wheelchair_given: int | None = None
+    # when its drivers break: at the first idle moment from the earliest start, or with
+    # the group's earliest starts spread evenly over the window (sim/roster.py)
+    break_rule: str = "when-idle"
 
     def to_dict(self) -> dict[str, Any]:
         """The group as a ``[[fleet]]`` table, as it was given."""
@@ -84,6 +88,8 @@ class FleetGroup:
         if self.breaks:
             out["breaks"] = [{"length_s": b.length_s, "earliest_s": b.earliest_s,
                               "latest_s": b.latest_s} for b in self.breaks]
+        if self.break_rule != "when-idle":
+            out["break_rule"] = self.break_rule
         return out
 
 
@@ -105,11 +111,13 @@ class VehicleSpec:
     start_stop: int = -1
     end_stop: int = -1
     breaks: tuple[Break, ...] = ()
+    break_rule: str = "when-idle"
 
 
 # ----- parsing ---------------------------------------------------------------------------
 _GROUP_KEYS = ("type", "count", "seats", "wheelchair_places", "shift", "start_stop",
-               "end_stop", "breaks")
+               "end_stop", "breaks", "break_rule")
+BREAK_RULES = ("when-idle", "staggered")
 _BREAK_KEYS = ("length_s", "earliest_s", "latest_s")
 
 
@@ -162,8 +170,12 @@ def _parse_group(g: Any, k: int, file: Any) -> FleetGroup:
         if (v is not None and not isinstance(v, str | int)) or isinstance(v, bool):
             raise InputError(f"expected a stop id, got {v!r}", file=file, field=f"{where}.{key}")
         stops[key] = None if v is None else str(v)
+    rule = g.get("break_rule", "when-idle")
+    if rule not in BREAK_RULES:
+        raise InputError(f"expected one of {', '.join(BREAK_RULES)}, got {rule!r}", file=file,
+                         field=f"{where}.break_rule")
     return FleetGroup(vtype, count, seats, wheel, shifts, stops["start_stop"],
-                      stops["end_stop"], breaks, seats_given, wc_given)
+                      stops["end_stop"], breaks, seats_given, wc_given, rule)
 
 
 def _int(v: Any, key: str, file: Any, *, lo: int) -> int:
@@ -272,7 +284,7 @@ def vehicle_specs(groups: Sequence[FleetGroup], *, fleet: int, seats: int,
             end = start  # a shift ends where it started: its depot
         for _ in range(g.count):
             out.append(VehicleSpec(len(out), g.type, k, g.seats, g.wheelchair_places,
-                                   g.shifts, start, end, g.breaks))
+                                   g.shifts, start, end, g.breaks, g.break_rule))
     return out
 
 

@@ -175,3 +175,16 @@ def test_vehicles_table_and_group_kpis(zone, demand_of, tmp_path):
     import pandas as pd
     back_in = pd.read_parquet(out / "vehicles.parquet")
     assert list(back_in["type"]) == ["van", "sedan"]
+
+
+@pytest.mark.parametrize(("rule", "starts"), [("when-idle", [T0 + 300, T0 + 300]),
+                                              ("staggered", [T0 + 300, T0 + 600])])
+def test_break_rules(zone, demand_of, rule, starts):
+    # two idle vans share a 300 s break window from 06:05 to 06:15 (latest start): when
+    # idle, both at 06:05:00; staggered, the second from halfway through the window
+    fleet = [{"type": "van", "count": 2, "start_stop": "s0", "shift": [T0, T0 + 3600],
+              "break_rule": rule,
+              "breaks": [{"length_s": 300, "earliest_s": T0 + 300, "latest_s": T0 + 900}]}]
+    res = simulate(zone, demand_of([(0, 2, T0 + 2000)]), grouped(fleet))
+    assert [b[0][0] for b in res.vehicles["breaks"]] == starts
+    assert [b[0][1] - b[0][0] for b in res.vehicles["breaks"]] == [300, 300]

@@ -14,8 +14,11 @@ A vehicle with shifts is, at each decision time, one of
 - ``break``: taking a break where it stands, idle, for the break's length.
 
 A break is taken at the first decision time from its earliest start at which the vehicle
-is idle and standing at a stop; the end limit above makes it idle by the latest start. A
-vehicle without shifts is always ``on`` (the paper).
+is idle and standing at a stop; the end limit above makes it idle by the latest start.
+With a group's ``break_rule = "staggered"`` the earliest starts of a group's vehicles are
+spread evenly over the window (vehicle ``k`` of ``n`` from ``earliest + k (latest -
+earliest) / n``), so a group idle together does not all break at once. A vehicle without
+shifts is always ``on`` (the paper).
 """
 
 from __future__ import annotations
@@ -49,6 +52,21 @@ class Roster:
         self.duty = [Duty("off" if sp.shifts else "on") for sp in specs]
         self._started: list[float] = [math.nan] * len(specs)
         self._ended: list[float] = [math.nan] * len(specs)
+        # each vehicle's rank in its group, and the group's size: staggered break starts
+        sizes: dict[int, int] = {}
+        self._rank: list[int] = []
+        for sp in specs:
+            self._rank.append(sizes.get(sp.group, 0))
+            sizes[sp.group] = self._rank[-1] + 1
+        staggered = [sp.break_rule == "staggered" for sp in specs]
+        self._size = [sizes[sp.group] if st else 1 for sp, st in zip(specs, staggered,
+                                                                       strict=True)]
+        self._rank = [r if st else 0 for r, st in zip(self._rank, staggered, strict=True)]
+
+    def break_from(self, i: int, k: int) -> float:
+        """The earliest start of vehicle ``i``'s break ``k``, staggered in its group."""
+        b = self.specs[i].breaks[k]
+        return b.earliest_s + self._rank[i] * (b.latest_s - b.earliest_s) / self._size[i]
 
     def on_duty(self, i: int) -> bool:
         """Whether vehicle ``i`` may be given work (dispatched) or rebalanced."""
@@ -99,7 +117,7 @@ class Roster:
                 d.state = "home"
                 self._ended[i] = t
             elif (idle and standing and d.next_break < len(sp.breaks)
-                  and t >= sp.breaks[d.next_break].earliest_s):
+                  and t >= self.break_from(i, d.next_break)):
                 b = sp.breaks[d.next_break]
                 d.state = "break"
                 d.break_until = t + b.length_s
