@@ -341,6 +341,9 @@ class Engine:
             direct_s=np.concatenate([old.direct_s, direct]),
             max_ride_s=np.concatenate([old.max_ride_s, np.maximum(
                 p.ride_factor * direct, direct + p.ride_slack_s)]),
+            # requests added while the day runs need no wheelchair place
+            wheelchair=None if old.wheelchair is None else np.concatenate(
+                [old.wheelchair, np.zeros(len(pickup), dtype=bool)]),
         )
         first = self.n
         self.requests = new
@@ -415,11 +418,29 @@ class Engine:
                 "dispatch error")
 
     # ----- shifts and breaks (sim/roster.py) -------------------------------------------
-    def _time_home(self, v: Vehicle, t: float) -> float:
-        """Seconds from ``t`` until ``v`` can be at its end stop (0 without one)."""
+    def _nearest_idle_stop(self, v: Vehicle, t: float) -> int:
+        """The idle stop ``v`` reaches first from ``t`` (ties: the first listed)."""
+        if v.drive is None:
+            row = self.times[v.stop]
+        elif self.reroute:
+            row = self.zone.times_from(v.drive.position(t))
+        else:
+            row = self.times[v.drive.leg.end_stop]
+        idle = self.idle_stops
+        return int(idle[int(np.argmin(np.asarray(row)[idle]))])
+
+    def _end_stop(self, v: Vehicle, t: float) -> int:
+        """Where ``v``'s shift ends: its end stop, else the idle stop it reaches first."""
         e = self.specs[v.vid].end_stop
-        if e < 0:
-            return 0.0
+        if e >= 0:
+            return e
+        if self.roster.duty[v.vid].state == "home" and v.target is not None:
+            return v.target  # already chosen when it started home
+        return self._nearest_idle_stop(v, t)
+
+    def _time_home(self, v: Vehicle, t: float) -> float:
+        """Seconds from ``t`` until ``v`` can be at its end stop (:meth:`_end_stop`)."""
+        e = self._end_stop(v, t)
         if v.drive is None:
             return 0.0 if v.stop == e else float(self.times[v.stop, e])
         if self.reroute:
@@ -429,28 +450,34 @@ class Engine:
 
     def _update_duty(self, t: float) -> None:
         """Shift starts and ends, breaks, and the drive back to the end stop, at ``t``."""
+        idle_stops = set(self.idle_stops.tolist())
         for v in self.vehicles:
+            if not self.specs[v.vid].shifts:
+                continue
             idle = v.is_idle and not v.plan
-            action = self.roster.update(v.vid, t, idle=idle, standing=v.drive is None,
-                                        time_home=self._time_home(v, t), since=v.free_at)
-            if action == "go-home":
-                e = self.specs[v.vid].end_stop
-                if v.target == e:
-                    continue
-                v.target = e
-                v.respond_at = None  # the driver knows the shift ends: no response delay
-                if v.drive is not None:
-                    if self.reroute and v.drive.leg.end_stop != e:
-                        self._reroute(v, e, t, "relocate")
-                else:
-                    v.free_at = max(v.free_at, t)
+            standing = v.drive is None
+            action = self.roster.update(
+                v.vid, t, idle=idle, standing=standing,
+                at_idle_stop=standing and v.stop in idle_stops,
+                time_home=self._time_home(v, t), since=v.free_at)
+            if action in ("go-home", "go-break"):
+                e = (self._end_stop(v, t) if action == "go-home"
+                     else self._nearest_idle_stop(v, t))
+                if v.target != e:
+                    # as a relocation: a human driver responds after a sampled delay (SFL I)
+                    self._retarget(v, e, t, t)
 
     def _with_end_limit(self, st: VehicleState) -> VehicleState:
         """The vehicle's end limit (a shift end, a break's latest start), widened to where
         its current plan ends, so keeping the plan stays feasible (as ride_allow)."""
-        end_by, end_stop = self.roster.end_limit(st.vid)
-        if not math.isfinite(end_by):
+        end_by, why = self.roster.end_limit(st.vid)
+        if not why:
             return st
+        # a break at the nearest idle stop, a shift's end at its end stop (else at an idle
+        # stop); any fixed idle stop is a safe limit: the vehicle goes to the nearest one
+        v = self.vehicles[st.vid]
+        end_stop = (self._nearest_idle_stop(v, st.t_ready) if why == "break"
+                    else self._end_stop(v, st.t_ready))
         st = replace(st, end_by=math.inf, end_stop=end_stop)
         if st.plan or st.onboard:
             ev = evaluate_route(st, st.plan, self.requests, self.times, self.params)

@@ -6,15 +6,18 @@ A vehicle with shifts is, at each decision time, one of
 - ``off``: before a shift, or after it (back at its end stop): not dispatched, not
   rebalanced, not counted anywhere;
 - ``on``: in service; the dispatcher gives it only routes that end, with the drive to its
-  end stop, one epoch before its shift ends (the engine acts once per epoch, so a vehicle
-  idle then still reaches its end stop by the shift end), and, while a break is due, that
-  end (without a drive back) one epoch before the break's latest start;
+  end stop (without one: to an idle stop), one epoch before its shift ends (the engine
+  acts once per epoch, so a vehicle idle then still reaches its end stop by the shift end);
 - ``home``: its shift is ending: it finishes nothing new and drives to its end stop, then
   goes ``off``;
-- ``break``: taking a break where it stands, idle, for the break's length.
+- ``to-break``: idle when its break is due, driving to the nearest idle stop for it;
+- ``break``: taking its break at an idle stop, for the break's length.
 
 A break is taken at the first decision time from its earliest start at which the vehicle
-is idle and standing at a stop; the end limit above makes it idle by the latest start.
+is idle: at once when it stands at an idle stop, else on arrival at the nearest one. While
+a break is due, the end limit is the break's latest start (less an epoch) with the drive
+to an idle stop, so the vehicle is idle there by then (a human driver's response delay
+may make it later by at most that delay).
 With a group's ``break_rule = "staggered"`` the earliest starts of a group's vehicles are
 spread evenly over the window (vehicle ``k`` of ``n`` from ``earliest + k (latest -
 earliest) / n``), so a group idle together does not all break at once. A vehicle without
@@ -76,26 +79,30 @@ class Roster:
         """Whether vehicle ``i`` is out of service for good or between shifts."""
         return self.duty[i].state == "off"
 
-    def end_limit(self, i: int) -> tuple[float, int]:
-        """``(end_by, end_stop)`` of vehicle ``i``'s routes (``inf, -1``: no limit)."""
+    def end_limit(self, i: int) -> tuple[float, str]:
+        """``(end_by, why)`` of vehicle ``i``'s routes: ``why`` is ``"shift"`` (the route
+        must end, with the drive to its end stop, by ``end_by``), ``"break"`` (with the
+        drive to an idle stop) or ``""`` (no limit: ``end_by`` is inf)."""
         sp, d = self.specs[i], self.duty[i]
         if not sp.shifts or d.shift >= len(sp.shifts):
-            return math.inf, -1
+            return math.inf, ""
         end = sp.shifts[d.shift][1]
         if d.next_break < len(sp.breaks):
             b = sp.breaks[d.next_break]
             if b.latest_s < end:
-                return b.latest_s - self.epoch_s, -1
-        return end - self.epoch_s, sp.end_stop
+                return b.latest_s - self.epoch_s, "break"
+        return end - self.epoch_s, "shift"
 
-    def update(self, i: int, t: float, *, idle: bool, standing: bool, time_home: float,
-               since: float = math.nan) -> str:
+    def update(self, i: int, t: float, *, idle: bool, standing: bool, at_idle_stop: bool,
+               time_home: float, since: float = math.nan) -> str:
         """Advance vehicle ``i``'s duty at decision time ``t``; returns what the engine must
-        do: ``"go-home"`` (send it to its end stop), ``"arrived"`` or ``""``.
+        do: ``"go-home"`` (send it to its end stop), ``"go-break"`` (to an idle stop, for
+        its break), ``"arrived"`` (back at its end stop: out of service) or ``""``.
 
         ``idle``: nothing on board or planned; ``standing``: at a stop, not driving;
-        ``time_home``: seconds from ``t`` to its end stop (0 at it, or without one);
-        ``since``: when it reached the stop it stands at (recorded as its return).
+        ``at_idle_stop``: standing at an idle stop; ``time_home``: seconds from ``t`` to
+        its end stop (0 at it); ``since``: when it reached the stop it stands at (its
+        return, when that is its end stop).
         """
         sp, d = self.specs[i], self.duty[i]
         if not sp.shifts:
@@ -103,27 +110,33 @@ class Roster:
         if d.state == "off":
             if d.shift < len(sp.shifts) and t >= sp.shifts[d.shift][0]:
                 d.state = "on"
-                # in service from its shift start (the engine first sees it at a decision)
-                self._started[i] = sp.shifts[d.shift][0]
+                # in service from its shift start (the engine first sees it at a decision),
+                # or from its return, when its last shift's drive back ran past that start
+                back = d.shifts_worked[-1][2] if d.shifts_worked else -math.inf
+                self._started[i] = max(sp.shifts[d.shift][0], back)
             else:
                 return ""
         if d.state == "break":
             if t < d.break_until:
                 return ""
             d.state = "on"
+        if d.state == "to-break":
+            if standing and at_idle_stop:
+                self._start_break(i, t)
+                return ""
+            return "go-break"
         if d.state == "on":
             end = sp.shifts[d.shift][1]
             if idle and t + self.epoch_s + time_home > end - self.epoch_s:
                 d.state = "home"
                 self._ended[i] = t
-            elif (idle and standing and d.next_break < len(sp.breaks)
+            elif (idle and d.next_break < len(sp.breaks)
                   and t >= self.break_from(i, d.next_break)):
-                b = sp.breaks[d.next_break]
-                d.state = "break"
-                d.break_until = t + b.length_s
-                d.breaks_taken.append((t, d.break_until))
-                d.next_break += 1
-                return ""
+                if standing and at_idle_stop:
+                    self._start_break(i, t)
+                    return ""
+                d.state = "to-break"
+                return "go-break"
             else:
                 return ""
         if d.state == "home":
@@ -140,13 +153,21 @@ class Roster:
             return "go-home"
         return ""
 
+    def _start_break(self, i: int, t: float) -> None:
+        d = self.duty[i]
+        b = self.specs[i].breaks[d.next_break]
+        d.state = "break"
+        d.break_until = t + b.length_s
+        d.breaks_taken.append((t, d.break_until))
+        d.next_break += 1
+
     def worked(self, i: int) -> list[tuple[float, float, float]]:
         """Vehicle ``i``'s shifts worked, ``(start, end of service, back at the end stop)``;
         a shift still running (the day ran out of work before it ended) is counted as
         worked to its end, where the vehicle stands."""
         sp, d = self.specs[i], self.duty[i]
         out = list(d.shifts_worked)
-        if sp.shifts and d.state in ("on", "break", "home") and d.shift < len(sp.shifts):
+        if sp.shifts and d.state != "off" and d.shift < len(sp.shifts):
             end = sp.shifts[d.shift][1]
             out.append((self._started[i], end, end))
         return out
