@@ -188,3 +188,13 @@ def test_break_rules(zone, demand_of, rule, starts):
     res = simulate(zone, demand_of([(0, 2, T0 + 2000)]), grouped(fleet))
     assert [b[0][0] for b in res.vehicles["breaks"]] == starts
     assert [b[0][1] - b[0][0] for b in res.vehicles["breaks"]] == [300, 300]
+
+
+def test_requests_after_every_shift_fail_the_day_at_once(zone, demand_of):
+    # the only van works 06:00-06:15; r0 at 06:20 can never be served: the day stops with
+    # a clear error when the last shift is over, not 12 hours later
+    from microtransit.errors import MicrotransitError
+
+    fleet = [{"type": "van", "count": 1, "start_stop": "s0", "shift": [T0, T0 + 900]}]
+    with pytest.raises(MicrotransitError, match="left after every vehicle's last shift"):
+        simulate(zone, demand_of([(0, 2, T0 + 1200)]), grouped(fleet))

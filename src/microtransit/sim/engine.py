@@ -249,6 +249,12 @@ class Engine:
         if self.roster.timed:
             self._update_duty(t_dec)
         self._reveal(t_tau)
+        if self.roster.timed and self.unassigned and self.roster.retired():
+            raise MicrotransitError(
+                f"{len(self.unassigned)} request(s) left after every vehicle's last shift "
+                f"ended (the first: request {self.unassigned[0]} at "
+                f"{float(self.requests.t_request[self.unassigned[0]]):.0f} s): the [[fleet]] "
+                "shifts end too early for them (or the fleet is too small to reach them)")
         stats = self._dispatch(t_tau, t_dec)
         moving, relocations = self._rebalance(t_tau, t_dec)
         if not self.latency:

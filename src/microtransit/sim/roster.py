@@ -71,6 +71,11 @@ class Roster:
         b = self.specs[i].breaks[k]
         return b.earliest_s + self._rank[i] * (b.latest_s - b.earliest_s) / self._size[i]
 
+    def retired(self) -> bool:
+        """Whether every vehicle has shifts and all of them are over (no more service)."""
+        return all(sp.shifts and d.state == "off" and d.shift >= len(sp.shifts)
+                   for sp, d in zip(self.specs, self.duty, strict=True))
+
     def on_duty(self, i: int) -> bool:
         """Whether vehicle ``i`` may be given work (dispatched) or rebalanced."""
         return self.duty[i].state == "on"
