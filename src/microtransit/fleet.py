@@ -22,6 +22,7 @@ Stop ids are the zone's; they are resolved (and checked) when the zone is known
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Mapping, Sequence
@@ -256,6 +257,27 @@ def _break(b: Any, key: str, file: Any, shifts: tuple[tuple[float, float], ...])
                f"[{early:g}, {late:g} + {length:g}] s does not fall within one shift")
         raise InputError(f"break outside every shift: {why}", file=file, field=key)
     return Break(length, early, late)
+
+
+def scale_groups(groups: Sequence[FleetGroup], n: int) -> tuple[FleetGroup, ...]:
+    """``groups`` as a pattern for a fleet of ``n`` (``plan``'s fleet sizes): each group's
+    count in proportion to its share (largest remainder, ties to the first group), and at
+    least one vehicle of each group when ``n`` allows; everything else of a group kept."""
+    if n < 1:
+        raise ValueError("a fleet has at least one vehicle")
+    counts = [g.count for g in groups]
+    total = sum(counts)
+    exact = [n * c / total for c in counts]
+    out = [math.floor(x) for x in exact]
+    if n >= sum(1 for c in counts if c):
+        out = [max(o, 1) if c else 0 for o, c in zip(out, counts, strict=True)]
+    while sum(out) > n:  # the minimum of one took too many: from the largest
+        k = max(range(len(out)), key=lambda i: (out[i] - exact[i], -i))
+        out[k] -= 1
+    order = sorted(range(len(out)), key=lambda i: (-(exact[i] - out[i]), i))
+    for k in order[:n - sum(out)]:
+        out[k] += 1
+    return tuple(dataclasses.replace(g, count=c) for g, c in zip(groups, out, strict=True))
 
 
 # ----- per vehicle -----------------------------------------------------------------------

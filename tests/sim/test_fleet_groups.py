@@ -198,3 +198,17 @@ def test_requests_after_every_shift_fail_the_day_at_once(zone, demand_of):
     fleet = [{"type": "van", "count": 1, "start_stop": "s0", "shift": [T0, T0 + 900]}]
     with pytest.raises(MicrotransitError, match="left after every vehicle's last shift"):
         simulate(zone, demand_of([(0, 2, T0 + 1200)]), grouped(fleet))
+
+
+def test_plan_sizes_groups_in_their_shares():
+    # plan's fleet sizes keep the groups' pattern: one van in four, at least one of each
+    from microtransit.experiments.fleet_sizing import _seed_scenarios
+    from microtransit.fleet import parse_fleet, scale_groups
+
+    groups = parse_fleet([{"type": "van", "count": 1}, {"type": "shuttle", "count": 3}])
+    counts = {n: [g.count for g in scale_groups(groups, n)] for n in range(1, 10)}
+    assert counts == {1: [0, 1], 2: [1, 1], 3: [1, 2], 4: [1, 3], 5: [1, 4], 6: [2, 4],
+                      7: [2, 5], 8: [2, 6], 9: [2, 7]}
+    base = Scenario.from_dict({"zone": "grid", "fleet": [g.to_dict() for g in groups]})
+    (sc,) = _seed_scenarios(base, "II", 8, seeds=3)
+    assert sc.fleet == 8 and [g.count for g in sc.fleet_groups] == [2, 6]

@@ -51,6 +51,7 @@ from microtransit.errors import InputError
 from microtransit.experiments.executors import Executor, SerialExecutor
 from microtransit.experiments.grids import MAX_SEEDS, is_stochastic
 from microtransit.experiments.store import scenario_hash
+from microtransit.fleet import scale_groups
 from microtransit.metrics.summary import cost_per_user, cost_per_user_cents
 from microtransit.paper import DAILY_SERVICE_HOURS, HOURLY_COSTS
 from microtransit.schema import rule_of
@@ -478,7 +479,9 @@ def check_plan(zone: str, *, sfls: Sequence[str], seeds: int, ridership: int | N
 
 def _seed_scenarios(base: Scenario, sfl: str, fleet: int, seeds: int) -> list[Scenario]:
     """The runs of one (SFL, fleet): seeds ``0..seeds-1`` if the SFL is random, else seed 0."""
-    sc = base.replace(sfl=sfl, fleet=fleet, seed=0)
+    # fleet groups are the fleet's pattern: each group in its share of ``fleet``
+    groups = scale_groups(base.fleet_groups, fleet) if base.fleet_groups else ()
+    sc = base.replace(sfl=sfl, fleet=fleet, seed=0, fleet_groups=groups)
     return [sc.replace(seed=k) for k in range(seeds)] if is_stochastic(sc) else [sc]
 
 
