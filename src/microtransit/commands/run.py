@@ -23,6 +23,26 @@ def _clock(t: float) -> str:
 RIDE_HINT_RATIO = 2.0
 
 
+def _minutes(s: float | None) -> str:
+    return "-" if s is None or s != s else f"{s / 60:.2f}"
+
+
+def _group_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
+    """Rows per vehicle type and per group of requests, with fleet groups or wheelchair
+    riders (docs/operating-rules.md "Outputs")."""
+    rows = []
+    for vtype, k in summary.get("by_vehicle_type", {}).items():
+        rows.append((f"{vtype} x {k['vehicles']}",
+                     f"{k['trips']} trips, wait {_minutes(k['wait_mean_s'])} min, "
+                     f"{k['breaks_taken']} breaks"))
+    groups = summary.get("by_request_group")
+    if groups and groups["wheelchair"]["trips"]:
+        w, o = groups["wheelchair"], groups["other"]
+        rows.append(("wait mean wheelchair / other (min)",
+                     f"{_minutes(w['wait_mean_s'])} / {_minutes(o['wait_mean_s'])}"))
+    return rows
+
+
 def print_summary(console: Console, summary: dict[str, Any],
                   scenario: Scenario | None = None) -> None:
     """The headline numbers of a run as a small table, and a one-line hint when rides take
@@ -48,6 +68,7 @@ def print_summary(console: Console, summary: dict[str, Any],
          else "-"),
         ("wall time (s)", f"{summary['wall_s']:.1f}"),
     ]
+    rows[-1:-1] = _group_rows(summary)
     for k, v in rows:
         table.add_row(k, v)
     console.print(table)
