@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from microtransit.config import Scenario
+from microtransit.errors import MicrotransitError
 from microtransit.sim import simulate
 from microtransit.sim.run import scenario_demand
 from microtransit.zone import load_zone
@@ -67,16 +68,20 @@ def one_run(zone_name: str, fleet: Any, sfl: str, ridership: int, dispatcher: st
         flags[rng.choice(len(demand), size=k, replace=False)] = True
         demand = dataclasses.replace(demand, wheelchair=flags)
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    res = simulate(zone, demand, sc)
+    row: dict[str, Any] = {
+        "zone": zone_name, "sfl": sfl, "ridership": ridership, "dispatcher": dispatcher}
+    try:
+        res = simulate(zone, demand, sc)
+    except MicrotransitError as exc:  # e.g. requests left after the last shift
+        return {**row, "error": str(exc).split(":")[0]}
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
     s = res.summary
-    row: dict[str, Any] = {
-        "zone": zone_name, "sfl": sfl, "ridership": ridership, "dispatcher": dispatcher,
+    row.update({
         "requests": s["requests"], "wait_mean_min": s["wait_mean_s"] / 60,
         "wait_p95_min": s["wait_p95_s"] / 60, "travel_mean_min": s["travel_mean_s"] / 60,
         "km": s["km_total"], "day_end_h": s["day_end_s"] / 3600,
         "cpu_s": cpu, "wall_s": wall, "load1": os.getloadavg()[0],
-    }
+    })
     if len(res.vehicles):
         row["hours_in_service"] = float(res.vehicles["hours_in_service"].sum())
         row["breaks_taken"] = int(res.vehicles["breaks"].map(len).sum())

@@ -114,11 +114,11 @@ def evaluate_route(
     seats = params.capacity if vehicle.seats is None else int(vehicle.seats)
     wheel_places = int(vehicle.wheelchair_places)
     wc = requests.wheelchair
-    # a wheelchair rider takes a wheelchair place, the rest of its group seats
-    need_w = [0] * 0 if wc is None else wc
 
     def places(n: int) -> tuple[int, int]:
-        w = 1 if len(need_w) and bool(need_w[n]) else 0
+        """(seats, wheelchair places) of request ``n``: a wheelchair rider takes a
+        wheelchair place, the rest of its group seats."""
+        w = 1 if wc is not None and bool(wc[n]) else 0
         return int(requests.passengers[n]) - w, w
 
     load = sum(places(n)[0] for n in onboard)
