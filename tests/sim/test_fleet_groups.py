@@ -156,7 +156,8 @@ def test_vehicles_table_and_group_kpis(zone, demand_of, tmp_path):
     res = simulate(zone, day, grouped(fleet))
     v = res.vehicles.set_index("vehicle_id")
     assert list(v["type"]) == ["van", "sedan"]
-    assert list(v["seats"]) == [6, 4] and list(v["wheelchair_places"]) == [1, 0]
+    assert list(v["seats"]) == [6, 4]
+    assert list(v["wheelchair_places"]) == [1, 0]
     assert [list(b) for b in v.loc[0, "breaks"]] == [[T0 + 300, T0 + 900]]
     # on duty from 06:00:00; idle at s2, 80 s from its end stop s0, it goes home at the
     # first decision after which the next would be too late (t + 30 + 80 > 07:00 - 30 s:
@@ -165,10 +166,12 @@ def test_vehicles_table_and_group_kpis(zone, demand_of, tmp_path):
     assert v.loc[0, "hours_in_service"] == pytest.approx(3560 / 3600)
     assert v.loc[0, "km"] == pytest.approx(0.8 + 0.8)  # s0 -> s2 and home, 400 m a block
     kpi = res.summary["by_vehicle_type"]
-    assert kpi["van"]["trips"] == 1 and kpi["van"]["breaks_taken"] == 1
+    assert kpi["van"]["trips"] == 1
+    assert kpi["van"]["breaks_taken"] == 1
     assert kpi["sedan"]["trips"] == 1
     groups = res.summary["by_request_group"]
-    assert groups["wheelchair"]["trips"] == 1 and groups["other"]["trips"] == 1
+    assert groups["wheelchair"]["trips"] == 1
+    assert groups["other"]["trips"] == 1
     assert groups["wheelchair"]["wait_mean_s"] == 900 - 360
     out = res.write(tmp_path / "run")
     assert (out / "vehicles.parquet").is_file()
@@ -211,4 +214,37 @@ def test_plan_sizes_groups_in_their_shares():
                       7: [2, 5], 8: [2, 6], 9: [2, 7]}
     base = Scenario.from_dict({"zone": "grid", "fleet": [g.to_dict() for g in groups]})
     (sc,) = _seed_scenarios(base, "II", 8, seeds=3)
-    assert sc.fleet == 8 and [g.count for g in sc.fleet_groups] == [2, 6]
+    assert sc.fleet == 8
+    assert [g.count for g in sc.fleet_groups] == [2, 6]
+
+
+# ----- the audit's fleet rules can fail ---------------------------------------------------
+def test_audit_fleet_rules_catch_tampered_tables(zone, demand_of):
+    from microtransit.audit import audit_run
+
+    fleet = [{"type": "van", "count": 1, "start_stop": "s0", "shift": [T0, T0 + 3600],
+              "breaks": [{"length_s": 600, "earliest_s": T0 + 300, "latest_s": T0 + 1200}]},
+             {"type": "sedan", "count": 1, "start_stop": "s8"}]
+    day = wheelchair_day(demand_of, [(0, 2, T0 + 360), (8, 6, T0 + 400)], [True, False])
+    sc = grouped(fleet)
+    res = simulate(zone, day, sc)
+
+    def judge(trips, legs=res.legs, demand=day):  # type: ignore[no-untyped-def]
+        return audit_run(zone, trips, legs, scenario=sc, demand=demand)
+
+    assert judge(res.trips) == []
+    # the sedan's rider said to need a wheelchair place: the sedan has none
+    both = dataclasses.replace(day, wheelchair=np.array([True, True]))
+    tampered = res.trips.copy()
+    tampered["wheelchair"] = [True, True]
+    assert any("sedan: 4 seats, 0 wheelchair" in v and "1 wheelchair place(s) taken" in v
+               for v in judge(tampered, demand=both))
+    # a shift that ended before the van's pickup
+    late = grouped([{**fleet[0], "shift": [T0, T0 + 800], "breaks": []}, fleet[1]])
+    assert any("outside its shifts [21600, 22400]" in v for v in audit_run(
+        zone, res.trips, res.legs, scenario=late, demand=day))
+    # a break it could not have taken: 1500 s from 06:05-06:05:30, free only until 06:15
+    longer = grouped([{**fleet[0], "breaks": [{"length_s": 1500, "earliest_s": T0 + 300,
+                                               "latest_s": T0 + 330}]}, fleet[1]])
+    assert any("no break of 1500 s" in v for v in audit_run(
+        zone, res.trips, res.legs, scenario=longer, demand=day))

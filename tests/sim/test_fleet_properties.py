@@ -91,7 +91,10 @@ def test_fleet_rules_hold_over_whole_runs(case):  # type: ignore[no-untyped-def]
             # where it stood then: an idle stop, and nothing served meanwhile
             before = legs[(legs.vehicle_id == sp.vid) & (legs.t_arrive <= b0 + 1e-6)]
             after = legs[(legs.vehicle_id == sp.vid) & (legs.t_depart > b0 + 1e-6)]
-            stop = before.to_stop.iloc[-1] if len(before) else sp.start_stop
-            assert stop in ("s0", "s8", 0, 8)
+            mine_legs = legs[legs.vehicle_id == sp.vid]
+            if len(before):
+                assert before.to_stop.iloc[-1] in ("s0", "s8")
+            elif len(mine_legs):  # where it started the day
+                assert mine_legs.from_stop.iloc[0] in ("s0", "s8")
             assert not len(after) or after.t_depart.min() >= b1 - 1e-6
             assert not (((pick > b0) & (pick < b1)) | ((drop > b0) & (drop < b1))).any()

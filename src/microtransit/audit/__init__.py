@@ -48,7 +48,10 @@ recomputed from the day's requests, not taken from the engine. The rules:
    the largest response delay without a pickup or drop-off there (from its arrival, from
    each such stop event, to its departure: a shuttle serving riders who keep arriving at a
    stop is working, not waiting), and every vehicle ends the day at an idle stop; off with
-   ``park = "anywhere"``.
+   ``park = "anywhere"``. A vehicle with shifts may stand at its start and end stops.
+10. *Fleet rules* (``[[fleet]]`` groups, docs/operating-rules.md "Audit"): places per kind
+    (seats, wheelchair places) never exceeded; no pickup, drop-off or service leg outside
+    a vehicle's shifts; each break of a shift worked taken as configured.
 
 Each group of rules is a module of this package (``trips``, ``legs``, ``stops``,
 ``responses``, ``idle``); :data:`RULES` lists the rule functions :func:`audit_run` applies,
@@ -66,6 +69,7 @@ import pandas as pd
 
 from microtransit._types import FloatArray
 from microtransit.audit._context import AuditContext
+from microtransit.audit.fleet import check_breaks, check_places, check_shifts
 from microtransit.audit.idle import check_claimed_schedule, check_idle
 from microtransit.audit.legs import check_legs
 from microtransit.audit.responses import check_responses
@@ -92,6 +96,9 @@ RULES: tuple[Rule, ...] = (
     check_responses,  # 7. response delays
     check_claimed_schedule,  # 8. SFL IV idle stops
     check_idle,  # 9. idle vehicles only at idle stops
+    check_places,  # 10. places per kind
+    check_shifts,  # 10. no service outside a shift
+    check_breaks,  # 10. breaks as configured
 )
 
 

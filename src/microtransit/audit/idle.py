@@ -126,6 +126,20 @@ def _longest_without_event(st: Stand, events: list[tuple[str, float]]) -> float:
     return max(b - a for a, b in pairwise(marks))
 
 
+def _depots(ctx: AuditContext) -> tuple[dict[int, set[str]], dict[int, bool]]:
+    """Per vehicle of ``[[fleet]]`` groups: its configured start and end stops, and whether
+    it has shifts."""
+    stops: dict[int, set[str]] = {}
+    shifted: dict[int, bool] = {}
+    vid = 0
+    for g in ctx.scenario.fleet_groups:
+        given = {s for s in (g.start_stop, g.end_stop) if s is not None}
+        for _ in range(g.count):
+            stops[vid], shifted[vid] = given, bool(g.shifts)
+            vid += 1
+    return stops, shifted
+
+
 def check_idle(ctx: AuditContext) -> list[str]:
     """No vehicle waits long at a stop that is not an idle stop, and every vehicle ends the
     day at one (rule 9); off with ``park = "anywhere"``."""
@@ -135,9 +149,14 @@ def check_idle(ctx: AuditContext) -> list[str]:
     schedule = _idle_schedule(zone, trips, ctx.scenario, ctx.roads)
     out = []
     events = _stop_events(trips)
+    depots, shifted = _depots(ctx)
     for vid, sv in stands.items():
         for st in sv:
             s = zone.stop_index[st.stop]
+            if st.stop in depots.get(vid, ()) and (np.isinf(st.a) or shifted.get(vid)):
+                # a vehicle starts the day at its start stop; with shifts it waits off
+                # duty at its start or end stop
+                continue
             if np.isinf(st.b):
                 # the day is over when every vehicle is parked at an idle stop then in force
                 if s not in _idle_set_at(schedule, max(st.a, day_end)):

@@ -47,7 +47,8 @@ def check_stops_and_loads(ctx: AuditContext) -> list[str]:
         for leg in leg_rows:
             on = (pick <= leg.t_depart + TOL) & (drop >= leg.t_arrive - TOL)
             load = int(pax[on].sum())
-            if load > capacity:
+            # with fleet groups each vehicle has its own places (rule 10, audit/fleet.py)
+            if load > capacity and not ctx.scenario.fleet_groups:
                 out.append(f"vehicle {vid} leg at {leg.t_depart:.1f}: {load} persons on board")
             if load != leg.onboard_passengers or int(on.sum()) != leg.onboard_requests:
                 out.append(f"vehicle {vid} leg at {leg.t_depart:.1f}: reports "
