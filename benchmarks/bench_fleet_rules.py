@@ -6,8 +6,8 @@
    shuttles in service all day.
 2. *Wheelchairs*: the same zones and fleets, 10% of the requests (drawn with the seed)
    needing a wheelchair place and one vehicle in four with one (a van: 6 seats + 1
-   wheelchair place; the others shuttles of 6 seats; 1 of 4 in Belvedere, 2 of 6 in West
-   Atlanta, as ``plan`` scales the pattern): waits per group of requests, next to
+   wheelchair place; the others shuttles of 6 seats; ``n // 4`` vans: 1 of 4 in
+   Belvedere, 1 of 6 in West Atlanta): waits per group of requests, next to
    the same day with nobody needing a wheelchair place.
 
 Each row: one run (seed 0, SFL and ridership as given, cg unless ``--dispatchers``), with the
@@ -29,7 +29,6 @@ import pandas as pd
 
 from microtransit.config import Scenario
 from microtransit.errors import MicrotransitError
-from microtransit.fleet import parse_fleet, scale_groups
 from microtransit.sim import simulate
 from microtransit.sim.run import scenario_demand
 from microtransit.zone import load_zone
@@ -50,9 +49,10 @@ def fleet_of(kind: str, n: int) -> Any:
         if kind == "shifts-staggered":
             group["break_rule"] = "staggered"
         return [group]
-    if kind == "one-van-in-four":  # as plan sizes the pattern (largest remainder)
-        pattern = parse_fleet([{"type": "van", "count": 1}, {"type": "shuttle", "count": 3}])
-        return [g.to_dict() for g in scale_groups(pattern, n)]
+    if kind == "one-van-in-four":
+        vans = max(1, n // 4)
+        return [{"type": "van", "count": vans},
+                {"type": "shuttle", "count": n - vans}]
     raise ValueError(kind)
 
 
