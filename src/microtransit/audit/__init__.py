@@ -53,9 +53,9 @@ recomputed from the day's requests, not taken from the engine. The rules:
     (seats, wheelchair places) never exceeded; no pickup, drop-off or service leg outside
     a vehicle's shifts; each break of a shift worked taken as configured.
 
-Each group of rules is a module of this package (``trips``, ``legs``, ``stops``,
-``responses``, ``idle``); :data:`RULES` lists the rule functions :func:`audit_run` applies,
-in order. A new rule is a function ``rule(ctx: AuditContext) -> list[str]`` (one message per
+Each group of rules is a module of this package (``trips``, ``legs``, ``stops``, ``places``,
+``responses``, ``idle``, ``shifts``, ``breaks``); :data:`RULES` lists the rule functions
+:func:`audit_run` applies, in order. A new rule is a function ``rule(ctx: AuditContext) -> list[str]`` (one message per
 violation, ``[]`` when it does not apply to the scenario) in a module of its own, added to
 :data:`RULES`. :mod:`microtransit.audit.run_dir` audits a run directory.
 """
@@ -69,10 +69,12 @@ import pandas as pd
 
 from microtransit._types import FloatArray
 from microtransit.audit._context import AuditContext
-from microtransit.audit.fleet import check_breaks, check_places, check_shifts
+from microtransit.audit.breaks import check_breaks
 from microtransit.audit.idle import check_claimed_schedule, check_idle
 from microtransit.audit.legs import check_legs
+from microtransit.audit.places import check_places
 from microtransit.audit.responses import check_responses
+from microtransit.audit.shifts import check_shifts
 from microtransit.audit.stops import check_stops_and_loads
 from microtransit.audit.trips import check_demand, check_rides, check_trips
 from microtransit.config import Scenario
