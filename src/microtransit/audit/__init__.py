@@ -55,9 +55,9 @@ recomputed from the day's requests, not taken from the engine. The rules:
 
 Each group of rules is a module of this package (``trips``, ``legs``, ``stops``, ``places``,
 ``responses``, ``idle``, ``shifts``, ``breaks``); :data:`RULES` lists the rule functions
-:func:`audit_run` applies, in order. A new rule is a function ``rule(ctx: AuditContext) -> list[str]`` (one message per
-violation, ``[]`` when it does not apply to the scenario) in a module of its own, added to
-:data:`RULES`. :mod:`microtransit.audit.run_dir` audits a run directory.
+:func:`audit_run` applies, in order. A new rule is a function ``rule(ctx: AuditContext) ->
+list[str]`` (one message per violation, ``[]`` when it does not apply to the scenario) in a
+module of its own, added to :data:`RULES`. :mod:`microtransit.audit.run_dir` audits a run directory.
 """
 
 from __future__ import annotations
