@@ -12,6 +12,8 @@ on tiny instances is every feasible route (the tests rely on that).
 
 from __future__ import annotations
 
+import heapq
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -241,21 +243,44 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
             params: DispatchParams, opts: PricingParams,
             ) -> list[tuple[float, Codes, float, tuple[int, ...]]]:
     """The beam search: every route of reduced cost below ``-eps`` it meets, best first
-    (ties by visit sequence)."""
+    (ties by visit sequence).
+
+    Only the children that can matter are built: those of reduced cost below ``-eps`` (the
+    output) and, before the last depth, the ``beam_width`` cheapest (the next frontier). A
+    child's reduced cost is its parent's, plus what the insertion adds, minus ``pi_n``; what
+    an insertion adds is at least :func:`cost_bound`, and at each pickup position at least
+    the scan's own position bound. So a (route, request) pair whose bound exceeds the
+    cutoff (``-eps``, or the ``beam_width``-th cheapest child so far if that is higher) by
+    more than float round-off is skipped, and the scan is told the most it may add
+    (:meth:`~microtransit.dispatch.routes.VehicleContext.cheapest_insertions_within`).
+    The result is the unpruned search's (tests/dispatch/test_pricing_pruning.py)."""
     found: list[tuple[float, Codes, float, tuple[int, ...]]] = []
-    keep = opts.positions
-    for _ in range(opts.max_insertions):
+    keep, width, eps = opts.positions, opts.beam_width, opts.eps
+    bound = {n: cost_bound(vc, n) for n in cands}
+    for depth in range(opts.max_insertions):
+        last = depth == opts.max_insertions - 1  # then the beam is not needed
         children = []
-        for _rc, codes, _cost, reqs in frontier:
+        top: list[float] = []  # the width smallest child reduced costs, negated (a max-heap)
+        for rc0, codes, _cost, reqs in frontier:
             states = None
             for n in cands:
                 if n in reqs:
+                    continue
+                if last:
+                    cutoff = -eps
+                elif len(top) < width:
+                    cutoff = math.inf
+                else:
+                    cutoff = max(-top[0], -eps)
+                # what the insertion may add for a child to matter (round-off slack)
+                beat = cutoff - rc0 + pi[n] + _SLACK
+                if bound[n] > beat:
                     continue
                 p, d = 2 * n, 2 * n + 1
                 if states is None and not vc.has_insertions(codes, n, keep):
                     states = vc.prefix_states(codes)
                 # only the keep cheapest positions are used: the others are not scanned
-                for c2, i, j in vc.cheapest_insertions(codes, n, keep, states):
+                for c2, i, j in vc.cheapest_insertions_within(codes, n, keep, beat, states):
                     new = (*codes[:i], p, *codes[i:j], d, *codes[j:])
                     if new in seen:
                         continue
@@ -264,11 +289,20 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
                     rc = c2 - sum(pi[m] for m in reqs2) - mu
                     child = (rc, new, c2, reqs2)
                     children.append(child)
-                    if rc < -opts.eps:
+                    if rc < -eps:
                         found.append(child)
-        if not children:
+                    if len(top) < width:
+                        heapq.heappush(top, -rc)
+                    elif rc < -top[0]:
+                        heapq.heapreplace(top, -rc)
+        if not children or last:
             break
         children.sort(key=lambda ch: (ch[0], ch[1]))
-        frontier = children[:opts.beam_width]
+        frontier = children[:width]
     found.sort(key=lambda f: (f[0], f[1]))
     return found
+
+
+#: absolute slack on the pruning bounds of :func:`_search`: far above the round-off of
+#: costs and duals of up to 1e7 s, far below any difference that matters
+_SLACK = 1e-6

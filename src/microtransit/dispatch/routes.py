@@ -47,6 +47,7 @@ from microtransit.dispatch.types import RequestTable, VehicleState, Visit
 RIDE_TOL_S = 1e-6  # ride-time limits are checked with this slack against float round-off
 
 Codes = tuple[int, ...]
+Insertions = list[tuple[float, int, int]]  # (cost, pickup position, drop-off position)
 # (stop, arrival = start of the current dwell, free = end of the dwell, load, cost,
 #  pickup times of the requests picked up or on board)
 State = tuple[int, float, float, int, float, dict[int, float]]
@@ -319,6 +320,8 @@ class VehicleContext:
         self._insertions: dict[tuple[Codes, int], list[tuple[float, int, int]]] = {}
         self._cheapest: dict[tuple[Codes, int, int], list[tuple[float, int, int]]] = {}
         self._tails: dict[Codes, TailTables] = {}
+        # cheapest_insertions_within: (the largest beat scanned, what it found)
+        self._within: dict[tuple[Codes, int, int], tuple[float, Insertions]] = {}
 
     def hop(self, stop: int, s: int) -> float:
         """Congested seconds from ``stop`` to stop ``s``; ``stop = -1`` is the vehicle's
@@ -459,6 +462,32 @@ class VehicleContext:
                 states = self.prefix_states(codes)
             out = self._cheapest[key] = ([] if len(states) < len(codes) + 1
                                          else self._scan_insertions(codes, n, states, keep=keep))
+        return out
+
+    def cheapest_insertions_within(self, codes: Codes, n: int, keep: int, beat: float,
+                                   states: list[State] | None = None,
+                                   ) -> list[tuple[float, int, int]]:
+        """The insertions of ``cheapest_insertions(codes, n, keep)`` that add at most
+        ``beat`` to the route's cost, and possibly some of the others (those that add
+        more are not all found): pickup positions whose bound (:meth:`_pickup_bounds`)
+        exceeds ``beat`` are not scanned. Memoized with the largest ``beat`` scanned."""
+        hit = self._insertions.get((codes, n))
+        if hit is not None:
+            return hit[:keep]
+        full = self._cheapest.get((codes, n, keep))
+        if full is not None:
+            return full
+        if beat == math.inf:
+            return self.cheapest_insertions(codes, n, keep, states)
+        key = (codes, n, keep)
+        part = self._within.get(key)
+        if part is not None and part[0] >= beat:
+            return part[1]
+        if states is None:
+            states = self.prefix_states(codes)
+        out = ([] if len(states) < len(codes) + 1
+               else self._scan_insertions(codes, n, states, beat, keep=keep))
+        self._within[key] = (beat, out)
         return out
 
     def cheapest_insertion(self, codes: Codes, n: int, beat: float = math.inf,

@@ -1,0 +1,122 @@
+"""Pricing's beam search builds only the children that can matter (docs/dispatch.md "City
+scale"): it returns exactly what the unpruned search returns, for any duals, beam width,
+depth and position limit, on small fleets with riders on board, assigned requests and
+mid-leg vehicles (brute force: the search as it was before the pruning, below)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from microtransit.config import PricingParams
+from microtransit.dispatch.pricing import _search
+from microtransit.dispatch.routes import Codes, VehicleContext, encode_all
+
+from .helpers import make_requests
+from .test_city_pruning import T3, _contexts, fleets
+from .test_routes import route_cases, weighted
+
+Child = tuple[float, Codes, float, tuple[int, ...]]
+
+
+def unpruned_search(vc: VehicleContext, frontier: list[Child], seen: set[Codes],
+                    cands: list[int], pi: dict[int, float], mu: float,
+                    opts: PricingParams) -> list[Child]:
+    """The beam search without any pruning: every child of every frontier route."""
+    found: list[Child] = []
+    for _ in range(opts.max_insertions):
+        children = []
+        for _rc, codes, _cost, reqs in frontier:
+            for n in cands:
+                if n in reqs:
+                    continue
+                for c2, i, j in vc.insertions(codes, n)[:opts.positions]:
+                    new = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
+                    if new in seen:
+                        continue
+                    seen.add(new)
+                    reqs2 = tuple(sorted((*reqs, n)))
+                    rc = c2 - sum(pi[m] for m in reqs2) - mu
+                    children.append((rc, new, c2, reqs2))
+                    if rc < -opts.eps:
+                        found.append((rc, new, c2, reqs2))
+        if not children:
+            break
+        children.sort(key=lambda ch: (ch[0], ch[1]))
+        frontier = children[:opts.beam_width]
+    found.sort(key=lambda f: (f[0], f[1]))
+    return found
+
+
+def _frontier(vc: VehicleContext, pend: frozenset[int], pi: dict[int, float], mu: float,
+              ) -> tuple[list[Child], set[Codes]]:
+    """Pricing's bases of a vehicle: its plan and its cheapest mandatory orderings."""
+    bases = []
+    keep = vc.run(vc.keep)
+    if keep is not None:
+        bases.append((keep, vc.keep))
+    bases += vc.orderings(10_000, 3)[0]
+    frontier, seen = [], set()
+    for cost, codes in bases:
+        if codes in seen:
+            continue
+        seen.add(codes)
+        reqs = tuple(sorted(c >> 1 for c in codes if not c & 1 and c >> 1 in pend))
+        frontier.append((cost - sum(pi[n] for n in reqs) - mu, codes, cost, reqs))
+    return frontier, seen
+
+
+@settings(max_examples=200, deadline=None)
+@given(fleets(), st.integers(1, 3), st.integers(1, 4), st.integers(1, 3),
+       st.lists(st.floats(0.0, 900.0), min_size=6, max_size=6), st.floats(-300.0, 300.0),
+       st.sampled_from([1e-6, 0.0, 0.5]))
+def test_pruned_beam_search_is_the_unpruned_one(case, depth, width, positions, duals, mu,  # type: ignore[no-untyped-def]
+                                                eps):
+    _params, req, _vehicles, pending = case
+    pend = frozenset(pending)
+    # duals on every request (the movable ones too), some of them zero
+    pi = {n: duals[n % len(duals)] * (n % 3 != 2) for n in range(len(req))}
+    opts = dataclasses.replace(PricingParams(), max_insertions=depth, beam_width=width,
+                               positions=positions, eps=eps)
+    cands = sorted(pend | {n for vc in _contexts(case) for n in vc.movable})
+    for k in range(len(case[2])):
+        vc_ref = _contexts(case)[k]
+        vc = _contexts(case)[k]  # a fresh memo: the pruned search fills its own
+        frontier, seen = _frontier(vc_ref, pend, pi, mu)
+        want = unpruned_search(vc_ref, list(frontier), set(seen), cands, pi, mu, opts)
+        got = _search(vc, list(frontier), set(seen), cands, pi, mu, case[0], opts)
+        assert got == want
+
+
+@settings(max_examples=200, deadline=None)
+@given(route_cases(), st.integers(0, 8), st.integers(0, 8), st.integers(1, 5),
+       st.sampled_from([-1.0, 0.0, 30.0, 120.0, 400.0, math.inf]))
+def test_insertions_within_a_beat(case, a, b, keep, beat):  # type: ignore[no-untyped-def]
+    """``cheapest_insertions_within(codes, n, keep, beat)`` holds every one of the ``keep``
+    cheapest insertions that adds at most ``beat``, and only true insertions; a second call
+    with a smaller beat reuses the scan, with a larger one scans again."""
+    from microtransit.dispatch.routes import RouteContext
+    from microtransit.dispatch.types import VehicleState, Visit
+
+    trips, onboard, visits, cap, slack, origin = case
+    if a == b:
+        b = (a + 1) % 9
+    trips = [(p, d, k, min(t, 100.0)) for p, d, k, t in trips]
+    params = weighted((1.0, 1.0, 0.5), capacity=cap, ride_slack_s=slack)
+    new = len(trips)
+    req = make_requests(T3, [*trips, (a, b, 1, 100.0)], params)
+    v = VehicleState(0, origin, 100.0, onboard=onboard,
+                     plan=tuple(Visit(n, False) for n, _ in onboard))
+    codes = encode_all(visits)
+    ref = RouteContext(req, T3, params, [v]).vehicle(v)
+    base = ref.run(codes)
+    full = ref.insertions(codes, new) if base is not None else []
+    vc = RouteContext(req, T3, params, [v]).vehicle(v)
+    for b2 in (beat, beat - 50.0, beat + 50.0):
+        got = vc.cheapest_insertions_within(codes, new, keep, b2)
+        assert set(got) <= set(full)
+        want = [x for x in full[:keep] if base is not None and x[0] - base <= b2]
+        assert [x for x in got if x in want] == want
