@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from microtransit.config import PricingParams
-from microtransit.dispatch.pricing import _search
+from microtransit.dispatch.master import Column
+from microtransit.dispatch.pricing import _new_columns, _search
 from microtransit.dispatch.routes import Codes, VehicleContext, encode_all
 
 from .helpers import make_requests
@@ -69,26 +70,46 @@ def _frontier(vc: VehicleContext, pend: frozenset[int], pi: dict[int, float], mu
     return frontier, seen
 
 
+def _first_new(routes: list[Child], known: set[Codes], k: int) -> list[Child]:
+    """Pricing's output: the first ``k`` routes not in the master already."""
+    return [r for r in routes if r[1] not in known][:k]
+
+
 @settings(max_examples=200, deadline=None)
-@given(fleets(), st.integers(1, 3), st.integers(1, 4), st.integers(1, 3),
+@given(fleets(), st.integers(1, 3), st.integers(1, 4), st.integers(1, 3), st.integers(1, 4),
        st.lists(st.floats(0.0, 900.0), min_size=6, max_size=6), st.floats(-300.0, 300.0),
-       st.sampled_from([1e-6, 0.0, 0.5]))
-def test_pruned_beam_search_is_the_unpruned_one(case, depth, width, positions, duals, mu,  # type: ignore[no-untyped-def]
-                                                eps):
+       st.sampled_from([1e-6, 0.0, 0.5]), st.randoms(use_true_random=False))
+def test_pruned_beam_search_is_the_unpruned_one(case, depth, width, positions, ncols,  # type: ignore[no-untyped-def]
+                                                duals, mu, eps, rnd):
+    """Without ``known``: every negative route of the unpruned search, in its order. With
+    ``known`` (some of those routes already in the master): the same first
+    ``columns_per_vehicle`` new routes, also when the list is reused after more of them
+    entered the master (pricing's memo), or it says to search again."""
     _params, req, _vehicles, pending = case
     pend = frozenset(pending)
     # duals on every request (the movable ones too), some of them zero
     pi = {n: duals[n % len(duals)] * (n % 3 != 2) for n in range(len(req))}
     opts = dataclasses.replace(PricingParams(), max_insertions=depth, beam_width=width,
-                               positions=positions, eps=eps)
+                               positions=positions, eps=eps, columns_per_vehicle=ncols)
     cands = sorted(pend | {n for vc in _contexts(case) for n in vc.movable})
     for k in range(len(case[2])):
         vc_ref = _contexts(case)[k]
-        vc = _contexts(case)[k]  # a fresh memo: the pruned search fills its own
         frontier, seen = _frontier(vc_ref, pend, pi, mu)
         want = unpruned_search(vc_ref, list(frontier), set(seen), cands, pi, mu, opts)
-        got = _search(vc, list(frontier), set(seen), cands, pi, mu, case[0], opts)
-        assert got == want
+        vc = _contexts(case)[k]  # a fresh memo: the pruned search fills its own
+        got, complete_to = _search(vc, list(frontier), set(seen), cands, pi, mu, case[0],
+                                   opts)
+        assert (got, complete_to) == (want, math.inf)
+        known = {r[1] for r in want if rnd.random() < 0.3}
+        vc = _contexts(case)[k]
+        got, complete_to = _search(vc, list(frontier), set(seen), cands, pi, mu, case[0],
+                                   opts, known)
+        assert _new_columns(k, got, complete_to, known, ncols) == [
+            Column(k, r[1], r[2], r[3]) for r in _first_new(want, known, ncols)]
+        more = known | {r[1] for r in want if rnd.random() < 0.5}  # the next round's master
+        reused = _new_columns(k, got, complete_to, more, ncols)
+        assert reused is None or reused == [
+            Column(k, r[1], r[2], r[3]) for r in _first_new(want, more, ncols)]
 
 
 @settings(max_examples=200, deadline=None)

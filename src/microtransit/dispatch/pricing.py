@@ -178,9 +178,10 @@ def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Map
     return [n for _, n in scored[:k]]
 
 
-# the last search of a vehicle: its inputs, and every negative route it found, best first
+# the last search of a vehicle: its inputs, the negative routes it found, best first, and
+# the reduced cost up to which that list is complete (see _search)
 Priced = tuple[float, Codes, float, tuple[int, ...]]  # (reduced cost, codes, cost, requests)
-PricingMemo = dict[int, tuple[tuple[object, ...], list[Priced]]]
+PricingMemo = dict[int, tuple[tuple[object, ...], list[Priced], float]]
 
 
 def price_vehicle(
@@ -224,54 +225,71 @@ def price_vehicle(
     key = (mu, tuple(cands), tuple(pi[n] for n in cands), tuple(frontier))
     hit = memo.get(vc.vid) if memo is not None else None
     if hit is not None and hit[0] == key:
-        negative = hit[1]
-    else:
-        negative = _search(vc, frontier, seen, cands, pi, mu, params, opts)
-        if memo is not None:
-            memo[vc.vid] = (key, negative)
-    out: list[Column] = []
-    for _rc, codes, cost, reqs in negative:
-        if codes not in known:
-            out.append(Column(vc.vid, codes, cost, reqs))
-            if len(out) == opts.columns_per_vehicle:
-                break
+        out = _new_columns(vc.vid, hit[1], hit[2], known, opts.columns_per_vehicle)
+        if out is not None:
+            return out
+    negative, complete_to = _search(vc, frontier, seen, cands, pi, mu, params, opts, known)
+    if memo is not None:
+        memo[vc.vid] = (key, negative, complete_to)
+    out = _new_columns(vc.vid, negative, complete_to, known, opts.columns_per_vehicle)
+    assert out is not None  # the search kept enough routes that are not in ``known``
     return out
+
+
+def _new_columns(vid: int, negative: list[Priced], complete_to: float, known: set[Codes],
+                 k: int) -> list[Column] | None:
+    """The first ``k`` routes of ``negative`` not in ``known``, as columns; None when the
+    list, complete only up to reduced cost ``complete_to``, holds fewer than ``k`` of them
+    up to there (and may lack some: search again)."""
+    out: list[Column] = []
+    for rc, codes, cost, reqs in negative:
+        if rc > complete_to:
+            return None
+        if codes not in known:
+            out.append(Column(vid, codes, cost, reqs))
+            if len(out) == k:
+                return out
+    return out if complete_to == math.inf else None
 
 
 def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[int, ...]]],
             seen: set[Codes], cands: list[int], pi: Mapping[int, float], mu: float,
-            params: DispatchParams, opts: PricingParams,
-            ) -> list[tuple[float, Codes, float, tuple[int, ...]]]:
-    """The beam search: every route of reduced cost below ``-eps`` it meets, best first
-    (ties by visit sequence).
+            params: DispatchParams, opts: PricingParams, known: set[Codes] | None = None,
+            ) -> tuple[list[Priced], float]:
+    """The beam search: the routes of reduced cost below ``-eps`` it meets, best first
+    (ties by visit sequence), and the reduced cost up to which that list is complete.
 
-    Only the children that can matter are built: those of reduced cost below ``-eps`` (the
-    output) and, before the last depth, the ``beam_width`` cheapest (the next frontier). A
-    child's reduced cost is its parent's, plus what the insertion adds, minus ``pi_n``; what
-    an insertion adds is at least :func:`cost_bound`, and at each pickup position at least
-    the scan's own position bound. So a (route, request) pair whose bound exceeds the
-    cutoff (``-eps``, or the ``beam_width``-th cheapest child so far if that is higher) by
-    more than float round-off is skipped, and the scan is told the most it may add
+    Only the children that can matter are built: before the last depth, the
+    ``beam_width`` cheapest (the next frontier); and the routes of reduced cost below
+    ``-eps``, all of them without ``known``, else only those that can be among the
+    ``columns_per_vehicle`` cheapest not in ``known`` (pricing's output). A child's
+    reduced cost is its parent's, plus what the insertion adds, minus ``pi_n``; what an
+    insertion adds is at least :func:`cost_bound`, and at each pickup position at least the
+    scan's own position bound. So a (route, request) pair whose bound exceeds the cutoff
+    (the higher of the beam's and the output's: ``-eps``, or the ``columns_per_vehicle``-th
+    cheapest new route so far) by more than float round-off is skipped, and the scan is
+    told the most it may add
     (:meth:`~microtransit.dispatch.routes.VehicleContext.cheapest_insertions_within`).
-    The result is the unpruned search's (tests/dispatch/test_pricing_pruning.py)."""
-    found: list[tuple[float, Codes, float, tuple[int, ...]]] = []
-    keep, width, eps = opts.positions, opts.beam_width, opts.eps
+    The list then holds every route of the unpruned search up to the output's final
+    cutoff (``inf`` when it never bound), so its first ``columns_per_vehicle`` not in
+    ``known`` are the unpruned search's (tests/dispatch/test_pricing_pruning.py)."""
+    found: list[Priced] = []
+    keep, width, eps, ncols = opts.positions, opts.beam_width, opts.eps, opts.columns_per_vehicle
+    best = _Smallest(ncols)  # reduced costs of the new routes (not in ``known``)
     bound = {n: cost_bound(vc, n) for n in cands}
     for depth in range(opts.max_insertions):
         last = depth == opts.max_insertions - 1  # then the beam is not needed
         children = []
-        top: list[float] = []  # the width smallest child reduced costs, negated (a max-heap)
+        top = _Smallest(width)  # reduced costs of this depth's children
         for rc0, codes, _cost, reqs in frontier:
             states = None
             for n in cands:
                 if n in reqs:
                     continue
-                if last:
-                    cutoff = -eps
-                elif len(top) < width:
-                    cutoff = math.inf
-                else:
-                    cutoff = max(-top[0], -eps)
+                # the output's cutoff, then the beam's (none at the last depth)
+                cutoff = best.kth(-eps)
+                if not last:
+                    cutoff = max(cutoff, top.kth(math.inf))
                 # what the insertion may add for a child to matter (round-off slack)
                 beat = cutoff - rc0 + pi[n] + _SLACK
                 if bound[n] > beat:
@@ -291,16 +309,33 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
                     children.append(child)
                     if rc < -eps:
                         found.append(child)
-                    if len(top) < width:
-                        heapq.heappush(top, -rc)
-                    elif rc < -top[0]:
-                        heapq.heapreplace(top, -rc)
+                        if known is not None and new not in known:
+                            best.push(rc)
+                    top.push(rc)
         if not children or last:
             break
         children.sort(key=lambda ch: (ch[0], ch[1]))
         frontier = children[:width]
     found.sort(key=lambda f: (f[0], f[1]))
-    return found
+    return found, best.kth(math.inf)
+
+
+class _Smallest:
+    """The ``k`` smallest of the values pushed so far (a max-heap of their negations)."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+        self.heap: list[float] = []
+
+    def push(self, value: float) -> None:
+        if len(self.heap) < self.k:
+            heapq.heappush(self.heap, -value)
+        elif value < -self.heap[0]:
+            heapq.heapreplace(self.heap, -value)
+
+    def kth(self, default: float) -> float:
+        """The ``k``-th smallest value, ``default`` while fewer than ``k`` were pushed."""
+        return -self.heap[0] if len(self.heap) == self.k else default
 
 
 #: absolute slack on the pruning bounds of :func:`_search`: far above the round-off of
