@@ -1,4 +1,4 @@
-"""City scale: the nyc-midtown morning at 1x/100, 3x/300 and 10x/1,000 shuttles (issue 18).
+"""City scale: the nyc-midtown morning at 1x/100, 1x/50, 3x/300 and 10x/1,000 shuttles (issue 18).
 
 Usage::
 
@@ -33,8 +33,10 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-#: The cases of the issue's target table: name -> (demand multiple K, shuttles).
-CASES: dict[str, tuple[int, int]] = {"1x": (1, 100), "3x": (3, 300), "10x": (10, 1000)}
+#: The cases of the issue's target table: name -> (demand multiple K, shuttles); "1x50" is
+#: the saturated case (the 1x morning with half the fleet).
+CASES: dict[str, tuple[int, int]] = {"1x": (1, 100), "1x50": (1, 50), "3x": (3, 300),
+                                     "10x": (10, 1000)}
 START_S = 6 * 3600.0
 COLUMNS = ("case", "scale", "fleet", "sfl", "dispatcher", "minutes", "settings", "requests",
            "wait_mean_s", "wait_p95_s", "ride_mean_s", "km_total", "km_per_request",
@@ -155,7 +157,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cases", default="1x,3x,10x", help="comma list of 1x, 3x, 10x")
+    ap.add_argument("--cases", default="1x,1x50,3x,10x",
+                    help="comma list of 1x, 1x50, 3x, 10x")
     ap.add_argument("--dispatchers", default="insertion,cg", help="comma list")
     ap.add_argument("--sfl", default="II,III", help="comma list of SFLs")
     ap.add_argument("--minutes", type=float, default=None,
