@@ -297,14 +297,17 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
                 p, d = 2 * n, 2 * n + 1
                 if states is None and not vc.has_insertions(codes, n, keep):
                     states = vc.prefix_states(codes)
+                reqs2 = tuple(sorted((*reqs, n)))
+                duals = sum(pi[m] for m in reqs2)
                 # only the keep cheapest positions are used: the others are not scanned
                 for c2, i, j in vc.cheapest_insertions_within(codes, n, keep, beat, states):
+                    rc = c2 - duals - mu
+                    if rc > cutoff + _SLACK:  # it cannot matter either (see above)
+                        continue
                     new = (*codes[:i], p, *codes[i:j], d, *codes[j:])
                     if new in seen:
                         continue
                     seen.add(new)
-                    reqs2 = tuple(sorted((*reqs, n)))
-                    rc = c2 - sum(pi[m] for m in reqs2) - mu
                     child = (rc, new, c2, reqs2)
                     children.append(child)
                     if rc < -eps:
