@@ -537,7 +537,8 @@ class VehicleContext:
         base_cost = states[L][4]
         out: list[tuple[float, int, int]] = []
         step, p = self.step, 2 * n
-        bounds = None if beat == math.inf and keep is None else self._pickup_bounds(states, n)
+        bounds = (None if beat == math.inf and keep is None
+                  else self._pickup_bounds(states, n, codes, tail))
         limit = beat + 1e-6  # the bound is exact arithmetic's: float ties are kept
         for i in range(L + 1):
             if bounds is not None and bounds[i] > limit:
@@ -639,20 +640,41 @@ class VehicleContext:
                 cost += ww * (arr - tr)
             free = arr + dwell
 
-    def _pickup_bounds(self, states: list[State], n: int) -> list[float]:
+    def _pickup_bounds(self, states: list[State], n: int, codes: Codes = (),
+                       tail: TailTables | None = None) -> list[float]:
         """Per pickup position ``i``, a lower bound on what inserting ``n`` there adds to
         the route's cost: its wait at the pickup time ``step()`` gives there, plus its
         direct ride and a dwell (the other requests are only delayed and the drive only
-        lengthens: the triangle inequality, no waits for request times)."""
+        lengthens: the triangle inequality, no waits for request times). With the base
+        route's ``tail`` tables (:meth:`_tail`), also the pickup's own detour, under the
+        drive weight, and the delay ``delta`` it alone causes at ``codes[i]``, under the
+        suffix's cost of a second's delay: when no later pickup waits for its request
+        time, every later visit is delayed by at least ``delta`` (the drop-off, wherever
+        it goes, only adds to it), each later pickup's wait and each ride across ``i``
+        grow by as much, and no other rider's time shrinks."""
         ctx = self.ctx
-        T, orow = ctx.T, self.origin_row
-        sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
+        T, orow, stop_of = ctx.T, self.origin_row, ctx.stop_of
+        sp, sd, tr = stop_of[2 * n], stop_of[2 * n + 1], ctx.treq[n]
         ride_lb = ctx.wr * (0.0 if sp == sd else T[sp][sd] + ctx.dwell)
-        ww = ctx.ww
+        ww, wd, dwell = ctx.ww, ctx.wd, ctx.dwell
+        L = len(codes) if tail is not None else -1
         out = []
-        for s_i, a_i, f_i, *_ in states:
-            t_p = a_i if s_i == sp else f_i + (T[s_i][sp] if s_i >= 0 else orow[sp])
-            out.append(ww * (max(t_p, tr) - tr) + ride_lb)
+        for i, (s_i, a_i, f_i, *_) in enumerate(states):
+            h_p = 0.0 if s_i == sp else (T[s_i][sp] if s_i >= 0 else orow[sp])
+            t_p = a_i if s_i == sp else f_i + h_p
+            t_p = t_p if t_p > tr else tr
+            bound = ww * (t_p - tr) + ride_lb
+            if i < L and tail is not None:
+                s_b = stop_of[codes[i]]
+                h_b = 0.0 if s_b == sp else T[sp][s_b]
+                detour = h_p + h_b - tail[3][i]
+                if detour > 0.0:
+                    bound += wd * detour
+                if tail[0][i]:
+                    delta = (t_p if s_b == sp else t_p + dwell + h_b) - states[i + 1][1]
+                    if delta > 0.0:
+                        bound += delta * tail[2][i]
+            out.append(bound)
         return out
 
     def _rerun(self, codes: Codes, state: State, i: int, j: int,
