@@ -85,8 +85,8 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
 
     from microtransit.config import Scenario
     from microtransit.demand.city_scale import nyc_scaled_morning
+    from microtransit.dispatch.registry import make_dispatcher
     from microtransit.sim import simulate
-    from microtransit.sim.run import make_dispatcher
     from microtransit.zone import load_zone
 
     scale, fleet = CASES[case]

@@ -63,8 +63,8 @@ def record(case: str, sfl: str, minutes: float | None, settings: list[str], out:
 
     from microtransit.config import Scenario
     from microtransit.demand.city_scale import nyc_scaled_morning
+    from microtransit.dispatch.registry import make_dispatcher
     from microtransit.sim import simulate
-    from microtransit.sim.run import make_dispatcher
     from microtransit.zone import load_zone
 
     scale, fleet = CASES[case]
