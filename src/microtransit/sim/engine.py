@@ -473,17 +473,12 @@ class Engine:
                     # as a relocation: a human driver responds after a sampled delay (SFL I)
                     self._retarget(v, e, t, t)
 
-    def _with_end_limit(self, st: VehicleState) -> VehicleState | None:
-        """The vehicle's end limit (a shift end, a break's latest start); None when its
-        current plan already ends later (a driver's response delay): it keeps that plan
-        and takes nothing new."""
+    def _with_end_limit(self, st: VehicleState) -> VehicleState:
+        """The vehicle's end limit (a shift end, a break's latest start), widened to where
+        its current plan ends, so keeping the plan stays feasible (as ride_allow)."""
         end_by, why = self.roster.end_limit(st.vid)
         if not why:
             return st
-        if st.is_idle and len(self.response_times):
-            # new work for an idle human driver starts after a response delay (SFL I): the
-            # longest one must still fit, so the riders are finished within the shift
-            end_by -= float(self.response_times.max())
         # a break at the nearest idle stop, a shift's end at its end stop (else at an idle
         # stop); any fixed idle stop is a safe limit: the vehicle goes to the nearest one
         v = self.vehicles[st.vid]
@@ -496,8 +491,7 @@ class Engine:
             back = 0.0 if end_stop < 0 or stop == end_stop else float(
                 self.times[stop, end_stop] if stop >= 0
                 else np.asarray(st.origin_times)[end_stop])
-            if ev.end_s + back > end_by + 1e-6:
-                return None
+            end_by = max(end_by, ev.end_s + back)
         return replace(st, end_by=end_by)
 
     def _finished(self) -> bool:
@@ -709,12 +703,7 @@ class Engine:
                 sp = self.specs[i]
                 st = replace(st, seats=sp.seats, wheelchair_places=sp.wheelchair_places)
             st = self._with_ride_allowance(st)
-            if self.roster.timed:
-                limited = self._with_end_limit(st)
-                if limited is None:
-                    continue  # it keeps its plan: committed[i] = 0 keeps all of it
-                st = limited
-            states.append(st)
+            states.append(self._with_end_limit(st) if self.roster.timed else st)
             committed[i] = k
         if not states:
             return DispatchStats()
