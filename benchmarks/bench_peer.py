@@ -8,6 +8,8 @@ Usage::
     python benchmarks/bench_peer.py --reassign always      # override every row's reassign
     python benchmarks/bench_peer.py --all-days             # service rows, 3 mornings, 100
     python benchmarks/bench_peer.py --json out.json --markdown out.md
+    python benchmarks/bench_peer.py --fleets 100 --rows cg-service insertion-service \
+        --max-wait 600                                     # promises: rejection, served KPIs
 
 The case: the morning of 2013-01-03 (06:00-09:00, 3,192 requests, file
 taxiDataDAR_manhattan_midtown_2_0.csv) on the 168-stop nyc-midtown matrix, SFL II,
@@ -128,31 +130,35 @@ def window(demand: Demand, hours: float | None) -> tuple[Demand, float]:
     return demand.select(np.flatnonzero(demand.t_request < end)), end
 
 
-def row_params(preset: str, reassign: str | None) -> tuple[DispatchParams, EngineParams]:
+def row_params(preset: str, reassign: str | None, max_wait_s: float = 0.0,
+               ) -> tuple[DispatchParams, EngineParams]:
     engine = EngineParams.from_preset(preset)
     if reassign is not None:
         engine = dataclasses.replace(engine, reassign=reassign)  # type: ignore[arg-type]
-    return DispatchParams.from_preset(preset), engine
+    return DispatchParams.from_preset(preset, max_wait_s=max_wait_s), engine
 
 
-def row_label(name: str, reassign: str | None) -> str:
+def row_label(name: str, reassign: str | None, max_wait_s: float = 0.0) -> str:
     dispatcher, preset = ROWS[name]
     label = f"microtransit {DISPATCHER_NAME[dispatcher]}, {preset} preset"
-    return label + (f", reassign {reassign}" if reassign is not None else "")
+    label += f", reassign {reassign}" if reassign is not None else ""
+    return label + (f", max wait {max_wait_s:g} s" if max_wait_s > 0 else "")
 
 
 def run_row(zone: Zone, demand: Demand, *, name: str, day: str, fleet: int, sfl: str,
-            hours: float | None, reassign: str | None) -> dict[str, Any]:
+            hours: float | None, reassign: str | None, max_wait_s: float = 0.0,
+            ) -> dict[str, Any]:
     """Simulate one row and return its numbers (or its error)."""
     dispatcher, preset = ROWS[name]
     sub, end = window(demand, hours)
-    params, engine = row_params(preset, reassign)
+    params, engine = row_params(preset, reassign, max_wait_s)
     scenario = Scenario(zone=ZONE, day=day, fleet=fleet, sfl=sfl,  # type: ignore[arg-type]
                         dispatcher=dispatcher,  # type: ignore[arg-type]
                         service_end_s=end, dispatch=params, engine=engine,
                         rebalance=RebalanceParams(enabled=False, park="anywhere"))
     row: dict[str, Any] = {
-        "row": name, "label": row_label(name, reassign), "day": day, "fleet": fleet,
+        "row": name, "label": row_label(name, reassign, max_wait_s), "day": day,
+        "fleet": fleet, "max_wait_s": max_wait_s,
         "sfl": sfl, "dispatcher": dispatcher, "preset": preset,
         "hours": FULL_HOURS if hours is None else min(hours, FULL_HOURS),
         "service_end_s": end, "requests": len(sub.t_request),
@@ -162,6 +168,7 @@ def run_row(zone: Zone, demand: Demand, *, name: str, day: str, fleet: int, sfl:
     log(f"{tag} start: {row['requests']} requests, 06:00-{clock(end)}, SFL {sfl}, "
         f"reassign {engine.reassign}")
     t0 = time.perf_counter()
+    cpu0 = time.process_time()
     last = [START_S]
 
     def progress(t: float) -> None:
@@ -177,6 +184,7 @@ def run_row(zone: Zone, demand: Demand, *, name: str, day: str, fleet: int, sfl:
         row["error"] = f"{type(exc).__name__}: {exc}"
         return row
     wall_simulate = time.perf_counter() - t0
+    cpu_simulate = time.process_time() - cpu0
     s = r.summary
     busy = r.epochs[r.epochs.status != "empty"]
     solve = busy.solve_s.to_numpy(dtype=float)
@@ -192,13 +200,15 @@ def run_row(zone: Zone, demand: Demand, *, name: str, day: str, fleet: int, sfl:
         "epochs_over_30s": int((r.epochs.solve_s >= 30.0).sum()),
         "status": {str(k): int(v) for k, v in busy.status.value_counts().items()},
         "fallbacks": s["fallbacks"], "wall_s": s["wall_s"], "wall_simulate_s": wall_simulate,
-        "day_end_s": s["day_end_s"],
+        "cpu_simulate_s": cpu_simulate, "day_end_s": s["day_end_s"],
+        "requests_served": s["requests_served"], "rejected_rate": s["rejected_rate"],
     })
     log(f"{tag} done in {wall_simulate:.0f} s: wait {row['wait_mean_s']:.0f} s "
         f"(p95 {row['wait_p95_s']:.0f}), in-vehicle {row['travel_mean_s']:.0f} s, "
         f"{row['km_total']:,.0f} km ({row['empty_km']:,.0f} empty), decision "
         f"{row['decision_mean_s']:.2f} / {row['decision_p95_s']:.2f} / "
-        f"{row['decision_max_s']:.2f} s, fallbacks {row['fallbacks']}")
+        f"{row['decision_max_s']:.2f} s, fallbacks {row['fallbacks']}, rejected "
+        f"{100 * row['rejected_rate']:.1f}%, CPU {cpu_simulate:.0f} s")
     return row
 
 
@@ -320,6 +330,9 @@ def main() -> None:
                     help="override every row's reassign setting")
     ap.add_argument("--all-days", action="store_true",
                     help="the service rows at 100 shuttles on each of the three mornings")
+    ap.add_argument("--max-wait", type=float, default=0.0,
+                    help="every row promises a pickup within this many seconds or rejects "
+                         "(dispatch.max_wait_s) [default: 0, no promise]")
     ap.add_argument("--json", help="write all rows as JSON here")
     ap.add_argument("--markdown", help="write the tables and checks as markdown here")
     ap.add_argument("--data", type=Path, default=None, help="shared data directory")
@@ -341,7 +354,8 @@ def main() -> None:
             for name in rows_wanted:
                 log(f"run {len(rows) + 1}/{total} ({time.perf_counter() - t0:.0f} s so far)")
                 rows.append(run_row(zone, demand, name=name, day=day, fleet=fleet,
-                                    sfl=args.sfl, hours=args.hours, reassign=args.reassign))
+                                    sfl=args.sfl, hours=args.hours, reassign=args.reassign,
+                                    max_wait_s=args.max_wait))
                 write_outputs(args, rows)  # after every row: a long run keeps what it did
     log(f"all {total} runs in {time.perf_counter() - t0:.0f} s")
     sys.stdout.write(markdown(rows))

@@ -137,6 +137,16 @@ class DispatchParams:
     # columns) tries a request only on this many vehicles with the smallest cost bound
     # (0: all, exact); a heuristic for large fleets (docs/dispatch.md "City scale")
     insertion_vehicles_per_request: int = setting(0, "int", lo=0, hi=100_000)
+    # ----- operating rules (docs/operating-rules.md; each off by default) -----
+    # the pickup promise: at its first decision a request is assigned with a pickup at
+    # most max_wait_s after its request time, or rejected; every later plan keeps it
+    # (0: no promise, nothing is rejected: the paper)
+    max_wait_s: float = setting(0.0, "float", lo=0.0, hi=86400.0, unit="s")
+    # a prebooked request (t_booked before t_request) is promised a pickup in
+    # [t_request, t_request + prebook_window_s] (0: the max_wait_s promise, if any)
+    prebook_window_s: float = setting(0.0, "float", lo=0.0, hi=86400.0, unit="s")
+    # how long a vehicle waits at the stop of a rider who does not show up, then leaves
+    no_show_wait_s: float = setting(120.0, "float", lo=0.0, hi=3600.0, unit="s")
     # the pricing heuristic's search limits ([dispatch.pricing])
     pricing: PricingParams = field(default_factory=lambda: PricingParams())
 

@@ -22,7 +22,13 @@ def trips_frame(rows):
     """rows: (passengers, t_request, t_pickup, t_dropoff, vehicle_id, direct_time_s)."""
     full = [(f"r{i}", f"u{i}", p, "A", "B", t_req, t_req, t_pu, t_do, vid, direct)
             for i, (p, t_req, t_pu, t_do, vid, direct) in enumerate(rows)]
-    df = pd.DataFrame(full, columns=TRIP_COLUMNS)
+    df = pd.DataFrame(full, columns=TRIP_COLUMNS[:11])
+    # the operating-rule columns (docs/operating-rules.md): every trip served, no rules
+    nan = float("nan")
+    for col, value in (("status", "served"), ("promised_pickup_by", nan), ("t_booked", nan),
+                       ("t_cancel", nan), ("no_show", False), ("t_no_show", nan)):
+        df[col] = value
+    assert list(df.columns) == TRIP_COLUMNS
     return df.astype({"passengers": "int64", "t_request": "float64", "t_assigned": "float64",
                       "t_pickup": "float64", "t_dropoff": "float64", "vehicle_id": "int64",
                       "direct_time_s": "float64"})
@@ -168,7 +174,9 @@ def test_day_end(summary):
 def test_summary_keys(summary):
     # the fields this file checks are all there is (run_day adds its own afterwards)
     assert set(summary) == {
-        "requests", "users", "wait_mean_s", "wait_sd_s", "wait_p95_s", "wait_max_s",
+        "requests", "users", "requests_served", "served_rate", "requests_rejected",
+        "rejected_rate", "requests_cancelled", "cancelled_rate", "requests_no_show",
+        "no_show_rate", "promises_late", "wait_mean_s", "wait_sd_s", "wait_p95_s", "wait_max_s",
         "travel_mean_s", "travel_sd_s", "travel_p95_s", "travel_max_s", "direct_mean_s",
         "km_total", "km_per_vehicle", "empty_km", "shared_km", "ridesharing_rate",
         "relocation_km", "cost_per_user", "dispatch_s_mean", "dispatch_s_p95",
@@ -247,3 +255,26 @@ def test_no_requests():
     assert s["km_total"] == pytest.approx(0.7)
     assert s["empty_km"] == pytest.approx(0.7)
     assert s["relocation_km"] == pytest.approx(0.7)
+
+
+def test_riders_kpis_are_over_served_trips():
+    # r0 served (wait 60 s, ride 100 s), r1 rejected, r2 cancelled: waits and users count
+    # only r0; the rates count every request
+    trips = trips_frame([(1, 0.0, 60.0, 160.0, 0, 80.0), (2, 10.0, float("nan"), float("nan"),
+                                                          -1, 80.0),
+                         (1, 20.0, float("nan"), float("nan"), -1, 80.0)])
+    trips["status"] = ["served", "rejected", "cancelled"]
+    legs = legs_frame([(0, 1000.0, 1, 1, "service")])
+    epochs = pd.DataFrame([], columns=EPOCH_COLUMNS)
+    s = summarize(trips, legs, epochs, fleet=1)
+    assert s["requests"] == 3
+    assert s["users"] == 1
+    assert s["wait_mean_s"] == 60.0
+    assert s["travel_mean_s"] == 100.0
+    assert s["requests_served"] == 1
+    assert s["rejected_rate"] == pytest.approx(1 / 3)
+    assert s["cancelled_rate"] == pytest.approx(1 / 3)
+    assert s["no_show_rate"] == 0.0
+    assert s["promises_late"] == 0
+    trips["promised_pickup_by"] = [59.0, 100.0, 100.0]  # r0 picked up at 60 s: 1 s late
+    assert summarize(trips, legs, epochs, fleet=1)["promises_late"] == 1

@@ -53,6 +53,21 @@ recomputed from the day's requests, not taken from the engine. The rules:
     (seats, wheelchair places) never exceeded; no pickup, drop-off or service leg outside
     a vehicle's shifts; each break of a shift worked taken as configured.
 
+10. *Promises* (docs/operating-rules.md): each trip's ``promised_pickup_by`` is the one the
+    scenario gives it (``max_wait_s``, ``prebook_window_s``); a rejected request had one and
+    no vehicle; a served rider is picked up by it, or later only by the response delays
+    and no-show waits of its vehicle between its assignment and its pickup.
+11. *Prebooked rides*: ``t_booked`` as the demand gives it, at most ``t_request``; nothing
+    assigned before it; no pickup before ``t_request``.
+12. *Cancellations*: ``t_cancel`` as the demand gives it; nobody picked up at or after it;
+    ``cancelled`` only for a rider who cancelled.
+13. *No-shows*: ``no_show`` as the demand gives it; such a rider never rides; a
+    ``no_show`` trip names the vehicle that came, and it stood at the pickup stop from
+    ``t_no_show`` for at least ``no_show_wait_s``.
+
+Rule 1 applies to served trips; a trip not served has neither pickup nor drop-off. Rule 9
+counts a wait for a booked rider and a no-show's wait as work.
+
 Each group of rules is a module of this package (``trips``, ``legs``, ``stops``, ``places``,
 ``responses``, ``idle``, ``shifts``, ``breaks``); :data:`RULES` lists the rule functions
 :func:`audit_run` applies, in order. A new rule is a function ``rule(ctx: AuditContext) ->
@@ -69,10 +84,14 @@ import pandas as pd
 
 from microtransit._types import FloatArray
 from microtransit.audit._context import AuditContext
+from microtransit.audit.bookings import check_bookings
 from microtransit.audit.breaks import check_breaks
+from microtransit.audit.cancellations import check_cancellations
 from microtransit.audit.idle import check_claimed_schedule, check_idle
 from microtransit.audit.legs import check_legs
+from microtransit.audit.no_shows import check_no_shows
 from microtransit.audit.places import check_places
+from microtransit.audit.promises import check_promises
 from microtransit.audit.responses import check_responses
 from microtransit.audit.shifts import check_shifts
 from microtransit.audit.stops import check_stops_and_loads
@@ -101,6 +120,10 @@ RULES: tuple[Rule, ...] = (
     check_places,  # 10. places per kind
     check_shifts,  # 10. no service outside a shift
     check_breaks,  # 10. breaks as configured
+    check_promises,  # 10. promises as configured, and kept
+    check_bookings,  # 11. nothing before a request is booked
+    check_cancellations,  # 12. nobody picked up after cancelling
+    check_no_shows,  # 13. no-shows never ride, and were waited for
 )
 
 

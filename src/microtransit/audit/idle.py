@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from itertools import pairwise
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -118,12 +119,55 @@ def _stop_events(trips: pd.DataFrame) -> dict[int, list[tuple[str, float]]]:
     return out
 
 
-def _longest_without_event(st: Stand, events: list[tuple[str, float]]) -> float:
+def _work_spans(trips: pd.DataFrame, wait_s: float) -> dict[int, list[tuple[str, float, float]]]:
+    """Each vehicle's waits at a stop that are work, not idling (docs/operating-rules.md):
+    for a prebooked rider, from the assignment to the pickup (a vehicle early for a
+    booked ride waits for it); for a no-show, the ``no_show_wait_s`` it waited there."""
+    out: dict[int, list[tuple[str, float, float]]] = {}
+    if "t_booked" not in trips.columns:
+        return out
+    rows: list[Any] = list(trips.itertuples(index=False))
+    for row in rows:
+        vid = int(row.vehicle_id)
+        if vid < 0:
+            continue
+        t_no_show = float(getattr(row, "t_no_show", np.nan))
+        if np.isfinite(row.t_booked) and np.isfinite(row.t_assigned):
+            end = row.t_pickup if np.isfinite(row.t_pickup) else t_no_show
+            if np.isfinite(end):
+                out.setdefault(vid, []).append((str(row.pickup_stop), float(row.t_assigned),
+                                                float(end)))
+        if np.isfinite(t_no_show):
+            out.setdefault(vid, []).append((str(row.pickup_stop), t_no_show,
+                                            t_no_show + wait_s))
+    return out
+
+
+def _longest_without_event(st: Stand, events: list[tuple[str, float]],
+                           work: Sequence[tuple[str, float, float]] = ()) -> float:
     """The longest time of stand ``st`` without a pickup or drop-off at its stop: between
-    its arrival, its stop events and its departure."""
+    its arrival, its stop events and its departure, not counting the time ``work`` spans
+    at its stop cover (waits for a booked rider, a no-show's wait)."""
     marks = [st.a] + [t for s, t in events if s == st.stop and st.a - TOL <= t <= st.b + TOL]
     marks.append(st.b)
-    return max(b - a for a, b in pairwise(marks))
+    spans = [(a, b) for s, a, b in work if s == st.stop]
+
+    def idle(a: float, b: float) -> float:
+        covered = sum(max(0.0, min(b, y) - max(a, x)) for x, y in _union(spans))
+        return (b - a) - covered
+
+    return max(idle(a, b) for a, b in pairwise(marks))
+
+
+def _union(spans: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
+    """``spans`` merged where they overlap, in order."""
+    out: list[tuple[float, float]] = []
+    for a, b in sorted(spans):
+        if out and a <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], b))
+        else:
+            out.append((a, b))
+    return out
 
 
 def _depots(ctx: AuditContext) -> tuple[dict[int, set[str]], dict[int, bool]]:
@@ -150,6 +194,7 @@ def check_idle(ctx: AuditContext) -> list[str]:
     out = []
     events = _stop_events(trips)
     depots, shifted = _depots(ctx)
+    work = _work_spans(trips, ctx.scenario.dispatch.no_show_wait_s)
     for vid, sv in stands.items():
         for st in sv:
             s = zone.stop_index[st.stop]
@@ -166,7 +211,7 @@ def check_idle(ctx: AuditContext) -> list[str]:
                 continue
             # a long stand is judged by its longest stretch without a stop event: a
             # vehicle picking up riders as they arrive stands long and never waits
-            waited = _longest_without_event(st, events.get(vid, []))
+            waited = _longest_without_event(st, events.get(vid, []), work.get(vid, ()))
             if waited <= ctx.max_stand_s + TOL:
                 continue
             if s in _idle_set_at(schedule, st.a) or s in _idle_set_at(schedule, st.b):

@@ -46,9 +46,14 @@ def check_demand(ctx: AuditContext) -> list[str]:
     return out
 
 
+#: what may become of a request (trips.status; docs/operating-rules.md "Outputs")
+STATUSES = ("served", "rejected", "cancelled", "no_show")
+
+
 def check_trips(ctx: AuditContext) -> list[str]:
-    """Each trip picked up once and dropped off later by a vehicle, assigned at an epoch
-    boundary between its request and its pickup."""
+    """Each served trip picked up once and dropped off later by a vehicle, assigned at an
+    epoch boundary between its request (or its booking) and its pickup; a trip not served
+    (rejected, cancelled, a no-show) has neither pickup nor drop-off."""
     trips = ctx.trips
     out = []
     sc = ctx.scenario
@@ -56,6 +61,15 @@ def check_trips(ctx: AuditContext) -> list[str]:
     rows: list[Any] = list(trips.itertuples(index=False))
     for row in rows:
         rid = row.request_id
+        status = getattr(row, "status", "served")
+        if status not in STATUSES:
+            out.append(f"request {rid}: status {status!r}, not one of {', '.join(STATUSES)}")
+            continue
+        if status != "served":
+            if np.isfinite(row.t_pickup) or np.isfinite(row.t_dropoff):
+                out.append(f"request {rid}: {status}, but picked up at {row.t_pickup} and "
+                           f"dropped off at {row.t_dropoff}")
+            continue
         if not np.isfinite(row.t_pickup) or not np.isfinite(row.t_dropoff):
             out.append(f"request {rid}: not picked up and dropped off")
             continue
@@ -68,7 +82,9 @@ def check_trips(ctx: AuditContext) -> list[str]:
         if not np.isfinite(row.t_assigned):
             out.append(f"request {rid}: picked up but never assigned")
             continue
-        if row.t_assigned < row.t_request - TOL:
+        booked = float(getattr(row, "t_booked", np.nan))
+        if not np.isfinite(booked) and row.t_assigned < row.t_request - TOL:
+            # (a prebooked request's assignment is bounded by its booking: bookings.py)
             out.append(f"request {rid}: assigned at {row.t_assigned:.1f}, before its request "
                        f"at {row.t_request:.1f}")
         if row.t_assigned > row.t_pickup + TOL:

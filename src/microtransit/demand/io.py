@@ -3,10 +3,11 @@
 Schema (docs/design.md §3): ``request_id, user_id, passengers, pickup_stop, dropoff_stop,
 t_request`` (seconds since midnight), and optionally ``day`` (ISO date), ``kind``
 (``station`` | ``direct`` | empty), ``source_day`` (the history day a scaled request
-came from) and ``wheelchair`` (true/false: the request needs a wheelchair place).
-Validation checks every row before anything is built and raises one
-:class:`~microtransit.errors.InputError` for the first bad row (1-based over data rows),
-naming the file, the row and the field.
+came from), ``wheelchair`` (true/false: the request needs a wheelchair place) and the
+operating-rule columns ``t_booked``, ``t_cancel`` (seconds since midnight) and ``no_show``
+(true/false; docs/operating-rules.md). Validation checks every row before anything is built
+and raises one :class:`~microtransit.errors.InputError` for the first bad row (1-based over
+data rows), naming the file, the row and the field.
 """
 
 from __future__ import annotations
@@ -135,8 +136,13 @@ _PARSERS: dict[str, Callable[[Any], Any]] = {
     "request_id": _as_text, "user_id": _as_text, "passengers": _as_int,
     "pickup_stop": _as_text, "dropoff_stop": _as_text, "t_request": _as_float,
     "day": _as_day, "kind": _as_kind, "source_day": _as_day, "wheelchair": _as_bool,
+    "t_booked": _as_float, "t_cancel": _as_float, "no_show": _as_bool,
 }
-_OPTIONAL_EMPTY: dict[str, Any] = {"day": "", "kind": "", "source_day": "", "wheelchair": False}
+# an empty cell of an optional column: its "not given" value (a rule column: not
+# prebooked, never cancelled, shows up)
+_OPTIONAL_EMPTY: dict[str, Any] = {"day": "", "kind": "", "source_day": "", "wheelchair": False,
+                                   "t_booked": math.nan, "t_cancel": math.nan,
+                                   "no_show": False}
 
 
 def validate_frame(
@@ -250,6 +256,7 @@ def _check_rows(parsed: dict[str, list[Any]], columns: list[str], zone: Zone,
             problems.append((i + 1, pos["t_request"], "t_request",
                              f"request time {t:g} s outside the service day "
                              f"[{start:g}, {end:g}] s"))
+        problems += [(i + 1, pos[col], col, msg) for col, msg in _rule_problems(parsed, i)]
     return pick, drop
 
 
@@ -267,6 +274,27 @@ def _check_places(i: int, p: int, wheelchair: list[Any] | None,
         col = "wheelchair" if w else "passengers"
         problems.append((i + 1, pos[col], col, f"needs {what}, which no vehicle of the fleet "
                          f"has ({have})"))
+
+
+def _rule_problems(parsed: dict[str, list[Any]], i: int) -> list[tuple[str, str]]:
+    """What is wrong with row ``i``'s operating-rule cells (docs/operating-rules.md):
+    ``(column, message)`` pairs."""
+    out: list[tuple[str, str]] = []
+    t = parsed["t_request"][i]
+    booked = parsed.get("t_booked", [math.nan] * (i + 1))[i]
+    cancel = parsed.get("t_cancel", [math.nan] * (i + 1))[i]
+    for col, v in (("t_booked", booked), ("t_cancel", cancel)):
+        if v is not None and v < 0:
+            out.append((col, f"{col} {v:g} s is negative (seconds since midnight)"))
+    if booked is not None and t is not None and booked > t:
+        out.append(("t_booked", f"booked at {booked:g} s, after its request time {t:g} s "
+                    "(t_booked is at most t_request)"))
+    prebooked = booked is not None and math.isfinite(booked)
+    known, what = (booked, "booked") if prebooked else (t, "requested")
+    if cancel is not None and known is not None and cancel < known:
+        out.append(("t_cancel", f"cancelled at {cancel:g} s, before it was {what} at "
+                    f"{known:g} s"))
+    return out
 
 
 def demand_from_frame(
@@ -292,7 +320,10 @@ def demand_from_frame(
                   np.asarray(p["dropoff"], dtype=np.int64),
                   np.asarray(p["t_request"], dtype=np.float64), tuple(p["kind"]),
                   first or None, tuple(p["source_day"]),
-                  np.asarray(p["wheelchair"], dtype=bool))
+                  np.asarray(p["wheelchair"], dtype=bool),
+                  np.asarray(p["t_booked"], dtype=np.float64),
+                  np.asarray(p["t_cancel"], dtype=np.float64),
+                  np.asarray(p["no_show"], dtype=bool))
 
 
 def _read_table(path: str | Path) -> pd.DataFrame:

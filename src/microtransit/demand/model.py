@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from microtransit._types import BoolArray, FloatArray, IntArray
 
@@ -26,7 +27,12 @@ REQUEST_KINDS = ("station", "direct", "")
 # File schema (docs/design.md §3): required columns, then the optional ones this package writes.
 REQUIRED_COLUMNS = ("request_id", "user_id", "passengers", "pickup_stop", "dropoff_stop",
                     "t_request")
-OPTIONAL_COLUMNS = ("day", "kind", "source_day", "wheelchair")
+OPTIONAL_COLUMNS = ("day", "kind", "source_day", "wheelchair",
+                    *("t_booked", "t_cancel", "no_show"))
+#: The operating-rule columns (docs/operating-rules.md): when a request was booked (a
+#: prebooked ride, seconds since midnight, at most t_request), when its rider cancels, and
+#: whether the rider is not there when the vehicle comes.
+RULE_COLUMNS = ("t_booked", "t_cancel", "no_show")
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,9 @@ class Demand:
     the history day a request was taken from when ridership was scaled (docs/design.md §9).
     ``wheelchair`` (optional, per request): the request needs a wheelchair place
     (docs/operating-rules.md "Places"); empty: none does.
+    The operating rules (docs/operating-rules.md), each empty when not given: ``t_booked``
+    (when the request became known, at most ``t_request``; NaN: at ``t_request``),
+    ``t_cancel`` (when its rider cancels; NaN: never) and ``no_show``.
     """
 
     zone: str
@@ -65,6 +74,9 @@ class Demand:
     day: str | None = None
     source_day: tuple[str, ...] = ()
     wheelchair: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    t_booked: FloatArray = field(default_factory=lambda: np.zeros(0))
+    t_cancel: FloatArray = field(default_factory=lambda: np.zeros(0))
+    no_show: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     def __post_init__(self) -> None:
         n = len(self.request_id)
@@ -79,8 +91,14 @@ class Demand:
         set_(self, "source_day", tuple(self.source_day) if len(self.source_day) else ("",) * n)
         set_(self, "wheelchair", np.asarray(self.wheelchair, dtype=bool) if len(self.wheelchair)
              else np.zeros(n, dtype=bool))
+        for name in ("t_booked", "t_cancel"):
+            v = np.asarray(getattr(self, name), dtype=np.float64)
+            set_(self, name, v if len(v) else np.full(n, np.nan))
+        v = np.asarray(self.no_show, dtype=bool)
+        set_(self, "no_show", v if len(v) else np.zeros(n, dtype=bool))
         arrays = (self.user_id, self.passengers, self.pickup, self.dropoff, self.t_request,
-                  self.kind, self.source_day, self.wheelchair)
+                  self.kind, self.source_day, self.wheelchair, self.t_booked, self.t_cancel,
+                  self.no_show)
         if any(len(a) != n for a in arrays):
             raise ValueError("every Demand field must have one entry per request")
         if len(set(self.request_id)) != n:
@@ -96,9 +114,11 @@ class Demand:
             for name in ("request_id", "user_id", "kind", "source_day"):
                 seq = getattr(self, name)
                 set_(self, name, tuple(seq[i] for i in order))
-            for name in ("passengers", "pickup", "dropoff", "t_request", "wheelchair"):
+            for name in ("passengers", "pickup", "dropoff", "t_request", "wheelchair",
+                         *RULE_COLUMNS):
                 set_(self, name, getattr(self, name)[idx])
-        for name in ("passengers", "pickup", "dropoff", "t_request", "wheelchair"):
+        for name in ("passengers", "pickup", "dropoff", "t_request", "wheelchair",
+                     *RULE_COLUMNS):
             getattr(self, name).setflags(write=False)
 
     # ----- counts -------------------------------------------------------------------
@@ -122,6 +142,18 @@ class Demand:
 
     def __iter__(self) -> Iterator[Request]:
         return (self[i] for i in range(len(self)))
+
+    @property
+    def has_rules(self) -> bool:
+        """Whether any request is prebooked, cancels or does not show up."""
+        return bool(np.isfinite(self.t_booked).any() or np.isfinite(self.t_cancel).any()
+                    or self.no_show.any())
+
+    @property
+    def t_known(self) -> FloatArray:
+        """When each request becomes known to the dispatcher: ``t_booked``, else
+        ``t_request``."""
+        return np.where(np.isfinite(self.t_booked), self.t_booked, self.t_request)
 
     # ----- derived -------------------------------------------------------------------
     def direct_time_s(self, zone: Zone) -> FloatArray:
@@ -164,7 +196,8 @@ class Demand:
                       tuple(self.user_id[i] for i in idx), self.passengers[idx],
                       self.pickup[idx], self.dropoff[idx], self.t_request[idx],
                       tuple(self.kind[i] for i in idx), self.day,
-                      tuple(self.source_day[i] for i in idx), self.wheelchair[idx])
+                      tuple(self.source_day[i] for i in idx), self.wheelchair[idx],
+                      self.t_booked[idx], self.t_cancel[idx], self.no_show[idx])
 
     @classmethod
     def from_requests(cls, zone: str, requests: Sequence[Request], *,
@@ -185,6 +218,9 @@ class Demand:
         import pandas as pd
 
         ids = np.asarray(zone.stop_id, dtype=object)
+        rules = ({"t_booked": self.t_booked.astype(np.float64),
+                  "t_cancel": self.t_cancel.astype(np.float64),
+                  "no_show": self.no_show.astype(bool)} if self.has_rules else {})
         return pd.DataFrame({
             "request_id": list(self.request_id),
             "user_id": list(self.user_id),
@@ -196,4 +232,5 @@ class Demand:
             "kind": list(self.kind),
             "source_day": list(self.source_day),
             **({"wheelchair": self.wheelchair.astype(bool)} if self.wheelchair.any() else {}),
+            **rules,
         })

@@ -69,7 +69,7 @@ def _state_key(v: VehicleState) -> tuple[object, ...]:
                                                             dtype=np.float64).tobytes()
     return (v.origin_stop, v.t_ready, v.onboard, v.plan, otimes,
             tuple(sorted(v.ride_allow.items())), v.seats, v.wheelchair_places, v.end_by,
-            v.end_stop)
+            v.end_stop, tuple(sorted(v.pickup_by.items())))
 
 
 def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] = frozenset(),

@@ -125,6 +125,8 @@ class ReachTable:
                             ctx.T_array[d, np.maximum(self.end_stop, 0)], 0.0)
             back = np.where(self.end_stop == d, 0.0, back)
             ok &= (a_d + ctx.dwell) + back <= self.end_by + RIDE_TOL_S
+        if ctx.promised:
+            ok &= arr <= ctx.latest[n]
         return np.where(ok, out, np.inf)
 
     @staticmethod

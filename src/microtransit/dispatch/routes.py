@@ -9,8 +9,10 @@ The timing rules (the contract with the simulator, docs/design.md §4-§5):
   drop-off time = start of the dwell). A visit at the origin stop itself costs a dwell
   but no travel. The vehicle leaves a stop when its dwell ends.
 - A pickup never happens before its request time: if the vehicle is there earlier it
-  waits, and the dwell restarts at ``t_request`` (never the case for the simulator's
-  pending requests, which arrived before the epoch).
+  waits, and the dwell restarts at ``t_request`` (for the simulator's pending requests,
+  only a prebooked one: the others arrived before the epoch).
+- A promised pickup (``DispatchParams.max_wait_s``) happens no later than its latest
+  pickup: ``pickup_by[n]`` of the vehicle if given, else ``RequestTable.pickup_by[n]``.
 - Feasible iff the load (persons, starting from the on-board passengers) never exceeds
   the vehicle's places of each kind (seats, wheelchair places: docs/operating-rules.md
   "Places"), each pickup precedes its drop-off, every mandatory visit (the current
@@ -52,9 +54,10 @@ Insertions = list[tuple[float, int, int]]  # (cost, pickup position, drop-off po
 #  pickup times of the requests picked up or on board)
 State = tuple[int, float, float, int, float, dict[int, float]]
 # per suffix start of a route: no waits, drop-offs picked up before it, delay cost per
-# second, the hop into it, the base pickup times of those drop-offs (see _tail)
+# second, the hop into it, the base pickup times of those drop-offs, the delay its
+# promised pickups allow (see _tail)
 TailTables = tuple[list[bool], list[list[tuple[float, int]]], list[float], list[float],
-                   list[float]]
+                   list[float], list[float]]
 
 
 def encode(visit: Visit) -> int:
@@ -96,7 +99,7 @@ class RouteEval:
     reason: str = ""
 
 
-def evaluate_route(
+def evaluate_route(  # noqa: C901 (one check per rule, in order: the readable reference)
     vehicle: VehicleState,
     visits: Sequence[Visit],
     requests: RequestTable,
@@ -140,6 +143,7 @@ def evaluate_route(
     cost = 0.0
     max_load = load + wload
     out: list[float] = []
+    promised = requests.pickup_by
     for v in visits:
         n = v.request
         s = requests.stop_of(v)
@@ -159,6 +163,11 @@ def evaluate_route(
                 reasons.append(f"load {load} above capacity {seats} at {v}")
             if wload > wheel_places:
                 reasons.append(f"wheelchairs {wload} above {wheel_places} places at {v}")
+            latest = vehicle.pickup_by.get(
+                n, math.inf if promised is None else float(promised[n]))
+            if arr > latest + RIDE_TOL_S:
+                reasons.append(f"pickup of request {n} at {arr:.1f} s after its promise "
+                               f"{latest:.1f} s")
             if n not in ptime:
                 ptime[n] = arr
                 cost += w_wait * (arr - tr)
@@ -245,6 +254,12 @@ class RouteContext:
         for v in vehicles:
             for n, lim in v.ride_allow.items():
                 self.limit[int(n)] = float(lim) + RIDE_TOL_S
+        # latest pickups (+inf: no promise), with the same tolerance; a copy, as limit
+        self.promised = rl.promised or any(v.pickup_by for v in vehicles)
+        self.latest = list(rl.latest) if self.promised else rl.latest
+        for v in vehicles:
+            for n, t in v.pickup_by.items():
+                self.latest[int(n)] = float(t) + RIDE_TOL_S
         self.cap = int(params.capacity)  # seats of a vehicle that gives none
         self.over = OVER
         self.dwell = float(params.dwell_s)
@@ -275,6 +290,10 @@ class RequestLists:
         self.treq: list[float] = np.asarray(requests.t_request, dtype=np.float64).tolist()
         self.limit: list[float] = (np.asarray(requests.max_ride_s, dtype=np.float64)
                                    + RIDE_TOL_S).tolist()
+        by = requests.pickup_by
+        self.promised = by is not None and bool(np.isfinite(by).any())
+        self.latest: list[float] = ([math.inf] * len(requests) if by is None else
+                                    (np.asarray(by, dtype=np.float64) + RIDE_TOL_S).tolist())
 
 
 class VehicleContext:
@@ -335,7 +354,7 @@ class VehicleContext:
             return None
         ctx = self.ctx
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
-        over, dwell, orow = OVER, ctx.dwell, self.origin_row
+        over, dwell, orow, latest = OVER, ctx.dwell, self.origin_row, ctx.latest
         ww, wr, wd = ctx.ww, ctx.wr, ctx.wd
         stop, arr, free, load, cost, pt0 = state if state is not None else self.start
         pt = dict(pt0)
@@ -359,7 +378,7 @@ class VehicleContext:
                 if tr > arr:
                     arr = tr
                 load += pax[n]
-                if load & over or n in pt:
+                if load & over or n in pt or arr > latest[n]:
                     return None
                 pt[n] = arr
                 cost += ww * (arr - tr)
@@ -401,7 +420,7 @@ class VehicleContext:
             if tr > arr:
                 arr = tr
             load += ctx.pax[n]
-            if load & OVER or n in pt:
+            if load & OVER or n in pt or arr > ctx.latest[n]:
                 return None
             pt = dict(pt)
             pt[n] = arr
@@ -554,13 +573,15 @@ class VehicleContext:
         out.sort()
         return out if keep is None else out[:keep]
 
-    def _scan_from(self, codes: Codes, n: int, states: list[State], tail: TailTables | None,
+    def _scan_from(  # noqa: C901 (the hottest loop, inlined on purpose)
+            self, codes: Codes, n: int, states: list[State], tail: TailTables | None,
                    i: int, st: State, out: list[tuple[float, int, int]]) -> None:
         """Append to ``out`` every feasible insertion of ``n`` with its pickup at position
         ``i`` (``st``: the state right after that pickup), drop-off position by position."""
         ctx = self.ctx
         T, stop_of, limit, pax, treq = ctx.T, ctx.stop_of, ctx.limit, ctx.pax, ctx.treq
         over, dwell, ww, wr, wd = OVER, ctx.dwell, ctx.ww, ctx.wr, ctx.wd
+        latest = ctx.latest
         L = len(codes)
         limit_n, sd = limit[n], stop_of[2 * n + 1]
         timed, in_time = self.timed, self.in_time
@@ -593,7 +614,9 @@ class VehicleContext:
                     same = sd == s_j  # then the drop-off shares codes[j]'s dwell
                     h_j = 0.0 if same else T[sd][s_j]
                     delta = (a_d if same else a_d + dwell + h_j) - states[j + 1][1]
-                    if delta >= 0.0:
+                    if delta > tail[5][j]:
+                        pass  # a promised pickup of the suffix would be late
+                    elif delta >= 0.0:
                         picked = 0.0  # their pickup times now (moved when after i)
                         for a_k, m in tail[1][j]:
                             q = pt[m]
@@ -634,7 +657,7 @@ class VehicleContext:
                 tr = treq[m]
                 arr = tr if tr > arr else arr  # a pickup never happens before its request
                 load += pax[m]
-                if load & over or m in pt or arr - t_pick > limit_n:
+                if load & over or m in pt or arr - t_pick > limit_n or arr > latest[m]:
                     break
                 pt[m] = arr
                 cost += ww * (arr - tr)
@@ -691,7 +714,8 @@ class VehicleContext:
         before ``j`` (or is on board); the cost of delaying the suffix by one second
         (``wait_weight`` per pickup, ``ride_weight`` per such drop-off); the base route's
         hop into ``codes[j]``; and the sum of those drop-offs' pickup times in the base
-        route (an insertion that moves such a pickup changes that ride). Memoized."""
+        route (an insertion that moves such a pickup changes that ride); and the delay
+        the suffix's promised pickups allow (+inf without promises). Memoized."""
         hit = self._tails.get(codes)
         if hit is not None:
             return hit
@@ -724,7 +748,15 @@ class VehicleContext:
         shift = [ctx.ww * npick[j] + ctx.wr * len(drops[j]) for j in range(L + 1)]
         base_pt = states[L][5]
         picked = [sum(base_pt[m] for _a, m in drops[j]) for j in range(L + 1)]
-        out = (nowait, drops, shift, hops, picked)
+        # the most the suffix from j may be delayed before a promised pickup is late
+        slack = [math.inf] * (L + 1)
+        if ctx.promised:
+            latest = ctx.latest
+            for k in range(L - 1, -1, -1):
+                c = codes[k]
+                slack[k] = slack[k + 1] if c & 1 else min(
+                    slack[k + 1], latest[c >> 1] - states[k + 1][1])
+        out = (nowait, drops, shift, hops, picked, slack)
         self._tails[codes] = out
         return out
 
@@ -749,7 +781,7 @@ class VehicleContext:
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
         over, dwell, orow, dead = OVER, ctx.dwell, self.origin_row, self.overloaded
         timed, in_time = self.timed, self.in_time
-        ww, wr, wd = ctx.ww, ctx.wr, ctx.wd
+        ww, wr, wd, latest = ctx.ww, ctx.wr, ctx.wd, ctx.latest
         pt = dict(self.onboard)  # pickup times so far; undone on backtracking
 
         # step() inlined, with one shared pickup-time dict instead of a copy per node
@@ -790,7 +822,7 @@ class VehicleContext:
                     tr = treq[n]
                     if tr > a:
                         a = tr
-                    if (load + pax[n]) & over or n in pt:
+                    if (load + pax[n]) & over or n in pt or a > latest[n]:
                         continue
                     pt[n] = a
                     seq.append(c)

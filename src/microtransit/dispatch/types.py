@@ -32,6 +32,8 @@ class RequestTable:
 
     ``max_ride_s[n] = max(ride_factor * direct_s[n], direct_s[n] + ride_slack_s)``.
     ``wheelchair[n]``: the request needs a wheelchair place (None: no request does).
+    A pickup never happens before ``t_request[n]`` nor, when promised, after
+    ``pickup_by[n]``.
     """
 
     pickup: IntArray
@@ -41,6 +43,9 @@ class RequestTable:
     direct_s: FloatArray
     max_ride_s: FloatArray
     wheelchair: BoolArray | None = None
+    #: the promised latest pickup of each request (``DispatchParams.max_wait_s``), +inf
+    #: where none; None: no promises at all (the paper)
+    pickup_by: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.pickup)
@@ -89,6 +94,9 @@ class VehicleState:
     - ``end_by``: every route must end, with the drive to ``end_stop`` (``-1``: none),
       by then: the shift end, or a break's latest start (docs/operating-rules.md
       "Shifts"); ``inf`` (the paper): no limit.
+    - ``pickup_by``: per promised request of the plan not yet picked up, the latest
+      pickup to apply, ``max(RequestTable.pickup_by, its pickup in the current plan)``
+      (a driver's response delay may have moved it past the promise).
     """
 
     vid: int
@@ -103,6 +111,7 @@ class VehicleState:
     wheelchair_places: int = 0
     end_by: float = math.inf
     end_stop: int = -1
+    pickup_by: dict[int, float] = field(default_factory=dict)
 
     @property
     def is_idle(self) -> bool:

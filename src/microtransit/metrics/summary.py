@@ -80,13 +80,18 @@ def summarize(
     fleet: int,
     service_hours: float = DAILY_SERVICE_HOURS,
 ) -> dict[str, Any]:
-    """The scenario summary written to ``summary.json`` (timing fields excluded)."""
-    t = trip_metrics(trips)
+    """The scenario summary written to ``summary.json`` (timing fields excluded).
+
+    Riders' KPIs (waits, travel times, cost per user) are over the served requests; the
+    others are counted by status (docs/operating-rules.md "Outputs").
+    """
+    served = served_mask(trips)
+    t = trip_metrics(trips[served])
     per_vehicle = vehicle_metrics(legs, fleet)
     wait = t["wait_s"].to_numpy(dtype=float)
     travel = t["travel_s"].to_numpy(dtype=float)
     km_total = float(per_vehicle["km"].sum())
-    users = int(trips["passengers"].sum())
+    users = int(t["passengers"].sum())
     solve = epochs.loc[epochs["status"] != "empty", "solve_s"].to_numpy(dtype=float)
     w_mean, w_sd, w_p95, w_max = _stats(wait)
     tr_mean, tr_sd, tr_p95, tr_max = _stats(travel)
@@ -94,6 +99,7 @@ def summarize(
     return {
         "requests": len(trips),
         "users": users,
+        **status_counts(trips),
         "wait_mean_s": w_mean,
         "wait_sd_s": w_sd,
         "wait_p95_s": w_p95,
@@ -122,3 +128,36 @@ def summarize(
         "penalty_capped_epochs": int((epochs["penalty_capped"] > 0).sum()),
         "day_end_s": float(trips["t_dropoff"].max()) if len(trips) else float("nan"),
     }
+
+
+#: promised pickups are checked with this slack against float round-off
+PROMISE_TOL_S = 1e-6
+
+
+def served_mask(trips: pd.DataFrame) -> np.ndarray:
+    """Which trips were ridden to their drop-off (``status == "served"``; every trip of a
+    table without a status column)."""
+    if "status" not in trips.columns:
+        return np.ones(len(trips), dtype=bool)
+    return np.asarray(trips["status"] == "served", dtype=bool)
+
+
+def status_counts(trips: pd.DataFrame) -> dict[str, Any]:
+    """Requests served, rejected, cancelled and no-show, and their shares of all requests."""
+    out: dict[str, Any] = {}
+    n = len(trips)
+    status = trips["status"] if "status" in trips.columns else pd.Series(["served"] * n)
+    for name, key in (("served", "served"), ("rejected", "rejected"),
+                      ("cancelled", "cancelled"), ("no_show", "no_show")):
+        count = int((status == name).sum())
+        out[f"requests_{key}"] = count
+        out[f"{key}_rate"] = count / n if n else 0.0
+    # served later than promised: only by delays the planner could not know (a driver's
+    # response, a no-show's wait; docs/operating-rules.md)
+    late = 0
+    if "promised_pickup_by" in trips.columns:
+        by = trips["promised_pickup_by"].to_numpy(dtype=float)
+        with np.errstate(invalid="ignore"):
+            late = int((trips["t_pickup"].to_numpy(dtype=float) > by + PROMISE_TOL_S).sum())
+    out["promises_late"] = late
+    return out

@@ -106,15 +106,44 @@ def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTabl
             f"{max_ride[n]:.1f} s is below its direct time {direct[n]:.1f} s plus the "
             f"{params.dwell_s:g} s dwell ({len(never)} such request(s); raise "
             "dispatch.ride_slack_s to at least dwell_s)", field="dispatch.ride_slack_s")
+    t_request = np.asarray(demand.t_request, dtype=np.float64)
     return RequestTable(
         pickup=p,
         dropoff=d,
         passengers=np.asarray(demand.passengers, dtype=np.int64),
-        t_request=np.asarray(demand.t_request, dtype=np.float64),
+        t_request=t_request,
         direct_s=direct,
         max_ride_s=max_ride,
         wheelchair=demand.wheelchair.copy() if demand.wheelchair.any() else None,
+        pickup_by=promised_pickups(t_request, demand.t_booked, params),
     )
+
+
+def _joined_promises(old: RequestTable, t_add: FloatArray, params: DispatchParams,
+                     ) -> FloatArray | None:
+    """The promises of ``old``'s requests followed by those of immediate requests at
+    ``t_add`` (None when neither has any)."""
+    added = promised_pickups(t_add, np.full(len(t_add), np.nan), params)
+    if old.pickup_by is None and added is None:
+        return None
+    before = old.pickup_by if old.pickup_by is not None else np.full(len(old), np.inf)
+    after = added if added is not None else np.full(len(t_add), np.inf)
+    return np.concatenate([before, after])
+
+
+def promised_pickups(t_request: FloatArray, t_booked: FloatArray, params: DispatchParams,
+                     ) -> FloatArray | None:
+    """Each request's promised latest pickup (+inf: none): ``t_request + max_wait_s``, or
+    for a prebooked request (``t_booked < t_request``) ``t_request +
+    prebook_window_s`` when that is set; None without any promise (the paper)."""
+    wait, window = params.max_wait_s, params.prebook_window_s
+    prebooked = np.isfinite(t_booked) & (t_booked < t_request)
+    if wait <= 0 and not (window > 0 and prebooked.any()):
+        return None
+    by = t_request + wait if wait > 0 else np.full(len(t_request), np.inf)
+    if window > 0:
+        by = np.where(prebooked, t_request + window, by)
+    return np.asarray(by, dtype=np.float64)
 
 
 class Engine:
@@ -142,12 +171,23 @@ class Engine:
         self.requests = request_table(zone, demand, scenario)
         self.times = zone.time_s
         self.n = len(self.requests)
-        order = np.lexsort((np.arange(self.n), self.requests.t_request))
+        # when each request becomes known (t_booked for a prebooked one), when its rider
+        # cancels (+inf: never), and whether the rider is not there (docs/operating-rules.md)
+        self.t_known = np.asarray(demand.t_known, dtype=np.float64)
+        self.t_cancel = np.where(np.isfinite(demand.t_cancel), demand.t_cancel, np.inf)
+        self.no_show = np.asarray(demand.no_show, dtype=bool)
+        self.cancel_order = [int(i) for i in np.argsort(self.t_cancel, kind="stable")
+                             if np.isfinite(self.t_cancel[i])]
+        self.next_cancel = 0
+        order = np.lexsort((np.arange(self.n), self.t_known))
         self.arrival_order = [int(i) for i in order]
         self.next_arrival = 0
         self.unassigned: list[int] = []
         self.dropped = 0
+        # requests closed without a ride (rejected), which the day need not wait for
+        self.closed = 0
         self.log = EventLog(zone, self.n)
+        self.log.set_rules(demand.t_booked, demand.t_cancel, self.no_show)
         self.idle_stops: IntArray = np.asarray(zone.idle_stops, dtype=np.int64)
         self.idle_schedule: list[tuple[float, tuple[int, ...]]] = []
         self.service_start_s, self.service_end_s = scenario.service_window
@@ -188,6 +228,7 @@ class Engine:
         self._pickup_idle_key: tuple[int, ...] = ()
         self._pickup_idle_cache: IntArray = np.zeros(0, dtype=np.int64)
         self.dwell = self.params.dwell_s
+        self.no_show_wait = self.params.no_show_wait_s
         self.meters = np.zeros(scenario.fleet)  # driven so far, per vehicle (tie-breaking)
         self.epoch = 0  # the next epoch to simulate
         self._wall0: float | None = None  # when the day started (perf_counter)
@@ -248,6 +289,7 @@ class Engine:
             self._advance(v, t_dec)
         if self.roster.timed:
             self._update_duty(t_dec)
+        self._cancel(t_tau, t_dec)
         self._reveal(t_tau)
         if self.roster.timed and self.unassigned and self.roster.retired():
             raise MicrotransitError(
@@ -350,8 +392,13 @@ class Engine:
             # requests added while the day runs need no wheelchair place
             wheelchair=None if old.wheelchair is None else np.concatenate(
                 [old.wheelchair, np.zeros(len(pickup), dtype=bool)]),
+            pickup_by=_joined_promises(old, t_add, p),
         )
         first = self.n
+        # an added request is an immediate one (docs/operating-rules.md)
+        self.t_known = np.concatenate([self.t_known, t_add])
+        self.t_cancel = np.concatenate([self.t_cancel, np.full(len(t_add), np.inf)])
+        self.no_show = np.concatenate([self.no_show, np.zeros(len(t_add), dtype=bool)])
         self.requests = new
         self.n = len(new)
         self.log.grow(self.n)
@@ -360,10 +407,10 @@ class Engine:
         self.never_worth = np.concatenate([self.never_worth, never_worth_serving(
             added_table, p, service_start_s=self.service_start_s,
             t_limit_s=self.service_end_s + MAX_OVERTIME_S, latency=self.scenario.engine.latency)])
-        # the arrival order of the requests not yet revealed, (t_request, index) as in __init__
+        # the arrival order of the requests not yet revealed, (t_known, index) as in __init__
         tail = self.arrival_order[self.next_arrival:] + list(range(first, self.n))
-        tr = new.t_request
-        tail.sort(key=lambda i: (tr[i], i))
+        tk = self.t_known
+        tail.sort(key=lambda i: (tk[i], i))
         self.arrival_order[self.next_arrival:] = tail
         self._pickup_idle_key = ()  # p_n^idle is cached per request
         self._added = []
@@ -495,7 +542,8 @@ class Engine:
         return replace(st, end_by=end_by)
 
     def _finished(self) -> bool:
-        if self.next_arrival < self.n or self.unassigned or self.dropped < self.n:
+        if (self.next_arrival < self.n or self.unassigned
+                or self.dropped + self.closed < self.n):
             return False
         idle = set(self.idle_stops.tolist())
         return all(
@@ -511,14 +559,46 @@ class Engine:
         (docs/simulation.md "One epoch"); without plan latency the decision is made at
         ``t_tau`` itself, so a request arriving exactly then is in it too (as in
         simulators that assign at arrival)."""
-        tr = self.requests.t_request
+        tk = self.t_known
         order = self.arrival_order
         while self.next_arrival < self.n:
-            t = tr[order[self.next_arrival]]
+            n = order[self.next_arrival]
+            t = tk[n]
             if t > t_tau or (t == t_tau and self.latency):
                 break
-            self.unassigned.append(order[self.next_arrival])
             self.next_arrival += 1
+            if self.t_cancel[n] <= t_tau:  # cancelled before anyone could act on it
+                self._close(n, "cancelled")
+                continue
+            self.unassigned.append(n)
+
+    # ----- cancellations and no-shows (docs/operating-rules.md) ---------------------------
+    def _close(self, n: int, status: str) -> None:
+        """Request ``n`` ends without a ride: rejected, cancelled or a no-show."""
+        self.log.status[n] = status
+        self.closed += 1
+
+    def _cancel(self, t_tau: float, t_now: float) -> None:
+        """Riders who cancelled by ``t_tau`` (known at this decision) and are not on board
+        leave: out of the pending list and out of their vehicle's plan (effective at
+        ``t_now``), so the place is free for this decision."""
+        order, tc = self.cancel_order, self.t_cancel
+        while self.next_cancel < len(order) and tc[order[self.next_cancel]] <= t_tau:
+            n = order[self.next_cancel]
+            self.next_cancel += 1
+            if self.log.status[n] or not np.isnan(self.log.t_pickup[n]):
+                continue  # already closed, or on board (then the cancellation is too late)
+            if n in self.unassigned:
+                self.unassigned.remove(n)
+                self._close(n, "cancelled")
+                continue
+            vid = int(self.log.vehicle[n])
+            if vid < 0:
+                continue  # not yet revealed: _reveal closes it
+            v = self.vehicles[vid]
+            if Visit(n, True) in v.plan:
+                self._apply_plan(v, [x for x in v.plan if x.request != n], t_now)
+                self._close(n, "cancelled")
 
     # ----- SFL IV idle stops --------------------------------------------------------------
     def _apply_idle_stops(self, t: float) -> None:
@@ -561,10 +641,18 @@ class Engine:
                 return
             if v.plan:
                 nxt = self.requests.stop_of(v.plan[0])
-                v.respond_at = None
                 if nxt == v.stop:
-                    self._visit(v, t_dep)
+                    # a prebooked pickup is not made before its request time: the vehicle
+                    # waits at the stop (and can still be given other work)
+                    first = v.plan[0]
+                    t_vis = max(t_dep, float(self.requests.t_request[first.request])) \
+                        if first.pickup else t_dep
+                    if t_vis >= t_end:
+                        return
+                    v.respond_at = None
+                    self._visit(v, t_vis)
                     continue
+                v.respond_at = None
                 v.drive = Drive(self.zone.leg(v.stop, nxt), t_dep, "service", v.stop)
             elif v.target is not None and v.target != v.stop:
                 v.respond_at = None
@@ -573,27 +661,50 @@ class Engine:
                 return
 
     def _visit(self, v: Vehicle, t: float) -> None:
-        """Board and alight every leading visit of the plan at ``v.stop``, then dwell."""
+        """Board and alight every leading visit of the plan at ``v.stop``, then dwell.
+
+        As the route evaluator times them (dispatch/routes.py): a pickup waits for its
+        request time, and the visits after it happen then. A pickup whose request time
+        lies beyond the current dwell (a prebooked ride) is left for later: the vehicle
+        waits at the stop, free to be given other work. A cancelled rider's pickup is
+        skipped; a no-show's costs a wait of ``no_show_wait_s``.
+        """
         served = False
         req = self.requests
+        t_cur = t
+        wait_end = -np.inf  # when a no-show's wait ends
         while v.plan and req.stop_of(v.plan[0]) == v.stop:
-            visit = v.plan.pop(0)
+            visit = v.plan[0]
             n = visit.request
             if visit.pickup:
+                tr = float(req.t_request[n])
+                if tr > t_cur + (self.dwell if served else 0.0):
+                    break
+                t_cur = max(t_cur, tr)
+                v.plan.pop(0)
                 if not np.isnan(self.log.t_pickup[n]):
                     raise MicrotransitError(f"request {n} picked up twice (vehicle {v.vid})")
-                t_pick = max(t, float(req.t_request[n]))
-                v.onboard[n] = t_pick
+                if self.t_cancel[n] <= t_cur or self.no_show[n]:
+                    v.plan.remove(Visit(n, False))
+                    if self.t_cancel[n] <= t_cur:
+                        self._close(n, "cancelled")
+                    else:
+                        self._close(n, "no_show")
+                        self.log.t_no_show[n] = t_cur
+                        wait_end = max(wait_end, t_cur + self.no_show_wait)
+                    continue
+                v.onboard[n] = t_cur
                 v.load += int(req.passengers[n])
-                self.log.t_pickup[n] = t_pick
+                self.log.t_pickup[n] = t_cur
             else:
+                v.plan.pop(0)
                 del v.onboard[n]
                 v.load -= int(req.passengers[n])
-                self.log.t_dropoff[n] = t
+                self.log.t_dropoff[n] = t_cur
                 self.dropped += 1
             served = True
-        if served:
-            v.free_at = t + self.dwell
+        if served or wait_end > t_cur:
+            v.free_at = max(t_cur + self.dwell if served else t_cur, wait_end)
             if v.is_idle:
                 v.target = None
 
@@ -647,14 +758,19 @@ class Engine:
             s, t_arr = v.drive.leg.end_stop, v.drive.t_arrive
             onboard = dict(v.onboard)
             k = 0
+            t_cur = t_arr  # the visits there are timed as _visit times them
             while k < len(v.plan) and req.stop_of(v.plan[k]) == s:
                 n = v.plan[k].request
                 if v.plan[k].pickup:
-                    onboard[n] = max(t_arr, float(req.t_request[n]))
+                    tr = float(req.t_request[n])
+                    if tr > t_cur + (self.dwell if k else 0.0):
+                        break  # a prebooked pickup beyond the dwell: not committed
+                    t_cur = max(t_cur, tr)
+                    onboard[n] = t_cur
                 else:
                     onboard.pop(n, None)
                 k += 1
-            t_ready = t_arr + self.dwell if k else t_arr
+            t_ready = t_cur + self.dwell if k else t_arr
             return VehicleState(v.vid, s, t_ready, tuple(sorted(onboard.items())),
                                 tuple(v.plan[k:]), movable=self._movable(v.plan[k:])), k
         return VehicleState(v.vid, v.stop, max(v.free_at, t_next),
@@ -682,13 +798,19 @@ class Engine:
         ev = evaluate_route(st, st.plan, self.requests, self.times, self.params)
         picked = dict(st.onboard)
         allow: dict[int, float] = {}
+        late: dict[int, float] = {}
+        promised = self.requests.pickup_by
         for visit, t in zip(st.plan, ev.times, strict=True):
             n = visit.request
             if visit.pickup:
                 picked[n] = t
+                if promised is not None and t > promised[n]:
+                    # only a driver's response delay (or a no-show's wait) moves a pickup
+                    # past its promise: the plan keeps the new time as its latest
+                    late[n] = t
             elif n in picked:
                 allow[n] = max(float(self.requests.max_ride_s[n]), t - picked[n])
-        return replace(st, ride_allow=allow)
+        return replace(st, ride_allow=allow, pickup_by=late)
 
     def _dispatch(self, t_tau: float, t_next: float) -> DispatchStats:
         if not self.unassigned and not (
@@ -722,7 +844,17 @@ class Engine:
                 stats.reassigned += 1
             self.log.vehicle[n] = vid
         assigned = set(result.assigned)
-        self.unassigned = [n for n in self.unassigned if n not in assigned]
+        promised = self.requests.pickup_by
+        if promised is not None:
+            # a promise is given at the first decision, or the request is rejected
+            # (docs/operating-rules.md "Promises and rejection")
+            for n in pending:
+                if n not in assigned and np.isfinite(promised[n]):
+                    self._close(n, "rejected")
+            self.unassigned = [n for n in self.unassigned
+                               if n not in assigned and not np.isfinite(promised[n])]
+        else:
+            self.unassigned = [n for n in self.unassigned if n not in assigned]
         return stats
 
     def _apply_plan(self, v: Vehicle, plan: list[Visit], t: float) -> None:

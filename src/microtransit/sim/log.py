@@ -19,8 +19,13 @@ LEG_COLUMNS = [
 ]
 TRIP_COLUMNS = [
     "request_id", "user_id", "passengers", "pickup_stop", "dropoff_stop", "t_request",
-    "t_assigned", "t_pickup", "t_dropoff", "vehicle_id", "direct_time_s",
+    "t_assigned", "t_pickup", "t_dropoff", "vehicle_id", "direct_time_s", "status",
+    "promised_pickup_by", "t_booked", "t_cancel", "no_show", "t_no_show",
 ]
+#: What became of a request (``trips.status``): ridden to its drop-off, refused at its first
+#: decision (no promise could be given), cancelled by the rider before pickup, or not there
+#: when the vehicle came.
+TRIP_STATUSES = ("served", "rejected", "cancelled", "no_show")
 EPOCH_COLUMNS = [
     "epoch", "t", "pending", "columns", "lp_iterations", "cg_iterations", "solve_s",
     "objective", "status", "fallback_reason", "penalty_capped", "idle_moving", "relocations",
@@ -44,6 +49,20 @@ class EventLog:
         self.t_pickup = np.full(n, np.nan)
         self.t_dropoff = np.full(n, np.nan)
         self.vehicle = np.full(n, -1, dtype=np.int64)
+        # "" until the day decides otherwise; served rows are those dropped off
+        self.status = np.full(n, "", dtype=object)
+        # the request file's operating rules, and when a vehicle came for a no-show
+        self.t_booked = np.full(n, np.nan)
+        self.t_cancel = np.full(n, np.nan)
+        self.no_show = np.zeros(n, dtype=bool)
+        self.t_no_show = np.full(n, np.nan)
+
+    def set_rules(self, t_booked: np.ndarray, t_cancel: np.ndarray,
+                  no_show: np.ndarray) -> None:
+        """The requests' ``t_booked``, ``t_cancel`` (NaN: none) and ``no_show`` columns."""
+        self.t_booked = np.asarray(t_booked, dtype=np.float64).copy()
+        self.t_cancel = np.asarray(t_cancel, dtype=np.float64).copy()
+        self.no_show = np.asarray(no_show, dtype=bool).copy()
 
     def grow(self, n_requests: int) -> None:
         """Make room for requests added to a running day (their times NaN, vehicle -1)."""
@@ -54,6 +73,12 @@ class EventLog:
         self.t_pickup = np.concatenate([self.t_pickup, np.full(extra, np.nan)])
         self.t_dropoff = np.concatenate([self.t_dropoff, np.full(extra, np.nan)])
         self.vehicle = np.concatenate([self.vehicle, np.full(extra, -1, dtype=np.int64)])
+        # added requests are immediate ones: not prebooked, never cancelled, there
+        self.status = np.concatenate([self.status, np.full(extra, "", dtype=object)])
+        self.t_booked = np.concatenate([self.t_booked, np.full(extra, np.nan)])
+        self.t_cancel = np.concatenate([self.t_cancel, np.full(extra, np.nan)])
+        self.no_show = np.concatenate([self.no_show, np.zeros(extra, dtype=bool)])
+        self.t_no_show = np.concatenate([self.t_no_show, np.full(extra, np.nan)])
         self.n_requests = n_requests
 
     def leg(
@@ -115,8 +140,15 @@ class EventLog:
                     user_id: tuple[str, ...]) -> pd.DataFrame:
         """The ``trips`` table (:data:`TRIP_COLUMNS`): one row per request, in ``requests``
         order, stop ids as in the files; times in seconds since midnight (NaN when not
-        reached), ``vehicle_id`` -1 when never assigned."""
+        reached), ``vehicle_id`` -1 when never assigned; ``status`` one of
+        :data:`TRIP_STATUSES`, ``promised_pickup_by`` the promised latest pickup (NaN
+        without a promise); ``t_booked``, ``t_cancel`` and ``no_show`` as in the request
+        file (NaN, NaN, false when not given), ``t_no_show`` when the vehicle came for a
+        rider who did not show up (NaN otherwise)."""
         z = self.zone
+        status = np.where(np.isnan(self.t_dropoff), self.status, "served")
+        promised = (np.full(len(self.t_pickup), np.nan) if requests.pickup_by is None
+                    else np.asarray(requests.pickup_by, dtype=np.float64))
         return pd.DataFrame({
             "request_id": list(request_id),
             "user_id": list(user_id),
@@ -129,4 +161,10 @@ class EventLog:
             "t_dropoff": self.t_dropoff,
             "vehicle_id": self.vehicle,
             "direct_time_s": requests.direct_s.astype(np.float64),
+            "status": pd.Series(status, dtype=object).astype(str),
+            "promised_pickup_by": promised,
+            "t_booked": self.t_booked,
+            "t_cancel": self.t_cancel,
+            "no_show": self.no_show,
+            "t_no_show": self.t_no_show,
         })

@@ -1,0 +1,122 @@
+"""Prebooked rides, cancellations and no-shows over whole simulated days, by hand.
+
+``grid_zone(1, 9)``: stops 0..8 in a row, 40 s (400 m) apart, idle stop 0; one shuttle
+starts there. Epochs are 30 s from 06:00 (T0); the paper preset's plans take effect one
+epoch after the decision; dwell 30 s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from microtransit.config import DispatchParams, EngineParams, Scenario
+from microtransit.demand.model import Demand
+from microtransit.sim import simulate
+from microtransit.zone import grid_zone
+
+T0 = 6 * 3600.0
+NAN = math.nan
+
+
+@pytest.fixture
+def street():
+    return grid_zone(1, 9, idle_stops=(0,))
+
+
+def day(rows, *, booked=(), cancel=(), no_show=()):
+    """Requests from (pickup, dropoff, t_request) rows, with the rule columns."""
+    n = len(rows)
+    return Demand("grid", tuple(f"r{k}" for k in range(n)), tuple(f"u{k}" for k in range(n)),
+                  np.ones(n, dtype=np.int64), np.array([r[0] for r in rows]),
+                  np.array([r[1] for r in rows]), np.array([r[2] for r in rows], dtype=float),
+                  ("",) * n, t_booked=np.array(booked or [NAN] * n, dtype=float),
+                  t_cancel=np.array(cancel or [NAN] * n, dtype=float),
+                  no_show=np.array(no_show or [False] * n, dtype=bool))
+
+
+def scenario(preset="paper", dispatcher="cg", sfl="II", **dispatch):
+    return Scenario(zone="grid", fleet=1, sfl=sfl, seed=0, dispatcher=dispatcher,
+                    dispatch=DispatchParams.from_preset(preset, **dispatch),
+                    engine=EngineParams.from_preset(preset))
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_prebooked_pickup_not_before_its_request_time(street, dispatcher):
+    # r0 booked at 06:00 for 06:20 (2 -> 5): seen at the 06:00:30 epoch, planned from
+    # 06:01:00; the shuttle is at stop 2 at 06:02:20 and waits there to 06:20:00; a 30 s
+    # dwell, three blocks: at stop 5 at 06:22:30
+    demand = day([(2, 5, T0 + 1200)], booked=[T0])
+    res = simulate(street, demand, scenario(dispatcher=dispatcher))
+    trip = res.trips.iloc[0]
+    assert trip.status == "served"
+    assert trip.t_assigned == T0 + 60
+    assert trip.t_pickup == T0 + 1200
+    assert trip.t_dropoff == T0 + 1200 + 30 + 120
+    assert trip.t_booked == T0
+    first = res.legs.iloc[0]
+    assert (first.to_stop, first.t_arrive) == ("s2", T0 + 140)
+    assert res.legs.iloc[1].t_depart == T0 + 1230  # it stood at stop 2 until the dwell ended
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_prebooked_rides_get_the_window_promise(street, dispatcher):
+    # a promise of 60 s after t_request for the prebooked ride: kept (pickup at 06:20:00)
+    demand = day([(2, 5, T0 + 1200)], booked=[T0])
+    res = simulate(street, demand, scenario(dispatcher=dispatcher, prebook_window_s=60.0))
+    assert res.trips.iloc[0].promised_pickup_by == T0 + 1260
+    assert res.trips.iloc[0].t_pickup == T0 + 1200
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_a_cancellation_frees_the_shuttle_for_another_rider(street, dispatcher):
+    # SFL III (re-routable); every promise 400 s. r0 (8 -> 7 at 06:00:10) is planned for
+    # 06:06:20. r1 asks at 06:01:40 for 1 -> 2: serving it first makes r0 late, after r0
+    # it is far too late, so it is rejected -- unless r0 cancels (at 06:01:50, known at
+    # the 06:02:00 decision): then the shuttle, past stop 2, turns back for r1 at 06:02:30
+    rows = [(8, 7, T0 + 10), (1, 2, T0 + 100)]
+    sc = scenario(dispatcher=dispatcher, sfl="III", max_wait_s=400.0)
+    kept = simulate(street, day(rows, cancel=[NAN, NAN]), sc)
+    assert list(kept.trips.status) == ["served", "rejected"]
+    freed = simulate(street, day(rows, cancel=[T0 + 110, NAN]), sc)
+    assert list(freed.trips.status) == ["cancelled", "served"]
+    r0, r1 = freed.trips.iloc[0], freed.trips.iloc[1]
+    assert math.isnan(r0.t_pickup)
+    assert r0.t_cancel == T0 + 110
+    assert r1.t_assigned == T0 + 150
+    assert r1.t_pickup <= r1.promised_pickup_by
+    cut = freed.legs.iloc[0]
+    assert (cut.to_stop, cut.t_arrive) == ("", T0 + 150)  # turned on the road
+    assert freed.summary["cancelled_rate"] == 0.5
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_a_cancelled_rider_is_never_picked_up(street, dispatcher):
+    # r0 (2 -> 5 at 06:00:10) cancels at 06:02:00, when the human-driven shuttle (which
+    # keeps the stop it drives to) is on its way: it reaches stop 2 at 06:02:20 and leaves
+    # without anyone
+    demand = day([(2, 5, T0 + 10)], cancel=[T0 + 120])
+    res = simulate(street, demand, scenario(dispatcher=dispatcher))
+    trip = res.trips.iloc[0]
+    assert trip.status == "cancelled"
+    assert math.isnan(trip.t_pickup)
+    assert (res.legs.onboard_passengers == 0).all()
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_a_no_show_costs_its_wait(street, dispatcher):
+    # r0 (2 -> 5 at 06:00:10) does not show up: the shuttle reaches stop 2 at 06:02:20,
+    # waits no_show_wait_s = 90 s, then (idle) goes back to idle stop 0 at 06:03:50
+    demand = day([(2, 5, T0 + 10)], no_show=[True])
+    res = simulate(street, demand, scenario(dispatcher=dispatcher, no_show_wait_s=90.0))
+    trip = res.trips.iloc[0]
+    assert trip.status == "no_show"
+    assert trip.t_no_show == T0 + 140
+    assert math.isnan(trip.t_pickup)
+    assert math.isnan(trip.t_dropoff)
+    back = res.legs.iloc[1]
+    assert (back.from_stop, back.to_stop, back.kind) == ("s2", "s0", "relocate")
+    assert back.t_depart >= T0 + 140 + 90
+    assert res.summary["no_show_rate"] == 1.0
