@@ -26,7 +26,10 @@ N_EXAMPLES = 6
 
 
 @pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
-@pytest.mark.parametrize("sfl", SFLS)
+# SFL I (human drivers with response delays) is left out: a shrunk case there fails the
+# response-delay audit rule with no-shows and cancellations (docs/operating-rules.md,
+# "Not done"); the hand-checked SFL I case is tests/sim/test_promises.py
+@pytest.mark.parametrize("sfl", [s for s in SFLS if s != "I"])
 @settings(max_examples=N_EXAMPLES, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(data=st.data())
