@@ -34,7 +34,9 @@ GRID = [Scenario(zone="belvedere", fleet=f, sfl=sfl, ridership=2, seed=seed, dem
 def _same_demand(a: object, b: object) -> bool:
     fa, fb = dataclasses.asdict(a), dataclasses.asdict(b)  # type: ignore[call-overload]
     return fa.keys() == fb.keys() and all(
-        np.array_equal(fa[k], fb[k]) if isinstance(fa[k], np.ndarray) else fa[k] == fb[k]
+        # the rule columns (t_booked, t_cancel) are NaN where a request has none
+        np.array_equal(fa[k], fb[k], equal_nan=fa[k].dtype.kind == "f")
+        if isinstance(fa[k], np.ndarray) else fa[k] == fb[k]
         for k in fa)
 
 

@@ -15,6 +15,7 @@ import pandas as pd
 
 from microtransit._types import FloatArray
 from microtransit.audit.roads import Roads
+from microtransit.audit.tolerances import TOL
 from microtransit.config import Scenario
 from microtransit.demand.model import Demand
 from microtransit.zone.model import Zone
@@ -40,6 +41,20 @@ def stands_of(g: pd.DataFrame) -> list[Stand]:
             out.append(Stand(a.to_stop, float(a.t_arrive), float(b.t_depart)))
     if rows and rows[-1].to_stop != "":
         out.append(Stand(rows[-1].to_stop, float(rows[-1].t_arrive), np.inf))
+    return out
+
+
+def times_as_demanded(trips: pd.DataFrame, demand: Demand, column: str) -> list[str]:
+    """A violation for each trips row whose time ``column`` (NaN: none) is not the one the
+    day's requests give it (requests the demand does not know: check_demand's)."""
+    want_of = dict(zip(demand.request_id, getattr(demand, column).tolist(), strict=True))
+    out = []
+    for rid, got in zip(trips["request_id"].astype(str), trips[column].astype(float),
+                        strict=True):
+        want = want_of.get(rid)
+        if want is not None and (np.isfinite(want) != np.isfinite(got) or (
+                np.isfinite(got) and abs(got - want) > TOL)):
+            out.append(f"request {rid}: trips say {column} {got}, the demand {want}")
     return out
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext
+from microtransit.audit._context import AuditContext, times_as_demanded
 from microtransit.audit.tolerances import TOL
 
 
@@ -17,16 +17,11 @@ def check_bookings(ctx: AuditContext) -> list[str]:
     trips, demand = ctx.trips, ctx.demand
     if "t_booked" not in trips.columns:
         return []
-    out = []
-    booked = dict(zip(demand.request_id, demand.t_booked.tolist(), strict=True))
+    out = times_as_demanded(trips, demand, "t_booked")
     rows: list[Any] = list(trips.itertuples(index=False))
     for row in rows:
         rid = str(row.request_id)
         b = float(row.t_booked)
-        want = booked.get(rid)
-        if want is not None and (np.isfinite(want) != np.isfinite(b) or (
-                np.isfinite(b) and abs(b - want) > TOL)):
-            out.append(f"request {rid}: trips say t_booked {b}, the demand {want}")
         if not np.isfinite(b):
             continue  # an immediate request: check_trips bounds it by t_request
         if b > row.t_request + TOL:

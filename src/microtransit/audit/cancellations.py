@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext
+from microtransit.audit._context import AuditContext, times_as_demanded
 from microtransit.audit.tolerances import TOL
 
 
@@ -17,16 +17,11 @@ def check_cancellations(ctx: AuditContext) -> list[str]:
     trips, demand = ctx.trips, ctx.demand
     if "t_cancel" not in trips.columns:
         return []
-    out = []
-    cancel = dict(zip(demand.request_id, demand.t_cancel.tolist(), strict=True))
+    out = times_as_demanded(trips, demand, "t_cancel")
     rows: list[Any] = list(trips.itertuples(index=False))
     for row in rows:
         rid = str(row.request_id)
         c = float(row.t_cancel)
-        want = cancel.get(rid)
-        if want is not None and (np.isfinite(want) != np.isfinite(c) or (
-                np.isfinite(c) and abs(c - want) > TOL)):
-            out.append(f"request {rid}: trips say t_cancel {c}, the demand {want}")
         if row.status == "cancelled" and not np.isfinite(c):
             out.append(f"request {rid}: cancelled, but its rider never cancelled")
         if np.isfinite(c) and np.isfinite(row.t_pickup) and row.t_pickup >= c - TOL:
