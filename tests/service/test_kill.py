@@ -49,15 +49,15 @@ def test_kill_9_during_a_replayed_day(tmp_path: Path) -> None:
     zone = load_zone(str(ZONE))
     rng = np.random.default_rng(4)
     # a day long enough that every planned kill point is reached before it ends, however
-    # fast the machine replays it (30 requests were not, on a quiet machine)
-    n = 80
+    # fast the machine replays it (30 and 80 requests over 1-2 h were not, on a quiet one)
+    n = 160
     pairs = [rng.choice(zone.n_stops, size=2, replace=False) for _ in range(n)]
     day = tmp_path / "day.csv"
     pd.DataFrame({"request_id": [f"k{k:02d}" for k in range(n)],
                   "user_id": [f"u{k}" for k in range(n)], "passengers": 1,
                   "pickup_stop": [zone.stop_id[p] for p, _ in pairs],
                   "dropoff_stop": [zone.stop_id[d] for _, d in pairs],
-                  "t_request": np.sort(np.round(rng.uniform(21600, 28800, n), 1))},
+                  "t_request": np.sort(np.round(rng.uniform(21600, 36000, n), 1))},
                  ).to_csv(day, index=False)
     port = free_port()
     args = [sys.executable, "-m", "microtransit.cli", "serve", "--zone", str(ZONE),
@@ -89,7 +89,7 @@ def test_kill_9_during_a_replayed_day(tmp_path: Path) -> None:
             if not driver.is_alive() and "replay" not in outcome:
                 driver.start()
             started = time.monotonic()
-            kill_after = random.Random(len(lives)).uniform(2.0, 6.0)
+            kill_after = random.Random(len(lives)).uniform(1.0, 3.0)
             while proc.poll() is None and driver.is_alive():
                 if (point is None and len(lives) < len(plan)
                         and time.monotonic() - started > kill_after):
