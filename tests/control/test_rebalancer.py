@@ -182,3 +182,33 @@ def test_decision_invariants(epoch):
     # the order of `moving` does not matter
     shuffled = [moving[i] for i in rng.permutation(len(moving))]
     assert run(shuffled) == targets
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.lists(st.integers(0, 3), min_size=3, max_size=3),
+                          st.integers(1, 4), st.sampled_from(["paper", "parked-aware"])),
+                min_size=1, max_size=12),
+       st.lists(st.integers(0, 2), min_size=3, max_size=3))
+def test_memoized_ratio_model_decides_as_a_fresh_one(epochs, parked):
+    # one rebalancer over a day of epochs whose demand and fleet counts repeat decides,
+    # epoch by epoch, exactly what a fresh rebalancer (an empty memo) decides
+    memo = {mode: MPCRebalancer(RebalanceParams(mode=mode)) for mode in ("paper", "parked-aware")}
+    for demand, n_vehicles, mode in epochs:
+        pickup_idle = [s for s, count in enumerate(demand) for _ in range(count)]
+        times = [T_NOW - 60.0] * len(pickup_idle)
+        moving = [IdleVehicle(v, np.array([100.0 + 37 * v, 200.0 + 11 * v, 150.0]))
+                  for v in range(n_vehicles)]
+        kwargs = dict(t_now=T_NOW, idle_stops=IDLE, moving=moving, parked=np.array(parked),
+                      t_request=np.array(times, dtype=np.float64),
+                      pickup_idle=np.array(pickup_idle, dtype=np.int64))
+        got = memo[mode].decide(**kwargs)
+        fresh = MPCRebalancer(RebalanceParams(mode=mode)).decide(**kwargs)
+        assert got.targets == fresh.targets
+        assert got.allocation is not None and fresh.allocation is not None
+        for name in ("base", "tied", "upper"):
+            assert np.array_equal(getattr(got.allocation, name),
+                                  getattr(fresh.allocation, name))
+        assert got.allocation.k == fresh.allocation.k
+    repeats = len(epochs) - len({(tuple(d), k, m, tuple(parked) if m != "paper" else None)
+                                 for d, k, m in epochs})
+    assert sum(r.memo_hits for r in memo.values()) == repeats
