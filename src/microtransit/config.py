@@ -137,6 +137,10 @@ class DispatchParams:
     # columns) tries a request only on this many vehicles with the smallest cost bound
     # (0: all, exact); a heuristic for large fleets (docs/dispatch.md "City scale")
     insertion_vehicles_per_request: int = setting(0, "int", lo=0, hi=100_000)
+    # the final MIP: "whole" (the paper's one model) or "components", one model per
+    # independent part of the master (vehicles and requests joined by columns): the same
+    # optimum, possibly another of equally cheap selections (docs/dispatch.md "City scale")
+    master_split: str = setting("whole", "choice", choices=("whole", "components"))
     # ----- operating rules (docs/operating-rules.md; each off by default) -----
     # the pickup promise: at its first decision a request is assigned with a pickup at
     # most max_wait_s after its request time, or rejected; every later plan keeps it

@@ -204,7 +204,8 @@ def test_memoized_ratio_model_decides_as_a_fresh_one(epochs, parked):
         got = memo[mode].decide(**kwargs)
         fresh = MPCRebalancer(RebalanceParams(mode=mode)).decide(**kwargs)
         assert got.targets == fresh.targets
-        assert got.allocation is not None and fresh.allocation is not None
+        assert got.allocation is not None
+        assert fresh.allocation is not None
         for name in ("base", "tied", "upper"):
             assert np.array_equal(getattr(got.allocation, name),
                                   getattr(fresh.allocation, name))

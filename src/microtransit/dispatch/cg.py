@@ -425,7 +425,12 @@ class ColumnGenerationDispatcher:
         progress.best = start
         remaining = end - self.clock()
         mip_limit = max(min(self.params.mip_time_limit_s, remaining), 0.05)
-        status, sel = master.solve_mip(mip_limit, start)
+        if self.params.master_split == "components":
+            status, sel, parts = master.solve_mip_by_components(mip_limit, start,
+                                                                self.solver_factory)
+            log.debug("final MIP in %d independent parts", parts)
+        else:
+            status, sel = master.solve_mip(mip_limit, start)
         if sel.objective > start.objective + 1e-6:  # a time-out incumbent worse than greedy
             sel, status = start, "time_limit"
         progress.best = sel

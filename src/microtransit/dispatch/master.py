@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -314,7 +314,8 @@ class MasterProblem:
     """
 
     def __init__(self, pending: Sequence[int], vids: Sequence[int], penalties: Sequence[float],
-                 solver: LPSolver, movable: Sequence[int] = ()) -> None:
+                 solver: LPSolver, movable: Sequence[int] = (),
+                 rank: dict[int, int] | None = None) -> None:
         self.pending = [int(n) for n in pending]
         self.movable = [int(n) for n in movable]
         self.vids = [int(v) for v in vids]
@@ -325,10 +326,13 @@ class MasterProblem:
         self.veh_row = {v: len(self.req_row) + k for k, v in enumerate(self.vids)}
         # ties between vehicles go to the earlier one in ``vids`` (docs/design.md §5, "ties
         # between vehicles"): each request a route covers costs TIE_S x the vehicle's rank
-        self.rank = {v: k for k, v in enumerate(self.vids)}
+        # (a part of a decomposed master keeps the ranks of the whole: ``rank``)
+        self.rank = {v: k for k, v in enumerate(self.vids)} if rank is None else {
+            v: rank[v] for v in self.vids}
         self.solver = solver
         self.columns: list[Column] = []
         self.keys: set[tuple[int, tuple[int, ...]]] = set()
+        self._order: dict[tuple[int, tuple[int, ...]], int] = {}  # column -> position
         self.lp_iterations = 0
         n_rows = len(self.req_row) + len(self.vids)
         solver.add_rows([1.0] * n_rows, [1.0] * n_rows)
@@ -352,6 +356,7 @@ class MasterProblem:
         index: list[int] = []
         for c in new:
             self.keys.add((c.vid, c.codes))
+            self._order[(c.vid, c.codes)] = len(self._order)
             cost.append(self.objective_cost(c))
             starts.append(len(index))
             index.extend(self.req_row[n] for n in c.requests)
@@ -409,6 +414,76 @@ class MasterProblem:
             if status == "optimal":
                 status = "time_limit"
         return status, sel
+
+    def components(self) -> list[tuple[list[int], list[int]]]:
+        """The independent parts of the master: the connected components of the graph whose
+        nodes are the vehicles and the requests and whose edges are the columns (a route
+        joins its vehicle to every request it covers).
+
+        Returns, per component with a vehicle, (its vehicles, its requests: pending and
+        movable), in the order of the first vehicle of each; requests no column covers
+        belong to none (they can only stay unserved).
+        """
+        parent = list(range(len(self.req_row) + len(self.vids)))
+
+        def find(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        for c in self.columns:
+            root = find(self.veh_row[c.vid])
+            for n in c.requests:
+                other = find(self.req_row[n])
+                if other != root:
+                    parent[other] = root
+        parts: dict[int, tuple[list[int], list[int]]] = {}
+        for v in self.vids:
+            parts.setdefault(find(self.veh_row[v]), ([], []))[0].append(v)
+        for n, row in self.req_row.items():
+            part = parts.get(find(row))
+            if part is not None:
+                part[1].append(n)
+        return list(parts.values())
+
+    def solve_mip_by_components(self, time_limit_s: float, start: Selection | None,
+                                solver_factory: Callable[[], LPSolver],
+                                ) -> tuple[str, Selection, int]:
+        """Solve the master as a MIP one independent part at a time (:meth:`components`).
+
+        The parts share no row, so the sum of their optima is the optimum of the whole and
+        their optimal selections together are an optimal selection of the whole (the same
+        objective; among equally cheap selections it may choose another). Each part is a
+        master of its own on ``solver_factory()``, with the whole's columns in their order,
+        its ranks (so the same tie-breaking costs) and ``start`` restricted to it; a part
+        alone (one vehicle and nothing it could take from another) is solved the same way.
+        The parts run one after the other within ``time_limit_s`` in all. Returns (status:
+        "optimal" when every part is, else "time_limit"; the selection; the number of parts).
+        """
+        t_end = time.monotonic() + time_limit_s
+        parts = self.components()
+        by_vid: dict[int, list[Column]] = {v: [] for v in self.vids}
+        for c in self.columns:
+            by_vid[c.vid].append(c)
+        movable = set(self.movable)
+        chosen: dict[int, Column] = {}
+        status = "optimal"
+        for vids, requests in parts:
+            pend = [n for n in requests if n not in movable]
+            sub = MasterProblem(pend, vids, [self.penalty[n] for n in pend], solver_factory(),
+                                [n for n in requests if n in movable], rank=self.rank)
+            cols = sorted((c for v in vids for c in by_vid[v]),
+                          key=lambda c: self._order[(c.vid, c.codes)])
+            sub.add(cols)
+            sub_start = None if start is None else sub.selection(
+                {v: start.chosen[v] for v in vids})
+            left = max(t_end - time.monotonic(), 1e-3)
+            part_status, sel = sub.solve_mip(left, sub_start)
+            if part_status != "optimal":
+                status = "time_limit"
+            chosen.update(sel.chosen)
+        return status, self.selection(chosen), len(parts)
 
     def selection(self, chosen: dict[int, Column]) -> Selection:
         """Check that ``chosen`` is an integer solution and price it."""
