@@ -457,9 +457,10 @@ class MasterProblem:
         objective; among equally cheap selections it may choose another). Each part is a
         master of its own on ``solver_factory()``, with the whole's columns in their order,
         its ranks (so the same tie-breaking costs) and ``start`` restricted to it; a part
-        alone (one vehicle and nothing it could take from another) is solved the same way.
-        The parts run one after the other within ``time_limit_s`` in all. Returns (status:
-        "optimal" when every part is, else "time_limit"; the selection; the number of parts).
+        with one vehicle is solved by enumerating its columns (exact, and no solver call:
+        most parts of a large fleet are one vehicle with its own requests). The parts run
+        one after the other within ``time_limit_s`` in all. Returns (status: "optimal" when
+        every part is, else "time_limit"; the selection; the number of parts).
         """
         t_end = time.monotonic() + time_limit_s
         parts = self.components()
@@ -470,6 +471,9 @@ class MasterProblem:
         chosen: dict[int, Column] = {}
         status = "optimal"
         for vids, requests in parts:
+            if len(vids) == 1:  # one vehicle: its cheapest column, by enumeration
+                chosen[vids[0]] = self._cheapest_alone(vids[0], requests, by_vid[vids[0]])
+                continue
             pend = [n for n in requests if n not in movable]
             sub = MasterProblem(pend, vids, [self.penalty[n] for n in pend], solver_factory(),
                                 [n for n in requests if n in movable], rank=self.rank)
@@ -484,6 +488,26 @@ class MasterProblem:
                 status = "time_limit"
             chosen.update(sel.chosen)
         return status, self.selection(chosen), len(parts)
+
+    def _cheapest_alone(self, vid: int, requests: Sequence[int],
+                        columns: Sequence[Column]) -> Column:
+        """The optimum of a part with one vehicle: of its columns that cover every movable
+        request of the part, the one whose cost (tie-breaking term included) plus the
+        penalties of the part's pending requests it leaves is least; the first of equals."""
+        movable = [n for n in requests if n in set(self.movable)]
+        pending = [n for n in requests if n in self.penalty]
+        best: tuple[float, Column] | None = None
+        for c in columns:
+            covered = set(c.requests)
+            if not all(n in covered for n in movable):
+                continue
+            value = self.objective_cost(c) + sum(self.penalty[n] for n in pending
+                                                 if n not in covered)
+            if best is None or value < best[0]:
+                best = (value, c)
+        if best is None:
+            raise SolverError(f"vehicle {vid}: no column covers its movable requests")
+        return best[1]
 
     def selection(self, chosen: dict[int, Column]) -> Selection:
         """Check that ``chosen`` is an integer solution and price it."""
