@@ -146,6 +146,15 @@ class DispatchParams:
     # most max_wait_s after its request time, or rejected; every later plan keeps it
     # (0: no promise, nothing is rejected: the paper)
     max_wait_s: float = setting(0.0, "float", lo=0.0, hi=86400.0, unit="s")
+    # "at-request": when the dispatcher first sees a request it is offered a pickup at once,
+    # by cheapest insertion into the current plans, and promised a pickup by that quote
+    # plus quote_slack_s (at most max_wait_s after the request, when set), or rejected;
+    # "none": no quote (the paper; with max_wait_s, the promise alone)
+    quote: Literal["none", "at-request"] = setting("none", "choice",
+                                                   choices=("none", "at-request"))
+    # how much later than its quote a pickup may be: room for later decisions to add riders
+    # before it (docs/operating-rules.md "Promises and rejection")
+    quote_slack_s: float = setting(300.0, "float", lo=0.0, hi=86400.0, unit="s")
     # a prebooked request (t_booked before t_request) is promised a pickup in
     # [t_request, t_request + prebook_window_s] (0: the max_wait_s promise, if any)
     prebook_window_s: float = setting(0.0, "float", lo=0.0, hi=86400.0, unit="s")

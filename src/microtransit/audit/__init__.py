@@ -54,8 +54,10 @@ recomputed from the day's requests, not taken from the engine. The rules:
     a vehicle's shifts; each break of a shift worked taken as configured.
 
 10. *Promises* (docs/operating-rules.md): each trip's ``promised_pickup_by`` is the one the
-    scenario gives it (``max_wait_s``, ``prebook_window_s``); a rejected request had one and
-    no vehicle; a served rider is picked up by it, or later only by the response delays
+    scenario gives it (``max_wait_s``, ``prebook_window_s``; with ``quote = "at-request"``
+    its ``quoted_pickup`` plus ``quote_slack_s`` within those); a rejected request had one
+    (with quotes: no quote) and no vehicle; a quote is not before its request or its
+    decision; a served rider is picked up by it, or later only by the response delays
     and no-show waits of its vehicle between its assignment and its pickup.
 11. *Prebooked rides*: ``t_booked`` as the demand gives it, at most ``t_request``; nothing
     assigned before it; no pickup before ``t_request``.

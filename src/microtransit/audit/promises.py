@@ -1,5 +1,6 @@
 """Pickup promises (docs/operating-rules.md "Promises and rejection"): each trip's promise
-is the one the scenario gives it, a rejected request had one, and a served rider was picked
+is the one the scenario gives it (with quotes: its quote plus the slack, within the cap), a
+rejected request had one (with quotes: was never quoted), and a served rider was picked
 up by it, or later only by the delays its planner could not know: the response delays its
 vehicle's driver drew, and the no-show waits its vehicle made, between the assignment and
 the pickup."""
@@ -27,7 +28,32 @@ def expected_promises(trips: pd.DataFrame, ctx: AuditContext) -> np.ndarray:
     by = tr + p.max_wait_s if p.max_wait_s > 0 else np.full(len(trips), np.inf)
     if p.prebook_window_s > 0:
         by = np.where(prebooked, tr + p.prebook_window_s, by)
+    if p.quote == "at-request" and "quoted_pickup" in trips.columns:
+        q = trips["quoted_pickup"].to_numpy(dtype=float)
+        with np.errstate(invalid="ignore"):
+            by = np.where(np.isfinite(q), np.minimum(q + p.quote_slack_s, by), by)
     return by
+
+
+def check_quotes(trips: pd.DataFrame) -> list[str]:
+    """With quotes: a quote is not before its request nor its decision, every request
+    that was served (or assigned) was quoted, and a rejected one never was."""
+    out = []
+    q = trips["quoted_pickup"].to_numpy(dtype=float)
+    tr = trips["t_request"].to_numpy(dtype=float)
+    ta = trips["t_assigned"].to_numpy(dtype=float)
+    status = trips["status"].to_numpy()
+    for k, rid in enumerate(trips["request_id"]):
+        if status[k] == "rejected":
+            if np.isfinite(q[k]):
+                out.append(f"request {rid}: rejected, but quoted a pickup at {q[k]:.1f}")
+            continue
+        if np.isfinite(ta[k]) and not np.isfinite(q[k]):
+            out.append(f"request {rid}: assigned at {ta[k]:.1f} without a quote")
+        if np.isfinite(q[k]) and (q[k] < tr[k] - TOL or q[k] < ta[k] - TOL):
+            out.append(f"request {rid}: quoted pickup {q[k]:.1f} before its request "
+                       f"{tr[k]:.1f} or its decision {ta[k]:.1f}")
+    return out
 
 
 def check_promises(ctx: AuditContext) -> list[str]:
@@ -35,7 +61,8 @@ def check_promises(ctx: AuditContext) -> list[str]:
     trips = ctx.trips
     if "promised_pickup_by" not in trips.columns:
         return []
-    out = []
+    quotes = ctx.scenario.dispatch.quote == "at-request"
+    out = check_quotes(trips) if quotes and "quoted_pickup" in trips.columns else []
     want = expected_promises(trips, ctx)
     got = trips["promised_pickup_by"].to_numpy(dtype=float)
     status = trips["status"].to_numpy() if "status" in trips.columns \
@@ -49,7 +76,7 @@ def check_promises(ctx: AuditContext) -> list[str]:
             out.append(f"request {rid}: promised_pickup_by {g}, the scenario promises {w}")
             continue
         if status[k] == "rejected":
-            if not np.isfinite(w):
+            if not np.isfinite(w) and not quotes:  # a quote's rejection needs no cap
                 out.append(f"request {rid}: rejected, but it had no promise to refuse")
             if row.vehicle_id >= 0 or np.isfinite(row.t_assigned):
                 out.append(f"request {rid}: rejected, but assigned to vehicle "

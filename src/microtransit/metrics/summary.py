@@ -100,6 +100,7 @@ def summarize(
         "requests": len(trips),
         "users": users,
         **status_counts(trips),
+        **(quote_counts(trips, epochs) if "quoted_pickup" in trips.columns else {}),
         "wait_mean_s": w_mean,
         "wait_sd_s": w_sd,
         "wait_p95_s": w_p95,
@@ -161,3 +162,23 @@ def status_counts(trips: pd.DataFrame) -> dict[str, Any]:
             late = int((trips["t_pickup"].to_numpy(dtype=float) > by + PROMISE_TOL_S).sum())
     out["promises_late"] = late
     return out
+
+
+def quote_counts(trips: pd.DataFrame, epochs: pd.DataFrame) -> dict[str, Any]:
+    """With quotes (docs/operating-rules.md "Promises and rejection"): requests quoted; of
+    the served ones, how many were picked up at another time than quoted (a later plan
+    moved the pickup within its window) and by how much on average (seconds, signed); and
+    the epochs whose dispatcher left a quoted request unserved, so the quote's own plans
+    were kept (``fallback_reason`` "quote kept: ...")."""
+    q = trips["quoted_pickup"].to_numpy(dtype=float)
+    picked = trips["t_pickup"].to_numpy(dtype=float)
+    both = np.isfinite(q) & np.isfinite(picked)
+    shift = picked[both] - q[both]
+    moved = np.abs(shift) > PROMISE_TOL_S
+    return {
+        "requests_quoted": int(np.isfinite(q).sum()),
+        "pickups_moved_from_quote": int(moved.sum()),
+        "pickup_shift_from_quote_mean_s": float(shift.mean()) if len(shift) else 0.0,
+        "quote_kept_epochs": int(epochs["fallback_reason"].astype(str)
+                                 .str.startswith("quote kept").sum()),
+    }

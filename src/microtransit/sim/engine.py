@@ -32,10 +32,12 @@ from microtransit.control import IdleVehicle, Rebalancer, shift_idle_stops
 from microtransit.control.idle_stops import shift_windows
 from microtransit.control.registry import make_rebalancer
 from microtransit.demand.model import Demand
+from microtransit.dispatch.insertion import InsertionDispatcher
 from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import (
     DayContext,
     Dispatcher,
+    DispatchResult,
     DispatchStats,
     RequestTable,
     VehicleState,
@@ -62,6 +64,9 @@ MAX_OVERTIME_S = 12 * 3600.0
 #: What leaving a committed relocation target costs in the relocation model
 #: (RebalanceParams.commit_s): more than any real travel time.
 COMMIT_PENALTY_S = 1e6
+#: The start of ``epochs.fallback_reason`` when the dispatcher's plans left a quoted
+#: request unserved and the quote's own plans were kept instead (``dispatch.quote``).
+QUOTE_KEPT = "quote kept"
 
 
 @dataclass
@@ -119,13 +124,18 @@ def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTabl
     )
 
 
+def quoting(params: DispatchParams) -> bool:
+    """Whether requests are quoted when the dispatcher first sees them (``quote``)."""
+    return params.quote == "at-request"
+
+
 def _joined_promises(old: RequestTable, t_add: FloatArray, params: DispatchParams,
                      ) -> FloatArray | None:
     """The promises of ``old``'s requests followed by those of immediate requests at
     ``t_add`` (None when neither has any)."""
     added = promised_pickups(t_add, np.full(len(t_add), np.nan), params)
     if old.pickup_by is None and added is None:
-        return None
+        return None if not quoting(params) else np.full(len(old) + len(t_add), np.inf)
     before = old.pickup_by if old.pickup_by is not None else np.full(len(old), np.inf)
     after = added if added is not None else np.full(len(t_add), np.inf)
     return np.concatenate([before, after])
@@ -135,11 +145,13 @@ def promised_pickups(t_request: FloatArray, t_booked: FloatArray, params: Dispat
                      ) -> FloatArray | None:
     """Each request's promised latest pickup (+inf: none): ``t_request + max_wait_s``, or
     for a prebooked request (``t_booked < t_request``) ``t_request +
-    prebook_window_s`` when that is set; None without any promise (the paper)."""
+    prebook_window_s`` when that is set; None without any promise (the paper). With
+    ``quote = "at-request"`` these are the caps of the promises the quotes will give
+    (an array, +inf where none)."""
     wait, window = params.max_wait_s, params.prebook_window_s
     prebooked = np.isfinite(t_booked) & (t_booked < t_request)
     if wait <= 0 and not (window > 0 and prebooked.any()):
-        return None
+        return np.full(len(t_request), np.inf) if quoting(params) else None
     by = t_request + wait if wait > 0 else np.full(len(t_request), np.inf)
     if window > 0:
         by = np.where(prebooked, t_request + window, by)
@@ -188,6 +200,12 @@ class Engine:
         self.closed = 0
         self.log = EventLog(zone, self.n)
         self.log.set_rules(demand.t_booked, demand.t_cancel, self.no_show)
+        # quote = "at-request": each request's offer comes from the insertion dispatcher
+        # (its own evaluator), at the first decision that sees the request
+        self.quoter = InsertionDispatcher(self.params) if quoting(self.params) else None
+        self._quoter_table: RequestTable | None = None
+        if self.quoter is not None:
+            self.log.quoted = np.full(self.n, np.nan)
         self.idle_stops: IntArray = np.asarray(zone.idle_stops, dtype=np.int64)
         self.idle_schedule: list[tuple[float, tuple[int, ...]]] = []
         self.service_start_s, self.service_end_s = scenario.service_window
@@ -829,9 +847,8 @@ class Engine:
             committed[i] = k
         if not states:
             return DispatchStats()
-        pending = list(self.unassigned)
         wall0 = time.perf_counter()
-        result = self.dispatcher.dispatch(t_epoch=t_tau, vehicles=states, pending=pending)
+        pending, result = self._decide(t_tau, states, list(self.unassigned))
         stats = result.stats
         stats.solve_s = time.perf_counter() - wall0
         for v, k in zip(self.vehicles, committed, strict=True):
@@ -856,6 +873,81 @@ class Engine:
         else:
             self.unassigned = [n for n in self.unassigned if n not in assigned]
         return stats
+
+    def _decide(self, t_tau: float, states: list[VehicleState], pending: list[int],
+                ) -> tuple[list[int], DispatchResult]:
+        """The dispatcher's plans for ``pending`` (after their quotes, with
+        ``quote = "at-request"``); returns the requests it was given and its result."""
+        if self.quoter is None:
+            return pending, self.dispatcher.dispatch(t_epoch=t_tau, vehicles=states,
+                                                     pending=pending)
+        offer, pending = self._quote(t_tau, states, pending)
+        if not pending and not any(st.movable for st in states):
+            return pending, DispatchResult({st.vid: st.plan for st in states}, {},
+                                           DispatchStats(status="empty"))
+        result = self.dispatcher.dispatch(t_epoch=t_tau, vehicles=states, pending=pending)
+        return pending, result if offer is None else self._keep_quotes(result, offer)
+
+    def _quote(self, t_tau: float, states: list[VehicleState], pending: list[int],
+               ) -> tuple[DispatchResult | None, list[int]]:
+        """Quote the requests of ``pending`` seen for the first time (docs/operating-rules.md
+        "Promises and rejection"): insert them, by request time, where each adds least to
+        the current plans (the insertion dispatcher, nothing re-assigned); each inserted
+        request's quote is its pickup in the plans that pass leaves (with every request of
+        this decision in them) and its promise the quote plus ``quote_slack_s``, at most
+        its cap (``max_wait_s``, ``prebook_window_s``); the others are rejected at once.
+        Returns the quote's result (None when nothing was new) and the pending requests
+        left (the quoted ones and any quoted before)."""
+        assert self.quoter is not None
+        assert self.log.quoted is not None
+        quoted = self.log.quoted
+        new = [n for n in pending if np.isnan(quoted[n])]
+        if not new:
+            return None, pending
+        if self._quoter_table is not self.requests:
+            self.quoter.prepare(DayContext(self.requests, self.times, self.params))
+            self._quoter_table = self.requests
+        offer = self.quoter.dispatch(t_epoch=t_tau, pending=new,
+                                     vehicles=[replace(st, movable=()) for st in states])
+        by = np.array(self.requests.pickup_by, dtype=np.float64)
+        slack = self.params.quote_slack_s
+        for st in states:
+            plan = offer.plans.get(st.vid, st.plan)
+            mine = [n for n in new if offer.assigned.get(n) == st.vid]
+            if not mine:
+                continue
+            ev = evaluate_route(st, plan, self.requests, self.times, self.params)
+            for visit, t in zip(plan, ev.times, strict=True):
+                if visit.pickup and visit.request in mine:
+                    n = visit.request
+                    quoted[n] = t
+                    by[n] = min(t + slack, by[n])
+        rejected = [n for n in new if n not in offer.assigned]
+        for n in rejected:
+            self._close(n, "rejected")
+        if rejected:
+            gone = set(rejected)
+            self.unassigned = [n for n in self.unassigned if n not in gone]
+        if len(rejected) < len(new):
+            # the promises are part of the day's requests from now on: the dispatcher sees
+            # them as it sees max_wait_s (RequestTable.pickup_by)
+            self.requests = replace(self.requests, pickup_by=by)
+            self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))
+        return offer, [n for n in pending if n not in set(rejected)]
+
+    def _keep_quotes(self, result: DispatchResult, offer: DispatchResult) -> DispatchResult:
+        """``result``, or, when it leaves a quoted request unserved, the quote's own plans
+        (feasible, and every quoted request in them within its promise), with the reason
+        in ``stats.fallback_reason`` (:data:`QUOTE_KEPT`)."""
+        missing = [n for n in offer.assigned if n not in result.assigned]
+        if not missing:
+            return result
+        stats = result.stats
+        reason = (f"{QUOTE_KEPT}: the dispatcher left {len(missing)} quoted request(s) "
+                  f"unserved (the first: {missing[0]})")
+        stats.fallback_reason = (f"{reason}; {stats.fallback_reason}"
+                                 if stats.fallback_reason else reason)
+        return DispatchResult(offer.plans, offer.assigned, stats)
 
     def _apply_plan(self, v: Vehicle, plan: list[Visit], t: float) -> None:
         was_idle = v.is_idle and not v.plan

@@ -56,6 +56,8 @@ class EventLog:
         self.t_cancel = np.full(n, np.nan)
         self.no_show = np.zeros(n, dtype=bool)
         self.t_no_show = np.full(n, np.nan)
+        # each request's quoted pickup (NaN: none), with dispatch.quote = "at-request" only
+        self.quoted: np.ndarray | None = None
 
     def set_rules(self, t_booked: np.ndarray, t_cancel: np.ndarray,
                   no_show: np.ndarray) -> None:
@@ -79,6 +81,8 @@ class EventLog:
         self.t_cancel = np.concatenate([self.t_cancel, np.full(extra, np.nan)])
         self.no_show = np.concatenate([self.no_show, np.zeros(extra, dtype=bool)])
         self.t_no_show = np.concatenate([self.t_no_show, np.full(extra, np.nan)])
+        if self.quoted is not None:
+            self.quoted = np.concatenate([self.quoted, np.full(extra, np.nan)])
         self.n_requests = n_requests
 
     def leg(
@@ -144,12 +148,13 @@ class EventLog:
         :data:`TRIP_STATUSES`, ``promised_pickup_by`` the promised latest pickup (NaN
         without a promise); ``t_booked``, ``t_cancel`` and ``no_show`` as in the request
         file (NaN, NaN, false when not given), ``t_no_show`` when the vehicle came for a
-        rider who did not show up (NaN otherwise)."""
+        rider who did not show up (NaN otherwise); with quotes, ``quoted_pickup`` (NaN for
+        a request never quoted)."""
         z = self.zone
         status = np.where(np.isnan(self.t_dropoff), self.status, "served")
         promised = (np.full(len(self.t_pickup), np.nan) if requests.pickup_by is None
                     else np.asarray(requests.pickup_by, dtype=np.float64))
-        return pd.DataFrame({
+        df = pd.DataFrame({
             "request_id": list(request_id),
             "user_id": list(user_id),
             "passengers": requests.passengers.astype(np.int64),
@@ -168,3 +173,6 @@ class EventLog:
             "no_show": self.no_show,
             "t_no_show": self.t_no_show,
         })
+        if self.quoted is not None:
+            df["quoted_pickup"] = self.quoted
+        return df
