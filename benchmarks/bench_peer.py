@@ -10,6 +10,8 @@ Usage::
     python benchmarks/bench_peer.py --json out.json --markdown out.md
     python benchmarks/bench_peer.py --fleets 100 --rows cg-service insertion-service \
         --max-wait 600                                     # promises: rejection, served KPIs
+    python benchmarks/bench_peer.py --fleets 100 --rows insertion-service cg-service \
+        --quote at-request [--max-wait 600]                # quotes at the first decision
 
 The case: the morning of 2013-01-03 (06:00-09:00, 3,192 requests, file
 taxiDataDAR_manhattan_midtown_2_0.csv) on the 168-stop nyc-midtown matrix, SFL II,
@@ -39,6 +41,7 @@ import dataclasses
 import json
 import math
 import operator
+import os
 import sys
 import time
 import traceback
@@ -131,34 +134,36 @@ def window(demand: Demand, hours: float | None) -> tuple[Demand, float]:
 
 
 def row_params(preset: str, reassign: str | None, max_wait_s: float = 0.0,
-               ) -> tuple[DispatchParams, EngineParams]:
+               quote: str = "none") -> tuple[DispatchParams, EngineParams]:
     engine = EngineParams.from_preset(preset)
     if reassign is not None:
         engine = dataclasses.replace(engine, reassign=reassign)  # type: ignore[arg-type]
-    return DispatchParams.from_preset(preset, max_wait_s=max_wait_s), engine
+    return DispatchParams.from_preset(preset, max_wait_s=max_wait_s, quote=quote), engine
 
 
-def row_label(name: str, reassign: str | None, max_wait_s: float = 0.0) -> str:
+def row_label(name: str, reassign: str | None, max_wait_s: float = 0.0,
+              quote: str = "none") -> str:
     dispatcher, preset = ROWS[name]
     label = f"microtransit {DISPATCHER_NAME[dispatcher]}, {preset} preset"
     label += f", reassign {reassign}" if reassign is not None else ""
+    label += f", quote {quote}" if quote != "none" else ""
     return label + (f", max wait {max_wait_s:g} s" if max_wait_s > 0 else "")
 
 
 def run_row(zone: Zone, demand: Demand, *, name: str, day: str, fleet: int, sfl: str,
             hours: float | None, reassign: str | None, max_wait_s: float = 0.0,
-            ) -> dict[str, Any]:
+            quote: str = "none") -> dict[str, Any]:
     """Simulate one row and return its numbers (or its error)."""
     dispatcher, preset = ROWS[name]
     sub, end = window(demand, hours)
-    params, engine = row_params(preset, reassign, max_wait_s)
+    params, engine = row_params(preset, reassign, max_wait_s, quote)
     scenario = Scenario(zone=ZONE, day=day, fleet=fleet, sfl=sfl,  # type: ignore[arg-type]
                         dispatcher=dispatcher,  # type: ignore[arg-type]
                         service_end_s=end, dispatch=params, engine=engine,
                         rebalance=RebalanceParams(enabled=False, park="anywhere"))
     row: dict[str, Any] = {
-        "row": name, "label": row_label(name, reassign, max_wait_s), "day": day,
-        "fleet": fleet, "max_wait_s": max_wait_s,
+        "row": name, "label": row_label(name, reassign, max_wait_s, quote), "day": day,
+        "fleet": fleet, "max_wait_s": max_wait_s, "quote": quote,
         "sfl": sfl, "dispatcher": dispatcher, "preset": preset,
         "hours": FULL_HOURS if hours is None else min(hours, FULL_HOURS),
         "service_end_s": end, "requests": len(sub.t_request),
@@ -202,6 +207,11 @@ def run_row(zone: Zone, demand: Demand, *, name: str, day: str, fleet: int, sfl:
         "fallbacks": s["fallbacks"], "wall_s": s["wall_s"], "wall_simulate_s": wall_simulate,
         "cpu_simulate_s": cpu_simulate, "day_end_s": s["day_end_s"],
         "requests_served": s["requests_served"], "rejected_rate": s["rejected_rate"],
+        "requests_rejected": s["requests_rejected"], "promises_late": s["promises_late"],
+        # with quotes: pickups a later plan moved within the window, quote plans kept
+        **{k: s[k] for k in ("pickups_moved_from_quote", "pickup_shift_from_quote_mean_s",
+                             "quote_kept_epochs") if k in s},
+        "load_average_1min": os.getloadavg()[0],
     })
     log(f"{tag} done in {wall_simulate:.0f} s: wait {row['wait_mean_s']:.0f} s "
         f"(p95 {row['wait_p95_s']:.0f}), in-vehicle {row['travel_mean_s']:.0f} s, "
@@ -333,6 +343,9 @@ def main() -> None:
     ap.add_argument("--max-wait", type=float, default=0.0,
                     help="every row promises a pickup within this many seconds or rejects "
                          "(dispatch.max_wait_s) [default: 0, no promise]")
+    ap.add_argument("--quote", default="none", choices=("none", "at-request"),
+                    help="quote each request at its first decision (dispatch.quote) "
+                         "[default: none]")
     ap.add_argument("--json", help="write all rows as JSON here")
     ap.add_argument("--markdown", help="write the tables and checks as markdown here")
     ap.add_argument("--data", type=Path, default=None, help="shared data directory")
@@ -355,7 +368,7 @@ def main() -> None:
                 log(f"run {len(rows) + 1}/{total} ({time.perf_counter() - t0:.0f} s so far)")
                 rows.append(run_row(zone, demand, name=name, day=day, fleet=fleet,
                                     sfl=args.sfl, hours=args.hours, reassign=args.reassign,
-                                    max_wait_s=args.max_wait))
+                                    max_wait_s=args.max_wait, quote=args.quote))
                 write_outputs(args, rows)  # after every row: a long run keeps what it did
     log(f"all {total} runs in {time.perf_counter() - t0:.0f} s")
     sys.stdout.write(markdown(rows))
