@@ -8,6 +8,7 @@ import time
 import pandas as pd
 import pytest
 
+from microtransit.config import DispatchParams
 from microtransit.demand.response import scenario_response_times
 from microtransit.service.core import Service
 from microtransit.service.store import SCHEMA_VERSION, Store, sqlite_url
@@ -316,3 +317,40 @@ def test_store_of_another_scenario_is_refused(open_service, tmp_path) -> None:  
     with pytest.raises(InputError) as exc:
         open_service(grid_scenario(fleet=4))
     assert exc.value.field == "--db"
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_a_booking_carries_the_days_quote_and_promise(open_service, dispatcher,
+                                                       tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # dispatch.quote = "at-request": the reply is the quote and promise the day then gives
+    # the ride at its first decision (nothing else booked meanwhile), and GET shows them
+    scenario = grid_scenario(dispatcher=dispatcher,
+                             dispatch=DispatchParams(quote="at-request", max_wait_s=400.0))
+    client = open_service(scenario)
+    replies = []
+    for k, (p, d, _, pax) in enumerate(day_rows(5, 6)):
+        t = T0 + 10.0 + 150.0 * k  # one booking at a time: each decided before the next
+        client.post("/v1/clock/advance", json={"to": t})
+        r = book(client, p, d, t, pax, key=f"q{k}")
+        assert r.status_code == 201, r.text
+        replies.append(r.json())
+        client.post("/v1/clock/advance", json={"to": t + 120})  # past its decision
+    trips = frames(service_of(client).day_log())[0]
+    for k, reply in enumerate(replies):
+        row, view = trips.iloc[k], client.get(f"/v1/requests/{k}").json()
+        if reply["quoted_pickup_s"] is None:
+            assert row.status == "rejected"
+            assert view["status"] == "rejected"
+            continue
+        assert reply["quoted_pickup_s"] == row.quoted_pickup == view["quoted_pickup_s"]
+        assert reply["promised_pickup_by_s"] == row.promised_pickup_by
+        assert row.promised_pickup_by == min(row.quoted_pickup + 300.0, row.t_request + 400.0)
+    assert any(r["quoted_pickup_s"] is not None for r in replies)
+    # one shuttle at stop 0 cannot reach stop 15 (240 s) within 60 s: no offer, rejected
+    far = open_service(grid_scenario(fleet=1, dispatcher=dispatcher, dispatch=DispatchParams(
+        quote="at-request", max_wait_s=60.0)), db=sqlite_url(tmp_path / "far"))
+    reply = book(far, 15, 14, T0 + 10).json()
+    assert reply["quoted_pickup_s"] is None
+    assert reply["promised_pickup_by_s"] is None
+    far.post("/v1/clock/advance", json={"to": T0 + 120})
+    assert far.get("/v1/requests/0").json()["status"] == "rejected"

@@ -14,6 +14,7 @@ generation it is the pickup the greedy rule finds, which the optimizer may then 
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -80,6 +81,26 @@ def quote_pickup(engine: Engine, *, pickup: int, t_request: float, dropoff: int 
         if found is not None:
             vid, t_pick = found
             return Quote(float(t_request), t_pick, vid, pickup, drop)
+    return None
+
+
+def promised_quote(engine: Engine, n: int) -> tuple[float, float] | None:
+    """With ``dispatch.quote = "at-request"``: ``(quoted pickup, promised latest pickup)``
+    that the day gives request ``n`` (added, not yet decided) at its first decision when
+    nothing else is booked before it, from a copy of the running day (as
+    :func:`quote_pickup`); None when that decision rejects it. The engine is not changed."""
+    dry = _dry_copy(engine)
+    t_limit = dry.service_end_s + MAX_OVERTIME_S
+    for _ in range(MAX_QUOTE_EPOCHS):
+        if dry.t_epoch > t_limit:
+            return None
+        dry.step()
+        quoted = dry.log.quoted
+        if quoted is None or dry.log.status[n] == "rejected":
+            return None
+        if np.isfinite(quoted[n]):
+            by = dry.requests.pickup_by
+            return float(quoted[n]), float(by[n]) if by is not None else math.inf
     return None
 
 

@@ -40,8 +40,9 @@ from microtransit.dispatch.types import (
     Visit,
 )
 from microtransit.errors import InputError, MicrotransitError
+from microtransit.gofs.wait_time import promised_quote
 from microtransit.service.store import Store, body_hash
-from microtransit.sim.engine import Engine
+from microtransit.sim.engine import Engine, quoting
 from microtransit.zone.area import contains, service_area
 from microtransit.zone.model import Zone
 
@@ -375,6 +376,11 @@ class Service:
             self._apply("request", entry)
             reply = {"id": n, "request_id": rid, "status": "pending",
                      "quoted_pickup_s": self._quote(pickup, t_req)}
+            if quoting(self.scenario.dispatch):
+                # the offer the day makes at the ride's first decision (docs/service.md)
+                offer = promised_quote(self.engine, n)
+                reply["quoted_pickup_s"] = None if offer is None else offer[0]
+                reply["promised_pickup_by_s"] = None if offer is None else offer[1]
             self._commit("request", entry, 201, reply,
                          None if idem_key is None else f"request:{idem_key}", body)
             return 201, reply
@@ -419,6 +425,8 @@ class Service:
         vid = int(log.vehicle[n]) if known else -1
         if rider.cancelled:
             status = "cancelled"
+        elif known and log.status[n] == "rejected":
+            status = "rejected"
         elif t_drop <= self.now:
             status = "completed"
         elif t_pick <= self.now:
@@ -435,6 +443,10 @@ class Service:
             view["eta_pickup_s"], view["eta_dropoff_s"] = self._etas(n, vid)
         if status == "completed":
             view["eta_pickup_s"], view["eta_dropoff_s"] = t_pick, t_drop
+        if known and log.quoted is not None and math.isfinite(log.quoted[n]):
+            by = eng.requests.pickup_by
+            view["quoted_pickup_s"] = float(log.quoted[n])
+            view["promised_pickup_by_s"] = float(by[n]) if by is not None else None
         if vid >= 0:
             view["reported"] = {e["type"]: e["t"] for e in self.vehicle_events[vid]
                                 if e.get("request") == n}
