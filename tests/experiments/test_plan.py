@@ -104,6 +104,24 @@ def test_every_seed_vs_mean_over_seeds_and_the_runs_needed() -> None:
     assert (table["wait_p95_min"] <= 15).all()
 
 
+def test_a_fleet_that_rejects_riders_misses_the_target() -> None:
+    # FakeRuns meets p95 <= 15 min from 4 shuttles at SFL II; with requests rejected below 6
+    # (a shift ending too early for them, a promise not given) the plan finds 6, and the
+    # rejections are kept with the runs
+    class Rejecting(FakeRuns):
+        def __call__(self, sc: Scenario) -> dict[str, Any]:
+            return {**super().__call__(sc), "requests_rejected": 2 if sc.fleet < 6 else 0}
+
+    plan = plan_fleets("belvedere", target=Target("wait_p95", 15.0), seeds=1,
+                       run=Rejecting(), sfls=["II"], start=4)
+    (ii,) = plan.sfls
+    assert ii.fleet == 6
+    assert ii.below is not None
+    assert ii.below.fleet == 5
+    assert not ii.below.meets
+    assert ii.below.value_s <= 15 * 60  # its waits alone would meet it
+
+
 def test_not_met_up_to_max_fleet_and_fleet_one() -> None:
     plan = plan_fleets("belvedere", target=Target("wait_p95", 5.0), seeds=2, run=FakeRuns(),
                        sfls=["II", "I"], max_fleet=8)

@@ -193,14 +193,25 @@ def test_break_rules(zone, demand_of, rule, starts):
     assert [b[0][1] - b[0][0] for b in res.vehicles["breaks"]] == [300, 300]
 
 
-def test_requests_after_every_shift_fail_the_day_at_once(zone, demand_of):
-    # the only van works 06:00-06:15; r0 at 06:20 can never be served: the day stops with
-    # a clear error when the last shift is over, not 12 hours later
-    from microtransit.errors import MicrotransitError
-
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_requests_no_shift_can_serve_are_rejected(zone, demand_of, dispatcher):
+    # the only van works 06:00-06:15 from s0 (routes end, back at s0, by 06:14:30).
+    # r0 (s0 -> s1 at 06:00:10) rides. r1 (s0 -> s8, 160 s, at 06:11:40) is decided for
+    # 06:12:30: even picked up then it would be dropped off and done (two 30 s dwells) at
+    # 06:16:10, after 06:14:30: rejected at that decision, while the van is on duty. r2
+    # (s8 -> s7 at 06:10:00, decided for 06:11:00) fits that bound (06:13:00) but the van
+    # cannot fetch it and be back by 06:14:30, so no plan takes it: rejected when the last
+    # shift is over. r3 comes at 06:20, after it: rejected at once. The day ends; nothing
+    # is driven for the rejected ones.
     fleet = [{"type": "van", "count": 1, "start_stop": "s0", "shift": [T0, T0 + 900]}]
-    with pytest.raises(MicrotransitError, match="left after every vehicle's last shift"):
-        simulate(zone, demand_of([(0, 2, T0 + 1200)]), grouped(fleet))
+    day = demand_of([(0, 1, T0 + 10), (0, 8, T0 + 700), (8, 7, T0 + 600), (0, 2, T0 + 1200)])
+    res = simulate(zone, day, grouped(fleet, dispatcher=dispatcher))
+    trips = res.trips.set_index("request_id")
+    assert list(trips.status) == ["served", "rejected", "rejected", "rejected"]
+    assert trips.vehicle_id.tolist() == [0, -1, -1, -1]
+    assert res.summary["requests_rejected"] == 3
+    assert res.summary["audit"] == "passed"
+    assert (res.legs.onboard_requests[res.legs.t_depart > T0 + 200] == 0).all()
 
 
 def test_plan_sizes_groups_in_their_shares():

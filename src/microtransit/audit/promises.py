@@ -1,9 +1,9 @@
 """Pickup promises (docs/operating-rules.md "Promises and rejection"): each trip's promise
 is the one the scenario gives it (with quotes: its quote plus the slack, within the cap), a
-rejected request had one (with quotes: was never quoted), and a served rider was picked
-up by it, or later only by the delays its planner could not know: the response delays its
-vehicle's driver drew, and the no-show waits its vehicle made, between the assignment and
-the pickup."""
+rejected request had one (with quotes: was never quoted; with shifts: none is needed), and
+a served rider was picked up by it, or later only by the delays its planner could not
+know: the response delays its vehicle's driver drew, and the no-show waits its vehicle
+made, between the assignment and the pickup."""
 
 from __future__ import annotations
 
@@ -62,6 +62,8 @@ def check_promises(ctx: AuditContext) -> list[str]:
     if "promised_pickup_by" not in trips.columns:
         return []
     quotes = ctx.scenario.dispatch.quote == "at-request"
+    # with shifts a request no shift can serve is rejected without a promise
+    shifts = any(g.shifts for g in ctx.scenario.fleet_groups)
     out = check_quotes(trips) if quotes and "quoted_pickup" in trips.columns else []
     want = expected_promises(trips, ctx)
     got = trips["promised_pickup_by"].to_numpy(dtype=float)
@@ -76,7 +78,7 @@ def check_promises(ctx: AuditContext) -> list[str]:
             out.append(f"request {rid}: promised_pickup_by {g}, the scenario promises {w}")
             continue
         if status[k] == "rejected":
-            if not np.isfinite(w) and not quotes:  # a quote's rejection needs no cap
+            if not np.isfinite(w) and not quotes and not shifts:
                 out.append(f"request {rid}: rejected, but it had no promise to refuse")
             if row.vehicle_id >= 0 or np.isfinite(row.t_assigned):
                 out.append(f"request {rid}: rejected, but assigned to vehicle "

@@ -70,6 +70,9 @@ METRIC_LABELS = {"wait_p95": "p95 wait", "wait_mean": "mean wait", "wait_max": "
                  "travel_p95": "p95 travel", "travel_mean": "mean travel"}
 #: The summary fields a plan keeps of every run.
 RUN_FIELDS = ("requests", "users", *METRICS.values())
+#: Kept with a run when its summary has it nonzero: a run that rejected requests (a
+#: promise it could not give, a request no shift could serve) misses every target.
+REJECTED_FIELD = "requests_rejected"
 #: The paper's estimate of a six-seat minivan shuttle's hourly cost, $35 to $50 (Sec. 4.8).
 PLAN_HOURLY: tuple[int, ...] = (35, 50)
 #: The largest fleet a scenario may have (Scenario.fleet's bound): the plan's fleet bound.
@@ -313,7 +316,7 @@ def run_summary(scenario: Scenario, *, data_dir: str | None = None) -> dict[str,
     from microtransit.sim import run_scenario  # type: ignore[attr-defined,unused-ignore]
 
     s = run_scenario(scenario, data_dir=data_dir).summary
-    return {k: s[k] for k in (*RUN_FIELDS, "wall_s")}
+    return {k: s[k] for k in (*RUN_FIELDS, REJECTED_FIELD, "wall_s") if k in s}
 
 
 def day_counts(scenario: Scenario, *, data_dir: str | None = None) -> tuple[int, int]:
@@ -582,12 +585,22 @@ def trusted_runs(runs: Mapping[Any, Any], *, source: str) -> dict[str, dict[str,
         problem = (cached_run_problem(value) if isinstance(key, str)
                    and re.fullmatch(r"[0-9a-f]{16}", key) else "not a scenario hash")
         if problem is None:
-            out[key] = {f: value[f] for f in RUN_FIELDS}
+            out[key] = _kept_fields(value)
         else:
             bad.append(f"{str(key)[:40]}: {problem}")
     if bad:
         log.warning("%s: %d cached run(s) not trusted, simulated again if needed (%s%s)",
                     source, len(bad), bad[0], "; ..." if len(bad) > 1 else "")
+    return out
+
+
+def _kept_fields(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The fields of a run summary a plan keeps: :data:`RUN_FIELDS`, and the rejections
+    when there were any (:data:`REJECTED_FIELD`)."""
+    out = {k: summary[k] for k in RUN_FIELDS}
+    rejected = summary.get(REJECTED_FIELD, 0)
+    if isinstance(rejected, int) and not isinstance(rejected, bool) and rejected > 0:
+        out[REJECTED_FIELD] = rejected
     return out
 
 
@@ -607,7 +620,7 @@ def _simulate(executor: Executor, run: RunSummary, todo: Sequence[Scenario],
         if error is not None:
             raise error
         assert summary is not None
-        results[scenario_hash(sc)] = {k: summary[k] for k in RUN_FIELDS}
+        results[scenario_hash(sc)] = _kept_fields(summary)
         counts.setdefault(_demand_of(sc), (int(summary["requests"]), int(summary["users"])))
         simulated += 1
     return simulated
@@ -622,7 +635,9 @@ def _evaluate(sfl: str, fleet: int, runs: Sequence[Mapping[str, Any]], target: T
                          field=demand_field)
     values = tuple(float(r[target.field]) for r in runs)
     value = target.aggregate(values)
-    return Evaluation(sfl, fleet, values, value, target.meets(value),
+    # the KPIs are over the served riders: a fleet that rejects some misses the target
+    rejected = any(int(r.get(REJECTED_FIELD, 0)) > 0 for r in runs)
+    return Evaluation(sfl, fleet, values, value, target.meets(value) and not rejected,
                       float(np.mean([float(r["users"]) for r in runs])), int(runs[0]["requests"]))
 
 

@@ -309,12 +309,6 @@ class Engine:
             self._update_duty(t_dec)
         self._cancel(t_tau, t_dec)
         self._reveal(t_tau)
-        if self.roster.timed and self.unassigned and self.roster.retired():
-            raise MicrotransitError(
-                f"{len(self.unassigned)} request(s) left after every vehicle's last shift "
-                f"ended (the first: request {self.unassigned[0]} at "
-                f"{float(self.requests.t_request[self.unassigned[0]]):.0f} s): the [[fleet]] "
-                "shifts end too early for them (or the fleet is too small to reach them)")
         stats = self._dispatch(t_tau, t_dec)
         moving, relocations = self._rebalance(t_tau, t_dec)
         if not self.latency:
@@ -537,6 +531,29 @@ class Engine:
                 if v.target != e:
                     # as a relocation: a human driver responds after a sampled delay (SFL I)
                     self._retarget(v, e, t, t)
+
+    def _reject_after_shifts(self, t: float, states: list[VehicleState]) -> None:
+        """Reject the pending requests no vehicle can serve before its last shift ends
+        (docs/operating-rules.md "Shifts and breaks"): every shift is over, or even a ride
+        picked up at the decision time ``t`` would end (its direct time and two dwells)
+        after the latest any route may end: one epoch before the last shift's end, or a
+        later end limit a vehicle's current plan was widened to (``states``)."""
+        if self.roster.retired():
+            late = list(self.unassigned)
+        else:
+            ends = [sp.shifts[-1][1] - self.params.epoch_s if sp.shifts else math.inf
+                    for sp in self.specs]
+            last = max([*ends, *(st.end_by for st in states)])
+            if not math.isfinite(last):
+                return
+            shortest = t + self.requests.direct_s + 2 * self.dwell
+            late = [n for n in self.unassigned if shortest[n] > last]
+        if not late:
+            return
+        for n in late:
+            self._close(n, "rejected")
+        gone = set(late)
+        self.unassigned = [n for n in self.unassigned if n not in gone]
 
     def _with_end_limit(self, st: VehicleState) -> VehicleState:
         """The vehicle's end limit (a shift end, a break's latest start), widened to where
@@ -845,6 +862,8 @@ class Engine:
             st = self._with_ride_allowance(st)
             states.append(self._with_end_limit(st) if self.roster.timed else st)
             committed[i] = k
+        if self.roster.timed and self.unassigned:
+            self._reject_after_shifts(t_next, states)
         if not states:
             return DispatchStats()
         wall0 = time.perf_counter()
