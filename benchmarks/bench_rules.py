@@ -60,7 +60,8 @@ def run(zone_name: str, ridership: int, share: float, dispatcher: str, ahead_s: 
             "wait_mean_s": s["wait_mean_s"], "wait_p95_s": s["wait_p95_s"],
             "travel_mean_s": s["travel_mean_s"], "km_total": s["km_total"],
             "empty_km": s["empty_km"], "wall_s": time.perf_counter() - t0,
-            "cpu_s": time.process_time() - c0, "audit": s["audit"]}
+            "cpu_s": time.process_time() - c0, "audit": s["audit"],
+            "load_average_1min": os.getloadavg()[0]}
 
 
 def main() -> None:
@@ -78,8 +79,8 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f}", file=sys.stderr)
     rows = []
     print("| dispatcher | prebooked | served | wait mean / p95 | in-vehicle | km (empty) "
-          "| wall / CPU |")
-    print("|---|---|---|---|---|---|---|")
+          "| wall / CPU | load |")
+    print("|---|---|---|---|---|---|---|---|")
     for dispatcher in args.dispatchers:
         for share in args.shares:
             r = run(args.zone, args.ridership, share, dispatcher, args.ahead)
@@ -87,7 +88,8 @@ def main() -> None:
             print(f"| {dispatcher} | {100 * share:.0f}% | {r['served']} / {r['requests']} | "
                   f"{r['wait_mean_s']:.0f} / {r['wait_p95_s']:.0f} s | "
                   f"{r['travel_mean_s']:.0f} s | {r['km_total']:.1f} ({r['empty_km']:.1f}) | "
-                  f"{r['wall_s']:.1f} / {r['cpu_s']:.1f} s |", flush=True)
+                  f"{r['wall_s']:.1f} / {r['cpu_s']:.1f} s | {r['load_average_1min']:.1f} |",
+                  flush=True)
     print(f"load average {os.getloadavg()[0]:.1f}", file=sys.stderr)
     if args.json:
         with open(args.json, "w") as f:
