@@ -7,15 +7,17 @@ epoch after the decision; dwell 30 s.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from microtransit.config import DispatchParams, EngineParams, Scenario
+from microtransit.demand import load_demand
 from microtransit.demand.model import Demand
 from microtransit.sim import simulate
-from microtransit.zone import grid_zone
+from microtransit.zone import grid_zone, load_zone
 
 T0 = 6 * 3600.0
 NAN = math.nan
@@ -120,3 +122,23 @@ def test_a_no_show_costs_its_wait(street, dispatcher):
     assert (back.from_stop, back.to_stop, back.kind) == ("s2", "s0", "relocate")
     assert back.t_depart >= T0 + 140 + 90
     assert res.summary["no_show_rate"] == 1.0
+
+
+def test_a_vehicle_waiting_for_a_booked_rider_another_one_picks_up_is_not_idling():
+    # belvedere 3x, half the requests booked an hour ahead, insertion with re-assignment
+    # (service preset): a vehicle early at a booked rider's stop waits there, then the
+    # rider moves to another vehicle. The tables do not say who waited for whom, so the
+    # idle rule accepts a wait at a booked rider's stop between booking and request time
+    # when requests may be re-assigned (this day failed it three times before)
+    zone = load_zone("belvedere")
+    demand = load_demand(zone, ridership=3)
+    n = len(demand)
+    chosen = np.random.default_rng(0).permutation(n)[: n // 2]
+    t_booked = np.full(n, np.nan)
+    t_booked[chosen] = np.maximum(0.0, demand.t_request[chosen] - 3600.0)
+    sc = Scenario(zone="belvedere", ridership=3, dispatcher="insertion",
+                  dispatch=DispatchParams.from_preset("service"),
+                  engine=EngineParams.from_preset("service"))
+    res = simulate(zone, dataclasses.replace(demand, t_booked=t_booked), sc)
+    assert res.summary["audit"] == "passed"
+    assert res.summary["requests_served"] == n

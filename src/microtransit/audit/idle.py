@@ -119,15 +119,23 @@ def _stop_events(trips: pd.DataFrame) -> dict[int, list[tuple[str, float]]]:
     return out
 
 
-def _work_spans(trips: pd.DataFrame, wait_s: float) -> dict[int, list[tuple[str, float, float]]]:
+def _work_spans(trips: pd.DataFrame, wait_s: float, *, reassigned: bool = False,
+                ) -> dict[int, list[tuple[str, float, float]]]:
     """Each vehicle's waits at a stop that are work, not idling (docs/operating-rules.md):
     for a prebooked rider, from the assignment to the pickup (a vehicle early for a
-    booked ride waits for it); for a no-show, the ``no_show_wait_s`` it waited there."""
+    booked ride waits for it); for a no-show, the ``no_show_wait_s`` it waited there.
+    With ``reassigned`` (the engine re-assigns requests), a vehicle may have waited for a
+    booked rider that another vehicle then picked up, which the tables do not record:
+    under key -1, for any vehicle, each prebooked rider's stop from its booking to its
+    request time."""
     out: dict[int, list[tuple[str, float, float]]] = {}
     if "t_booked" not in trips.columns:
         return out
     rows: list[Any] = list(trips.itertuples(index=False))
     for row in rows:
+        if reassigned and np.isfinite(row.t_booked) and row.t_booked < row.t_request:
+            out.setdefault(-1, []).append((str(row.pickup_stop), float(row.t_booked),
+                                           float(row.t_request)))
         vid = int(row.vehicle_id)
         if vid < 0:
             continue
@@ -194,7 +202,9 @@ def check_idle(ctx: AuditContext) -> list[str]:
     out = []
     events = _stop_events(trips)
     depots, shifted = _depots(ctx)
-    work = _work_spans(trips, ctx.scenario.dispatch.no_show_wait_s)
+    work = _work_spans(trips, ctx.scenario.dispatch.no_show_wait_s,
+                       reassigned=ctx.scenario.engine.reassigns(ctx.scenario.sfl))
+    anyone = work.get(-1, [])
     for vid, sv in stands.items():
         for st in sv:
             s = zone.stop_index[st.stop]
@@ -211,7 +221,8 @@ def check_idle(ctx: AuditContext) -> list[str]:
                 continue
             # a long stand is judged by its longest stretch without a stop event: a
             # vehicle picking up riders as they arrive stands long and never waits
-            waited = _longest_without_event(st, events.get(vid, []), work.get(vid, ()))
+            waited = _longest_without_event(st, events.get(vid, []),
+                                            [*work.get(vid, ()), *anyone])
             if waited <= ctx.max_stand_s + TOL:
                 continue
             if s in _idle_set_at(schedule, st.a) or s in _idle_set_at(schedule, st.b):
