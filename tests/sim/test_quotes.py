@@ -101,7 +101,7 @@ N_EXAMPLES = 5
 
 
 @pytest.mark.parametrize(("sfl", "dispatcher"),
-                         [(s, d) for s in ("II", "III") for d in DISPATCHERS])
+                         [(s, d) for s in ("I", "II", "III") for d in DISPATCHERS])
 @settings(max_examples=N_EXAMPLES, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(data=st.data())
@@ -109,7 +109,9 @@ def test_quotes_are_kept_over_whole_days(sfl: str, dispatcher: DispatcherName,
                                          data: st.DataObject) -> None:
     # every request is quoted at its first decision or rejected then; every later plan
     # (re-assignment included, at SFL III) picks it up by the end of its window, with and
-    # without max_wait_s; the audit checks the same from the tables
+    # without max_wait_s; the audit checks the same from the tables (at SFL I a driver's
+    # response delay, unknown to the planner, may make a pickup late: the audit allows
+    # that delay and no more)
     case = data.draw(cases(sfl, dispatcher), label="case")  # type: ignore[arg-type]
     max_wait = data.draw(st.sampled_from([0.0, 300.0, 900.0]), label="max_wait_s")
     slack = data.draw(st.sampled_from([0.0, 60.0, 300.0]), label="quote_slack_s")
@@ -133,5 +135,6 @@ def test_quotes_are_kept_over_whole_days(sfl: str, dispatcher: DispatcherName,
     by = t.promised_pickup_by.to_numpy()
     cap = t.t_request.to_numpy() + (max_wait if max_wait else np.inf)
     assert np.allclose(by[served], np.minimum(q[served] + slack, cap[served]))
-    assert (t.t_pickup.to_numpy()[served] <= by[served] + 1e-3).all()
+    if not sc.response_delay:
+        assert (t.t_pickup.to_numpy()[served] <= by[served] + 1e-3).all()
     assert (q[served] >= t.t_assigned.to_numpy()[served] - 1e-6).all()

@@ -98,8 +98,9 @@ def check_promises(ctx: AuditContext) -> list[str]:
 
 
 def _unforeseen_delays(ctx: AuditContext):  # type: ignore[no-untyped-def]
-    """``f(vehicle, t0, t1)``: the response delays drawn for the vehicle and the no-show
-    waits it made in ``[t0, t1]``, in seconds."""
+    """``f(vehicle, t0, t1)``: the response delays drawn for the vehicle in ``[t0, t1]``
+    (with what was left after ``t0`` of one drawn before) and the no-show waits it made
+    then, in seconds."""
     responses, trips = ctx.responses, ctx.trips
     wait = ctx.scenario.dispatch.no_show_wait_s
     draws = {int(v): g for v, g in responses.groupby("vehicle_id")} if len(responses) else {}
@@ -112,9 +113,12 @@ def _unforeseen_delays(ctx: AuditContext):  # type: ignore[no-untyped-def]
         total = 0.0
         g = draws.get(vid)
         if g is not None:
+            # a delay drawn in [t0, t1], or the rest after t0 of one drawn before t0 that
+            # the driver had not yet responded to then (the planner knows neither)
             t = g["t"].to_numpy(dtype=float)
-            total += float(g["delay_s"].to_numpy(dtype=float)[(t >= t0 - TOL) & (t <= t1 + TOL)]
-                           .sum())
+            end = t + g["delay_s"].to_numpy(dtype=float)
+            live = (t <= t1 + TOL) & (end >= t0 - TOL)
+            total += float((end[live] - np.maximum(t[live], t0)).sum())
         s = shows.get(vid)
         if s is not None:
             total += wait * int(((s >= t0 - TOL) & (s <= t1 + TOL)).sum())
