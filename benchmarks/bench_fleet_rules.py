@@ -73,12 +73,13 @@ def one_run(zone_name: str, fleet: Any, sfl: str, ridership: int, dispatcher: st
         "zone": zone_name, "sfl": sfl, "ridership": ridership, "dispatcher": dispatcher}
     try:
         res = simulate(zone, demand, sc)
-    except MicrotransitError as exc:  # e.g. requests left after the last shift
+    except MicrotransitError as exc:  # a day that cannot finish
         return {**row, "error": str(exc).split(":")[0]}
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
     s = res.summary
     row.update({
-        "requests": s["requests"], "wait_mean_min": s["wait_mean_s"] / 60,
+        "requests": s["requests"], "rejected": s["requests_rejected"],
+        "wait_mean_min": s["wait_mean_s"] / 60,
         "wait_p95_min": s["wait_p95_s"] / 60, "travel_mean_min": s["travel_mean_s"] / 60,
         "km": s["km_total"], "day_end_h": s["day_end_s"] / 3600,
         "cpu_s": cpu, "wall_s": wall, "load1": os.getloadavg()[0],
