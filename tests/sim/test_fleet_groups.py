@@ -193,6 +193,18 @@ def test_break_rules(zone, demand_of, rule, starts):
     assert [b[0][1] - b[0][0] for b in res.vehicles["breaks"]] == [300, 300]
 
 
+def test_a_break_starts_after_the_last_dwell(zone, demand_of):
+    # r0 s1 -> s0 at 06:02:30 is decided for 06:03:30: the van (at s0) is at s1 at 06:04:10,
+    # boards (30 s dwell), is back at s0 at 06:05:20 and drops off, dwelling to 06:05:50.
+    # The break is due from 06:05:00; the decision at 06:05:30 finds the van idle at the
+    # idle stop s0, still dwelling: the break starts when the dwell ends, 06:05:50
+    fleet = [{"type": "van", "count": 1, "start_stop": "s0", "shift": [T0, T0 + 3600],
+              "breaks": [{"length_s": 300, "earliest_s": T0 + 300, "latest_s": T0 + 900}]}]
+    res = simulate(zone, demand_of([(1, 0, T0 + 150)]), grouped(fleet))
+    assert res.trips.t_dropoff.iloc[0] == T0 + 320
+    assert res.vehicles["breaks"].iloc[0] == [[T0 + 350, T0 + 650]]
+
+
 @pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
 def test_requests_no_shift_can_serve_are_rejected(zone, demand_of, dispatcher):
     # the only van works 06:00-06:15 from s0 (routes end, back at s0, by 06:14:30).

@@ -125,9 +125,12 @@ class Roster:
             if t < d.break_until:
                 return ""
             d.state = "on"
+        # a break starts when the vehicle is free at its stop: after the dwell of its last
+        # visit there (``since``), which may end after the decision time
+        start = t if math.isnan(since) else max(t, since)
         if d.state == "to-break":
             if standing and at_idle_stop:
-                self._start_break(i, t)
+                self._start_break(i, start)
                 return ""
             return "go-break"
         if d.state == "on":
@@ -138,7 +141,7 @@ class Roster:
             elif (idle and d.next_break < len(sp.breaks)
                   and t >= self.break_from(i, d.next_break)):
                 if standing and at_idle_stop:
-                    self._start_break(i, t)
+                    self._start_break(i, start)
                     return ""
                 d.state = "to-break"
                 return "go-break"
