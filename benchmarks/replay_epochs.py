@@ -83,6 +83,7 @@ def record(case: str, sfl: str, minutes: float | None, settings: list[str], out:
     simulate(zone, demand, scenario, dispatcher=rec)
     with open(out, "wb") as fh:
         pickle.dump({"case": case, "sfl": sfl, "minutes": minutes, "settings": settings,
+                     "dispatcher": dispatcher,
                      "params": scenario.dispatch, "day": rec.day, "epochs": rec.epochs}, fh)
     print(f"recorded {len(rec.epochs)} epochs into {out}", file=sys.stderr)
 
@@ -95,12 +96,14 @@ def decision_hash(result: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def replay(path: Path, out: Path, profile: Path | None, settings: list[str]) -> None:
+def replay(path: Path, out: Path, profile: Path | None, settings: list[str],
+           dispatcher: str | None = None) -> None:
     import dataclasses
 
     import numpy as np
 
     from microtransit.dispatch.cg import ColumnGenerationDispatcher
+    from microtransit.dispatch.insertion import InsertionDispatcher
 
     with open(path, "rb") as fh:
         rec = pickle.load(fh)
@@ -114,7 +117,9 @@ def replay(path: Path, out: Path, profile: Path | None, settings: list[str]) -> 
             params = dataclasses.replace(params, **{name: value})
         else:
             raise SystemExit(f"replay --set takes dispatch.* keys, not {key!r}")
-    disp = ColumnGenerationDispatcher(params)
+    name = dispatcher or rec.get("dispatcher", "cg")
+    disp = (InsertionDispatcher(params) if name == "insertion"
+            else ColumnGenerationDispatcher(params))
     disp.prepare(rec["day"])
     prof = cProfile.Profile() if profile is not None else None
     rows = []
@@ -168,6 +173,8 @@ def main() -> None:
     p.add_argument("recording", type=Path)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--profile", type=Path, default=None)
+    p.add_argument("--dispatcher", choices=("cg", "insertion"), default=None,
+                   help="default: the recording's")
     p.add_argument("--set", dest="settings", action="append", default=[],
                    help="dispatch.* or dispatch.pricing.* KEY=VALUE")
     c = sub.add_parser("compare")
@@ -177,7 +184,7 @@ def main() -> None:
     if args.cmd == "record":
         record(args.case, args.sfl, args.minutes, args.settings, args.out, args.dispatcher)
     elif args.cmd == "replay":
-        replay(args.recording, args.out, args.profile, args.settings)
+        replay(args.recording, args.out, args.profile, args.settings, args.dispatcher)
     else:
         compare(args.a, args.b)
 

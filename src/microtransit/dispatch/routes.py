@@ -339,6 +339,7 @@ class VehicleContext:
         self._insertions: dict[tuple[Codes, int], list[tuple[float, int, int]]] = {}
         self._cheapest: dict[tuple[Codes, int, int], list[tuple[float, int, int]]] = {}
         self._tails: dict[Codes, TailTables] = {}
+        self._states: dict[Codes, list[State]] = {}
         # cheapest_insertions_within: (the largest beat scanned, what it found)
         self._within: dict[tuple[Codes, int, int], tuple[float, Insertions]] = {}
 
@@ -429,7 +430,19 @@ class VehicleContext:
 
     def prefix_states(self, codes: Sequence[int]) -> list[State]:
         """``out[i]`` = state before visit ``i`` (``len(codes) + 1`` states, fewer if the
-        route becomes infeasible)."""
+        route becomes infeasible). Memoized per route: the greedy insertion and its
+        relocate pass scan one vehicle's unchanged route for request after request. The
+        list and its states are shared: never change them (no caller does; a visit's
+        state is built anew by :meth:`step`)."""
+        key = tuple(codes)
+        hit = self._states.get(key)
+        if hit is not None:
+            return hit
+        out = self._prefix_states(key)
+        self._states[key] = out
+        return out
+
+    def _prefix_states(self, codes: Codes) -> list[State]:
         out = [self.start]
         st: State | None = self.start
         for c in codes:
