@@ -137,6 +137,11 @@ class DispatchParams:
     # columns) tries a request only on this many vehicles with the smallest cost bound
     # (0: all, exact); a heuristic for large fleets (docs/dispatch.md "City scale")
     insertion_vehicles_per_request: int = setting(0, "int", lo=0, hi=100_000)
+    # the greedy insertion's relocate pass (re-assignment) tries a movable request on
+    # every other vehicle ("any", exact greedy) or only on those that can reach its pickup
+    # sooner than its current plan does ("sooner": a heuristic for large fleets, as the
+    # master's movers; docs/dispatch.md "City scale")
+    relocate_to: str = setting("any", "choice", choices=("any", "sooner"))
     # the final MIP: "whole" (the paper's one model) or "components", one model per
     # independent part of the master (vehicles and requests joined by columns): the same
     # optimum, possibly another of equally cheap selections (docs/dispatch.md "City scale")

@@ -77,11 +77,12 @@ def _contexts(case) -> list[VehicleContext]:  # type: ignore[no-untyped-def]
     return [ctx.vehicle(v) for v in vehicles]
 
 
-def _cheapest_everywhere(vcs, plans, costs, n, skip=-1):  # type: ignore[no-untyped-def]
-    """Brute force: every vehicle's cheapest insertion, no bound, no cutoff."""
+def _cheapest_everywhere(vcs, plans, costs, n, skip=-1, only=None):  # type: ignore[no-untyped-def]
+    """Brute force: every vehicle's cheapest insertion (of those in ``only``, if given), no
+    bound, no cutoff."""
     best = None
     for k, vc in enumerate(vcs):
-        if k == skip or costs[k] is None:
+        if k == skip or costs[k] is None or (only is not None and k not in only):
             continue
         ins = vc.insertions(plans[k], n)
         if ins:
@@ -95,8 +96,10 @@ def _insert(codes: Codes, n: int, i: int, j: int) -> Codes:
     return (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
 
 
-def _brute_greedy(vcs, pend, penalties, movable):  # type: ignore[no-untyped-def]
-    """greedy_insertion without any pruning: every vehicle tried for every request."""
+def _brute_greedy(vcs, pend, penalties, movable, sooner=False):  # type: ignore[no-untyped-def]
+    """greedy_insertion without any pruning: every vehicle tried for every request (with
+    ``sooner``, a movable request only on the vehicles that can reach its pickup before
+    its current route picks it up)."""
     plans = [vc.keep for vc in vcs]
     costs = [vc.run(vc.keep) for vc in vcs]
     assigned = {}
@@ -119,7 +122,13 @@ def _brute_greedy(vcs, pend, penalties, movable):  # type: ignore[no-untyped-def
             cost_rest = vcs[k].run(rest)
             if cost_rest is None:
                 continue
-            best = _cheapest_everywhere(vcs, plans, costs, n, skip=k)
+            only = None
+            if sooner:
+                route = plans[k]
+                pick = vcs[k].prefix_states(route)[route.index(2 * n) + 1][1]
+                only = {k2 for k2, vc in enumerate(vcs)
+                        if reach_bound(vc, n) < pick - treq[n] - 1e-6}
+            best = _cheapest_everywhere(vcs, plans, costs, n, skip=k, only=only)
             if best is None or best[0] >= costs[k] - cost_rest - 1e-6:
                 continue
             _, k2, i, j = best
@@ -240,6 +249,37 @@ def test_insertion_vehicles_per_request(case, movable):  # type: ignore[no-untyp
     first = {n: int(ReachTable.order(table.cost(n))[0]) for n in pending}
     _plans, _costs, assigned = greedy_insertion(vcs, pending, vehicles_per_request=1)
     assert all(assigned[n] == first[n] for n in assigned)
+
+
+@settings(max_examples=120, deadline=None)
+@given(fleets(), st.booleans())
+def test_relocate_to_sooner_tries_only_the_vehicles_that_come_sooner(case, with_penalty):  # type: ignore[no-untyped-def]
+    """The heuristic ``relocate_to = "sooner"``: the relocate pass is the brute-force greedy
+    restricted, per movable request, to the vehicles whose reach bound is below its
+    planned wait; the insertion of pending requests is unchanged."""
+    _params, req, _vehicles, pending = case
+    penalties = None
+    if with_penalty:
+        from microtransit.dispatch.master import penalty
+
+        svc = DispatchParams.from_preset("service", unserved_s=60.0)
+        penalties = {n: penalty(100.0, float(req.t_request[n]), svc,
+                                direct_s=float(req.direct_s[n]))[0] for n in pending}
+    got = greedy_insertion(_contexts(case), pending, penalties, movable=True,
+                           relocate_sooner=True)
+    want = _brute_greedy(_contexts(case), pending, penalties, True, sooner=True)
+    assert got == want
+
+
+def test_relocate_to_reaches_both_dispatchers():
+    from microtransit.config import Scenario
+    from microtransit.sim.run import make_dispatcher
+
+    assert DispatchParams().relocate_to == "any"  # off: the exact greedy
+    params = DispatchParams(relocate_to="sooner")
+    for name in ("insertion", "cg"):
+        d = make_dispatcher(Scenario(dispatcher=name, dispatch=params))  # type: ignore[arg-type]
+        assert d.params.relocate_to == "sooner"  # type: ignore[attr-defined]
 
 
 def test_insertion_vehicles_per_request_reaches_both_dispatchers():

@@ -291,7 +291,8 @@ class ColumnGenerationDispatcher:
         ins_plans, ins_costs, ins_assigned = greedy_insertion(
             vcs, pend, dict(zip(pend, pens, strict=True)) if P.penalty_rule == "service"
             else None, movable=any(vc.movable for vc in vcs), table=table,
-            vehicles_per_request=P.insertion_vehicles_per_request or None)
+            vehicles_per_request=P.insertion_vehicles_per_request or None,
+            relocate_sooner=P.relocate_to == "sooner")
         pend_set = set(pend)
         every = not opts.vehicles_per_request or opts.vehicles_per_request >= len(vcs)
         movers = worth_moving(vcs, keep={n for n in ins_assigned if n not in pend_set},

@@ -81,7 +81,8 @@ class InsertionDispatcher:
         plans, costs, assigned = greedy_insertion(
             vcs, pend, {n: g for n, (g, _) in pens.items()} if P.penalty_rule == "service"
             else None, movable=any(v.movable for v in vehicles),
-            vehicles_per_request=P.insertion_vehicles_per_request or None)
+            vehicles_per_request=P.insertion_vehicles_per_request or None,
+            relocate_sooner=P.relocate_to == "sooner")
         stats = DispatchStats(status="optimal")
         unserved = 0.0
         for n in pend:
@@ -98,6 +99,7 @@ class InsertionDispatcher:
 def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
                      penalties: Mapping[int, float] | None = None, *, movable: bool = False,
                      table: ReachTable | None = None, vehicles_per_request: int | None = None,
+                     relocate_sooner: bool = False,
                      ) -> tuple[list[Codes], list[float | None], dict[int, int]]:
     """Insert each pending request (by request time, then index) where it adds least cost.
 
@@ -107,7 +109,8 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
     With ``movable``, a relocate pass follows (:func:`reassign_pass`). ``table``: the
     epoch's :class:`~microtransit.dispatch.pricing.ReachTable` (built here if not given).
     ``vehicles_per_request`` (a heuristic; None = all, exact) limits each request to the
-    vehicles with the smallest cost bounds.
+    vehicles with the smallest cost bounds; ``relocate_sooner`` (a heuristic) the relocate
+    pass to the vehicles that reach a request's pickup sooner than its plan does.
     Returns the routes, their costs (None for a vehicle whose current plan is infeasible:
     nothing is inserted into it) and ``request -> vehicle position in vcs`` (the pending
     requests inserted, and the movable ones moved).
@@ -140,7 +143,8 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
         empty[k] = False
         assigned[n] = k
     if movable:
-        assigned.update(reassign_pass(vcs, plans, costs, table, empty, vehicles_per_request))
+        assigned.update(reassign_pass(vcs, plans, costs, table, empty, vehicles_per_request,
+                                      sooner=relocate_sooner))
     return plans, costs, assigned
 
 
@@ -148,6 +152,7 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
                    costs: Sequence[float | None], n: int, skip: int = -1, *,
                    table: ReachTable | None = None, cutoff: float = math.inf,
                    empty: np.ndarray | None = None, nearest: int | None = None,
+                   allowed: np.ndarray | None = None,
                    ) -> tuple[float, int, int, int] | None:
     """The cheapest insertion of ``n`` over the vehicles (not ``skip``):
     ``(added cost, vehicle position, i, j)``, ties to the lower position.
@@ -160,7 +165,8 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
     ``table``) marks the vehicles whose route is empty and who carry no one: their
     insertions are priced at once (:meth:`ReachTable.empty_route_costs`, the same values),
     the cheapest of them starts the search, and only the others are scanned. ``nearest``
-    (with ``table``; a heuristic) tries only that many vehicles of smallest bound.
+    (with ``table``; a heuristic) tries only that many vehicles of smallest bound;
+    ``allowed`` (with ``table``) only the vehicles it marks.
     """
     best: tuple[float, int, int, int] | None = None
     if table is not None:
@@ -170,6 +176,10 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
             if empty is not None:
                 empty = empty & np.isin(np.arange(len(order)), order[:nearest])
             order = order[:nearest]
+        if allowed is not None:
+            order = order[allowed[order]]
+            if empty is not None:
+                empty = empty & allowed
         if empty is not None and empty.any():
             idle = empty.copy()
             if 0 <= skip < len(idle):
@@ -203,10 +213,15 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
 
 def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
                   costs: list[float | None], table: ReachTable | None = None,
-                  empty: np.ndarray | None = None, nearest: int | None = None,
-                  ) -> dict[int, int]:
+                  empty: np.ndarray | None = None, nearest: int | None = None, *,
+                  sooner: bool = False) -> dict[int, int]:
     """Move each movable request (by request time) to another vehicle when taking it out
     of its route and inserting it at its cheapest place elsewhere lowers the total cost.
+
+    With ``sooner`` (a heuristic) a request is tried only on the vehicles whose
+    ``reach_bound`` is below its planned pickup in its current route (the master's
+    movers, :func:`~microtransit.dispatch.cg.worth_moving`): a move that would pick it up
+    later only to spare a detour is not looked for.
 
     Changes ``plans`` and ``costs`` in place; returns ``request -> new vehicle position``.
     """
@@ -223,8 +238,22 @@ def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
         if cost_rest is None:
             continue
         saving = cost_k - cost_rest
+        allowed = None
+        if sooner:
+            if table is None:
+                table = ReachTable(vcs)
+            states = vcs[k].prefix_states(plans[k])
+            i_pick = plans[k].index(2 * n)
+            if i_pick + 1 >= len(states):
+                continue
+            planned_wait = states[i_pick + 1][1] - vcs[k].ctx.treq[n]
+            allowed = table.reach(n) < planned_wait - 1e-6
+            allowed[k] = False
+            if not allowed.any():
+                continue
         best = best_insertion(vcs, plans, costs, n, skip=k, table=table,
-                              cutoff=saving - 1e-6, empty=empty, nearest=nearest)
+                              cutoff=saving - 1e-6, empty=empty, nearest=nearest,
+                              allowed=allowed)
         if best is None or best[0] >= saving - 1e-6:
             continue
         _, k2, i, j = best
