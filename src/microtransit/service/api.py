@@ -77,6 +77,15 @@ def get_request(request_id: int, svc: Service = Depends(service)) -> dict[str, A
     return svc.request(request_id)
 
 
+@router.delete("/requests/{request_id}")
+def delete_request(request_id: int, svc: Service = Depends(service),
+                   at: float | None = None) -> JSONResponse:
+    """Cancel a ride before its pickup: at the clock, or at ``at`` (seconds since
+    midnight, not before the clock). 200 with its status; 409 once it is picked up."""
+    status, reply = svc.cancel(request_id, at)
+    return JSONResponse(reply, status_code=status)
+
+
 @router.get("/vehicles/{vehicle_id}/plan")
 def get_plan(vehicle_id: int, svc: Service = Depends(service)) -> dict[str, Any]:
     """The vehicle's next stops, with who boards and who alights at each."""

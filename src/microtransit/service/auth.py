@@ -179,7 +179,7 @@ def decide(method: str, path: str, who: Principal, rider_of: RiderOf,
     m = _REQUEST.match(path)
     if m is not None:
         if who.role != "rider":
-            return 403, f"a {who.role} token cannot read requests"
+            return 403, f"a {who.role} token cannot read or cancel requests"
         try:
             n = int(m.group(1))
         except ValueError:

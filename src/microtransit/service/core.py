@@ -170,7 +170,8 @@ class Rider:
     user_id: str
     pickup: int
     dropoff: int
-    cancelled: bool = False
+    #: when the rider cancels (``DELETE /v1/requests/{id}``), or None
+    t_cancel: float | None = None
 
 
 def frame_json(df: Any) -> dict[str, Any]:
@@ -272,6 +273,11 @@ class Service:
             return {"epochs": ran}
         if kind == "event":
             self.vehicle_events[int(body["vehicle"])].append(body)
+            return {}
+        if kind == "cancel":
+            n, t = int(body["request"]), float(body["t"])
+            self.engine.cancel_request(n, t)
+            self.riders[n].t_cancel = t
             return {}
         raise MicrotransitError(f"unknown journal entry kind {kind!r}")
 
@@ -423,7 +429,7 @@ class Service:
         t_pick = float(log.t_pickup[n]) if known else math.nan
         t_drop = float(log.t_dropoff[n]) if known else math.nan
         vid = int(log.vehicle[n]) if known else -1
-        if rider.cancelled:
+        if self._cancelled(n, t_pick):
             status = "cancelled"
         elif known and log.status[n] == "rejected":
             status = "rejected"
@@ -451,6 +457,67 @@ class Service:
             view["reported"] = {e["type"]: e["t"] for e in self.vehicle_events[vid]
                                 if e.get("request") == n}
         return view
+
+    def _cancelled(self, n: int, t_pick: float) -> bool:
+        """Whether request ``n``'s rider has cancelled by the clock, before being picked up
+        (``t_pick``, NaN: not yet)."""
+        t_cancel = self.riders[n].t_cancel
+        return t_cancel is not None and t_cancel <= self.now and not t_pick < t_cancel
+
+    def cancel(self, n: int, at: Any = None) -> tuple[int, dict[str, Any]]:
+        """``DELETE /v1/requests/{id}``: the rider cancels, at the clock (or at ``at``,
+        seconds since midnight, not before it), by the engine's own cancellation
+        (:meth:`Engine.cancel_request`): the place is freed at the next decision as in a
+        simulated day. Journalled before the reply; 200 with the request's status. A
+        request cancelled already gets the same answer again (the first cancellation
+        stands); one picked up (or to be picked up within the epoch under way, which the
+        vehicle model has carried out already) is 409."""
+        with self.lock:
+            if not 0 <= n < len(self.riders):
+                raise ServiceError(404, f"no request {n}", field="id")
+            rider = self.riders[n]
+            if rider.t_cancel is not None:
+                return 200, self._cancel_reply(n)
+            if at is None:
+                t = self.now
+            elif (not isinstance(at, int | float) or isinstance(at, bool)
+                    or not math.isfinite(at)):
+                raise InputError("must be seconds since midnight", field="at")
+            else:
+                t = float(at)
+            if t < self.now:
+                raise InputError(f"{t:g} s is in the past (the clock is at {self.now:g} s)",
+                                 field="at")
+            if t > self.now + BOOKING_HORIZON_S:
+                raise InputError(f"{t:g} s is beyond the booking horizon "
+                                 f"({BOOKING_HORIZON_S:g} s ahead)", field="at")
+            eng = self.engine
+            status = self._request_view(n)["status"]
+            if status in ("onboard", "completed"):
+                raise ServiceError(409, f"request {n} is {status}: a ride is cancelled "
+                                   "before its pickup only", field="id")
+            if n < eng.n:
+                t_pick = float(eng.log.t_pickup[n])
+                if t_pick < t:
+                    raise ServiceError(409, f"request {n} is picked up at {t_pick:g} s, "
+                                       f"before the cancellation at {t:g} s", field="at")
+                if not math.isnan(t_pick):
+                    raise ServiceError(409, f"too late: request {n}'s shuttle picks it up at "
+                                       f"{t_pick:g} s, in the epoch under way (its plan is "
+                                       "carried out up to the next epoch start)", field="id")
+                if eng.log.status[n]:
+                    raise ServiceError(409, f"request {n} is closed ({eng.log.status[n]})",
+                                       field="id")
+            entry = {"request": n, "t": t}
+            self._apply("cancel", entry)
+            reply = self._cancel_reply(n)
+            self._commit("cancel", entry, 200, reply, None)
+            return 200, reply
+
+    def _cancel_reply(self, n: int) -> dict[str, Any]:
+        view = self._request_view(n)
+        return {"id": n, "request_id": view["request_id"], "status": view["status"],
+                "t_cancel": self.riders[n].t_cancel}
 
     def _etas(self, n: int, vid: int) -> tuple[float | None, float | None]:
         """The pickup and drop-off times of ``n`` on vehicle ``vid``: done, or planned."""
@@ -504,7 +571,9 @@ class Service:
             if td >= since:
                 out.append((td, n, False))
         out.sort()
-        out += [(t, x.request, x.pickup) for x, t in self._plan_times(vid)]
+        # a rider who has cancelled leaves the plan at the next decision: not shown now
+        out += [(t, x.request, x.pickup) for x, t in self._plan_times(vid)
+                if not self._cancelled(x.request, math.nan)]
         return out
 
     def _plan_view(self, vid: int) -> dict[str, Any]:
@@ -641,7 +710,7 @@ class Service:
     def _open(self) -> int:
         """Requests booked and not yet dropped off."""
         eng = self.engine
-        return eng.n + len(eng._added) - eng.dropped
+        return eng.n + len(eng._added) - eng.dropped - eng.closed
 
     def run_wall_clock(self, stop: threading.Event) -> None:
         """Move the clock with the local time of day until ``stop`` is set (the epoch

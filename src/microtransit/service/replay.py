@@ -252,6 +252,11 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
             raise MicrotransitError(f"the service gave request {demand.request_id[k]} id "
                                     f"{reply['id']}, not {k}: it had other requests (a "
                                     "replay needs a new service)")
+        t_cancel = float(demand.t_cancel[k])
+        if np.isfinite(t_cancel):
+            # the rider's cancellation, told as it books: the service acts on it when its
+            # time comes, as the simulator does (a rider picked up before it rides on)
+            client.call("cancels", "DELETE", f"/v1/requests/{k}", params={"at": t_cancel})
     while not advance(next_boundary(now)):
         pass
     log = client.call("log", "GET", "/v1/log")

@@ -18,6 +18,7 @@ every vehicle is parked at an idle stop.
 
 from __future__ import annotations
 
+import bisect
 import logging
 import math
 import time
@@ -250,7 +251,8 @@ class Engine:
         self.meters = np.zeros(scenario.fleet)  # driven so far, per vehicle (tie-breaking)
         self.epoch = 0  # the next epoch to simulate
         self._wall0: float | None = None  # when the day started (perf_counter)
-        self._added: list[tuple[int, int, int, float]] = []  # added, not yet in the table
+        # added, not yet in the table: (pickup, dropoff, passengers, t_request, t_cancel)
+        self._added: list[tuple[int, int, int, float, float]] = []
 
     # ----- the day ----------------------------------------------------------------------
     def run(self) -> DayLog:
@@ -351,7 +353,7 @@ class Engine:
         """
         self.check_request(pickup=pickup, dropoff=dropoff, passengers=passengers,
                            t_request=t_request)
-        self._added.append((pickup, dropoff, passengers, float(t_request)))
+        self._added.append((pickup, dropoff, passengers, float(t_request), math.inf))
         return self.n + len(self._added) - 1
 
     def check_request(self, *, pickup: int, dropoff: int, passengers: int,
@@ -382,6 +384,66 @@ class Engine:
                              "direct time plus the dwell (dispatch.ride_slack_s)",
                              field="dropoff")
 
+    def cancel_request(self, n: int, t_cancel: float) -> None:
+        """Request ``n``'s rider cancels at ``t_cancel`` (seconds since midnight), learned
+        while the day runs; from then on the day goes on exactly as if ``t_cancel`` had been
+        in the request file (docs/operating-rules.md "Cancellations and no-shows").
+
+        That holds only while no simulated epoch could have acted on it: ``t_cancel`` must
+        be after the last simulated epoch start (for a request already shown to the
+        dispatcher; else not before the request), and the vehicle model must not have picked
+        the rider up at or after ``t_cancel`` already (it carries plans out up to the next
+        epoch start). A rider picked up before ``t_cancel`` rides on: the cancellation came
+        too late, as in a simulated day. Raises
+        :class:`~microtransit.errors.InputError` (field ``t_cancel``) otherwise, changing
+        nothing; a request that already has a cancellation keeps it.
+        """
+        added = n - self.n
+        if not 0 <= n < self.n + len(self._added):
+            raise InputError(f"no request {n}", field="request")
+        if not np.isfinite(t_cancel):
+            raise InputError("t_cancel must be a finite number of seconds", field="t_cancel")
+        if added >= 0:
+            p, d, pax, t_req, old = self._added[added]
+            if t_cancel < t_req:
+                raise InputError(f"t_cancel {t_cancel:g} s is before the request "
+                                 f"({t_req:g} s)", field="t_cancel")
+            if math.isinf(old):
+                self._added[added] = (p, d, pax, t_req, float(t_cancel))
+            return
+        if self.log.status[n]:
+            raise InputError(f"request {n} is closed already ({self.log.status[n]})",
+                             field="request")
+        t_known = float(self.t_known[n])
+        if t_cancel < t_known:
+            raise InputError(f"t_cancel {t_cancel:g} s is before the request was known "
+                             f"({t_known:g} s)", field="t_cancel")
+        last = self.t_epoch - self.params.epoch_s  # the start of the last simulated epoch
+        shown = self.epoch and (t_known < last or (t_known == last and not self.latency))
+        if shown and t_cancel <= last:
+            raise InputError(f"t_cancel {t_cancel:g} s is not after the current epoch "
+                             f"({last:g} s): it would already have been acted on",
+                             field="t_cancel")
+        t_pick = float(self.log.t_pickup[n])
+        if t_pick >= t_cancel:
+            raise InputError(f"request {n} was picked up at {t_pick:g} s, at or after "
+                             f"t_cancel {t_cancel:g} s (the vehicle model runs up to the next "
+                             "epoch start)", field="t_cancel")
+        if math.isfinite(self.t_cancel[n]):
+            return
+        self.t_cancel[n] = float(t_cancel)
+        self.log.t_cancel[n] = float(t_cancel)
+        self._insert_cancel(n)
+
+    def _insert_cancel(self, n: int) -> None:
+        """Put ``n`` among the cancellations still ahead, in ``(t_cancel, index)`` order
+        (the order of ``__init__``)."""
+        tc = self.t_cancel
+        tail = self.cancel_order[self.next_cancel:]
+        keys = [(float(tc[i]), i) for i in tail]
+        tail.insert(bisect.bisect(keys, (float(tc[n]), n)), n)
+        self.cancel_order[self.next_cancel:] = tail
+
     def _merge_added(self) -> bool:
         """Extend the request table, the log and the arrival order with the added
         requests; returns whether there were any."""
@@ -409,11 +471,15 @@ class Engine:
         first = self.n
         # an added request is an immediate one (docs/operating-rules.md)
         self.t_known = np.concatenate([self.t_known, t_add])
-        self.t_cancel = np.concatenate([self.t_cancel, np.full(len(t_add), np.inf)])
+        t_cancel_add = np.asarray([a[4] for a in self._added], dtype=np.float64)
+        self.t_cancel = np.concatenate([self.t_cancel, t_cancel_add])
         self.no_show = np.concatenate([self.no_show, np.zeros(len(t_add), dtype=bool)])
         self.requests = new
         self.n = len(new)
         self.log.grow(self.n)
+        for i in np.flatnonzero(np.isfinite(t_cancel_add)).tolist():
+            self.log.t_cancel[first + i] = t_cancel_add[i]
+            self._insert_cancel(first + i)
         added_table = RequestTable(pickup, dropoff, pax, t_add, direct,
                                    new.max_ride_s[first:])
         self.never_worth = np.concatenate([self.never_worth, never_worth_serving(
