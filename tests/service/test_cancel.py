@@ -176,3 +176,27 @@ def test_replay_with_cancellations_equals_run(open_service, grid, tmp_path, sfl,
     assert {k: v for k, v in run.summary.items() if k not in skip} == \
         {k: v for k, v in got.summary.items() if k not in skip}
     assert got.summary["audit"] == "passed"
+
+
+def test_engine_refuses_a_cancellation_it_could_not_honour(grid) -> None:  # type: ignore[no-untyped-def]
+    from microtransit.errors import InputError
+
+    scenario = grid_scenario(fleet=1)
+    eng = Engine(grid, make_demand([(1, 14, T0 + 10.0)]), scenario,
+                 dispatcher=make_dispatcher(scenario),
+                 response_times=scenario_response_times(scenario))
+    eng.advance_to(T0 + 91)  # epochs at T0, +30, +60, +90 simulated
+    with pytest.raises(InputError, match="current epoch") as err:
+        eng.cancel_request(0, T0 + 90)  # the epoch at T0 + 90 would have acted on it
+    assert err.value.field == "t_cancel"
+    with pytest.raises(InputError, match="no request"):
+        eng.cancel_request(5, T0 + 100)
+    n = eng.add_request(pickup=2, dropoff=13, passengers=1, t_request=T0 + 100)
+    with pytest.raises(InputError, match="before the request"):
+        eng.cancel_request(n, T0 + 95)
+    assert math.isnan(eng.log.t_cancel[0])  # nothing changed
+    eng.cancel_request(n, T0 + 100)
+    eng.cancel_request(n, T0 + 500)  # the first cancellation stands
+    eng.advance_to(T0 + 200)
+    assert eng.log.status[n] == "cancelled"
+    assert eng.log.t_cancel[n] == T0 + 100
