@@ -222,7 +222,12 @@ class Service:
         self.area = service_area(zone)  # the one the GOFS feed publishes
         self.scenario = scenario
         self.store = store
+        # ``lock`` guards the state and is held briefly; ``epoch_lock`` is held through a
+        # whole clock advance, whose decisions are made outside ``lock``
         self.lock = threading.RLock()
+        self.epoch_lock = threading.Lock()
+        self._advancing = False
+        self._held: list[dict[str, Any]] = []  # bookings taken while an advance runs
         self._times_cache: dict[int, list[tuple[Visit, float]]] | None = None
         self._dispatcher = dispatcher or make_dispatcher(scenario)
         self._rebalancer = rebalancer or make_rebalancer(scenario)
@@ -249,6 +254,8 @@ class Service:
                                            self.store.decisions("rebalance")),
             response_times=self._response_times)
         self.now = self.engine.service_start_s
+        self._advancing = False  # (a rebuild during an advance completes it)
+        self._held = []
         self.riders: list[Rider] = []
         self.by_request_id: dict[str, int] = {}
         self.vehicle_events: list[list[dict[str, Any]]] = [[] for _ in range(self.scenario.fleet)]
@@ -260,12 +267,14 @@ class Service:
     def _apply(self, kind: str, body: dict[str, Any]) -> dict[str, Any]:
         """Apply one checked input to the engine (live, or replayed on restart)."""
         if kind == "request":
-            n = self.engine.add_request(pickup=body["pickup"], dropoff=body["dropoff"],
-                                        passengers=body["passengers"],
-                                        t_request=body["t_request"])
+            n = len(self.riders)
             self.riders.append(Rider(body["request_id"], body["user_id"], body["pickup"],
                                      body["dropoff"]))
             self.by_request_id[body["request_id"]] = n
+            if self._advancing:  # the engine takes it when the advance is over
+                self._held.append(body)
+            else:
+                self._add_to_engine(n, body)
             return {"id": n}
         if kind == "advance":
             ran = self.engine.advance_to(float(body["to"]))
@@ -280,6 +289,13 @@ class Service:
             self.riders[n].t_cancel = t
             return {}
         raise MicrotransitError(f"unknown journal entry kind {kind!r}")
+
+    def _add_to_engine(self, n: int, body: dict[str, Any]) -> None:
+        got = self.engine.add_request(pickup=body["pickup"], dropoff=body["dropoff"],
+                                      passengers=body["passengers"],
+                                      t_request=body["t_request"])
+        if got != n:
+            raise MicrotransitError(f"the engine gave request {n} index {got}")
 
     def _idempotent(self, scope: str, key: str | None, body: dict[str, Any],
                     ) -> tuple[int, dict[str, Any]] | None:
@@ -471,8 +487,9 @@ class Service:
         simulated day. Journalled before the reply; 200 with the request's status. A
         request cancelled already gets the same answer again (the first cancellation
         stands); one picked up (or to be picked up within the epoch under way, which the
-        vehicle model has carried out already) is 409."""
-        with self.lock:
+        vehicle model has carried out already) is 409. It waits for a clock advance under
+        way: it changes what the next decision sees."""
+        with self.epoch_lock, self.lock:
             if not 0 <= n < len(self.riders):
                 raise ServiceError(404, f"no request {n}", field="id")
             rider = self.riders[n]
@@ -686,31 +703,78 @@ class Service:
     def advance(self, to: Any, *, wall: bool = False) -> tuple[int, dict[str, Any]]:
         """``POST /v1/clock/advance``: move the clock to ``to`` (seconds since midnight),
         deciding every epoch that starts before it. The advance is journalled before the
-        epochs run (a restart completes it); each decision commits as it is made."""
-        with self.lock:
-            if self.clock == "wall" and not wall:
-                raise ServiceError(409, "this service runs on the wall clock (--clock wall)",
-                                   field="to")
-            if not isinstance(to, int | float) or isinstance(to, bool) or not math.isfinite(to):
-                raise InputError("must be seconds since midnight", field="to")
-            to = float(to)
-            if to < self.now:
-                raise ServiceError(409, f"the clock is at {self.now:g} s: it cannot go back "
-                                   f"to {to:g} s", field="to")
-            if to == self.now:
-                return 200, {"t": self.now, "epochs": 0, "finished": self.engine.finished,
-                             "open": self._open()}
-            body = {"to": to}
-            reply = {"t": to, "epochs": None}
-            self._commit("advance", body, 200, reply, None)
-            ran = self._apply("advance", body)
-            return 200, {"t": self.now, "epochs": ran["epochs"],
-                         "finished": self.engine.finished, "open": self._open()}
+        epochs run (a restart completes it); each decision commits as it is made.
+
+        The clock reads ``to`` from the start. Each epoch runs under the lock up to its
+        decision, which is made outside it (:meth:`Engine.epoch_parts`), and applied under
+        it again: bookings, vehicle events and reads go on meanwhile. A booking taken
+        during the advance is for ``to`` or later, which no epoch of the advance may see
+        (as a request arriving during an epoch in a simulated day); the engine takes it
+        when the advance is over, so the journal's order is the engine's.
+        """
+        with self.epoch_lock:
+            with self.lock:
+                if self.clock == "wall" and not wall:
+                    raise ServiceError(409, "this service runs on the wall clock "
+                                       "(--clock wall)", field="to")
+                if (not isinstance(to, int | float) or isinstance(to, bool)
+                        or not math.isfinite(to)):
+                    raise InputError("must be seconds since midnight", field="to")
+                to = float(to)
+                if to < self.now:
+                    raise ServiceError(409, f"the clock is at {self.now:g} s: it cannot go "
+                                       f"back to {to:g} s", field="to")
+                if to == self.now:
+                    return 200, {"t": self.now, "epochs": 0,
+                                 "finished": self.engine.finished, "open": self._open()}
+                body = {"to": to}
+                self._commit("advance", body, 200, {"t": to, "epochs": None}, None)
+                self.now = to
+                self._advancing = True
+                engine = self.engine
+            try:
+                ran = self._run_epochs(engine, to)
+            finally:
+                with self.lock:
+                    self._advancing = False
+                    held, self._held = self._held, []
+                    first = len(self.riders) - len(held)
+                    if self.engine is engine:
+                        for k, entry in enumerate(held):
+                            self._add_to_engine(first + k, entry)
+            with self.lock:
+                return 200, {"t": self.now, "epochs": ran,
+                             "finished": self.engine.finished, "open": self._open()}
+
+    def _run_epochs(self, engine: Engine, to: float) -> int:
+        """Simulate every epoch of ``engine`` that starts before ``to``, each decision
+        made outside the lock; returns how many ran."""
+        ran = 0
+        while True:
+            with self.lock:
+                if self.engine is not engine:  # rebuilt from the store meanwhile
+                    return ran
+                if engine.t_epoch >= to:
+                    return ran
+                parts = engine.epoch_parts()
+                try:
+                    decision = next(parts)
+                except StopIteration:  # an epoch with nothing to decide
+                    ran += 1
+                    continue
+            while True:
+                made = decision.make()  # the dispatcher's or rebalancer's, unlocked
+                with self.lock:
+                    try:
+                        decision = parts.send(made)
+                    except StopIteration:
+                        break
+            ran += 1
 
     def _open(self) -> int:
         """Requests booked and not yet dropped off."""
         eng = self.engine
-        return eng.n + len(eng._added) - eng.dropped - eng.closed
+        return eng.n + len(eng._added) + len(self._held) - eng.dropped - eng.closed
 
     def run_wall_clock(self, stop: threading.Event) -> None:
         """Move the clock with the local time of day until ``stop`` is set (the epoch

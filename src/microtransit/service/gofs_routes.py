@@ -115,7 +115,7 @@ def wait_time(request: Request, pickup_lat: float | None = Query(None),
     if (brands is not None and BRAND_ID not in brands) or not contains(area, *pickup) or (
             drop is not None and not contains(area, *drop)):
         return JSONResponse(wait_time_document(None, last_updated=now))
-    with svc.lock:
+    with svc.epoch_lock, svc.lock:  # the copy needs an engine between epochs
         p = _nearest_stop(svc, *pickup)
         d = None if drop is None else _nearest_stop(svc, *drop)
         if d == p:

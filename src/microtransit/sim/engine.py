@@ -22,8 +22,9 @@ import bisect
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -159,6 +160,21 @@ def promised_pickups(t_request: FloatArray, t_booked: FloatArray, params: Dispat
     return np.asarray(by, dtype=np.float64)
 
 
+@dataclass(frozen=True)
+class Decision:
+    """A decision an epoch waits for (:meth:`Engine.epoch_parts`): ``kind`` (``dispatch``
+    or ``rebalance``) at epoch start ``t_epoch``, made by :meth:`make` from a snapshot of
+    the engine's state (the dispatcher's or the rebalancer's call)."""
+
+    kind: str
+    t_epoch: float
+    call: Callable[[], Any]
+
+    def make(self) -> Any:
+        """Make the decision: a :class:`DispatchResult`, or the rebalancing targets."""
+        return self.call()
+
+
 class Engine:
     """One simulated day; build it, then call :meth:`run`, or drive it epoch by epoch
     with :meth:`step` / :meth:`advance_to`, adding requests as they come
@@ -289,6 +305,24 @@ class Engine:
         Raises :class:`~microtransit.errors.MicrotransitError` when the epoch starts more
         than :data:`MAX_OVERTIME_S` after the end of service.
         """
+        parts = self.epoch_parts()
+        try:
+            decision = next(parts)
+            while True:
+                decision = parts.send(decision.make())
+        except StopIteration as done:
+            return float(done.value)
+
+    def epoch_parts(self) -> Generator[Decision, Any, float]:
+        """:meth:`step` in parts: the epoch up to each decision, which it yields as a
+        :class:`Decision` and takes back made (``send(decision.make())``), then on;
+        returns the epoch start.
+
+        A decision's :meth:`~Decision.make` reads nothing of the engine that changes:
+        its caller may make it while others read the engine (the service decides outside
+        its lock, docs/service.md "How it decides"), as long as nothing is given to the
+        engine meanwhile.
+        """
         self.start()
         if self._merge_added():
             self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))
@@ -311,8 +345,8 @@ class Engine:
             self._update_duty(t_dec)
         self._cancel(t_tau, t_dec)
         self._reveal(t_tau)
-        stats = self._dispatch(t_tau, t_dec)
-        moving, relocations = self._rebalance(t_tau, t_dec)
+        stats = yield from self._dispatch(t_tau, t_dec)
+        moving, relocations = yield from self._rebalance(t_tau, t_dec)
         if not self.latency:
             for v in self.vehicles:
                 self._advance(v, t_next)
@@ -913,7 +947,8 @@ class Engine:
                 allow[n] = max(float(self.requests.max_ride_s[n]), t - picked[n])
         return replace(st, ride_allow=allow, pickup_by=late)
 
-    def _dispatch(self, t_tau: float, t_next: float) -> DispatchStats:
+    def _dispatch(self, t_tau: float, t_next: float,
+                  ) -> Generator[Decision, DispatchResult, DispatchStats]:
         if not self.unassigned and not (
                 self.reassign and any(any(x.pickup for x in v.plan) for v in self.vehicles)):
             return DispatchStats()
@@ -932,10 +967,8 @@ class Engine:
             self._reject_after_shifts(t_next, states)
         if not states:
             return DispatchStats()
-        wall0 = time.perf_counter()
-        pending, result = self._decide(t_tau, states, list(self.unassigned))
+        pending, result = yield from self._decision(t_tau, states)
         stats = result.stats
-        stats.solve_s = time.perf_counter() - wall0
         for v, k in zip(self.vehicles, committed, strict=True):
             new_plan = list(result.plans.get(v.vid, tuple(v.plan[k:])))
             self._apply_plan(v, v.plan[:k] + new_plan, t_next)
@@ -958,6 +991,28 @@ class Engine:
         else:
             self.unassigned = [n for n in self.unassigned if n not in assigned]
         return stats
+
+    def _decision(self, t_tau: float, states: list[VehicleState],
+                  ) -> Generator[Decision, DispatchResult, tuple[list[int], DispatchResult]]:
+        """The epoch's dispatch decision, yielded to be made from the snapshot ``states``
+        (:meth:`epoch_parts`); returns the requests it was given and its result."""
+        if self.quoter is None:
+            pending = list(self.unassigned)
+            dispatcher = self.dispatcher
+
+            def solve() -> DispatchResult:
+                wall0 = time.perf_counter()
+                made = dispatcher.dispatch(t_epoch=t_tau, vehicles=states, pending=pending)
+                made.stats.solve_s = time.perf_counter() - wall0
+                return made
+
+            result = yield Decision("dispatch", t_tau, solve)
+            return pending, result
+        # quoting sets the engine's quotes and promises as it goes: decided in place
+        wall0 = time.perf_counter()
+        pending, result = self._decide(t_tau, states, list(self.unassigned))
+        result.stats.solve_s = time.perf_counter() - wall0
+        return pending, result
 
     def _decide(self, t_tau: float, states: list[VehicleState], pending: list[int],
                 ) -> tuple[list[int], DispatchResult]:
@@ -1069,7 +1124,8 @@ class Engine:
             self._pickup_idle_key = key
         return self._pickup_idle_cache
 
-    def _rebalance(self, t_tau: float, t_next: float) -> tuple[int, int]:
+    def _rebalance(self, t_tau: float, t_next: float,
+                   ) -> Generator[Decision, dict[int, int], tuple[int, int]]:
         if self.park_anywhere:  # no repositioning: idle vehicles wait where they are
             return 0, 0
         idle = self.idle_stops
@@ -1079,9 +1135,10 @@ class Engine:
         seen = np.asarray(self.arrival_order[: self.next_arrival], dtype=np.int64)
         t_req = self.requests.t_request[seen]
         pickup_idle = self._pickup_idle()[seen]
-        targets = self.rebalancer.rebalance(t_now=t_tau, idle_stops=idle, moving=moving,
-                                            parked=parked, t_request=t_req,
-                                            pickup_idle=pickup_idle)
+        rebalancer = self.rebalancer
+        targets = yield Decision("rebalance", t_tau, lambda: rebalancer.rebalance(
+            t_now=t_tau, idle_stops=idle, moving=moving, parked=parked, t_request=t_req,
+            pickup_idle=pickup_idle))
         relocations = 0
         for vid in sorted(targets):
             v = self.vehicles[vid]

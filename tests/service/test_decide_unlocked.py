@@ -1,0 +1,95 @@
+"""The epoch loop decides outside the service's lock (docs/service.md "How it decides"):
+bookings, events and reads are answered while a decision is being made, and what
+arrives meanwhile is handled as a simulated day handles requests arriving during an
+epoch."""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import pandas as pd
+
+from microtransit.demand.response import scenario_response_times
+from microtransit.sim.engine import Engine
+from microtransit.sim.run import make_dispatcher
+
+from ..sim.conftest import make_demand
+from .conftest import T0, grid_scenario
+from .test_api import book, frames, service_of
+
+
+class Gate:
+    """The scenario's dispatcher, held at one epoch's decision until ``release`` is set."""
+
+    def __init__(self, inner: Any, t_hold: float) -> None:
+        self.inner = inner
+        self.t_hold = t_hold
+        self.entered = threading.Event()
+        self.release = threading.Event()
+
+    def prepare(self, day: Any) -> None:
+        self.inner.prepare(day)
+
+    def dispatch(self, *, t_epoch: float, vehicles: Any, pending: Any) -> Any:
+        if t_epoch == self.t_hold:
+            self.entered.set()
+            assert self.release.wait(30), "the test never released the decision"
+        return self.inner.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending)
+
+
+def test_calls_are_answered_during_a_decision_and_the_day_is_the_simulators(
+        open_service, grid, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    scenario = grid_scenario()
+    rows = [(1, 14, T0 + 10.0), (5, 10, T0 + 20.0), (6, 9, T0 + 50.0)]
+    gate = Gate(make_dispatcher(scenario), t_hold=T0 + 60)
+    db = f"sqlite:///{tmp_path / 'held.sqlite'}"
+    client = open_service(scenario, db=db, dispatcher=gate)
+    for p, d, t in rows:
+        client.post("/v1/clock/advance", json={"to": t})
+        assert book(client, p, d, t).status_code == 201
+    to = T0 + 75.0
+    reply: dict[str, Any] = {}
+    advancing = threading.Thread(target=lambda: reply.update(
+        client.post("/v1/clock/advance", json={"to": to}).json()))
+    advancing.start()
+    assert gate.entered.wait(30)
+    svc = service_of(client)
+    # the decision of the epoch at T0 + 60 is under way: the API answers meanwhile
+    t0 = time.perf_counter()
+    late = book(client, 2, 13, T0 + 70)  # before the clock (it reads `to` already)
+    assert late.status_code == 422
+    assert late.json()["error"]["field"] == "t_request"
+    r = client.post("/v1/requests", json={"pickup": {"stop": "s3"},
+                                          "dropoff": {"stop": "s12"}})
+    assert r.status_code == 201
+    assert r.json()["id"] == 3
+    assert client.get("/v1/requests/3").json()["status"] == "pending"
+    assert client.post("/v1/vehicles/0/events", json={
+        "type": "position", "t": T0 + 74, "lat": 33.7, "lon": -84.3}).status_code == 201
+    assert client.get("/v1/state").status_code == 200
+    answered_s = time.perf_counter() - t0
+    assert advancing.is_alive()  # none of that waited for the decision
+    assert svc.engine.n == 3  # the booking waits for the advance to be over
+    gate.release.set()
+    advancing.join(30)
+    assert reply["t"] == to
+    assert reply["open"] == 4
+    assert svc.engine.n + len(svc.engine._added) == 4
+    client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
+    assert svc.engine.finished
+    # the simulator's day: the request booked during the decision arrives at `to`
+    demand = make_demand([*rows, (3, 12, to)])
+    whole = Engine(grid, demand, scenario, dispatcher=make_dispatcher(scenario),
+                   response_times=scenario_response_times(scenario)).run()
+    served = frames(svc.day_log())
+    (trips, legs, epochs), (s_trips, s_legs, s_epochs) = frames(whole), served
+    pd.testing.assert_frame_equal(trips, s_trips)
+    pd.testing.assert_frame_equal(legs, s_legs)
+    pd.testing.assert_frame_equal(epochs, s_epochs.iloc[:len(epochs)])
+    # and a restart rebuilds that state from the journal
+    again = open_service(scenario, db=db)
+    for a, b in zip(served, frames(service_of(again).day_log()), strict=True):
+        pd.testing.assert_frame_equal(a, b)
+    print(f"answered during the decision in {answered_s * 1000:.0f} ms")
