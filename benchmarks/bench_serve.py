@@ -34,6 +34,7 @@ import argparse
 import asyncio
 import contextlib
 import json
+import multiprocessing
 import os
 import random
 import resource
@@ -43,6 +44,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -115,9 +117,12 @@ class Recorder:
         return out
 
 
-def build_plan(n_cars: int, args: argparse.Namespace) -> list[tuple[float, int, int]]:
+def build_plan(n_cars: int, args: argparse.Namespace, share: int = 0, shares: int = 1,
+               ) -> list[tuple[float, int, int]]:
     """Every call of the run, ``(seconds from the start, kind, index)`` in time order:
-    kind 0 a vehicle's position, 1 a booking, 2 a clock advance."""
+    kind 0 a vehicle's position, 1 a booking, 2 a clock advance; of ``shares`` client
+    processes, the calls of ``share``: its vehicles and bookings (index modulo
+    ``shares``), and the clock for share 0."""
     end = args.minutes * 60.0
     plan: list[tuple[float, int, int]] = []
     for cycle in range(int(end / args.period) + 1):
@@ -127,6 +132,7 @@ def build_plan(n_cars: int, args: argparse.Namespace) -> list[tuple[float, int, 
                 plan.append((t, 0, v))
     plan += [(k / args.bookings, 1, k) for k in range(int(end * args.bookings))]
     plan += [((e + 1) * EPOCH_S, 2, e) for e in range(int(end / EPOCH_S))]
+    plan = [c for c in plan if (c[2] % shares == share if c[1] != 2 else share == 0)]
     plan.sort()
     return plan
 
@@ -206,18 +212,21 @@ class Load:
 
 
 async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops: list[str],
-                   args: argparse.Namespace) -> dict[str, Any]:
-    """Play the plan against ``url``; what it measured."""
+                   args: argparse.Namespace, share: int = 0, shares: int = 1,
+                   t_start_wall: float | None = None) -> dict[str, Any]:
+    """Play the plan (``share`` of ``shares``) against ``url``, starting at
+    ``t_start_wall`` (``time.time()``; default now); what it measured."""
     limits = httpx.Limits(max_connections=args.connections,
                           max_keepalive_connections=args.connections)
     tasks: set[asyncio.Future[None]] = set()
     async with httpx.AsyncClient(base_url=url, limits=limits, timeout=args.timeout) as http, \
             httpx.AsyncClient(base_url=url, timeout=args.timeout) as clock_http:
         http._bench_connections = args.connections  # type: ignore[attr-defined]
-        load = Load(http, clock_http, op, cars, riders, stops, args.seed)
-        plan = build_plan(len(cars), args)
+        load = Load(http, clock_http, op, cars, riders, stops, args.seed + share)
+        plan = build_plan(len(cars), args, share, shares)
         loop = asyncio.get_running_loop()
-        t_start = loop.time()
+        t_start = loop.time() + (0.0 if t_start_wall is None
+                                 else max(0.0, t_start_wall - time.time()))
         late = 0
         for t, kind, idx in plan:
             delay = t_start + t - loop.time()
@@ -233,12 +242,47 @@ async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops:
         if tasks:
             await asyncio.wait(tasks, timeout=args.timeout * 2)
         wall = loop.time() - t_start
-        for task in list(tasks):  # still waiting after that: counted as not answered
-            task.cancel()
+        for waiting in list(tasks):  # still waiting after that: counted as not answered
+            waiting.cancel()
         unanswered = len(tasks)
     return {"rec": load.rec, "queued": load.queued, "wall_s": wall, "acked": load.acked,
             "events_acked": load.events_acked, "epochs_s": load.epochs,
             "late_launches": late, "planned": len(plan), "unanswered": unanswered}
+
+
+def load_share(url: str, op: str, cars: list[str], riders: list[str], stops: list[str],
+               args: argparse.Namespace, share: int, shares: int,
+               t_start_wall: float) -> dict[str, Any]:
+    """One client process's part of the load, with its own CPU seconds."""
+    me0 = resource.getrusage(resource.RUSAGE_SELF)
+    got = asyncio.run(run_load(url, op, cars, riders, stops, args, share, shares,
+                               t_start_wall))
+    me1 = resource.getrusage(resource.RUSAGE_SELF)
+    got["cpu_s"] = (me1.ru_utime - me0.ru_utime) + (me1.ru_stime - me0.ru_stime)
+    return got
+
+
+def merge_shares(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    """The client processes' measurements as one."""
+    rec, queued = Recorder(), Recorder()
+    for part in parts:
+        for mine, theirs in ((rec, part["rec"]), (queued, part["queued"])):
+            for name, xs in theirs.lat.items():
+                mine.lat.setdefault(name, []).extend(xs)
+                bucket = mine.status.setdefault(name, {})
+                for k, v in theirs.status[name].items():
+                    bucket[k] = bucket.get(k, 0) + v
+    acked: dict[str, int] = {}
+    for part in parts:
+        acked.update(part["acked"])
+    events = [sum(col) for col in zip(*(p["events_acked"] for p in parts), strict=True)]
+    return {"rec": rec, "queued": queued, "wall_s": max(p["wall_s"] for p in parts),
+            "acked": acked, "events_acked": events,
+            "epochs_s": [x for p in parts for x in p["epochs_s"]],
+            "late_launches": sum(p["late_launches"] for p in parts),
+            "planned": sum(p["planned"] for p in parts),
+            "unanswered": sum(p["unanswered"] for p in parts),
+            "cpu_s": sum(p["cpu_s"] for p in parts)}
 
 
 def count_store(db: str) -> dict[str, Any]:
@@ -296,9 +340,16 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
 
         stops = list(load_zone("nyc-midtown").stop_id)
         cpu0 = proc_cpu_s(server.pid)
-        me0 = resource.getrusage(resource.RUSAGE_SELF)
-        got = asyncio.run(run_load(url, op, cars, riders, stops, args))
-        me1 = resource.getrusage(resource.RUSAGE_SELF)
+        shares = args.processes
+        t_start = time.time() + 3.0  # every client process begins its plan then
+        if shares == 1:
+            got = load_share(url, op, cars, riders, stops, args, 0, 1, t_start)
+        else:
+            ctx = multiprocessing.get_context("fork")  # no threads or loop here yet
+            with ProcessPoolExecutor(shares, mp_context=ctx) as pool:
+                futures = [pool.submit(load_share, url, op, cars, riders, stops, args, k,
+                                       shares, t_start) for k in range(shares)]
+                got = merge_shares([f.result() for f in futures])
         server_cpu = proc_cpu_s(server.pid) - cpu0
         load = os.getloadavg()[0]
     finally:
@@ -334,7 +385,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "events_acked": int(sum(ev)), "events_stored": int(sum(stored["events"].values())),
         "events_lost": lost_events, "events_extra": extra_events,
         "server_cpu_s": server_cpu,
-        "client_cpu_s": (me1.ru_utime - me0.ru_utime) + (me1.ru_stime - me0.ru_stime),
+        "client_cpu_s": got["cpu_s"], "client_processes": args.processes,
         "load_avg_1min": load,
     }
 
@@ -361,7 +412,8 @@ def markdown(results: list[dict[str, Any]]) -> str:
                   f"{r['events_acked']}, stored {r['events_stored']} (lost {r['events_lost']}"
                   f", stored without an acknowledgement {r['events_extra']}: replies lost to "
                   f"client errors). Server CPU {r['server_cpu_s']:.0f} s, "
-                  f"client CPU {r['client_cpu_s']:.0f} s over {r['wall_s']:.0f} s of wall; "
+                  f"client CPU {r['client_cpu_s']:.0f} s ({r['client_processes']} "
+                  f"processes) over {r['wall_s']:.0f} s of wall; "
                   f"calls launched late (> 50 ms): {r['launched_late']} of "
                   f"{r['calls_planned']}, never answered {r['calls_unanswered']}; load "
                   f"average {r['load_avg_1min']:.1f}.", ""]
@@ -377,7 +429,10 @@ def main() -> None:
     ap.add_argument("--riders", type=int, default=100)
     ap.add_argument("--dispatcher", default="insertion", choices=("insertion", "cg"))
     ap.add_argument("--db", default="both", choices=("sqlite", "postgresql", "both"))
-    ap.add_argument("--connections", type=int, default=64)
+    ap.add_argument("--connections", type=int, default=64, help="per client process")
+    ap.add_argument("--processes", type=int, default=1,
+                    help="client processes sharing the load (one Python client makes "
+                         "about 200 calls a second on one core)")
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("bench-serve"))

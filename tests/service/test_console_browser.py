@@ -124,6 +124,10 @@ def test_console_draws_the_vehicles_and_the_open_requests(served, tmp_path: Path
             rows = page.locator("#requests tbody tr").count()
             assert rows == len(state["requests"])
             assert page.locator("#clock").inner_text() == state["clock"]
+            # "updated" tells the service's clock, not the browser's
+            status = page.locator("#status").inner_text()
+            assert status.startswith(f"updated at {state['clock']} (virtual clock; server "
+                                     "time "), status
             busy = sum(v["status"] == "busy" for v in state["vehicles"])
             assert f"{busy} / 3" in page.locator("#kpis").inner_text()
             page.screenshot(path=str(tmp_path / "console.png"))

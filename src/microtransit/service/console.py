@@ -15,6 +15,7 @@ from __future__ import annotations
 import html
 import json
 import math
+import time
 from typing import Any
 from urllib.parse import parse_qs
 
@@ -90,7 +91,10 @@ def console_state(svc: Service) -> dict[str, Any]:
     kpis["vehicles_busy"] = sum(v["status"] == "busy" for v in vehicles)
     waits = [r["wait_s"] for r in requests]
     kpis["open_wait_max_s"] = max(waits) if waits else None
-    return {"t": now, "clock": _clock(now), "vehicles": vehicles, "requests": requests,
+    # when the service read this, by its own clocks: the day's (virtual or wall) and the
+    # server's local time (a browser's clock says nothing of either)
+    return {"t": now, "clock": _clock(now), "clock_kind": svc.clock,
+            "read_at": time.strftime("%H:%M:%S"), "vehicles": vehicles, "requests": requests,
             "kpis": {k: (None if isinstance(v, float) and math.isnan(v) else v)
                      for k, v in kpis.items()}}
 
@@ -231,7 +235,8 @@ function poll() {
     return r.json();
   }).then(function (st) {
     draw(st);
-    document.getElementById("status").textContent = "updated " + new Date().toLocaleTimeString();
+    document.getElementById("status").textContent = "updated at " + st.clock + " (" +
+      st.clock_kind + " clock; server time " + st.read_at + ")";
   }).catch(function (e) {
     document.getElementById("status").textContent = "no update: " + e.message;
   }).finally(function () { setTimeout(poll, %POLL_MS%); });
