@@ -66,6 +66,25 @@ def test_stepping_with_added_requests_equals_run(sfl: str, preset: str) -> None:
     assert whole.idle_schedule == live.day_log().idle_schedule
 
 
+def test_reading_the_log_between_epochs_changes_nothing() -> None:
+    # the service reads the day (GET /v1/log: Engine.day_log) between bookings and clock
+    # advances; that merges the added requests early, and the next epoch must still show
+    # them to the dispatcher (it once did not: the booking stayed pending for ever)
+    zone = grid_zone(4, 4, idle_stops=(0, 15))
+    rows = random_rows(11, 25, 16)
+    scenario = Scenario(zone="grid", fleet=3, sfl="II", seed=1)
+    whole = engine(zone, make_demand(rows), scenario).run()
+    live = engine(zone, make_demand([]), scenario)
+    for p, d, t, pax in rows:
+        live.advance_to(t)
+        live.add_request(pickup=p, dropoff=d, passengers=pax, t_request=t)
+        live.day_log()  # read after every booking
+    while not live.finished:
+        live.step()
+    for a, b in zip(tables(whole), tables(live.day_log()), strict=True):
+        pd.testing.assert_frame_equal(a, b)
+
+
 def test_add_request_refuses_what_run_would_have_dispatched_already() -> None:
     zone = grid_zone(3, 3, idle_stops=(0,))
     live = engine(zone, make_demand([]), Scenario(zone="grid", fleet=1, sfl="II", seed=0))

@@ -269,6 +269,9 @@ class Engine:
         self._wall0: float | None = None  # when the day started (perf_counter)
         # added, not yet in the table: (pickup, dropoff, passengers, t_request, t_cancel)
         self._added: list[tuple[int, int, int, float, float]] = []
+        # the dispatcher was prepared with an older request table: requests were merged
+        # since (by an epoch, or by day_log between epochs, as the service's GET /v1/log)
+        self._context_stale = False
 
     # ----- the day ----------------------------------------------------------------------
     def run(self) -> DayLog:
@@ -292,6 +295,7 @@ class Engine:
         # what is fixed for the day is given once; each epoch then passes only its own state
         self._merge_added()
         self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))
+        self._context_stale = False
 
     @property
     def t_epoch(self) -> float:
@@ -324,8 +328,10 @@ class Engine:
         engine meanwhile.
         """
         self.start()
-        if self._merge_added():
+        self._merge_added()
+        if self._context_stale:
             self.dispatcher.prepare(DayContext(self.requests, self.times, self.params))
+            self._context_stale = False
         epoch_s = self.params.epoch_s
         t_limit = self.service_end_s + MAX_OVERTIME_S
         epoch = self.epoch
@@ -526,6 +532,7 @@ class Engine:
         self.arrival_order[self.next_arrival:] = tail
         self._pickup_idle_key = ()  # p_n^idle is cached per request
         self._added = []
+        self._context_stale = True
         return True
 
     def day_log(self) -> DayLog:
