@@ -142,3 +142,29 @@ def test_a_vehicle_waiting_for_a_booked_rider_another_one_picks_up_is_not_idling
     res = simulate(zone, dataclasses.replace(demand, t_booked=t_booked), sc)
     assert res.summary["audit"] == "passed"
     assert res.summary["requests_served"] == n
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+@pytest.mark.parametrize("absent", ["no_show", "cancelled"])
+def test_a_vehicle_waiting_for_a_prebooked_rider_leaves_after_the_request_time(
+        street, dispatcher, absent):
+    # Found by the request-rule property (SFL III, insertion): a vehicle that waited at the
+    # stop for a prebooked pickup whose rider then did not show up (or cancelled at the
+    # request time), with no_show_wait_s = 0, left from when it had arrived, before the
+    # no-show. r0 (2 -> 5 at 06:20:00) and r1 (6 -> 7 at 06:21:40), both booked at 06:00:
+    # the shuttle is at stop 2 at 06:02:20, waits there to 06:20:00, nobody boards; it
+    # leaves then for stop 6 (four blocks, 160 s), picks r1 up at 06:22:40 and drops off
+    # at 7 after the dwell and a block (06:23:50)
+    demand = day([(2, 5, T0 + 1200), (6, 7, T0 + 1300)], booked=[T0, T0],
+                 no_show=[absent == "no_show", False],
+                 cancel=[T0 + 1200 if absent == "cancelled" else NAN, NAN])
+    res = simulate(street, demand, scenario(dispatcher=dispatcher, no_show_wait_s=0.0))
+    r0, r1 = res.trips.iloc[0], res.trips.iloc[1]
+    assert (r0.status, r1.status) == (absent, "served")
+    assert math.isnan(r0.t_pickup)
+    if absent == "no_show":
+        assert r0.t_no_show == T0 + 1200
+    assert (r1.t_pickup, r1.t_dropoff) == (T0 + 1360, T0 + 1430)
+    legs = res.legs[["from_stop", "to_stop", "t_depart", "t_arrive"]]
+    assert legs.iloc[0].tolist() == ["s0", "s2", T0 + 60, T0 + 140]
+    assert legs.iloc[1].tolist() == ["s2", "s6", T0 + 1200, T0 + 1360]

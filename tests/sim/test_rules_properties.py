@@ -27,15 +27,11 @@ N_EXAMPLES = 6
 
 # SFL I (human drivers with response delays) is left out: a shrunk case there fails the
 # response-delay audit rule with no-shows and cancellations (docs/operating-rules.md,
-# "Not done"); the hand-checked SFL I case is tests/sim/test_promises.py. SFL III with
-# insertion is a known defect (same section): a day drawn here records a no-show where its
-# vehicle did not stand; strict, so that a fix is noticed.
+# "Not done"); the hand-checked SFL I case is tests/sim/test_promises.py. The day drawn
+# here at SFL III with insertion found a vehicle leaving a prebooked no-show's stop before
+# the no-show (test_request_rules.py, the vehicle waiting for a prebooked rider).
 @pytest.mark.parametrize(("sfl", "dispatcher"), [
-    pytest.param(sfl, dispatcher, marks=pytest.mark.xfail(
-        strict=True, reason="SFL III: a no-show recorded away from its stop "
-                            "(docs/operating-rules.md, Not done)"))
-    if (sfl, dispatcher) == ("III", "insertion") else (sfl, dispatcher)
-    for sfl in SFLS if sfl != "I" for dispatcher in ("cg", "insertion")])
+    (sfl, dispatcher) for sfl in SFLS if sfl != "I" for dispatcher in ("cg", "insertion")])
 @settings(max_examples=N_EXAMPLES, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(data=st.data())

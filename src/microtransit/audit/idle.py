@@ -123,7 +123,8 @@ def _work_spans(trips: pd.DataFrame, wait_s: float, *, reassigned: bool = False,
                 ) -> dict[int, list[tuple[str, float, float]]]:
     """Each vehicle's waits at a stop that are work, not idling (docs/operating-rules.md):
     for a prebooked rider, from the assignment to the pickup (a vehicle early for a
-    booked ride waits for it); for a no-show, the ``no_show_wait_s`` it waited there.
+    booked ride waits for it), or to the no-show, or to the cancellation (at the latest
+    the request time); for a no-show, the ``no_show_wait_s`` it waited there.
     With ``reassigned`` (the engine re-assigns requests), a vehicle may have waited for a
     booked rider that another vehicle then picked up, which the tables do not record:
     under key -1, for any vehicle, each prebooked rider's stop from its booking to its
@@ -142,6 +143,8 @@ def _work_spans(trips: pd.DataFrame, wait_s: float, *, reassigned: bool = False,
         t_no_show = float(getattr(row, "t_no_show", np.nan))
         if np.isfinite(row.t_booked) and np.isfinite(row.t_assigned):
             end = row.t_pickup if np.isfinite(row.t_pickup) else t_no_show
+            if row.status == "cancelled":
+                end = min(float(row.t_request), float(row.t_cancel))
             if np.isfinite(end):
                 out.setdefault(vid, []).append((str(row.pickup_stop), float(row.t_assigned),
                                                 float(end)))

@@ -812,6 +812,7 @@ class Engine:
         skipped; a no-show's costs a wait of ``no_show_wait_s``.
         """
         served = False
+        closed = False  # a cancelled rider's pickup skipped, or a no-show's made
         req = self.requests
         t_cur = t
         wait_end = -np.inf  # when a no-show's wait ends
@@ -834,6 +835,7 @@ class Engine:
                         self._close(n, "no_show")
                         self.log.t_no_show[n] = t_cur
                         wait_end = max(wait_end, t_cur + self.no_show_wait)
+                    closed = True
                     continue
                 v.onboard[n] = t_cur
                 v.load += int(req.passengers[n])
@@ -845,8 +847,10 @@ class Engine:
                 self.log.t_dropoff[n] = t_cur
                 self.dropped += 1
             served = True
-        if served or wait_end > t_cur:
-            v.free_at = max(t_cur + self.dwell if served else t_cur, wait_end)
+        if served or closed:
+            # Never before t_cur: a vehicle that waited at the stop for a prebooked pickup
+            # (t_cur is its request time) is there until then even when nobody boards.
+            v.free_at = max(v.free_at, t_cur + self.dwell if served else t_cur, wait_end)
             if v.is_idle:
                 v.target = None
 
