@@ -16,7 +16,7 @@ import pytest
 from microtransit.config import DispatchParams, EngineParams, Scenario
 from microtransit.demand import load_demand
 from microtransit.demand.model import Demand
-from microtransit.sim import simulate
+from microtransit.sim import audit_run, simulate
 from microtransit.zone import grid_zone, load_zone
 
 T0 = 6 * 3600.0
@@ -168,3 +168,33 @@ def test_a_vehicle_waiting_for_a_prebooked_rider_leaves_after_the_request_time(
     legs = res.legs[["from_stop", "to_stop", "t_depart", "t_arrive"]]
     assert legs.iloc[0].tolist() == ["s0", "s2", T0 + 60, T0 + 140]
     assert legs.iloc[1].tolist() == ["s2", "s6", T0 + 1200, T0 + 1360]
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_a_driver_whose_rider_cancels_on_the_way_responds_to_new_work(street, dispatcher):
+    # SFL I, every response delay 20 s. r0 (8 -> 7 at 06:00:10) is applied at 06:01:00: the
+    # driver leaves at 06:01:20 and keeps the stop it drives to (stop 8 at 06:06:40, eight
+    # blocks). r0 cancels at 06:01:40 (known at 06:02:00): the driver, still on its way,
+    # is unoccupied, so the instructions it gets then take a response delay (docs/design.md
+    # §6): idle stop 0 at 06:02:30, r1 (6 -> 5 at 06:02:10) at 06:03:00. It takes r1 up at
+    # stop 8: at 6 at 06:08:00, at 5 after the dwell and a block (06:09:10). The audit
+    # accepts these draws on a service leg to a rider who cancelled (found by the
+    # request-rule property at SFL I).
+    demand = day([(8, 7, T0 + 10), (6, 5, T0 + 130)], cancel=[T0 + 100, NAN])
+    res = simulate(street, demand, scenario(dispatcher=dispatcher, sfl="I"),
+                   response_times=np.array([20.0]))
+    assert res.summary["audit"] == "passed"
+    r0, r1 = res.trips.iloc[0], res.trips.iloc[1]
+    assert (r0.status, r1.status) == ("cancelled", "served")
+    assert (r1.t_assigned, r1.t_pickup, r1.t_dropoff) == (T0 + 180, T0 + 480, T0 + 550)
+    legs = res.legs[["from_stop", "to_stop", "t_depart", "t_arrive", "kind"]]
+    assert legs.iloc[0].tolist() == ["s0", "s8", T0 + 80, T0 + 400, "service"]
+    assert legs.iloc[1].tolist() == ["s8", "s6", T0 + 400, T0 + 480, "service"]
+    assert res.responses.t.tolist()[:3] == [T0 + 60, T0 + 150, T0 + 180]
+    # the same tables with the cancellation after those draws: the audit names them
+    trips = res.trips.copy()
+    trips.loc[0, "t_cancel"] = T0 + 300
+    demand = dataclasses.replace(demand, t_cancel=np.array([T0 + 300, NAN]))
+    problems = audit_run(street, trips, res.legs, scenario=res.scenario, demand=demand,
+                         responses=res.responses, response_times=np.array([20.0]))
+    assert f"vehicle 0 response delay at {T0 + 150:.1f} while driving in service" in problems

@@ -25,13 +25,12 @@ from .test_engine_properties import DispatcherName, cases
 N_EXAMPLES = 6
 
 
-# SFL I (human drivers with response delays) is left out: a shrunk case there fails the
-# response-delay audit rule with no-shows and cancellations (docs/operating-rules.md,
-# "Not done"); the hand-checked SFL I case is tests/sim/test_promises.py. The day drawn
-# here at SFL III with insertion found a vehicle leaving a prebooked no-show's stop before
-# the no-show (test_request_rules.py, the vehicle waiting for a prebooked rider).
+# Days drawn here found two defects: at SFL III with insertion, a vehicle leaving a
+# prebooked no-show's stop before the no-show (tests/sim/test_request_rules.py, the vehicle
+# waiting for a prebooked rider); at SFL I, the audit refusing the response delay of a
+# driver whose rider cancelled on the way (tests/sim/test_promises.py).
 @pytest.mark.parametrize(("sfl", "dispatcher"), [
-    (sfl, dispatcher) for sfl in SFLS if sfl != "I" for dispatcher in ("cg", "insertion")])
+    (sfl, dispatcher) for sfl in SFLS for dispatcher in ("cg", "insertion")])
 @settings(max_examples=N_EXAMPLES, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(data=st.data())

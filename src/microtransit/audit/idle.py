@@ -108,13 +108,17 @@ def _idle_set_at(schedule: Sequence[tuple[float, set[int]]], t: float) -> set[in
 
 
 def _stop_events(trips: pd.DataFrame) -> dict[int, list[tuple[str, float]]]:
-    """Each vehicle's pickups and drop-offs as ``(stop, t)``, in time order."""
+    """Each vehicle's pickups, drop-offs and no-shows (it came for a rider who was not
+    there) as ``(stop, t)``, in time order."""
     out: dict[int, list[tuple[str, float]]] = {}
     for vid, tv in trips.groupby("vehicle_id"):
         events = [(str(s), float(t)) for s, t in zip(tv["pickup_stop"], tv["t_pickup"],
                                                      strict=True) if np.isfinite(t)]
         events += [(str(s), float(t)) for s, t in zip(tv["dropoff_stop"], tv["t_dropoff"],
                                                       strict=True) if np.isfinite(t)]
+        if "t_no_show" in tv.columns:
+            events += [(str(s), float(t)) for s, t in zip(tv["pickup_stop"], tv["t_no_show"],
+                                                          strict=True) if np.isfinite(t)]
         out[int(vid)] = sorted(events, key=lambda e: e[1])
     return out
 

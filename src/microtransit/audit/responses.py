@@ -1,7 +1,8 @@
 """Response delays (rule 7 of :mod:`microtransit.audit`, docs/design.md §6). SFL I: every
-delay is a member of the set ``D``, drawn for an idle vehicle standing at a stop or driving
-to an idle stop, and the vehicle leaves no earlier than the response to its last draw (and
-never leaves an idle stand without one). SFL II-IV: no response delay at all."""
+delay is a member of the set ``D``, drawn for an idle vehicle standing at a stop, driving
+to an idle stop or to a rider who cancelled on the way, and the vehicle leaves no earlier
+than the response to its last draw (and never leaves an idle stand without one). SFL
+II-IV: no response delay at all."""
 
 from __future__ import annotations
 
@@ -16,10 +17,15 @@ from microtransit.audit.tolerances import TOL
 
 def _busy(tv: pd.DataFrame | None, t: float, *, planned: bool) -> bool:
     """Whether the vehicle had work at ``t``, before any plan applied at ``t``: somebody on
-    board, or (``planned``) a request assigned earlier and not yet dropped off."""
+    board, or (``planned``) a request assigned earlier and not yet dropped off, nor given
+    up on as a no-show, nor cancelled."""
     if tv is None or not len(tv):
         return False
     drop = tv["t_dropoff"].to_numpy()
+    if planned and "t_no_show" in tv.columns:
+        cancelled = (tv["status"] == "cancelled").to_numpy()
+        drop = np.where(np.isfinite(drop), drop, np.where(
+            cancelled, tv["t_cancel"].to_numpy(), tv["t_no_show"].to_numpy()))
     since = tv["t_assigned" if planned else "t_pickup"].to_numpy()
     return bool(np.any((since < t - TOL) & (drop > t + TOL)))
 
@@ -56,7 +62,8 @@ def check_responses(ctx: AuditContext) -> list[str]:
             out.append(f"vehicle {vid} response delay at {t:.1f} while not idle")
         if vid not in by_vehicle:
             continue  # it never moved: it stood at its first stop all day
-        n = _stand_of_draw(stands[vid], by_vehicle[vid], t)
+        n = _stand_of_draw(stands[vid], by_vehicle[vid], t,
+                           _cancelled_by(by_trips.get(vid), t, planned=planned))
         if n is None:
             out.append(f"vehicle {vid} response delay at {t:.1f} while driving in service")
             continue
@@ -66,14 +73,33 @@ def check_responses(ctx: AuditContext) -> list[str]:
     return out
 
 
-def _stand_of_draw(sv: list[Stand], g: pd.DataFrame, t: float) -> int | None:
+def _cancelled_by(tv: pd.DataFrame | None, t: float, *, planned: bool) -> set[str] | None:
+    """The pickup stops of the vehicle's riders who had cancelled by ``t`` (a service leg
+    to one of them is a leg of an unoccupied vehicle once nobody else is planned); None
+    (any stop) with re-assignment, where a request can also leave a vehicle unseen."""
+    if not planned:
+        return None
+    if tv is None or "t_cancel" not in tv.columns:
+        return set()
+    gone = tv[(tv["status"] == "cancelled") & (tv["t_cancel"] <= t + TOL)]
+    return {str(s) for s in gone["pickup_stop"]}
+
+
+def _stand_of_draw(sv: list[Stand], g: pd.DataFrame, t: float,
+                   cancelled: set[str] | None) -> int | None:
     """The stand a draw at ``t`` belongs to: the one the vehicle stands in, or the one its
-    relocation leg ends in (a driver told of work on the way); None while in service."""
+    leg ends in when it drives unoccupied (a driver told of work on the way): a relocation,
+    or a service leg to a rider who cancelled on the way (``cancelled``: their pickup
+    stops, None for any); None while in service."""
     n = next((n for n, st in enumerate(sv) if st.a - TOL <= t <= st.b + TOL), None)
     if n is not None:
         return n
     on = g[(g.t_depart < t - TOL) & (g.t_arrive > t + TOL)]
-    if len(on) and (on.kind == "relocate").all():
+    if not len(on):
+        return None
+    unoccupied = (on.kind == "relocate") | (on.kind == "service") & (
+        on.onboard_requests == 0) & (True if cancelled is None else on.to_stop.isin(cancelled))
+    if unoccupied.all():
         arrive = float(on.t_arrive.iloc[-1])
         return next((n for n, st in enumerate(sv) if abs(st.a - arrive) <= TOL), None)
     return None
