@@ -25,8 +25,10 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from microtransit import paper
@@ -310,10 +312,29 @@ def vehicle_specs(groups: Sequence[FleetGroup], *, fleet: int, seats: int,
     return out
 
 
+@contextmanager
+def naming_the_scenario_file(file: str | Path | None) -> Iterator[None]:
+    """Name ``file`` in an InputError about a ``fleet[k]`` key raised without a file.
+
+    A group's ``start_stop`` / ``end_stop`` can only be checked against the zone, which is
+    loaded after the scenario file was read (:func:`vehicle_specs`); the key still comes
+    from that file."""
+    try:
+        yield
+    except InputError as exc:
+        if file is None or exc.file is not None or not (exc.field or "").startswith("fleet"):
+            raise
+        raise InputError(exc.reason, file=file, row=exc.row, field=exc.field) from None
+
+
 def check_places(passengers: Sequence[int], wheelchair: Sequence[bool],
-                 specs: Sequence[VehicleSpec], request_ids: Sequence[str]) -> None:
+                 specs: Sequence[VehicleSpec], request_ids: Sequence[str], *,
+                 field: str | None = None) -> None:
     """InputError naming the first request no vehicle can carry: ``passengers`` seats, or a
-    wheelchair place and ``passengers - 1`` seats (docs/operating-rules.md "Places")."""
+    wheelchair place and ``passengers - 1`` seats (docs/operating-rules.md "Places").
+
+    ``field`` names what to change (a generated day: ``"fleet"``, the groups); by default
+    the request's column."""
     kinds = sorted({(s.seats, s.wheelchair_places) for s in specs})
     for i, (p, w) in enumerate(zip(passengers, wheelchair, strict=True)):
         need_w = 1 if w else 0
@@ -323,4 +344,4 @@ def check_places(passengers: Sequence[int], wheelchair: Sequence[bool],
         have = ", ".join(f"{s} seats + {wc} wheelchair" for s, wc in kinds)
         raise InputError(f"request {request_ids[i]} needs {what}, which no vehicle of the "
                          f"fleet has ({have}): it can never be served",
-                         field="wheelchair" if w else "passengers")
+                         field=field or ("wheelchair" if w else "passengers"))

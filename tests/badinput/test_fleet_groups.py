@@ -58,10 +58,22 @@ CASES: dict[str, tuple[str, tuple[str, ...]]] = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_bad_fleet_groups(refuse: Refuse, work: Path, data_dir: Path, case: str) -> None:
+    # every mistake names the scenario file, also a stop id checked against the zone later
     text, says = CASES[case]
     Path("scenario.toml").write_text(text)
     refuse("run", "--quiet", "--config", "scenario.toml", "--out", "r", "--data", data_dir,
-           says=says)
+           says=("scenario.toml", *says))
+
+
+@pytest.mark.parametrize("key", ["start_stop", "end_stop"])
+@pytest.mark.parametrize("command", [("plan", "--out", "p", "--max-fleet", "3"),
+                                     ("serve", "--port", "0", "--dir", "state")])
+def test_unknown_group_stop_named_before_plan_or_serve_starts(
+        refuse: Refuse, work: Path, data_dir: Path, command: tuple[str, ...], key: str) -> None:
+    # checked against the zone before any worker starts or the service's store opens
+    Path("fleet.toml").write_text(VAN + f'{key} = "nope"\n')
+    refuse(*command, "--config", "fleet.toml", "--data", data_dir,
+           says=("fleet.toml", f"field 'fleet[1].{key}'", "unknown stop id 'nope'"))
 
 
 HEADER = "request_id,user_id,passengers,pickup_stop,dropoff_stop,t_request,wheelchair\n"

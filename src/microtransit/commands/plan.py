@@ -83,6 +83,7 @@ def register(app: typer.Typer) -> None:
             read_plan_cache,
             write_plan,
         )
+        from microtransit.fleet import naming_the_scenario_file, vehicle_specs
         from microtransit.zone import load_zone
         from microtransit.zone.custom import is_spec_path
 
@@ -104,6 +105,9 @@ def register(app: typer.Typer) -> None:
         data_path = data if is_spec_path(zone) else data_dir(data)
         # check the zone and the request file here, before any worker starts
         z = load_zone(zone, data_dir=data_path)
+        with naming_the_scenario_file(config):  # the groups' stop ids, known to the zone
+            vehicle_specs(base.fleet_groups, fleet=base.fleet, seats=base.dispatch.capacity,
+                          stop_index=z.stop_index, zone_name=z.name)
         if requests is not None:
             from microtransit.demand import read_requests
 

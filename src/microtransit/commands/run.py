@@ -137,6 +137,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Simulate one service day and write trips, legs, epochs, summary and config."""
         from microtransit.base.paths import data_dir
+        from microtransit.fleet import naming_the_scenario_file
         from microtransit.sim import run_scenario
         from microtransit.zone.custom import is_spec_path
 
@@ -164,7 +165,8 @@ def register(app: typer.Typer) -> None:
             def progress(t: float) -> None:
                 bar.update(task, completed=min(t, end) - start, clock=_clock(t))
 
-            result = run_scenario(scenario, data_dir=data_path, out_dir=out, progress=progress,
-                                  force=force)
+            with naming_the_scenario_file(config):
+                result = run_scenario(scenario, data_dir=data_path, out_dir=out,
+                                      progress=progress, force=force)
         print_summary(Console(), result.summary, result.scenario)
         Console().print(f"run written to [bold]{out}[/]")

@@ -77,12 +77,17 @@ def register(app: typer.Typer) -> None:
         if (ssl_certfile is None) != (ssl_keyfile is None):
             raise InputError("TLS needs both the certificate and the key",
                              field="--ssl-keyfile" if ssl_keyfile is None else "--ssl-certfile")
+        from microtransit.fleet import naming_the_scenario_file, vehicle_specs
         from microtransit.zone import load_zone
         from microtransit.zone.custom import is_spec_path
 
         scenario = build_service_scenario(zone, fleet, sfl, preset, seed, config)
         data_path = data if is_spec_path(scenario.zone) else data_dir(data)
         loaded = load_zone(scenario.zone, data_dir=data_path)
+        with naming_the_scenario_file(config):  # the groups' stop ids, before the store opens
+            vehicle_specs(scenario.fleet_groups, fleet=scenario.fleet,
+                          seats=scenario.dispatch.capacity, stop_index=loaded.stop_index,
+                          zone_name=loaded.name)
         store = Store(db or sqlite_url(dir))
         svc = Service(loaded, scenario, store, clock=clock)
         stop = threading.Event()

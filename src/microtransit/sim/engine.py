@@ -94,7 +94,7 @@ def request_table(zone: Zone, demand: Demand, scenario: Scenario) -> RequestTabl
     if scenario.fleet_groups:
         check_places(demand.passengers.tolist(), demand.wheelchair.tolist(),
                      vehicle_specs(scenario.fleet_groups, fleet=scenario.fleet,
-                                   seats=params.capacity), demand.request_id)
+                                   seats=params.capacity), demand.request_id, field="fleet")
     else:
         check_capacity(demand, params)
         if demand.wheelchair.any():
