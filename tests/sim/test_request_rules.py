@@ -198,3 +198,41 @@ def test_a_driver_whose_rider_cancels_on_the_way_responds_to_new_work(street, di
     problems = audit_run(street, trips, res.legs, scenario=res.scenario, demand=demand,
                          responses=res.responses, response_times=np.array([20.0]))
     assert f"vehicle 0 response delay at {T0 + 150:.1f} while driving in service" in problems
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_a_wheelchair_ride_only_the_van_can_carry_and_its_shift(street, dispatcher):
+    # A shuttle all day (no wheelchair place) and a van with one, on shift 06:00-06:30,
+    # both at stop 0. r0, a wheelchair rider booked at 06:00 for 8 -> 7, promised its
+    # pickup within 300 s of its request time. The van must be back at stop 0 one epoch
+    # before its shift ends (06:29:30). For 06:20: seen at 06:00:30, applied at 06:01:00,
+    # the van is at 8 at 06:06:20, waits, picks up at 06:20:00, drops off at 7 after the
+    # dwell and a block (06:21:10) and is home after a dwell and seven blocks (06:26:20).
+    # For 06:25 it would be home at 06:31:20, too late, and the shuttle cannot carry r0:
+    # rejected at its first decision, with nothing driven.
+    fleet = [{"type": "shuttle", "count": 1, "start_stop": "s0"},
+             {"type": "van", "count": 1, "shift": [T0, T0 + 1800], "start_stop": "s0"}]
+    sc = Scenario.from_dict({"zone": "grid", "sfl": "II", "fleet": fleet,
+                             "dispatcher": dispatcher, "dispatch": {"prebook_window_s": 300}})
+
+    def ride(t_request):
+        demand = dataclasses.replace(day([(8, 7, t_request)], booked=[T0]),
+                                     wheelchair=np.array([True]))
+        return simulate(street, demand, sc)
+
+    served = ride(T0 + 1200)
+    r0 = served.trips.iloc[0]
+    assert (r0.status, r0.vehicle_id) == ("served", 1)
+    assert (r0.t_assigned, r0.t_pickup, r0.t_dropoff) == (T0 + 60, T0 + 1200, T0 + 1270)
+    assert r0.promised_pickup_by == T0 + 1500
+    legs = served.legs[["vehicle_id", "from_stop", "to_stop", "t_depart", "t_arrive"]]
+    assert legs.values.tolist() == [[1, "s0", "s8", T0 + 60, T0 + 380],
+                                    [1, "s8", "s7", T0 + 1230, T0 + 1270],
+                                    [1, "s7", "s0", T0 + 1300, T0 + 1580]]
+    refused = ride(T0 + 1500)
+    r0 = refused.trips.iloc[0]
+    assert (r0.status, r0.vehicle_id) == ("rejected", -1)
+    assert math.isnan(r0.t_assigned)
+    assert math.isnan(r0.t_pickup)
+    assert refused.legs.empty
+    assert refused.summary["rejected_rate"] == 1.0
