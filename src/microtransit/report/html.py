@@ -32,8 +32,11 @@ from microtransit.report.tables import (
     paper_cost_table,
     paper_empty_km_table,
     primary_variant,
+    request_group_table,
     scenario_stats,
+    status_table,
     sweep_cost_table,
+    vehicle_type_table,
     waits_table,
 )
 from microtransit.zone import Zone, load_zone
@@ -217,6 +220,7 @@ def _write_report(store: ResultStore, summaries: pd.DataFrame, out: Path,
                  "mean over seeds); <code>wait_mean_ci_min</code> is the 95% CI of the mean over "
                  "seeds; <code>n</code> the number of seeds.</p>"
                  + _table_html(waits.set_index(["zone", "fleet", "sfl", "ridership"])))
+    parts += _rules_html(main, out, report)
     if runs["variant"].nunique() > 1:
         by_variant = add_variant(runs).groupby("variant")[
             ["wait_mean_s", "wait_p95_s", "km_total", "empty_km", "ridesharing_rate"]].mean()
@@ -241,6 +245,36 @@ def _write_report(store: ResultStore, summaries: pd.DataFrame, out: Path,
     page = _page("microtransit sweep report", sections)
     atomic_write_text(report.html, page)
     return report
+
+
+def _rules_html(runs: pd.DataFrame, out: Path, report: Report) -> list[str]:
+    """The operating rules' tables (docs/operating-rules.md "Outputs"), each only when a
+    run has it: requests by status when some were not served, KPIs per vehicle type with
+    ``[[fleet]]`` groups, waits per group of requests with wheelchair riders."""
+    parts = []
+    status = status_table(runs)
+    if not status.empty:
+        report.tables.append(_csv(status.reset_index(), out / "tables" / "requests_by_status.csv"))
+        parts.append("<h3>Requests by status (% of requests, mean over seeds)</h3>"
+                     "<p>Rejected: no pickup could be promised within <code>max_wait_s</code>"
+                     "; cancelled by the rider; no-show at the stop. "
+                     "<code>promises_late</code>: pickups a driver's response delay or a "
+                     "no-show's wait made later than promised. Waits and travel times above "
+                     "are over the served requests.</p>" + _table_html(status))
+    types = vehicle_type_table(runs)
+    if not types.empty:
+        report.tables.append(_csv(types.reset_index(), out / "tables" / "by_vehicle_type.csv"))
+        parts.append("<h3>Per vehicle type (mean over seeds)</h3><p>Vehicles of the type, "
+                     "their km and hours in service, breaks taken, trips and riders carried, "
+                     "and their riders' mean wait.</p>" + _table_html(types))
+    groups = request_group_table(runs)
+    if not groups.empty and (groups.reset_index()["group"] == "wheelchair").any() and \
+            groups.xs("wheelchair", level="group")["trips"].sum() > 0:
+        report.tables.append(_csv(groups.reset_index(), out / "tables" / "by_request_group.csv"))
+        parts.append("<h3>Per group of requests (mean over seeds)</h3><p>Riders needing a "
+                     "wheelchair place and the others: trips, served, and the served riders' "
+                     "mean and 95th-percentile wait (minutes).</p>" + _table_html(groups))
+    return parts
 
 
 def _run_zone(run_dir: Path) -> Zone | None:

@@ -203,3 +203,74 @@ def km_per_vehicle(runs: pd.DataFrame) -> pd.DataFrame:
                          int(r["seed"]), v, float(km)))
     return pd.DataFrame(rows, columns=["zone", "fleet", "sfl", "ridership", "seed",
                                        "vehicle", "km"])
+
+
+# ----- operating rules (docs/operating-rules.md "Outputs") ------------------------------
+STATUSES = ("served", "rejected", "cancelled", "no_show")
+
+
+def status_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per zone x fleet x SFL x ridership, the share of requests served, rejected,
+    cancelled and no-show (each the mean over seeds, in %) and the promises kept late
+    (mean count); empty when every request of every run was served (the paper's rules)."""
+    rates = [f"{s}_rate" for s in STATUSES]
+    if not set(rates) <= set(runs) or not (runs[rates[1:]].fillna(0.0) > 0).to_numpy().any():
+        return pd.DataFrame()
+    cols = rates + (["promises_late"] if "promises_late" in runs else [])
+    g = runs[[*KEYS, *cols]].fillna({c: 0.0 for c in cols}).groupby(KEYS, sort=True,
+                                                                       observed=True)
+    out = g[cols].mean()
+    out[rates] *= 100.0
+    out.columns = [f"{s}_pct" for s in STATUSES] + (
+        ["promises_late"] if "promises_late" in cols else [])
+    out.insert(0, "n", g.size())
+    return out.round(2)
+
+
+def _per_key(runs: pd.DataFrame, column: str, name: str,
+             fields: Sequence[tuple[str, str, float]]) -> pd.DataFrame:
+    """Rows per zone x fleet x SFL x ridership x ``name`` (each key of the runs' ``column``
+    dicts), each field ``(summary key, table column, scale)`` the mean over seeds."""
+    if column not in runs:
+        return pd.DataFrame()
+    rows = []
+    for key, g in runs.groupby(KEYS, sort=True):
+        per: dict[str, list[dict[str, Any]]] = {}
+        for d in g[column]:
+            if isinstance(d, dict):
+                for k, v in d.items():
+                    per.setdefault(str(k), []).append(v)
+        for k in sorted(per):
+            row: dict[str, Any] = dict(zip(KEYS, key, strict=True))
+            row[name] = k
+            row["n"] = len(per[k])
+            for src, col, scale in fields:
+                # a NaN (no rider of the kind) is null in summary.json
+                vals = np.array([math.nan if v.get(src) is None else float(v[src])
+                                 for v in per[k]])
+                row[col] = float(np.nanmean(vals)) * scale if np.isfinite(vals).any() \
+                    else math.nan
+            rows.append(row)
+    if not rows:
+        return pd.DataFrame()
+    return pd.DataFrame(rows).set_index([*KEYS, name]).round(2)
+
+
+def vehicle_type_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """KPIs per vehicle type (the summaries' ``by_vehicle_type``: vehicles, km, hours in
+    service, breaks taken, trips, users, mean wait in minutes), means over seeds; empty
+    for runs without ``[[fleet]]`` groups."""
+    return _per_key(runs, "by_vehicle_type", "type", [
+        ("vehicles", "vehicles", 1.0), ("km", "km", 1.0),
+        ("hours_in_service", "hours_in_service", 1.0), ("breaks_taken", "breaks_taken", 1.0),
+        ("trips", "trips", 1.0), ("users", "users", 1.0),
+        ("wait_mean_s", "wait_mean_min", 1 / 60)])
+
+
+def request_group_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Waits per group of requests (the summaries' ``by_request_group``: wheelchair riders
+    and the others: trips, served, mean and 95th-percentile wait in minutes), means over
+    seeds; empty for runs without wheelchair riders or fleet groups."""
+    return _per_key(runs, "by_request_group", "group", [
+        ("trips", "trips", 1.0), ("served", "served", 1.0),
+        ("wait_mean_s", "wait_mean_min", 1 / 60), ("wait_p95_s", "wait_p95_min", 1 / 60)])
