@@ -236,3 +236,26 @@ def test_a_wheelchair_ride_only_the_van_can_carry_and_its_shift(street, dispatch
     assert math.isnan(r0.t_pickup)
     assert refused.legs.empty
     assert refused.summary["rejected_rate"] == 1.0
+
+
+@pytest.mark.parametrize("dispatcher", ["cg", "insertion"])
+def test_a_ride_only_a_van_past_its_shift_could_carry_is_rejected_without_a_promise(
+        street, dispatcher):
+    # As above, without a promise: the van is the only vehicle with a wheelchair place, and
+    # a ride at 06:25 would bring it home after its shift; the shuttle in service all day
+    # cannot carry the rider. The request is rejected once even a ride picked up at the
+    # decision would end after the van's last route end (06:29:30), not left pending
+    # until the day's overtime limit (the refusal counts only vehicles that fit).
+    fleet = [{"type": "shuttle", "count": 1, "start_stop": "s0"},
+             {"type": "van", "count": 1, "shift": [T0, T0 + 1800], "start_stop": "s0"}]
+    sc = Scenario.from_dict({"zone": "grid", "sfl": "II", "fleet": fleet,
+                             "dispatcher": dispatcher})
+    demand = dataclasses.replace(day([(8, 7, T0 + 1500)], booked=[T0]),
+                                 wheelchair=np.array([True]))
+    res = simulate(street, demand, sc)
+    r0 = res.trips.iloc[0]
+    assert (r0.status, r0.vehicle_id) == ("rejected", -1)
+    assert math.isnan(r0.t_pickup)
+    assert res.summary["rejected_rate"] == 1.0
+    assert audit_run(street, res.trips, res.legs, scenario=res.scenario, demand=demand,
+                     responses=res.responses) == []

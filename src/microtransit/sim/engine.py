@@ -35,6 +35,7 @@ from microtransit.control.idle_stops import shift_windows
 from microtransit.control.registry import make_rebalancer
 from microtransit.demand.model import Demand
 from microtransit.dispatch.insertion import InsertionDispatcher
+from microtransit.dispatch.places import OVER, pax_code, start_offset
 from microtransit.dispatch.routes import evaluate_route
 from microtransit.dispatch.types import (
     DayContext,
@@ -648,19 +649,41 @@ class Engine:
         if self.roster.retired():
             late = list(self.unassigned)
         else:
-            ends = [sp.shifts[-1][1] - self.params.epoch_s if sp.shifts else math.inf
-                    for sp in self.specs]
-            last = max([*ends, *(st.end_by for st in states)])
-            if not math.isfinite(last):
+            # per vehicle, the latest its route may end; a request counts only the vehicles
+            # whose places fit it (a wheelchair rider: those with a wheelchair place)
+            ends = np.array([sp.shifts[-1][1] - self.params.epoch_s if sp.shifts
+                             else math.inf for sp in self.specs], dtype=np.float64)
+            for st in states:
+                ends[st.vid] = max(ends[st.vid], st.end_by)
+            fits = self._vehicles_that_fit()
+            if fits is None and not np.isfinite(ends.max()):
                 return
             shortest = t + self.requests.direct_s + 2 * self.dwell
-            late = [n for n in self.unassigned if shortest[n] > last]
+            late = [n for n in self.unassigned if shortest[n] > (
+                ends.max() if fits is None else
+                max((e for e, ok in zip(ends.tolist(), fits(n), strict=True) if ok),
+                    default=-math.inf))]
         if not late:
             return
         for n in late:
             self._close(n, "rejected")
         gone = set(late)
         self.unassigned = [n for n in self.unassigned if n not in gone]
+
+    def _vehicles_that_fit(self) -> Callable[[int], list[bool]] | None:
+        """Per request, which vehicles' places fit it (None when every vehicle fits every
+        request: one kind of vehicle, or no wheelchair rider and no group too small)."""
+        wc = self.requests.wheelchair
+        pax = self.requests.passengers
+        offsets = [start_offset(sp.seats, sp.wheelchair_places) for sp in self.specs]
+        if wc is None and all(int(pax.max(initial=0)) <= sp.seats for sp in self.specs):
+            return None
+
+        def fits(n: int) -> list[bool]:
+            code = pax_code(int(pax[n]), bool(wc[n]) if wc is not None else False)
+            return [not (off + code) & OVER for off in offsets]
+
+        return fits
 
     def _with_end_limit(self, st: VehicleState) -> VehicleState:
         """The vehicle's end limit (a shift end, a break's latest start), widened to where
