@@ -332,7 +332,6 @@ class MasterProblem:
         self.solver = solver
         self.columns: list[Column] = []
         self.keys: set[tuple[int, tuple[int, ...]]] = set()
-        self._order: dict[tuple[int, tuple[int, ...]], int] = {}  # column -> position
         self.lp_iterations = 0
         n_rows = len(self.req_row) + len(self.vids)
         solver.add_rows([1.0] * n_rows, [1.0] * n_rows)
@@ -356,7 +355,6 @@ class MasterProblem:
         index: list[int] = []
         for c in new:
             self.keys.add((c.vid, c.codes))
-            self._order[(c.vid, c.codes)] = len(self._order)
             cost.append(self.objective_cost(c))
             starts.append(len(index))
             index.extend(self.req_row[n] for n in c.requests)
@@ -465,6 +463,7 @@ class MasterProblem:
         t_end = time.monotonic() + time_limit_s
         parts = self.components()
         by_vid: dict[int, list[Column]] = {v: [] for v in self.vids}
+        position = {id(c): k for k, c in enumerate(self.columns)}
         for c in self.columns:
             by_vid[c.vid].append(c)
         movable = set(self.movable)
@@ -478,7 +477,7 @@ class MasterProblem:
             sub = MasterProblem(pend, vids, [self.penalty[n] for n in pend], solver_factory(),
                                 [n for n in requests if n in movable], rank=self.rank)
             cols = sorted((c for v in vids for c in by_vid[v]),
-                          key=lambda c: self._order[(c.vid, c.codes)])
+                          key=lambda c: position[id(c)])
             sub.add(cols)
             sub_start = None if start is None else sub.selection(
                 {v: start.chosen[v] for v in vids})

@@ -655,35 +655,28 @@ class Engine:
                              else math.inf for sp in self.specs], dtype=np.float64)
             for st in states:
                 ends[st.vid] = max(ends[st.vid], st.end_by)
-            fits = self._vehicles_that_fit()
-            if fits is None and not np.isfinite(ends.max()):
+            # the latest end per kind of vehicle (its places): a few kinds, many vehicles
+            by_kind: dict[int, float] = {}
+            for sp, e in zip(self.specs, ends.tolist(), strict=True):
+                off = start_offset(sp.seats, sp.wheelchair_places)
+                by_kind[off] = max(by_kind.get(off, -math.inf), e)
+            if len(by_kind) == 1 and not np.isfinite(ends.max()):
                 return
             shortest = t + self.requests.direct_s + 2 * self.dwell
-            late = [n for n in self.unassigned if shortest[n] > (
-                ends.max() if fits is None else
-                max((e for e, ok in zip(ends.tolist(), fits(n), strict=True) if ok),
-                    default=-math.inf))]
+            wc, pax = self.requests.wheelchair, self.requests.passengers
+            late = []
+            for n in self.unassigned:
+                code = pax_code(int(pax[n]), wc is not None and bool(wc[n]))
+                last = max((e for off, e in by_kind.items() if not (off + code) & OVER),
+                           default=-math.inf)
+                if shortest[n] > last:
+                    late.append(n)
         if not late:
             return
         for n in late:
             self._close(n, "rejected")
         gone = set(late)
         self.unassigned = [n for n in self.unassigned if n not in gone]
-
-    def _vehicles_that_fit(self) -> Callable[[int], list[bool]] | None:
-        """Per request, which vehicles' places fit it (None when every vehicle fits every
-        request: one kind of vehicle, or no wheelchair rider and no group too small)."""
-        wc = self.requests.wheelchair
-        pax = self.requests.passengers
-        offsets = [start_offset(sp.seats, sp.wheelchair_places) for sp in self.specs]
-        if wc is None and all(int(pax.max(initial=0)) <= sp.seats for sp in self.specs):
-            return None
-
-        def fits(n: int) -> list[bool]:
-            code = pax_code(int(pax[n]), bool(wc[n]) if wc is not None else False)
-            return [not (off + code) & OVER for off in offsets]
-
-        return fits
 
     def _with_end_limit(self, st: VehicleState) -> VehicleState:
         """The vehicle's end limit (a shift end, a break's latest start), widened to where
