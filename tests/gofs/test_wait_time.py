@@ -75,11 +75,21 @@ def _busy_rows(seed: int) -> list[tuple[int, int, float, int]]:
     return sorted(rows, key=lambda r: r[2])
 
 
-@pytest.mark.parametrize(("sfl", "preset"), [("II", "paper"), ("I", "paper"), ("III", "paper"),
-                                             ("III", "service"), ("II", "service")])
-def test_the_quote_is_the_pickup_the_day_then_plans(sfl: str, preset: str) -> None:
-    scenario = Scenario(zone="grid", fleet=3, sfl=sfl, seed=1, dispatcher="insertion"
-                        ).with_overrides({"dispatch.preset": preset})
+#: Column generation with time to converge: a decision stopped by the clock may stop
+#: elsewhere in the copy than in the day (the quote's rule holds for decisions that end)
+CG_UNHURRIED = {"dispatch.time_limit_s": 600.0, "dispatch.mip_time_limit_s": 300.0}
+
+
+@pytest.mark.parametrize(("sfl", "preset", "dispatcher", "by"), [
+    ("II", "paper", "insertion", "insertion"), ("I", "paper", "insertion", "insertion"),
+    ("III", "paper", "insertion", "insertion"), ("III", "service", "insertion", "insertion"),
+    ("II", "service", "insertion", "insertion"),
+    ("II", "paper", "cg", "dispatcher"), ("I", "paper", "cg", "dispatcher"),
+    ("III", "service", "cg", "dispatcher")])
+def test_the_quote_is_the_pickup_the_day_then_plans(sfl: str, preset: str, dispatcher: str,
+                                                    by: str) -> None:
+    scenario = Scenario(zone="grid", fleet=3, sfl=sfl, seed=1, dispatcher=dispatcher
+                        ).with_overrides({"dispatch.preset": preset, **CG_UNHURRIED})
     rows = _busy_rows(4)
     rng = np.random.default_rng(11)
     checked = 0
@@ -87,7 +97,8 @@ def test_the_quote_is_the_pickup_the_day_then_plans(sfl: str, preset: str) -> No
         live = _engine(scenario, [r for r in rows if r[2] < t_ask])
         live.advance_to(t_ask)
         p, d = (int(s) for s in rng.choice(16, size=2, replace=False))
-        quote = quote_pickup(live, pickup=p, dropoff=d, t_request=t_ask, passengers=1)
+        quote = quote_pickup(live, pickup=p, dropoff=d, t_request=t_ask, passengers=1,
+                             by=by)  # type: ignore[arg-type]
         n = live.add_request(pickup=p, dropoff=d, passengers=1, t_request=t_ask)
         planned = None
         for _ in range(6):
@@ -104,7 +115,48 @@ def test_the_quote_is_the_pickup_the_day_then_plans(sfl: str, preset: str) -> No
             while np.isnan(live.log.t_pickup[n]):
                 live.step()
             assert live.log.t_pickup[n] == quote.t_pickup
+    statuses = set(live.log.epochs_frame()["status"])
+    assert not statuses & {"time_limit", "fallback"}, statuses
     assert checked >= 4
+
+
+def test_the_insertion_quote_on_a_column_generation_day_is_the_greedy_one() -> None:
+    # column generation may plan the ride elsewhere than the cheapest insertion (it
+    # reorders other visits, SFL III moves assigned riders): on this busy day it does for
+    # some asks, where the quote by the day's own dispatcher is still the day's pickup
+    scenario = Scenario(zone="grid", fleet=3, sfl="III", seed=1, dispatcher="cg"
+                        ).with_overrides(CG_UNHURRIED)
+    rows = _busy_rows(4)
+    rng = np.random.default_rng(5)
+    same = differ = 0
+    for t_ask in sorted(T0 + rng.uniform(60, 1500, size=10)):
+        live = _engine(scenario, [r for r in rows if r[2] < t_ask])
+        live.advance_to(t_ask)
+        p, d = (int(s) for s in rng.choice(16, size=2, replace=False))
+        greedy = quote_pickup(live, pickup=p, dropoff=d, t_request=t_ask)
+        own = quote_pickup(live, pickup=p, dropoff=d, t_request=t_ask, by="dispatcher")
+        n = live.add_request(pickup=p, dropoff=d, passengers=1, t_request=t_ask)
+        planned = None
+        for _ in range(6):
+            live.step()
+            planned = _planned(live, n)
+            if planned is not None:
+                break
+        assert planned == (None if own is None else (own.vehicle, own.t_pickup))
+        if greedy is not None and (greedy.vehicle, greedy.t_pickup) == planned:
+            same += 1
+        else:
+            differ += 1
+    # measured: 8 the same, 2 planned 20 and 170 s earlier than the greedy quote
+    assert same >= 1, (same, differ)
+    assert differ >= 1, (same, differ)
+
+
+def test_an_unknown_quote_rule_is_refused() -> None:
+    live = _engine(Scenario(zone="grid", fleet=1, sfl="II", dispatcher="insertion"), [])
+    with pytest.raises(InputError) as exc:
+        quote_pickup(live, pickup=5, t_request=T0, by="fastest")  # type: ignore[arg-type]
+    assert exc.value.field == "by"
 
 
 def test_asking_changes_nothing_of_the_running_day() -> None:

@@ -3,14 +3,16 @@ to anyone, and the wait time the live plans give."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import jsonschema
+import pytest
 
 from microtransit.gofs import FEED_FILES, schema
 from microtransit.gofs.wait_time import quote_pickup
 
-from .conftest import T0
+from .conftest import T0, day_rows, grid_scenario
 
 Client = Any
 
@@ -64,6 +66,81 @@ def test_wait_time_is_the_quote_of_the_live_plans(open_service) -> None:  # type
     assert doc["data"]["wait_times"] == [{"brand_id": "microtransit",
                                           "wait_time": -int(-quote.wait_s // 1)}]
     assert len(svc.engine.requests) == 2  # asking booked nothing
+
+
+#: Column generation with time to converge (tests/gofs/test_wait_time.py)
+CG_UNHURRIED = {"dispatch.time_limit_s": 600.0, "dispatch.mip_time_limit_s": 300.0}
+
+
+@pytest.mark.parametrize(("sfl", "dispatcher", "by"), [
+    ("II", "insertion", "insertion"), ("III", "insertion", "insertion"),
+    ("II", "cg", "dispatcher"), ("III", "cg", "dispatcher"),
+    ("II", "cg", "insertion"), ("III", "cg", "insertion")])
+def test_the_wait_time_answered_is_the_pickup_the_service_then_plans(
+        open_service, sfl: str, dispatcher: str, by: str) -> None:  # type: ignore[no-untyped-def]
+    # ask, book the same ride at once, let the clock run: the ride's planned pickup is
+    # the answer, when nothing else is booked in between and the quote decides as the
+    # service does; the greedy quote on a column-generation service misses on these days
+    scenario = grid_scenario(sfl=sfl, dispatcher=dispatcher).with_overrides(CG_UNHURRIED)
+    client = open_service(scenario, wait_time_by=by)
+    svc = client.app.state.service
+    zone, epoch_s = svc.zone, scenario.dispatch.epoch_s
+    rows = day_rows(7, 45)
+    asks = [(T0 + 310.0, 9, 6), (T0 + 700.0, 0, 15), (T0 + 1100.0, 12, 3), (T0 + 1500.0, 5, 10)]
+    agree = by == "dispatcher" or dispatcher == "insertion"
+    answered, missed = 0, []
+    for t_ask, p, d in asks:
+        for k, (rp, rd, t, pax) in enumerate(rows):
+            if t_ask - 300.0 <= t < t_ask:
+                assert client.post("/v1/clock/advance", json={"to": t}).status_code == 200
+                r = client.post("/v1/requests", json={
+                    "pickup": {"stop": f"s{rp}"}, "dropoff": {"stop": f"s{rd}"},
+                    "passengers": pax, "request_id": f"bg{k}"})
+                assert r.status_code == 201, r.text
+        assert client.post("/v1/clock/advance", json={"to": t_ask}).status_code == 200
+        r = client.get("/gofs/1/en/wait_time", params={
+            "pickup_lat": float(zone.stop_lat[p]), "pickup_lon": float(zone.stop_lon[p]),
+            "drop_off_lat": float(zone.stop_lat[d]), "drop_off_lon": float(zone.stop_lon[d])})
+        assert r.status_code == 200
+        _valid("wait_time", r.json())
+        waits = r.json()["data"]["wait_times"]
+        r = client.post("/v1/requests", json={"pickup": {"stop": f"s{p}"},
+                                              "dropoff": {"stop": f"s{d}"}})
+        assert r.status_code == 201, r.text
+        n = r.json()["id"]
+        view = client.get(f"/v1/requests/{n}").json()
+        for _ in range(6):
+            if view["status"] != "pending":
+                break
+            now = client.get("/v1/health").json()["t"]
+            client.post("/v1/clock/advance", json={"to": now + epoch_s})
+            view = client.get(f"/v1/requests/{n}").json()
+        if not waits or view["status"] == "pending":
+            if waits or view["status"] != "pending":
+                missed.append((t_ask, waits, view))
+            continue
+        assert view["status"] in ("assigned", "onboard"), view
+        answered += 1
+        if waits[0]["wait_time"] != math.ceil(view["eta_pickup_s"] - t_ask):
+            missed.append((t_ask, waits, view))
+    if agree:
+        assert not missed
+        assert answered >= 3
+    else:
+        assert missed
+    statuses = set(svc.day_log().log.epochs_frame()["status"])
+    assert not statuses & {"time_limit", "fallback"}, statuses
+
+
+def test_an_unknown_wait_time_rule_is_refused(tmp_path, grid) -> None:  # type: ignore[no-untyped-def]
+    from microtransit.errors import InputError
+    from microtransit.service import Service, Store, sqlite_url
+
+    store = Store(sqlite_url(tmp_path / "svc"))
+    with pytest.raises(InputError) as exc:
+        Service(grid, grid_scenario(), store, wait_time_by="fastest")  # type: ignore[arg-type]
+    store.close()
+    assert exc.value.field == "--wait-time-by"
 
 
 def test_wait_time_outside_the_area_or_for_another_brand_is_empty(open_service) -> None:  # type: ignore[no-untyped-def]

@@ -54,6 +54,9 @@ def register(app: typer.Typer) -> None:
                                    "client address) may make; past it, 429."),
         burst: int = typer.Option(100, min=1, help="Requests above --rate a token may make "
                                   "at once."),
+        wait_time_by: str = typer.Option(
+            "insertion", help="Who decides the GOFS wait_time quote: insertion (cheapest "
+            "insertion) | dispatcher (the service's own, on a copy of the day)."),
         ssl_certfile: Path | None = typer.Option(None, help="TLS: the certificate (PEM), "
                                                  "passed to uvicorn."),
         ssl_keyfile: Path | None = typer.Option(None, help="TLS: the private key (PEM), "
@@ -71,9 +74,13 @@ def register(app: typer.Typer) -> None:
 
         from microtransit.base.paths import data_dir
         from microtransit.errors import InputError
+        from microtransit.gofs.wait_time import QUOTE_BY
         from microtransit.service import Service, Store, create_app, sqlite_url
         from microtransit.service.auth import RateLimiter
 
+        if wait_time_by not in QUOTE_BY:  # before the store is opened (or made)
+            raise InputError(f"unknown wait-time rule {wait_time_by!r}: "
+                             f"{' or '.join(QUOTE_BY)}", field="--wait-time-by")
         if (ssl_certfile is None) != (ssl_keyfile is None):
             raise InputError("TLS needs both the certificate and the key",
                              field="--ssl-keyfile" if ssl_keyfile is None else "--ssl-certfile")
@@ -89,7 +96,8 @@ def register(app: typer.Typer) -> None:
                           seats=scenario.dispatch.capacity, stop_index=loaded.stop_index,
                           zone_name=loaded.name)
         store = Store(db or sqlite_url(dir))
-        svc = Service(loaded, scenario, store, clock=clock)
+        svc = Service(loaded, scenario, store, clock=clock,
+                      wait_time_by=wait_time_by)  # type: ignore[arg-type]
         stop = threading.Event()
         ticker = None
         if clock == "wall":

@@ -1,14 +1,22 @@
 """The GOFS ``wait_time`` answer: when a ride asked for now would be picked up.
 
 :func:`quote_pickup` adds the ride to a copy of the running day and lets the copy go on,
-epoch by epoch, with the cheapest-insertion dispatcher
-(:class:`~microtransit.dispatch.insertion.InsertionDispatcher`: the ride goes to the
-vehicle and the place in its plan that add least to the route cost, nothing already
-planned is reordered) until the ride is in a plan; the quote is the pickup time of that
-plan. Nothing of the running day changes. When nothing else happens in between (no other
-request, no vehicle late) and the day's dispatcher is the insertion one, the day itself
-then plans the ride for exactly that pickup (tests/gofs/test_wait_time.py); with column
-generation it is the pickup the greedy rule finds, which the optimizer may then improve on.
+epoch by epoch, until the ride is in a plan; the quote is the pickup time of that plan.
+Nothing of the running day changes. The copy decides ``by``:
+
+- ``"insertion"`` (the default): the cheapest-insertion dispatcher
+  (:class:`~microtransit.dispatch.insertion.InsertionDispatcher`: the ride goes to the
+  vehicle and the place in its plan that add least to the route cost, nothing already
+  planned is reordered), cheap at any fleet size;
+- ``"dispatcher"``: a copy of the day's own dispatcher (column generation for the paper),
+  the same decision the day will make, at the cost of that decision.
+
+When nothing else happens in between (no other request, no vehicle late), the day then
+plans the ride for exactly the quoted pickup: always when the copy decides as the day
+does (``"insertion"`` on an insertion day, ``"dispatcher"`` on any day whose decisions
+end within their time limit: column generation stopped by its clock may stop elsewhere);
+``"insertion"`` on a column-generation day gives the greedy rule's pickup, which the
+optimizer may move (tests/gofs/test_wait_time.py measures how often).
 """
 
 from __future__ import annotations
@@ -16,19 +24,23 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from microtransit.dispatch.insertion import InsertionDispatcher
 from microtransit.dispatch.routes import evaluate_route
-from microtransit.dispatch.types import DayContext
+from microtransit.dispatch.types import DayContext, Dispatcher
+from microtransit.errors import InputError
 from microtransit.sim.engine import MAX_OVERTIME_S, Engine
 
 #: Epochs the copy is run for at most before the ride counts as not served now: it waits
 #: for the epoch that reveals it (two under the paper's plan latency) and a few more in
 #: which the insertion may still leave it pending (the service rule's penalty).
 MAX_QUOTE_EPOCHS = 6
+#: Who decides in the copy (:func:`quote_pickup`).
+QUOTE_BY = ("insertion", "dispatcher")
+QuoteBy = Literal["insertion", "dispatcher"]
 
 
 @dataclass(frozen=True)
@@ -57,19 +69,28 @@ def nearest_other_stop(engine: Engine, stop: int) -> int:
 
 
 def quote_pickup(engine: Engine, *, pickup: int, t_request: float, dropoff: int | None = None,
-                 passengers: int = 1) -> Quote | None:
+                 passengers: int = 1, by: QuoteBy = "insertion") -> Quote | None:
     """The pickup a ride from ``pickup`` (to ``dropoff``, else the nearest other stop)
-    asked for at ``t_request`` would be planned for now, by cheapest insertion.
+    asked for at ``t_request`` would be planned for now, decided ``by`` the cheapest
+    insertion or the day's own dispatcher (the module's docstring).
 
     ``t_request`` is the service's clock: not before the last simulated epoch
-    (:meth:`Engine.add_request`'s rule). Returns None when the insertion leaves the ride
-    unplanned for :data:`MAX_QUOTE_EPOCHS` epochs (no vehicle can take it, or the service
-    rule's penalty says it is not worth taking) or the day would end first. Raises
+    (:meth:`Engine.add_request`'s rule). Returns None when the ride is left unplanned for
+    :data:`MAX_QUOTE_EPOCHS` epochs (no vehicle can take it, or the service rule's
+    penalty says it is not worth taking) or the day would end first. Raises
     :class:`~microtransit.errors.InputError` for a stop, passenger count or time the
     engine would refuse. The engine is not changed.
     """
-    drop = nearest_other_stop(engine, pickup) if dropoff is None else dropoff
-    dry = _dry_copy(engine)
+    return quote_on(dry_copy(engine, by=by), pickup=pickup, t_request=t_request,
+                    dropoff=dropoff, passengers=passengers)
+
+
+def quote_on(dry: Engine, *, pickup: int, t_request: float, dropoff: int | None = None,
+             passengers: int = 1) -> Quote | None:
+    """:func:`quote_pickup` on a copy made already by :func:`dry_copy`, which it uses up.
+    The copy shares nothing that changes with the running day, so a service makes it
+    under its lock and quotes on it outside (docs/service.md "Wait time")."""
+    drop = nearest_other_stop(dry, pickup) if dropoff is None else dropoff
     n = dry.add_request(pickup=pickup, dropoff=drop, passengers=passengers,
                         t_request=float(t_request))
     t_limit = dry.service_end_s + MAX_OVERTIME_S
@@ -89,7 +110,7 @@ def promised_quote(engine: Engine, n: int) -> tuple[float, float] | None:
     that the day gives request ``n`` (added, not yet decided) at its first decision when
     nothing else is booked before it, from a copy of the running day (as
     :func:`quote_pickup`); None when that decision rejects it. The engine is not changed."""
-    dry = _dry_copy(engine)
+    dry = dry_copy(engine)
     t_limit = dry.service_end_s + MAX_OVERTIME_S
     for _ in range(MAX_QUOTE_EPOCHS):
         if dry.t_epoch > t_limit:
@@ -104,10 +125,20 @@ def promised_quote(engine: Engine, n: int) -> tuple[float, float] | None:
     return None
 
 
-def _dry_copy(engine: Engine) -> Engine:
+def dry_copy(engine: Engine, *, by: QuoteBy = "insertion") -> Engine:
     """An independent copy of the running day that shares what never changes (the zone,
-    its legs, the travel times, the scenario) and decides by cheapest insertion."""
-    insertion = InsertionDispatcher(engine.params)
+    its legs, the travel times, the scenario) and decides ``by`` cheapest insertion or by
+    a copy of the day's own dispatcher (a service wraps it in one that journals each
+    decision: the copy takes the one inside, and records nothing)."""
+    if by == "insertion":
+        decider: Dispatcher = InsertionDispatcher(engine.params)
+    elif by == "dispatcher":
+        # a shallow copy shares only its settings: prepare() below gives it its own day
+        # and empties its caches, which hold nothing a decision depends on
+        decider = copy.copy(getattr(engine.dispatcher, "inner", engine.dispatcher))
+    else:
+        raise InputError(f"unknown quote rule {by!r}: {' or '.join(QUOTE_BY)}",
+                         field="by")
     memo: dict[int, Any] = {
         id(engine.zone): engine.zone,
         id(engine.times): engine.times,
@@ -115,7 +146,7 @@ def _dry_copy(engine: Engine) -> Engine:
         id(engine.params): engine.params,
         id(engine.requests): engine.requests,  # immutable; add_request replaces it
         id(engine.response_times): engine.response_times,
-        id(engine.dispatcher): insertion,
+        id(engine.dispatcher): decider,
         # the copy rebalances as the day does, but records nothing (a service wraps its
         # rebalancer in one that journals each decision: the copy takes the one inside)
         id(engine.rebalancer): copy.deepcopy(getattr(engine.rebalancer, "inner",
@@ -131,7 +162,7 @@ def _dry_copy(engine: Engine) -> Engine:
     dry = copy.deepcopy(engine, memo)
     if dry._wall0 is not None:  # started: the insertion dispatcher still needs the day
         dry._merge_added()
-        insertion.prepare(DayContext(dry.requests, dry.times, dry.params))
+        decider.prepare(DayContext(dry.requests, dry.times, dry.params))
     return dry
 
 

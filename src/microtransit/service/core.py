@@ -40,7 +40,7 @@ from microtransit.dispatch.types import (
     Visit,
 )
 from microtransit.errors import InputError, MicrotransitError
-from microtransit.gofs.wait_time import promised_quote
+from microtransit.gofs.wait_time import QUOTE_BY, QuoteBy, promised_quote
 from microtransit.service.store import Store, body_hash
 from microtransit.sim.engine import Engine, quoting
 from microtransit.zone.area import contains, service_area
@@ -207,17 +207,26 @@ class Service:
     clock
         ``"virtual"``: time moves only by :meth:`advance` (``POST /v1/clock/advance``);
         ``"wall"``: :meth:`run_wall_clock` moves it with the time of day.
+    wait_time_by
+        Who decides the GOFS ``wait_time`` quote (:func:`microtransit.gofs.wait_time.
+        quote_pickup`): ``"insertion"`` (cheapest insertion) or ``"dispatcher"`` (the
+        service's own dispatcher, on a copy of the day).
     """
 
     def __init__(self, zone: Zone, scenario: Scenario, store: Store, *,
                  dispatcher: Dispatcher | None = None, rebalancer: Rebalancer | None = None,
-                 response_times: FloatArray | None = None, clock: str = "virtual") -> None:
+                 response_times: FloatArray | None = None, clock: str = "virtual",
+                 wait_time_by: QuoteBy = "insertion") -> None:
         from microtransit.demand.response import scenario_response_times
         from microtransit.sim.run import make_dispatcher
 
         if clock not in ("virtual", "wall"):
             raise InputError(f"unknown clock {clock!r}: virtual or wall", field="--clock")
         self.clock = clock
+        if wait_time_by not in QUOTE_BY:
+            raise InputError(f"unknown wait-time rule {wait_time_by!r}: "
+                             f"{' or '.join(QUOTE_BY)}", field="--wait-time-by")
+        self.wait_time_by: QuoteBy = wait_time_by
         self.zone = zone
         self.area = service_area(zone)  # the one the GOFS feed publishes
         self.scenario = scenario

@@ -28,7 +28,7 @@ from microtransit.gofs.feed import (
     feed_settings,
     wait_time_document,
 )
-from microtransit.gofs.wait_time import quote_pickup
+from microtransit.gofs.wait_time import dry_copy, quote_on
 from microtransit.service.api import service
 from microtransit.service.core import Service, ServiceError, haversine_m
 from microtransit.zone.area import contains, service_area
@@ -115,12 +115,14 @@ def wait_time(request: Request, pickup_lat: float | None = Query(None),
     if (brands is not None and BRAND_ID not in brands) or not contains(area, *pickup) or (
             drop is not None and not contains(area, *drop)):
         return JSONResponse(wait_time_document(None, last_updated=now))
+    p = _nearest_stop(svc, *pickup)
+    d = None if drop is None else _nearest_stop(svc, *drop)
+    if d == p:
+        d = None  # the same stop: the shortest ride from it
     with svc.epoch_lock, svc.lock:  # the copy needs an engine between epochs
-        p = _nearest_stop(svc, *pickup)
-        d = None if drop is None else _nearest_stop(svc, *drop)
-        if d == p:
-            d = None  # the same stop: the shortest ride from it
-        quote = quote_pickup(svc.engine, pickup=p, dropoff=d, t_request=svc.now)
+        dry, t_now = dry_copy(svc.engine, by=svc.wait_time_by), svc.now
+    # the copy shares nothing that changes: its epochs run with the service's locks free
+    quote = quote_on(dry, pickup=p, dropoff=d, t_request=t_now)
     return JSONResponse(wait_time_document(None if quote is None else quote.wait_s,
                                            last_updated=now))
 
