@@ -152,6 +152,11 @@ def _new_highs() -> object:
     return h
 
 
+#: Nodes the exact enumeration of a final MIP may visit before HiGHS solves it instead
+#: (:meth:`HighsSolver.solve_mip`); most masters of the paper's fleets have a few vehicles
+#: and at most 20 columns (docs/dispatch.md, "Profile").
+ENUMERATION_NODES = 2000
+
 #: Seconds per request and per rank: equal-cost routes of different vehicles differ by
 #: this much in the master, so the earlier vehicle (least-used first) takes the work. Far
 #: below any real difference (a fleet of 100 adds at most 0.01 s per request).
@@ -169,19 +174,30 @@ def objective_mismatch(reported: float, recomputed: float) -> bool:
 class HighsSolver:
     """:class:`LPSolver` on highspy's array API (addRows/addCols/passModel)."""
 
-    def __init__(self, *, mip_rel_gap: float = 1e-6, mip_abs_gap: float = 1e-6) -> None:
+    def __init__(self, *, mip_rel_gap: float = 1e-6, mip_abs_gap: float = 1e-6,
+                 enumeration_nodes: int = ENUMERATION_NODES) -> None:
         import highspy
 
         self._hs = highspy
         self._h: object = _new_highs()
         self.mip_rel_gap = mip_rel_gap
         self.mip_abs_gap = mip_abs_gap
+        self.enumeration_nodes = enumeration_nodes
         self.n_cols = 0
         self.objective_mismatches = 0  # MIP runs whose reported objective was inconsistent
+        self.enumerated = 0  # MIPs answered by enumeration (a unique optimum), not by HiGHS
+        # the model as a set partitioning, for the enumeration: each column's rows as a
+        # bit mask and its cost; None once a row or an entry is not of that form
+        self._n_rows = 0
+        self._masks: list[int] | None = []
+        self._costs: list[float] = []
 
     def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None:
         """Append rows ``lower <= a x <= upper`` with no entries yet."""
         n = len(lower)
+        if any(lo != 1.0 for lo in lower) or any(up != 1.0 for up in upper):
+            self._masks = None
+        self._n_rows += n
         st = self._h.addRows(n, np.asarray(lower, dtype=np.float64),  # type: ignore[attr-defined]
                              np.asarray(upper, dtype=np.float64), 0, np.zeros(n, dtype=np.int32),
                              np.zeros(0, dtype=np.int32), np.zeros(0))
@@ -197,6 +213,15 @@ class HighsSolver:
             np.asarray(value, dtype=np.float64))
         self._check(st, "addCols")
         self.n_cols += n
+        if self._masks is not None:
+            ends = [*starts[1:], len(index)] if n else []
+            rows = [{int(r) for r in index[a:b]} for a, b in zip(starts, ends, strict=True)]
+            if any(x != 1.0 for x in value) or any(
+                    not r or len(r) != b - a for r, a, b in zip(rows, starts, ends, strict=True)):
+                self._masks = None  # not a set partitioning column
+                return
+            self._masks += [sum(1 << r for r in rs) for rs in rows]
+            self._costs += [float(c) for c in cost]
 
     def _check(self, status: object, what: str) -> None:
         if status == self._hs.HighsStatus.kError:
@@ -230,6 +255,14 @@ class HighsSolver:
         says "objective mismatch" and :attr:`objective_mismatches` counts it. The objective
         returned is always the recomputed one.
         """
+        alone = self._unique_optimum()
+        if alone is not None:
+            self.enumerated += 1
+            values = [0.0] * self.n_cols
+            for j in alone:
+                values[j] = 1.0
+            return MIPOutcome("optimal", float(np.asarray(self._costs) @ np.asarray(values)),
+                              values, "optimal: the unique optimum, by enumeration")
         lp = self._h.getLp()  # type: ignore[attr-defined]
         cost = np.asarray(lp.col_cost_, dtype=np.float64)
         limit = max(float(time_limit_s), 1e-3)
@@ -257,6 +290,18 @@ class HighsSolver:
         return MIPOutcome("time_limit", best.objective, best.col_value,
                           f"{note}; still inconsistent with presolve off ({retry.message}): "
                           "not proven optimal")
+
+    def _unique_optimum(self) -> list[int] | None:
+        """The columns of the model's optimal integer solution when it is the only one
+        within ten times the MIP gaps of the optimum (:func:`unique_partition`, at most
+        :attr:`enumeration_nodes` nodes); else None. HiGHS's answer is then necessarily
+        this one: any solution it reports optimal lies within its gaps of the optimum."""
+        masks, costs = self._masks, self._costs
+        if masks is None or not self.enumeration_nodes or len(masks) != self.n_cols:
+            return None
+        return unique_partition(
+            masks, costs, self._n_rows, self.enumeration_nodes,
+            lambda z: 10.0 * (self.mip_abs_gap + self.mip_rel_gap * max(1.0, abs(z))))
 
     def _run_mip(self, lp: object, cost: np.ndarray, time_limit_s: float,
                  start: Sequence[float] | None, *, presolve: bool) -> tuple[MIPOutcome, float]:
@@ -565,3 +610,81 @@ class MasterProblem:
             taken.update(c.requests)
         sel = self.selection(chosen)
         return sel if sel.objective < best.objective - 1e-9 else best
+
+
+def unique_partition(masks: Sequence[int], costs: Sequence[float], n_rows: int,
+                     node_limit: int, margin: Callable[[float], float]) -> list[int] | None:
+    """The cheapest set of columns that covers each of ``n_rows`` rows exactly once, when
+    every other such set costs more than ``margin(optimum)`` above it; None when another
+    comes that close, none exists, a cost is negative, or the search needs more than
+    ``node_limit`` nodes.
+
+    Column ``j`` covers the rows of the bit mask ``masks[j]`` at ``costs[j]``. Depth first:
+    the uncovered row with the fewest columns first (a fixed order), cheapest column first;
+    a node is cut when its cost plus a lower bound on covering the rows left (each row's
+    least cost per row covered, summed) exceeds the best found by more than the margin, so
+    every set within the margin of the optimum is visited.
+    """
+    if n_rows == 0 or any(not c >= 0.0 for c in costs) or any(m == 0 for m in masks):
+        return None
+    by_row: list[list[int]] = [[] for _ in range(n_rows)]
+    for j, m in enumerate(masks):
+        for r in range(n_rows):
+            if m >> r & 1:
+                by_row[r].append(j)
+    if any(not cols for cols in by_row):
+        return None  # infeasible
+    search = _PartitionSearch(masks, costs, by_row, node_limit, margin)
+    if not search.run(0, 0.0, 0) or not math.isfinite(search.best[0]):
+        return None
+    if search.best[1] <= search.best[0] + margin(search.best[0]):
+        return None  # another set within the margin
+    return sorted(search.best_cols)
+
+
+class _PartitionSearch:
+    """The depth-first search of :func:`unique_partition`."""
+
+    def __init__(self, masks: Sequence[int], costs: Sequence[float], by_row: list[list[int]],
+                 node_limit: int, margin: Callable[[float], float]) -> None:
+        n_rows = len(by_row)
+        self.masks, self.costs, self.margin = masks, costs, margin
+        self.share = [min(costs[j] / masks[j].bit_count() for j in cols) for cols in by_row]
+        self.order = sorted(range(n_rows), key=lambda r: (len(by_row[r]), r))
+        self.by_row = [sorted(cols, key=lambda j: (costs[j], j)) for cols in by_row]
+        self.full = (1 << n_rows) - 1
+        self.nodes_left = node_limit
+        self.best = [math.inf, math.inf]  # the best and the second best cost found
+        self.best_cols: list[int] = []
+        self.chosen: list[int] = []
+
+    def run(self, covered: int, value: float, k: int) -> bool:
+        """Search below a node; False once the node limit is reached."""
+        self.nodes_left -= 1
+        if self.nodes_left < 0:
+            return False
+        best = self.best
+        if covered == self.full:
+            if value < best[0]:
+                best[1], best[0] = best[0], value
+                self.best_cols = list(self.chosen)
+            elif value < best[1]:
+                best[1] = value
+            return True
+        order, share, masks = self.order, self.share, self.masks
+        while covered >> order[k] & 1:
+            k += 1
+        for j in self.by_row[order[k]]:
+            if masks[j] & covered:
+                continue
+            after = covered | masks[j]
+            z = value + self.costs[j]
+            left = sum(x for r, x in enumerate(share) if not after >> r & 1)
+            if z + left > best[0] + self.margin(best[0]):
+                continue
+            self.chosen.append(j)
+            ok = self.run(after, z, k + 1)
+            self.chosen.pop()
+            if not ok:
+                return False
+        return True
