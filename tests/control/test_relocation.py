@@ -156,3 +156,23 @@ def test_bad_input(rho, lower, upper, current):
     with bad_argument():
         relocate(rho, np.array(lower), np.array(upper),
                  current=None if current is None else np.array(current))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.data())
+def test_one_vehicle_equals_brute_force(data):
+    # the one-vehicle shortcut, under any feasible bounds (a stop it must fill, stops with
+    # no room) and many equal times
+    n_s = data.draw(st.integers(1, 5))
+    rho = np.array([data.draw(st.lists(st.integers(0, 2), min_size=n_s, max_size=n_s))],
+                   dtype=np.float64)
+    upper = np.array(data.draw(st.lists(st.integers(0, 2), min_size=n_s, max_size=n_s)))
+    if upper.sum() == 0:
+        upper[data.draw(st.integers(0, n_s - 1))] = 1
+    lower = np.zeros(n_s, dtype=np.int64)
+    if data.draw(st.booleans()):
+        must = data.draw(st.sampled_from(np.flatnonzero(upper > 0).tolist()))
+        lower[must] = 1
+    current = np.array([data.draw(st.integers(-1, n_s - 1))])
+    assign = relocate(rho, lower, upper, current=current)
+    assert tuple(assign.tolist()) == brute_force(rho, lower, upper, current)[2]

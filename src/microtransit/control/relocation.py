@@ -88,6 +88,8 @@ def relocate(
         return np.zeros(0, dtype=np.int64)
 
     cost = _lexicographic_costs(R, current, resolution_s)
+    if n_v == 1:  # most epochs move one vehicle: the assignment is a choice of one stop
+        return _one_vehicle(cost[0], lo, up)
     slot_stop = np.repeat(np.arange(n_s), up)
     # A slot is mandatory when it is among the first lower_s slots of its stop.
     rank = np.arange(len(slot_stop)) - np.repeat(np.cumsum(up) - up, up)
@@ -158,6 +160,17 @@ def _lexicographic_costs(
     if float(ticks.max()) * weight * n_v + n_v >= _EXACT:
         raise ValueError("travel times too large for exact comparison at this resolution")
     return ticks.astype(np.int64) * weight + changed
+
+
+def _one_vehicle(cost: IntArray, lo: IntArray, up: IntArray) -> IntArray:
+    """What the assignment and its step 3 give for a single vehicle: the stop it must
+    fill (a lower bound of 1) if any, else the cheapest stop with room, the lowest index
+    among equal costs."""
+    forced = np.flatnonzero(lo > 0)
+    if len(forced):
+        return forced[:1].astype(np.int64)
+    room = np.flatnonzero(up > 0)
+    return room[np.argmin(cost[room])].reshape(1).astype(np.int64)
 
 
 def _solve(matrix: FloatArray, slot_stop: IntArray, n_v: int) -> IntArray:
