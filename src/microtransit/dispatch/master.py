@@ -12,12 +12,14 @@ still returns an incumbent.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -135,14 +137,27 @@ class LPSolver(Protocol):
         ...
 
 
+#: HiGHS objects this process has finished with, cleared, for the next solver: building
+#: one costs about as much as solving a small master's LP, and an epoch needs one or two
+#: (docs/dispatch.md, "Profile"). ``clear()`` restores the default options and drops the
+#: model and every solver state (tests/dispatch/test_highs_reuse.py checks that a reused
+#: object solves bit for bit as a new one).
+HIGHS_KEPT = 8
+_idle_highs: list[object] = []
+_idle_lock = threading.Lock()
+
+
 def _new_highs() -> object:
-    # The core class: same array API as highspy.Highs, without its callback machinery
-    # and without the banner highspy.Highs prints on stdout when first constructed.
-    try:
-        from highspy._core import _Highs
-    except ImportError:  # pragma: no cover - other highspy layouts
-        from highspy import Highs as _Highs
-    h = _Highs()
+    with _idle_lock:
+        h: Any = _idle_highs.pop() if _idle_highs else None
+    if h is None:
+        # The core class: same array API as highspy.Highs, without its callback machinery
+        # and without the banner highspy.Highs prints on stdout when first constructed.
+        try:
+            from highspy._core import _Highs
+        except ImportError:  # pragma: no cover - other highspy layouts
+            from highspy import Highs as _Highs
+        h = _Highs()
     # No "threads" option: HiGHS's thread pool is global to the process, and a run whose
     # threads setting differs from the pool's fails (status "Not Set"), e.g. after a user's
     # own highspy.Highs() with default threads. HiGHS is deterministic either way.
@@ -150,6 +165,14 @@ def _new_highs() -> object:
                         ("random_seed", 0), ("presolve", "on")):
         h.setOptionValue(name, value)
     return h
+
+
+def _release_highs(h: object) -> None:
+    """Give a HiGHS object no longer used back for :func:`_new_highs`, cleared."""
+    h.clear()  # type: ignore[attr-defined]
+    with _idle_lock:
+        if len(_idle_highs) < HIGHS_KEPT:
+            _idle_highs.append(h)
 
 
 #: Nodes the exact enumeration of a final MIP may visit before HiGHS solves it instead
@@ -191,6 +214,12 @@ class HighsSolver:
         self._n_rows = 0
         self._masks: list[int] | None = []
         self._costs: list[float] = []
+
+    def __del__(self) -> None:
+        h = getattr(self, "_h", None)
+        if h is not None:
+            with contextlib.suppress(Exception):  # at interpreter shutdown: nothing to keep
+                _release_highs(h)
 
     def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None:
         """Append rows ``lower <= a x <= upper`` with no entries yet."""
@@ -307,14 +336,24 @@ class HighsSolver:
                  start: Sequence[float] | None, *, presolve: bool) -> tuple[MIPOutcome, float]:
         """One MIP run on a fresh copy of ``lp``: the outcome, with the objective recomputed
         from the solution, and the objective HiGHS reported."""
-        hs = self._hs
         m = _new_highs()
+        try:
+            return self._run_mip_on(m, lp, cost, time_limit_s, start, presolve=presolve)
+        finally:
+            _release_highs(m)
+
+    def _run_mip_on(self, m: object, lp: object, cost: np.ndarray, time_limit_s: float,
+                    start: Sequence[float] | None, *, presolve: bool,
+                    ) -> tuple[MIPOutcome, float]:
+        hs = self._hs
         m.passModel(lp)  # type: ignore[attr-defined]
         n = self.n_cols
         m.changeColsIntegrality(  # type: ignore[attr-defined]
             n, np.arange(n, dtype=np.int32),
             np.full(n, int(hs.HighsVarType.kInteger), dtype=np.uint8))
-        for name, value in (("time_limit", max(float(time_limit_s), 1e-3)),
+        # the run clock of a reused object goes on from its earlier runs: the limit is absolute
+        limit = float(m.getRunTime()) + max(float(time_limit_s), 1e-3)  # type: ignore[attr-defined]
+        for name, value in (("time_limit", limit),
                             ("mip_rel_gap", self.mip_rel_gap), ("mip_abs_gap", self.mip_abs_gap),
                             ("presolve", "on" if presolve else "off")):
             m.setOptionValue(name, value)  # type: ignore[attr-defined]
