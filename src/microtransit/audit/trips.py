@@ -99,28 +99,44 @@ def check_trips(ctx: AuditContext) -> list[str]:
 
 
 def check_rides(ctx: AuditContext) -> list[str]:
-    """``direct_time_s`` as the raw graph gives it, and every ride within its limit."""
+    """``direct_time_s`` as the raw graph gives it, and every ride within its limit.
+
+    The direct times are recomputed once per pickup stop for all its trips, and the
+    limits compared as arrays; only the trips at fault are visited one by one."""
     trips, roads = ctx.trips, ctx.roads
-    out = []
     p = ctx.scenario.dispatch
     index = ctx.zone.stop_index
-    for row in trips.itertuples(index=False):
-        rid = row.request_id
-        i, j = index.get(row.pickup_stop), index.get(row.dropoff_stop)
-        if i is None or j is None:
-            out.append(f"request {rid}: stop {row.pickup_stop if i is None else row.dropoff_stop}"
-                       " is not a stop of the zone")
+    n = len(trips)
+    rid = trips["request_id"].to_numpy(dtype=object)
+    pu_stop = trips["pickup_stop"].to_numpy(dtype=object)
+    do_stop = trips["dropoff_stop"].to_numpy(dtype=object)
+    pu = np.array([index.get(s, -1) for s in pu_stop], dtype=np.int64)
+    do = np.array([index.get(s, -1) for s in do_stop], dtype=np.int64)
+    known = (pu >= 0) & (do >= 0)
+    direct = np.full(n, np.nan)
+    for i in np.unique(pu[known]):
+        rows = np.flatnonzero(known & (pu == i))
+        direct[rows] = roads.stop_times(int(i), do[rows])
+    claimed = trips["direct_time_s"].to_numpy(dtype=np.float64)
+    pick = trips["t_pickup"].to_numpy(dtype=np.float64)
+    drop = trips["t_dropoff"].to_numpy(dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        wrong_direct = known & ~(np.abs(claimed - direct) <= TOL * np.maximum(1.0, direct))
+        limit = np.maximum(p.ride_factor * direct, direct + p.ride_slack_s)
+        ride = drop - pick
+        too_long = known & np.isfinite(pick) & np.isfinite(drop) & (ride > limit + RIDE_TOL_S)
+    out = []
+    for k in np.flatnonzero(~known | wrong_direct | too_long):
+        if not known[k]:
+            stop = pu_stop[k] if pu[k] < 0 else do_stop[k]
+            out.append(f"request {rid[k]}: stop {stop} is not a stop of the zone")
             continue
-        direct = float(roads.stop_times(int(i), np.array([j], dtype=np.int64))[0])
-        if not abs(float(row.direct_time_s) - direct) <= TOL * max(1.0, direct):
-            out.append(f"request {rid}: direct_time_s {float(row.direct_time_s):.3f} s, the "
-                       f"raw graph says {direct:.3f} s")
-        if not (np.isfinite(row.t_pickup) and np.isfinite(row.t_dropoff)):
-            continue
-        limit = max(p.ride_factor * direct, direct + p.ride_slack_s)
-        ride = float(row.t_dropoff - row.t_pickup)
-        if ride > limit + RIDE_TOL_S:
-            out.append(f"request {rid}: on board {ride:.1f} s, above its ride limit "
-                       f"{limit:.1f} s (max({p.ride_factor:g} x direct {direct:.1f} s, "
-                       f"direct + {p.ride_slack_s:g} s))")
+        d = float(direct[k])
+        if wrong_direct[k]:
+            out.append(f"request {rid[k]}: direct_time_s {float(claimed[k]):.3f} s, the "
+                       f"raw graph says {d:.3f} s")
+        if too_long[k]:
+            out.append(f"request {rid[k]}: on board {float(ride[k]):.1f} s, above its ride "
+                       f"limit {float(limit[k]):.1f} s (max({p.ride_factor:g} x direct "
+                       f"{d:.1f} s, direct + {p.ride_slack_s:g} s))")
     return out
