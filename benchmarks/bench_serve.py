@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import json
 import multiprocessing
 import os
@@ -51,6 +50,8 @@ from typing import Any
 import httpx
 import numpy as np
 import sqlalchemy as sa
+
+from raw_http import HTTPError, RawClient, Response
 
 START_S = 6 * 3600.0
 EPOCH_S = 30.0
@@ -137,16 +138,11 @@ def build_plan(n_cars: int, args: argparse.Namespace, share: int = 0, shares: in
     return plan
 
 
-def http_slots(http: httpx.AsyncClient) -> int:
-    """The connections of the client's pool (the calls it may have in flight)."""
-    return int(getattr(http, "_bench_connections", 64))
-
-
 class Load:
     """One open-loop run against a served day: the calls of :func:`build_plan`, each at
     its time, their latencies and statuses, and what the server acknowledged."""
 
-    def __init__(self, http: httpx.AsyncClient, clock_http: httpx.AsyncClient, op: str,
+    def __init__(self, http: RawClient, clock_http: RawClient, op: str,
                  cars: list[str], riders: list[str], stops: list[str], seed: int) -> None:
         self.http, self.op, self.cars, self.riders, self.stops = http, op, cars, riders, stops
         self.clock_http = clock_http
@@ -156,25 +152,24 @@ class Load:
         self.events_acked = [0] * len(cars)
         self.epochs: list[float] = []
         self.rng = random.Random(seed)
-        # calls in flight at most: httpx's pool scans every waiting request on each event,
-        # so thousands queued there stall the client; beyond this they wait here, cheaply
-        self.slots = asyncio.Semaphore(http_slots(http))
         self.queued = Recorder()  # from the planned time to the reply (client queue too)
 
     async def call(self, name: str, path: str, tok: str, body: dict[str, Any],
-                   key: str | None = None, *, http: httpx.AsyncClient | None = None,
-                   ) -> httpx.Response | None:
+                   key: str | None = None, *, http: RawClient | None = None,
+                   ) -> Response | None:
         headers = {"Authorization": f"Bearer {tok}"}
         if key is not None:
             headers["Idempotency-Key"] = key
+        client = http or self.http
         planned = time.perf_counter()
-        async with self.slots if http is None else contextlib.nullcontext():
+        async with client.slot():  # waiting for a free connection is the client's queue
             t0 = time.perf_counter()
             try:
-                r = await (http or self.http).post(path, json=body, headers=headers)
-                status: int | str = r.status_code
-            except (httpx.HTTPError, RuntimeError) as exc:  # RuntimeError: client closed
-                r, status = None, type(exc).__name__
+                r: Response | None = await client.send("POST", path, json.dumps(body).encode(),
+                                                       headers)
+                status: int | str = r.status_code  # type: ignore[union-attr]
+            except HTTPError as exc:
+                r, status = None, type(exc.__cause__ or exc).__name__
             t1 = time.perf_counter()
         self.rec.add(name, t1 - t0, status)
         self.queued.add(name, t1 - planned, status)
@@ -186,6 +181,8 @@ class Load:
                                            "lat": 40.75 + self.rng.random() * 0.01,
                                            "lon": -73.99 + self.rng.random() * 0.01})
         if r is not None and r.status_code == 201:
+            if r.json()["vehicle"] != v:
+                raise AssertionError(f"vehicle {v}'s event answered as {r.body!r}")
             self.events_acked[v] += 1
 
     async def book(self, k: int) -> None:
@@ -216,12 +213,11 @@ async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops:
                    t_start_wall: float | None = None) -> dict[str, Any]:
     """Play the plan (``share`` of ``shares``) against ``url``, starting at
     ``t_start_wall`` (``time.time()``; default now); what it measured."""
-    limits = httpx.Limits(max_connections=args.connections,
-                          max_keepalive_connections=args.connections)
     tasks: set[asyncio.Future[None]] = set()
-    async with httpx.AsyncClient(base_url=url, limits=limits, timeout=args.timeout) as http, \
-            httpx.AsyncClient(base_url=url, timeout=args.timeout) as clock_http:
-        http._bench_connections = args.connections  # type: ignore[attr-defined]
+    host, port = url.removeprefix("http://").rsplit(":", 1)
+    http = RawClient(host, int(port), connections=args.connections, timeout=args.timeout)
+    clock_http = RawClient(host, int(port), connections=1, timeout=args.timeout)
+    try:
         load = Load(http, clock_http, op, cars, riders, stops, args.seed + share)
         plan = build_plan(len(cars), args, share, shares)
         loop = asyncio.get_running_loop()
@@ -245,6 +241,9 @@ async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops:
         for waiting in list(tasks):  # still waiting after that: counted as not answered
             waiting.cancel()
         unanswered = len(tasks)
+    finally:
+        await http.aclose()
+        await clock_http.aclose()
     return {"rec": load.rec, "queued": load.queued, "wall_s": wall, "acked": load.acked,
             "events_acked": load.events_acked, "epochs_s": load.epochs,
             "late_launches": late, "planned": len(plan), "unanswered": unanswered}
@@ -431,8 +430,8 @@ def main() -> None:
     ap.add_argument("--db", default="both", choices=("sqlite", "postgresql", "both"))
     ap.add_argument("--connections", type=int, default=64, help="per client process")
     ap.add_argument("--processes", type=int, default=1,
-                    help="client processes sharing the load (one Python client makes "
-                         "about 200 calls a second on one core)")
+                    help="client processes sharing the load (raw_http.RawClient costs "
+                         "about 0.2 ms of CPU a call)")
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("bench-serve"))

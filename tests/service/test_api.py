@@ -354,3 +354,48 @@ def test_a_booking_carries_the_days_quote_and_promise(open_service, dispatcher,
     assert reply["promised_pickup_by_s"] is None
     far.post("/v1/clock/advance", json={"to": T0 + 120})
     assert far.get("/v1/requests/0").json()["status"] == "rejected"
+
+
+def _quote_from_scratch(svc: Service, pickup: int, t_req: float) -> float:
+    """The booking quote's rule computed vehicle by vehicle, nothing kept between calls."""
+    from microtransit.dispatch.routes import evaluate_route
+
+    eng = svc.engine
+    epoch_s = svc.scenario.dispatch.epoch_s
+    t_dec = eng.service_start_s + (int((t_req - eng.service_start_s) // epoch_s) + 1) * epoch_s
+    best = float("inf")
+    for v in eng.vehicles:
+        st, _ = eng._planning_state(v, t_dec)
+        end_stop, end_t = st.origin_stop, st.t_ready
+        if st.plan:
+            ev = evaluate_route(st, st.plan, eng.requests, eng.times, eng.params)
+            end_stop, end_t = eng.requests.stop_of(st.plan[-1]), ev.end_s
+        row = (st.origin_times if end_stop < 0 and st.origin_times is not None
+               else eng.times[end_stop])
+        best = min(best, max(end_t, t_dec) + float(row[pickup]))
+    return best
+
+
+@pytest.mark.parametrize("sfl", ["II", "III"])
+def test_the_booking_quote_kept_between_changes_is_the_quote_from_scratch(
+        open_service, sfl: str) -> None:  # type: ignore[no-untyped-def]
+    # the plans' ends are kept per decision time until the vehicles change (an epoch, a
+    # cancellation): every quote must be the one computed afresh at that moment
+    client = open_service(grid_scenario(sfl=sfl, dispatcher="insertion"))
+    svc = service_of(client)
+    checked = 0
+    for k, (p, d, t, pax) in enumerate(day_rows(21, 40)):
+        assert client.post("/v1/clock/advance", json={"to": t}).status_code == 200
+        ids = []
+        for t_req in (t, t + 95.0):  # now, and for a later decision
+            want = _quote_from_scratch(svc, p, t_req)
+            r = book(client, p, d, t_req, pax)
+            assert r.status_code == 201, r.text
+            assert r.json()["quoted_pickup_s"] == want
+            ids.append(r.json()["id"])
+            checked += 1
+        if k % 7 == 3:
+            assert client.delete(f"/v1/requests/{ids[0]}").status_code == 200, ids
+    assert checked == 80
+    assert len({round(x) for x in [_quote_from_scratch(svc, s, svc.now)
+                                   for s in range(16)]}) > 1  # the plans differ by stop

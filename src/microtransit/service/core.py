@@ -238,6 +238,9 @@ class Service:
         self._advancing = False
         self._held: list[dict[str, Any]] = []  # bookings taken while an advance runs
         self._times_cache: dict[int, list[tuple[Visit, float]]] | None = None
+        # where each vehicle's plan ends, per decision time, for the bookings' quotes:
+        # valid until the engine's vehicles change (an epoch part, a cancellation)
+        self._plan_ends: dict[float, tuple[FloatArray, FloatArray]] = {}
         self._dispatcher = dispatcher or make_dispatcher(scenario)
         self._rebalancer = rebalancer or make_rebalancer(scenario)
         self._response_times = (scenario_response_times(scenario) if response_times is None
@@ -263,6 +266,7 @@ class Service:
                                            self.store.decisions("rebalance")),
             response_times=self._response_times)
         self.now = self.engine.service_start_s
+        self._plan_ends = {}
         self._advancing = False  # (a rebuild during an advance completes it)
         self._held = []
         self.riders: list[Rider] = []
@@ -286,6 +290,7 @@ class Service:
                 self._add_to_engine(n, body)
             return {"id": n}
         if kind == "advance":
+            self._plan_ends = {}
             ran = self.engine.advance_to(float(body["to"]))
             self.now = max(self.now, float(body["to"]))
             return {"epochs": ran}
@@ -294,6 +299,7 @@ class Service:
             return {}
         if kind == "cancel":
             n, t = int(body["request"]), float(body["t"])
+            self._plan_ends = {}
             self.engine.cancel_request(n, t)
             self.riders[n].t_cancel = t
             return {}
@@ -423,17 +429,28 @@ class Service:
         epoch_s = self.scenario.dispatch.epoch_s
         t_dec = eng.service_start_s + math.floor((t_req - eng.service_start_s) / epoch_s
                                                  + 1) * epoch_s
-        best = math.inf
-        for v in eng.vehicles:
+        ends = self._plan_ends.get(t_dec)
+        if ends is None:
+            ends = self._plan_ends[t_dec] = self._ends_at(t_dec)
+        end_t, rows = ends
+        return float(np.min(np.maximum(end_t, t_dec) + rows[:, pickup]))
+
+    def _ends_at(self, t_dec: float) -> tuple[FloatArray, FloatArray]:
+        """Each vehicle's plan as planned at ``t_dec``: when it ends, and the travel times
+        from where it ends (one row a vehicle). The same for every booking until the
+        vehicles change, so a booking costs a column of it, not a pass over the fleet."""
+        eng = self.engine
+        end_t = np.empty(len(eng.vehicles))
+        rows = np.empty((len(eng.vehicles), eng.times.shape[1]))
+        for k, v in enumerate(eng.vehicles):
             st, _ = eng._planning_state(v, t_dec)
-            end_stop, end_t = st.origin_stop, st.t_ready
+            end_stop, end_t[k] = st.origin_stop, st.t_ready
             if st.plan:
                 ev = evaluate_route(st, st.plan, eng.requests, eng.times, eng.params)
-                end_stop, end_t = eng.requests.stop_of(st.plan[-1]), ev.end_s
-            row = (st.origin_times if end_stop < 0 and st.origin_times is not None
-                   else eng.times[end_stop])
-            best = min(best, max(end_t, t_dec) + float(row[pickup]))
-        return best
+                end_stop, end_t[k] = eng.requests.stop_of(st.plan[-1]), ev.end_s
+            rows[k] = (st.origin_times if end_stop < 0 and st.origin_times is not None
+                       else eng.times[end_stop])
+        return end_t, rows
 
     def rider_of(self, n: int) -> str | None:
         """The user id request ``n`` was booked as (None: no such request); the token
@@ -766,6 +783,7 @@ class Service:
                 if engine.t_epoch >= to:
                     return ran
                 parts = engine.epoch_parts()
+                self._plan_ends = {}  # the vehicles move and take new plans
                 try:
                     decision = next(parts)
                 except StopIteration:  # an epoch with nothing to decide
@@ -774,6 +792,7 @@ class Service:
             while True:
                 made = decision.make()  # the dispatcher's or rebalancer's, unlocked
                 with self.lock:
+                    self._plan_ends = {}
                     try:
                         decision = parts.send(made)
                     except StopIteration:
