@@ -96,3 +96,21 @@ def test_the_process_cache_keeps_the_most_recently_used() -> None:
         if k == 7:
             _put(cache, 5, 5, 4)  # used again: kept over 6 and 7
     assert list(cache) == [7, 5, 8, 9]
+
+
+def test_a_history_drawn_once_gives_every_ridership_level_its_own_day(data_dir: Path) -> None:
+    # the worker draws a zone's synthetic history once per demand seed and hands a copy to
+    # each ridership level: each day is the one scenario_demand draws on its own
+    inputs = RunInputs()
+    zone = load_zone("belvedere", data_dir=data_dir)
+    root = str(data_dir)
+    for rid in (1, 2, 3, 1):
+        sc = Scenario(zone="belvedere", fleet=3, sfl="II", ridership=rid, demand_seed=0)
+        inputs._demands.clear()  # only the history is shared: each day drawn again
+        assert _same_demand(inputs.demand("t", sc, zone, root),
+                            scenario_demand(sc, zone, data_dir=data_dir))
+    assert len(inputs._histories) == 1
+    other = Scenario(zone="belvedere", fleet=3, sfl="II", ridership=2, demand_seed=1)
+    assert _same_demand(inputs.demand("t", other, zone, root),
+                        scenario_demand(other, zone, data_dir=data_dir))
+    assert len(inputs._histories) == 2

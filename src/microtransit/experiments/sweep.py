@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pandas as pd
 
 from microtransit.base.outputs import check_output_dir
 from microtransit.config import Scenario
@@ -63,6 +64,7 @@ class RunInputs:
     def __init__(self) -> None:
         self._zones: OrderedDict[tuple[str, ...], Zone] = OrderedDict()
         self._demands: OrderedDict[tuple[str, ...], Demand] = OrderedDict()
+        self._histories: OrderedDict[tuple[str, ...], pd.DataFrame] = OrderedDict()
         self._lock = threading.Lock()  # a Dask worker may run several threads
 
     def zone(self, token: str, scenario: Scenario, data_dir: str | None) -> Zone:
@@ -83,6 +85,7 @@ class RunInputs:
                data_dir: str | None) -> Demand:
         """The scenario's day of requests, as :func:`~microtransit.sim.run.scenario_demand`
         gives it."""
+        from microtransit.demand.load import NYC_ZONE
         from microtransit.sim.run import scenario_demand
 
         fields = {k: v for k, v in scenario.to_dict().items() if k not in DEMAND_BLIND_FIELDS}
@@ -92,7 +95,10 @@ class RunInputs:
             if key in self._demands:
                 self._demands.move_to_end(key)
                 return self._demands[key]
-        demand = scenario_demand(scenario, zone, data_dir=data_dir)
+        history = None
+        if not scenario.requests_file and zone.name != NYC_ZONE:
+            history = self._history(token, scenario, zone, data_dir).copy()
+        demand = scenario_demand(scenario, zone, data_dir=data_dir, history=history)
         for value in vars(demand).values():
             if isinstance(value, np.ndarray):
                 value.flags.writeable = False
@@ -100,11 +106,28 @@ class RunInputs:
             _put(self._demands, key, demand, self.MAX_DEMANDS)
         return demand
 
+    def _history(self, token: str, scenario: Scenario, zone: Zone,
+                 data_dir: str | None) -> pd.DataFrame:
+        """The zone's synthetic history drawn with the scenario's demand seed: the same
+        for each of its ridership levels and days, so drawn once (a copy is handed on)."""
+        from microtransit.demand.synthetic import synthetic_history
+
+        key = (token, scenario.zone, str(data_dir), str(scenario.demand_seed_used))
+        with self._lock:
+            if key in self._histories:
+                self._histories.move_to_end(key)
+                return self._histories[key]
+        history = synthetic_history(zone, seed=scenario.demand_seed_used)
+        with self._lock:
+            _put(self._histories, key, history, self.MAX_ZONES)
+        return history
+
     def clear(self) -> None:
         """Forget every loaded input."""
         with self._lock:
             self._zones.clear()
             self._demands.clear()
+            self._histories.clear()
 
 
 def _put(cache: OrderedDict[Any, Any], key: Any, value: Any, size: int) -> None:

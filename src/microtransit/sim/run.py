@@ -236,10 +236,14 @@ def run_scenario(
 
 
 def scenario_demand(scenario: Scenario, zone: Zone, *,
-                    data_dir: str | Path | None = None) -> Demand:
+                    data_dir: str | Path | None = None,
+                    history: pd.DataFrame | None = None) -> Demand:
     """The scenario's day of requests: its request file, else the zone's day at its
     ridership, sampled with :attr:`Scenario.demand_seed_used` (docs/simulation.md
-    "Seeds")."""
+    "Seeds"). ``history``: the zone's synthetic history as
+    :func:`~microtransit.demand.synthetic.synthetic_history` draws it with that seed, when
+    the caller has it already (a sweep's worker draws it once for every ridership level);
+    not for nyc-midtown, whose days are taxi mornings."""
     from microtransit.demand import load_demand, read_requests
 
     if scenario.requests_file:
@@ -249,7 +253,7 @@ def scenario_demand(scenario: Scenario, zone: Zone, *,
                              capacity=kinds or scenario.dispatch.capacity,
                              service=scenario.service_window)
     return load_demand(zone, ridership=scenario.ridership, day=scenario.day,
-                       data_dir=data_dir, seed=scenario.demand_seed_used)
+                       data_dir=data_dir, seed=scenario.demand_seed_used, history=history)
 
 
 def json_safe(value: Any) -> Any:
