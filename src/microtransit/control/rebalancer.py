@@ -159,7 +159,7 @@ class MPCRebalancer:
         if stops.ndim != 1 or n_idle == 0:
             raise ValueError("there must be at least one idle stop")
         parked_arr = np.asarray(parked, dtype=np.int64)
-        if parked_arr.shape != (n_idle,) or np.any(parked_arr < 0):
+        if parked_arr.shape != (n_idle,) or (parked_arr < 0).any():
             raise ValueError("parked needs one non-negative count per idle stop")
         gamma = recent_demand(t_now, self.params.window_s, t_request, pickup_idle, n_idle)
 
@@ -191,15 +191,16 @@ class MPCRebalancer:
             allocation = None
             assign = nearest(rho, current=current)
 
-        targets = {vid: int(stops[j]) for vid, j in zip(vids, assign, strict=True)}
-        kept = int(np.sum(assign == current))
+        targets = {vid: int(stops[j]) for vid, j in zip(vids, assign.tolist(), strict=True)}
+        kept = int((assign == current).sum())
         travel = assignment_cost(rho, assign)
-        log.debug(
-            "rebalance t=%.0f gamma=%s K=%d tied=%s k=%d kept=%d travel=%.0fs",
-            t_now, gamma.tolist(), len(vehicles),
-            [] if allocation is None else allocation.tied.tolist(),
-            0 if allocation is None else allocation.k, kept, travel,
-        )
+        if log.isEnabledFor(logging.DEBUG):  # its arguments cost more than the rest
+            log.debug(
+                "rebalance t=%.0f gamma=%s K=%d tied=%s k=%d kept=%d travel=%.0fs",
+                t_now, gamma.tolist(), len(vehicles),
+                [] if allocation is None else allocation.tied.tolist(),
+                0 if allocation is None else allocation.k, kept, travel,
+            )
         return RebalanceDecision(targets, gamma, allocation, travel, kept)
 
     def _allocate(self, gamma: IntArray, n_units: int, parked: IntArray) -> Allocation:

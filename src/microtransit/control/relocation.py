@@ -76,13 +76,13 @@ def relocate(
     up = np.asarray(upper, dtype=np.int64)
     if lo.shape != (n_s,) or up.shape != (n_s,):
         raise ValueError("lower and upper need one entry per idle stop")
-    if np.any(lo < 0) or np.any(up < lo):
+    if (lo < 0).any() or (up < lo).any():
         raise ValueError("bounds must satisfy 0 <= lower <= upper")
     if not int(lo.sum()) <= n_v <= int(up.sum()):
         raise ValueError(
             f"{n_v} vehicles cannot meet stop counts between {int(lo.sum())} and {int(up.sum())}"
         )
-    if not np.all(np.isfinite(R)) or np.any(R < 0):
+    if not np.isfinite(R).all() or (R < 0).any():
         raise ValueError("travel times must be finite and non-negative")
     if n_v == 0:
         return np.zeros(0, dtype=np.int64)
@@ -151,7 +151,7 @@ def _lexicographic_costs(
     changed = np.ones((n_v, n_s), dtype=np.int64)
     if current is not None:
         cur = np.asarray(current, dtype=np.int64)
-        if cur.shape != (n_v,) or np.any(cur < -1) or np.any(cur >= n_s):
+        if cur.shape != (n_v,) or (cur < -1).any() or (cur >= n_s).any():
             raise ValueError("current must give, per vehicle, an idle-stop index or -1")
         rows = np.flatnonzero(cur >= 0)
         changed[rows, cur[rows]] = 0
