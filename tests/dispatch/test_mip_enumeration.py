@@ -120,3 +120,15 @@ def test_highs_solver_leaves_a_tie_to_highs():
     assert s.enumerated == 0
     assert out.status == "optimal"
     assert out.objective == pytest.approx(100.0)
+
+
+def test_a_large_master_goes_to_highs():
+    # more rows than ENUMERATION_ROWS: no masks kept, HiGHS solves it (the same answer)
+    from microtransit.dispatch.master import ENUMERATION_ROWS
+
+    n = ENUMERATION_ROWS + 1
+    s = HighsSolver()
+    out = _solve(s, [1 << r for r in range(n)], [1.0 + r for r in range(n)], n)
+    assert s.enumerated == 0
+    assert out.status == "optimal"
+    assert out.objective == pytest.approx(sum(1.0 + r for r in range(n)))

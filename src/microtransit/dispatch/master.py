@@ -180,6 +180,10 @@ def _release_highs(h: object) -> None:
 #: and at most 20 columns (docs/dispatch.md, "Profile").
 ENUMERATION_NODES = 2000
 
+#: Rows above which a master is not enumerated (nor its columns kept as bit masks): the
+#: masters of large fleets are HiGHS's.
+ENUMERATION_ROWS = 64
+
 #: Seconds per request and per rank: equal-cost routes of different vehicles differ by
 #: this much in the master, so the earlier vehicle (least-used first) takes the work. Far
 #: below any real difference (a fleet of 100 adds at most 0.01 s per request).
@@ -224,9 +228,10 @@ class HighsSolver:
     def add_rows(self, lower: Sequence[float], upper: Sequence[float]) -> None:
         """Append rows ``lower <= a x <= upper`` with no entries yet."""
         n = len(lower)
-        if any(lo != 1.0 for lo in lower) or any(up != 1.0 for up in upper):
-            self._masks = None
         self._n_rows += n
+        if (self._n_rows > ENUMERATION_ROWS or any(lo != 1.0 for lo in lower)
+                or any(up != 1.0 for up in upper)):
+            self._masks = None  # too large to enumerate, or not a set partitioning
         st = self._h.addRows(n, np.asarray(lower, dtype=np.float64),  # type: ignore[attr-defined]
                              np.asarray(upper, dtype=np.float64), 0, np.zeros(n, dtype=np.int32),
                              np.zeros(0, dtype=np.int32), np.zeros(0))
@@ -668,9 +673,10 @@ def unique_partition(masks: Sequence[int], costs: Sequence[float], n_rows: int,
         return None
     by_row: list[list[int]] = [[] for _ in range(n_rows)]
     for j, m in enumerate(masks):
-        for r in range(n_rows):
-            if m >> r & 1:
-                by_row[r].append(j)
+        while m:
+            low = m & -m  # the lowest row of the column left
+            by_row[low.bit_length() - 1].append(j)
+            m ^= low
     if any(not cols for cols in by_row):
         return None  # infeasible
     search = _PartitionSearch(masks, costs, by_row, node_limit, margin)
