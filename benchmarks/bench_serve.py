@@ -65,9 +65,27 @@ def free_port() -> int:
 
 
 def proc_cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a running process (Linux /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """User + system CPU seconds of a running process and its running children (the
+    decision process of ``serve --decisions process``), from Linux's /proc."""
+    total, parents = 0.0, {pid}
+    stats = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stats[int(entry.name)] = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:  # gone meanwhile
+                continue
+    grew = True
+    while grew:  # every descendant of ``pid``
+        grew = False
+        for p, fields in stats.items():
+            if p not in parents and int(fields[1]) in parents:
+                parents.add(p)
+                grew = True
+    for p in parents:
+        if p in stats:
+            total += (int(stats[p][11]) + int(stats[p][12])) / os.sysconf("SC_CLK_TCK")
+    return total
 
 
 def start_postgres(where: Path) -> tuple[Any, str]:
@@ -318,15 +336,16 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
     op, cars, riders = issue_tokens(db, args.vehicles, args.riders)
     cmd = [sys.executable, "-m", "microtransit.cli", "serve", "--config", str(config),
            "--clock", "virtual", "--db", db, "--port", str(port), "--rate", "1000",
-           "--burst", "2000"]
-    server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+           "--burst", "2000", "--decisions", args.decisions]
+    log_path = work / "serve.log"  # a file: a pipe nobody reads would stall the server
+    server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log_path.open("wb"),
                               start_new_session=True)
     url = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 300
         while True:
             if server.poll() is not None:
-                raise RuntimeError(f"serve exited: {server.stderr.read().decode()[-2000:]}")  # type: ignore[union-attr]
+                raise RuntimeError(f"serve exited: {log_path.read_text()[-2000:]}")
             try:
                 if httpx.get(url + "/v1/health", timeout=2).status_code == 200:
                     break
@@ -372,6 +391,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
     return {
         "db": db_kind, "vehicles": args.vehicles, "bookings_per_s": args.bookings,
         "period_s": args.period, "minutes": args.minutes, "dispatcher": args.dispatcher,
+        "decisions": args.decisions,
         "wall_s": got["wall_s"], "endpoints": got["rec"].table(got["wall_s"]),
         "endpoints_from_planned": got["queued"].table(got["wall_s"]),
         "calls_planned": got["planned"], "launched_late": got["late_launches"],
@@ -394,7 +414,8 @@ def markdown(results: list[dict[str, Any]]) -> str:
     for r in results:
         lines += [f"### {r['db']}: {r['vehicles']} vehicles every {r['period_s']:g} s, "
                   f"{r['bookings_per_s']:g} bookings/s, {r['minutes']:g} min "
-                  f"({r['dispatcher']} dispatcher)", "",
+                  f"({r['dispatcher']} dispatcher, decisions in a "
+                  f"{r.get('decisions', 'thread')})", "",
                   "| endpoint | calls | per s | p50 ms | p99 ms | max ms | p99 ms from planned "
                   "| statuses |", "|---|---|---|---|---|---|---|---|"]
         for name, e in r["endpoints"].items():
@@ -427,6 +448,8 @@ def main() -> None:
     ap.add_argument("--bookings", type=float, default=20.0, help="bookings a second")
     ap.add_argument("--riders", type=int, default=100)
     ap.add_argument("--dispatcher", default="insertion", choices=("insertion", "cg"))
+    ap.add_argument("--decisions", default="process", choices=("thread", "process"),
+                    help="serve --decisions: where the epochs are decided")
     ap.add_argument("--db", default="both", choices=("sqlite", "postgresql", "both"))
     ap.add_argument("--connections", type=int, default=64, help="per client process")
     ap.add_argument("--processes", type=int, default=1,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import pandas as pd
@@ -10,6 +11,7 @@ import pytest
 
 from microtransit.config import DispatchParams
 from microtransit.demand.response import scenario_response_times
+from microtransit.errors import InputError
 from microtransit.service.core import Service
 from microtransit.service.store import SCHEMA_VERSION, Store, sqlite_url
 from microtransit.sim.engine import Engine
@@ -399,3 +401,67 @@ def test_the_booking_quote_kept_between_changes_is_the_quote_from_scratch(
     assert checked == 80
     assert len({round(x) for x in [_quote_from_scratch(svc, s, svc.now)
                                    for s in range(16)]}) > 1  # the plans differ by stop
+
+
+@pytest.mark.parametrize("sfl", ["II", "III"])
+def test_decisions_in_a_process_of_their_own_are_the_same(open_service, grid,
+                                                          sfl: str) -> None:  # type: ignore[no-untyped-def]
+    # --decisions process: the scenario's dispatcher (column generation here) and MPC
+    # rebalancer in a child process, the same day row for row as the engine's
+    rows = day_rows(11, 30)
+    scenario = grid_scenario(sfl=sfl)
+    client = open_service(scenario, decisions="process")
+    svc = service_of(client)
+    try:
+        assert svc.decider is not None
+        child = svc.decider.pid
+        assert child is not None
+        assert child != os.getpid()
+        drive_day(client, rows)
+        client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
+        assert svc.engine.finished
+        assert svc.decider._proc.is_alive()  # it decided throughout: nothing fell back
+        served = frames(svc.day_log())
+    finally:
+        svc.close()
+    assert not svc.decider._proc.is_alive()
+    whole = Engine(grid, make_demand(rows), scenario, dispatcher=make_dispatcher(scenario),
+                   response_times=scenario_response_times(scenario)).run()
+    trips, legs, epochs = frames(whole)
+    pd.testing.assert_frame_equal(trips, served[0])
+    pd.testing.assert_frame_equal(legs, served[1])
+    pd.testing.assert_frame_equal(epochs, served[2].iloc[:len(epochs)])
+
+
+def test_decisions_in_a_process_fall_back_to_this_one_when_the_child_dies(
+        open_service, grid) -> None:  # type: ignore[no-untyped-def]
+    rows = day_rows(12, 20)
+    scenario = grid_scenario(dispatcher="insertion")
+    client = open_service(scenario, decisions="process")
+    svc = service_of(client)
+    try:
+        drive_day(client, rows[:10])
+        svc.decider._proc.kill()  # type: ignore[union-attr]
+        svc.decider._proc.join()  # type: ignore[union-attr]
+        for k, (p, d, t, pax) in enumerate(rows[10:], start=10):
+            assert client.post("/v1/clock/advance", json={"to": t}).status_code == 200
+            assert book(client, p, d, t, pax, key=f"k{k}").status_code == 201
+        client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
+        assert svc.engine.finished
+        served = frames(svc.day_log())
+    finally:
+        svc.close()
+    whole = Engine(grid, make_demand(rows), scenario, dispatcher=make_dispatcher(scenario),
+                   response_times=scenario_response_times(scenario)).run()
+    pd.testing.assert_frame_equal(frames(whole)[0], served[0])
+    pd.testing.assert_frame_equal(frames(whole)[1], served[1])
+
+
+def test_decisions_in_a_process_take_no_dispatcher_of_the_callers(tmp_path, grid) -> None:  # type: ignore[no-untyped-def]
+    store = Store(sqlite_url(tmp_path / "svc"))
+    for kw in ({"decisions": "elsewhere"},
+               {"decisions": "process", "dispatcher": make_dispatcher(grid_scenario())}):
+        with pytest.raises(InputError) as exc:
+            Service(grid, grid_scenario(), store, **kw)  # type: ignore[arg-type]
+        assert exc.value.field == "--decisions"
+    store.close()

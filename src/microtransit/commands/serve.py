@@ -57,6 +57,10 @@ def register(app: typer.Typer) -> None:
         wait_time_by: str = typer.Option(
             "insertion", help="Who decides the GOFS wait_time quote: insertion (cheapest "
             "insertion) | dispatcher (the service's own, on a copy of the day)."),
+        decisions: str = typer.Option(
+            "thread", help="Where the epochs' decisions are made: thread (in the "
+            "server's process) | process (a child process of their own: API calls do "
+            "not wait for them on the interpreter lock)."),
         ssl_certfile: Path | None = typer.Option(None, help="TLS: the certificate (PEM), "
                                                  "passed to uvicorn."),
         ssl_keyfile: Path | None = typer.Option(None, help="TLS: the private key (PEM), "
@@ -77,10 +81,14 @@ def register(app: typer.Typer) -> None:
         from microtransit.gofs.wait_time import QUOTE_BY
         from microtransit.service import Service, Store, create_app, sqlite_url
         from microtransit.service.auth import RateLimiter
+        from microtransit.service.decider import DECISIONS
 
         if wait_time_by not in QUOTE_BY:  # before the store is opened (or made)
             raise InputError(f"unknown wait-time rule {wait_time_by!r}: "
                              f"{' or '.join(QUOTE_BY)}", field="--wait-time-by")
+        if decisions not in DECISIONS:
+            raise InputError(f"unknown place for decisions {decisions!r}: "
+                             f"{' or '.join(DECISIONS)}", field="--decisions")
         if (ssl_certfile is None) != (ssl_keyfile is None):
             raise InputError("TLS needs both the certificate and the key",
                              field="--ssl-keyfile" if ssl_keyfile is None else "--ssl-certfile")
@@ -96,7 +104,7 @@ def register(app: typer.Typer) -> None:
                           seats=scenario.dispatch.capacity, stop_index=loaded.stop_index,
                           zone_name=loaded.name)
         store = Store(db or sqlite_url(dir))
-        svc = Service(loaded, scenario, store, clock=clock,
+        svc = Service(loaded, scenario, store, clock=clock, decisions=decisions,
                       wait_time_by=wait_time_by)  # type: ignore[arg-type]
         stop = threading.Event()
         ticker = None
@@ -115,4 +123,5 @@ def register(app: typer.Typer) -> None:
             stop.set()
             if ticker is not None:
                 ticker.join(timeout=5)
+            svc.close()
             store.close()

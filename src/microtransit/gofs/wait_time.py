@@ -135,7 +135,7 @@ def dry_copy(engine: Engine, *, by: QuoteBy = "insertion") -> Engine:
     elif by == "dispatcher":
         # a shallow copy shares only its settings: prepare() below gives it its own day
         # and empties its caches, which hold nothing a decision depends on
-        decider = copy.copy(getattr(engine.dispatcher, "inner", engine.dispatcher))
+        decider = copy.copy(_own(engine.dispatcher))
     else:
         raise InputError(f"unknown quote rule {by!r}: {' or '.join(QUOTE_BY)}",
                          field="by")
@@ -149,8 +149,7 @@ def dry_copy(engine: Engine, *, by: QuoteBy = "insertion") -> Engine:
         id(engine.dispatcher): decider,
         # the copy rebalances as the day does, but records nothing (a service wraps its
         # rebalancer in one that journals each decision: the copy takes the one inside)
-        id(engine.rebalancer): copy.deepcopy(getattr(engine.rebalancer, "inner",
-                                                     engine.rebalancer)),
+        id(engine.rebalancer): copy.deepcopy(_own(engine.rebalancer)),
         id(engine.progress): None,
         # the copy's legs are not wanted, only their distances (the tie-breaking metres)
         id(engine.log.legs): [],
@@ -164,6 +163,14 @@ def dry_copy(engine: Engine, *, by: QuoteBy = "insertion") -> Engine:
         dry._merge_added()
         decider.prepare(DayContext(dry.requests, dry.times, dry.params))
     return dry
+
+
+def _own(decider: Any) -> Any:
+    """The dispatcher or rebalancer inside a service's wrappers (the one that journals
+    each decision, the one that decides in a child process): each keeps it as ``inner``."""
+    while hasattr(decider, "inner"):
+        decider = decider.inner
+    return decider
 
 
 def _planned_pickup(dry: Engine, n: int) -> tuple[int, float] | None:

@@ -41,6 +41,7 @@ from microtransit.dispatch.types import (
 )
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.gofs.wait_time import QUOTE_BY, QuoteBy, promised_quote
+from microtransit.service.decider import DECISIONS, DecisionProcess
 from microtransit.service.store import Store, body_hash
 from microtransit.sim.engine import Engine, quoting
 from microtransit.zone.area import contains, service_area
@@ -211,12 +212,17 @@ class Service:
         Who decides the GOFS ``wait_time`` quote (:func:`microtransit.gofs.wait_time.
         quote_pickup`): ``"insertion"`` (cheapest insertion) or ``"dispatcher"`` (the
         service's own dispatcher, on a copy of the day).
+    decisions
+        Where the epochs' decisions are made: ``"thread"`` (a thread of this process) or
+        ``"process"`` (the scenario's dispatcher and rebalancer in a child process,
+        :mod:`microtransit.service.decider`; not with ``dispatcher`` or ``rebalancer``
+        given). The same decisions either way; call :meth:`close` at the end.
     """
 
     def __init__(self, zone: Zone, scenario: Scenario, store: Store, *,
                  dispatcher: Dispatcher | None = None, rebalancer: Rebalancer | None = None,
                  response_times: FloatArray | None = None, clock: str = "virtual",
-                 wait_time_by: QuoteBy = "insertion") -> None:
+                 wait_time_by: QuoteBy = "insertion", decisions: str = "thread") -> None:
         from microtransit.demand.response import scenario_response_times
         from microtransit.sim.run import make_dispatcher
 
@@ -227,6 +233,12 @@ class Service:
             raise InputError(f"unknown wait-time rule {wait_time_by!r}: "
                              f"{' or '.join(QUOTE_BY)}", field="--wait-time-by")
         self.wait_time_by: QuoteBy = wait_time_by
+        if decisions not in DECISIONS:
+            raise InputError(f"unknown place for decisions {decisions!r}: "
+                             f"{' or '.join(DECISIONS)}", field="--decisions")
+        if decisions == "process" and (dispatcher is not None or rebalancer is not None):
+            raise InputError("decisions in a process are the scenario's own dispatcher "
+                             "and rebalancer's", field="--decisions")
         self.zone = zone
         self.area = service_area(zone)  # the one the GOFS feed publishes
         self.scenario = scenario
@@ -243,6 +255,11 @@ class Service:
         self._plan_ends: dict[float, tuple[FloatArray, FloatArray]] = {}
         self._dispatcher = dispatcher or make_dispatcher(scenario)
         self._rebalancer = rebalancer or make_rebalancer(scenario)
+        self.decider: DecisionProcess | None = None
+        if decisions == "process":
+            self.decider = DecisionProcess(scenario)
+            self._dispatcher = self.decider.dispatcher(self._dispatcher)
+            self._rebalancer = self.decider.rebalancer(self._rebalancer)
         self._response_times = (scenario_response_times(scenario) if response_times is None
                                 else response_times)
         stored = store.get_meta("scenario")
@@ -875,3 +892,8 @@ class Service:
         """The engine's log so far (trips, legs, epochs), under the lock."""
         with self.lock:
             return self.engine.day_log()
+
+    def close(self) -> None:
+        """End the decision process, if any (the store is the caller's to close)."""
+        if self.decider is not None:
+            self.decider.close()

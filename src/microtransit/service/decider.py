@@ -1,0 +1,180 @@
+"""Decisions in a process of their own (``serve --decisions process``, docs/service.md
+"How it decides").
+
+The service makes each epoch's decisions outside its lock, but in a thread of its own
+process they still hold Python's global interpreter lock while they run: a dispatch or
+rebalancing decision of seconds (1,000 shuttles) slows every API call made meanwhile, and
+the whole service gets one core. :class:`DecisionProcess` runs the scenario's dispatcher
+and rebalancer in a child process instead, built there from the scenario exactly as the
+service builds its own, and kept there for the day (their caches too): the service sends
+each call's arguments through a pipe and waits for the answer without the interpreter
+lock. The same inputs give the same decisions as in the service's own process.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import threading
+from collections.abc import Sequence
+from multiprocessing.connection import Connection
+from typing import Any
+
+from microtransit.config import Scenario
+from microtransit.control import IdleVehicle, Rebalancer
+from microtransit.dispatch.types import DayContext, Dispatcher, DispatchResult, VehicleState
+from microtransit.errors import MicrotransitError
+
+logger = logging.getLogger("microtransit")
+
+#: Where decisions are made: in the service's process, or in a child of its own.
+DECISIONS = ("thread", "process")
+
+
+def _serve(conn: Connection, scenario: Scenario) -> None:
+    """The child: build the scenario's dispatcher and rebalancer, then answer calls."""
+    from microtransit.control.registry import make_rebalancer
+    from microtransit.sim.run import make_dispatcher
+
+    dispatcher = make_dispatcher(scenario)
+    rebalancer = make_rebalancer(scenario)
+    while True:
+        try:
+            kind, kwargs = conn.recv()
+        except EOFError:  # the service is gone
+            return
+        try:
+            if kind == "prepare":
+                dispatcher.prepare(kwargs["day"])
+                answer: Any = None
+            elif kind == "dispatch":
+                answer = dispatcher.dispatch(**kwargs)
+            elif kind == "rebalance":
+                answer = rebalancer.rebalance(**kwargs)
+            else:
+                raise MicrotransitError(f"unknown decision call {kind!r}")
+            conn.send((True, answer))
+        except Exception as exc:  # the service decides what to do with it
+            conn.send((False, f"{type(exc).__name__}: {exc}"))
+
+
+class DecisionProcess:
+    """The scenario's dispatcher and rebalancer in a child process; :meth:`dispatcher`
+    and :meth:`rebalancer` are their stand-ins in the service (one call at a time)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        # spawn, not fork: the service has threads (uvicorn, the clock) by now
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, scenario), daemon=True,
+                                 name="microtransit-decisions")
+        self._proc.start()
+        child.close()
+        self._lock = threading.Lock()
+
+    @property
+    def pid(self) -> int | None:
+        """The child's process id."""
+        return self._proc.pid
+
+    def call(self, kind: str, **kwargs: Any) -> Any:
+        """One call in the child; raises :class:`MicrotransitError` if it failed there
+        or the child is gone."""
+        with self._lock:
+            try:
+                self._conn.send((kind, kwargs))
+                ok, answer = self._conn.recv()
+            except (EOFError, OSError) as exc:
+                raise MicrotransitError(f"the decision process is gone ({exc})") from exc
+        if not ok:
+            raise MicrotransitError(f"the decision process failed: {answer}")
+        return answer
+
+    def dispatcher(self, inner: Dispatcher) -> RemoteDispatcher:
+        """The dispatcher's stand-in; ``inner``: the same one here, for when the child
+        cannot decide."""
+        return RemoteDispatcher(self, inner)
+
+    def rebalancer(self, inner: Rebalancer) -> RemoteRebalancer:
+        """The rebalancer's stand-in (``inner`` as for :meth:`dispatcher`)."""
+        return RemoteRebalancer(self, inner)
+
+    def close(self) -> None:
+        """End the child."""
+        self._conn.close()
+        self._proc.join(timeout=10)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join()
+
+
+class RemoteDispatcher:
+    """A :class:`~microtransit.dispatch.types.Dispatcher` whose calls run in a
+    :class:`DecisionProcess`; ``inner``, the same dispatcher in this process, decides
+    when the child cannot (logged), and is what a copy of the day takes
+    (:func:`microtransit.gofs.wait_time.dry_copy`)."""
+
+    def __init__(self, worker: DecisionProcess, inner: Dispatcher) -> None:
+        self.worker = worker
+        self.inner = inner
+        self._day: DayContext | None = None
+        self._local = False  # the child failed: decide here from now on
+
+    def prepare(self, day: DayContext) -> None:
+        """Prepare the child's dispatcher for the day."""
+        self._day = day
+        if self._local:
+            self.inner.prepare(day)
+            return
+        try:
+            self.worker.call("prepare", day=day)
+        except MicrotransitError:
+            logger.exception("decisions: preparing in the child failed; deciding here")
+            self._go_local()
+
+    def dispatch(self, *, t_epoch: float, vehicles: Sequence[VehicleState],
+                 pending: Sequence[int]) -> DispatchResult:
+        """The child dispatcher's decision."""
+        if not self._local:
+            try:
+                result: DispatchResult = self.worker.call(
+                    "dispatch", t_epoch=t_epoch, vehicles=list(vehicles),
+                    pending=list(pending))
+                return result
+            except MicrotransitError:
+                logger.exception("decisions: the child failed at %.0f s; deciding here",
+                                 t_epoch)
+                self._go_local()
+        return self.inner.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending)
+
+    def _go_local(self) -> None:
+        self._local = True
+        if self._day is not None:
+            self.inner.prepare(self._day)
+
+
+class RemoteRebalancer:
+    """A :class:`~microtransit.control.Rebalancer` whose calls run in a
+    :class:`DecisionProcess`; ``inner`` as for :class:`RemoteDispatcher`."""
+
+    def __init__(self, worker: DecisionProcess, inner: Rebalancer) -> None:
+        self.worker = worker
+        self.inner = inner
+        self._local = False
+
+    def rebalance(self, *, t_now: float, idle_stops: Any, moving: Sequence[IdleVehicle],
+                  parked: Any, t_request: Any, pickup_idle: Any) -> dict[int, int]:
+        """The child rebalancer's targets."""
+        if not self._local:
+            try:
+                targets: dict[int, int] = self.worker.call(
+                    "rebalance", t_now=t_now, idle_stops=idle_stops, moving=list(moving),
+                    parked=parked, t_request=t_request, pickup_idle=pickup_idle)
+                return targets
+            except MicrotransitError:
+                logger.exception("decisions: the child failed at %.0f s; deciding here",
+                                 t_now)
+                self._local = True
+        return self.inner.rebalance(t_now=t_now, idle_stops=idle_stops, moving=moving,
+                                    parked=parked, t_request=t_request,
+                                    pickup_idle=pickup_idle)
