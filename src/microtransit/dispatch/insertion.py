@@ -18,7 +18,7 @@ import numpy as np
 from microtransit.config import DispatchParams
 from microtransit.dispatch._common import Day, clean_pending, keep_plans, prepared
 from microtransit.dispatch.master import penalty
-from microtransit.dispatch.pricing import ReachTable, cost_bound
+from microtransit.dispatch.pricing import InsertionBounds, ReachTable, cost_bound
 from microtransit.dispatch.routes import Codes, VehicleContext, decode_all
 from microtransit.dispatch.types import (
     DayContext,
@@ -126,6 +126,7 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
     treq = vcs[0].ctx.treq
     table = table if table is not None else ReachTable(vcs)
     empty = table.free.copy()  # vehicles whose route is still empty
+    route_bounds = InsertionBounds(vcs, plans, table)
     for n in sorted(pend, key=lambda m: (treq[m], m)):
         # a vehicle adds at least cost_bound to its cost (triangle inequality): the
         # vehicles are tried by that bound, and those that cannot beat (or tie) the best
@@ -133,18 +134,19 @@ def greedy_insertion(vcs: Sequence[VehicleContext], pend: Sequence[int],
         # them all.
         cutoff = penalties[n] if penalties is not None else math.inf
         best = best_insertion(vcs, plans, costs, n, table=table, cutoff=cutoff, empty=empty,
-                              nearest=vehicles_per_request)
+                              nearest=vehicles_per_request, route_bounds=route_bounds)
         if best is None or best[0] >= cutoff:
             continue
         _, k, i, j = best
         codes = plans[k]
         plans[k] = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
         costs[k] = vcs[k].run(plans[k])
+        route_bounds.update(k, plans[k])
         empty[k] = False
         assigned[n] = k
     if movable:
         assigned.update(reassign_pass(vcs, plans, costs, table, empty, vehicles_per_request,
-                                      sooner=relocate_sooner))
+                                      sooner=relocate_sooner, route_bounds=route_bounds))
     return plans, costs, assigned
 
 
@@ -153,6 +155,7 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
                    table: ReachTable | None = None, cutoff: float = math.inf,
                    empty: np.ndarray | None = None, nearest: int | None = None,
                    allowed: np.ndarray | None = None,
+                   route_bounds: InsertionBounds | None = None,
                    ) -> tuple[float, int, int, int] | None:
     """The cheapest insertion of ``n`` over the vehicles (not ``skip``):
     ``(added cost, vehicle position, i, j)``, ties to the lower position.
@@ -166,34 +169,19 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
     insertions are priced at once (:meth:`ReachTable.empty_route_costs`, the same values),
     the cheapest of them starts the search, and only the others are scanned. ``nearest``
     (with ``table``; a heuristic) tries only that many vehicles of smallest bound;
-    ``allowed`` (with ``table``) only the vehicles it marks.
+    ``allowed`` (with ``table``) only the vehicles it marks. ``route_bounds`` (with
+    ``table``; the routes' :class:`~microtransit.dispatch.pricing.InsertionBounds`, up to
+    date with ``plans``) ranks the vehicles by its tighter bounds instead (the same
+    result: a vehicle is skipped only when it cannot beat or tie the best insertion).
     """
     best: tuple[float, int, int, int] | None = None
+    positions: np.ndarray | None = None  # route_bounds' rows, in the order of ``ranked``
     if table is not None:
-        bounds = table.cost(n)
-        order = ReachTable.order(bounds)
-        if nearest is not None and nearest < len(order):
-            if empty is not None:
-                empty = empty & np.isin(np.arange(len(order)), order[:nearest])
-            order = order[:nearest]
-        if allowed is not None:
-            order = order[allowed[order]]
-            if empty is not None:
-                empty = empty & allowed
-        if empty is not None and empty.any():
-            idle = empty.copy()
-            if 0 <= skip < len(idle):
-                idle[skip] = False
-            if idle.any():
-                added = np.where(idle, table.empty_route_costs(n), np.inf)
-                k0 = int(np.argmin(added))  # the first of equal minima: the lower position
-                if np.isfinite(added[k0]):
-                    best = (float(added[k0]), k0, 0, 0)
-            order = order[~empty[order]]
-        ranked = list(zip(bounds[order].tolist(), order.tolist(), strict=True))
+        best, ranked, positions = _ranked(table, n, skip, cutoff, empty, nearest, allowed,
+                                          route_bounds)
     else:
         ranked = sorted((cost_bound(vc, n), k) for k, vc in enumerate(vcs))
-    for lb, k in ranked:
+    for rank, (lb, k) in enumerate(ranked):
         # the same float slack as between equal costs: a bound is exact arithmetic's
         if lb > cutoff + 1e-6 or (best is not None and lb > best[0] + 1e-6):
             break
@@ -202,7 +190,9 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
             continue
         # positions that cannot beat the best so far (or the cutoff) are not scanned
         beat = min(best[0] if best is not None else math.inf, cutoff)
-        ins = vcs[k].cheapest_insertion(plans[k], n, beat)
+        pos = (None if positions is None
+               else positions[rank, :len(plans[k]) + 1].tolist())
+        ins = vcs[k].cheapest_insertion(plans[k], n, beat, pos)
         if ins is not None:
             c, i, j = ins
             cand = (c - base, k, i, j)
@@ -211,17 +201,65 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
     return best
 
 
+def _ranked(table: ReachTable, n: int, skip: int, cutoff: float, empty: np.ndarray | None,
+            nearest: int | None, allowed: np.ndarray | None,
+            route_bounds: InsertionBounds | None,
+            ) -> tuple[tuple[float, int, int, int] | None, list[tuple[float, int]],
+                       np.ndarray | None]:
+    """:func:`best_insertion`'s start with ``table``: the cheapest insertion into an empty
+    route (or None), the other vehicles to try as ``(bound, position)`` in the order to
+    try them, and their ``route_bounds`` rows in that order (None without)."""
+    best: tuple[float, int, int, int] | None = None
+    positions: np.ndarray | None = None
+    bounds = table.cost(n)
+    # without ``nearest`` the vehicles are ranked by route_bounds alone: no sort here
+    by_bound = route_bounds is None or nearest is not None
+    order = ReachTable.order(bounds) if by_bound else np.arange(len(bounds))
+    if nearest is not None and nearest < len(order):
+        if empty is not None:
+            empty = empty & np.isin(np.arange(len(order)), order[:nearest])
+        order = order[:nearest]
+    if allowed is not None:
+        order = order[allowed[order]]
+        if empty is not None:
+            empty = empty & allowed
+    if empty is not None and empty.any():
+        idle = empty.copy()
+        if 0 <= skip < len(idle):
+            idle[skip] = False
+        if idle.any():
+            added = np.where(idle, table.empty_route_costs(n), np.inf)
+            k0 = int(np.argmin(added))  # the first of equal minima: the lower position
+            if np.isfinite(added[k0]):
+                best = (float(added[k0]), k0, 0, 0)
+        order = order[~empty[order]]
+    ranks = bounds[order]
+    if route_bounds is not None:
+        # only the vehicles the loop below would reach (it stops past the cutoff
+        # and past the best so far)
+        reach = min(cutoff, best[0]) if best is not None else cutoff
+        order = order[ranks <= reach + 1e-6]
+        positions = route_bounds.bounds(n, order)
+        ranks = positions.min(axis=1)
+        by = np.argsort(ranks, kind="stable")
+        order, ranks, positions = order[by], ranks[by], positions[by]
+    ranked = list(zip(ranks.tolist(), order.tolist(), strict=True))
+    return best, ranked, positions
+
+
 def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
                   costs: list[float | None], table: ReachTable | None = None,
                   empty: np.ndarray | None = None, nearest: int | None = None, *,
-                  sooner: bool = False) -> dict[int, int]:
+                  sooner: bool = False, route_bounds: InsertionBounds | None = None,
+                  ) -> dict[int, int]:
     """Move each movable request (by request time) to another vehicle when taking it out
     of its route and inserting it at its cheapest place elsewhere lowers the total cost.
 
     With ``sooner`` (a heuristic) a request is tried only on the vehicles whose
     ``reach_bound`` is below its planned pickup in its current route (the master's
     movers, :func:`~microtransit.dispatch.cg.worth_moving`): a move that would pick it up
-    later only to spare a detour is not looked for.
+    later only to spare a detour is not looked for. ``route_bounds``: as for
+    :func:`best_insertion` (kept up to date here).
 
     Changes ``plans`` and ``costs`` in place; returns ``request -> new vehicle position``.
     """
@@ -253,7 +291,7 @@ def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
                 continue
         best = best_insertion(vcs, plans, costs, n, skip=k, table=table,
                               cutoff=saving - 1e-6, empty=empty, nearest=nearest,
-                              allowed=allowed)
+                              allowed=allowed, route_bounds=route_bounds)
         if best is None or best[0] >= saving - 1e-6:
             continue
         _, k2, i, j = best
@@ -261,6 +299,9 @@ def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],
         plans[k2] = (*codes[:i], 2 * n, *codes[i:j], 2 * n + 1, *codes[j:])
         costs[k2] = vcs[k2].run(plans[k2])
         plans[k], costs[k] = rest, cost_rest
+        if route_bounds is not None:
+            route_bounds.update(k2, plans[k2])
+            route_bounds.update(k, rest)
         if empty is not None:
             empty[k2] = False
             empty[k] = not rest and not vcs[k].onboard

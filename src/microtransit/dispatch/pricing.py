@@ -135,6 +135,108 @@ class ReachTable:
         return np.argsort(bounds, kind="stable")
 
 
+class InsertionBounds:
+    """Per vehicle, a lower bound on what inserting a request into its current route adds:
+    the smallest of :meth:`VehicleContext._pickup_bounds
+    <microtransit.dispatch.routes.VehicleContext._pickup_bounds>` over the route's pickup
+    positions, for every vehicle at once in numpy.
+
+    That scan is the one ``cheapest_insertion`` runs first: it does not look at a pickup
+    position whose bound exceeds what the insertion may add, so a vehicle whose bound here
+    exceeds it finds nothing, and need not be asked (the greedy insertion's winner is the
+    same). Profiled at 10 times the nyc-midtown demand with 1,000 shuttles, asking
+    vehicles that find nothing was 41% of the insertion dispatcher's time
+    (docs/dispatch.md "Profile"). The floats are the scan's own, the same operations in
+    the same order. Rows are padded to the longest route; :meth:`update` a vehicle
+    whenever its route changes. For a request that the route already visits the scan
+    uses a weaker bound: such a vehicle must not be skipped by this one.
+    """
+
+    #: the per-position fields (:meth:`VehicleContext.bound_rows` gives them in this
+    #: order) and their padding past a route's end
+    FIELDS = (("stop", np.int64, 0), ("arr", np.float64, 0.0), ("free", np.float64, 0.0),
+              ("next_stop", np.int64, -1), ("hop_in", np.float64, 0.0),
+              ("nowait", np.bool_, False), ("arr_next", np.float64, 0.0),
+              ("shift", np.float64, 0.0))
+
+    def __init__(self, vcs: Sequence[VehicleContext], plans: Sequence[Codes],
+                 table: ReachTable) -> None:
+        self.vcs = vcs
+        self.table = table
+        k = len(vcs)
+        self.width = 0
+        self.rows: dict[str, np.ndarray] = {}
+        self._alloc(max((len(p) for p in plans), default=0) + 1)
+        # a vehicle's row is built when it is first asked for (most never are)
+        self.plans = list(plans)
+        self.stale = np.ones(k, dtype=bool)
+        self.length = np.zeros(k, dtype=np.int64)  # positions filled (0: infeasible)
+
+    def _alloc(self, width: int) -> None:
+        k, old = len(self.vcs), self.width
+        for name, dtype, fill in self.FIELDS:
+            arr = np.full((k, width), fill, dtype=dtype)
+            if old:
+                arr[:, :old] = self.rows[name]
+            self.rows[name] = arr
+        self.width = width
+
+    def update(self, pos: int, codes: Codes) -> None:
+        """Take the route ``codes`` of vehicle ``vcs[pos]``."""
+        self.plans[pos] = codes
+        self.stale[pos] = True
+
+    def _build(self, pos: int) -> None:
+        self.stale[pos] = False
+        self.length[pos] = 0
+        data = self.vcs[pos].bound_rows(self.plans[pos])
+        if data is None:
+            return
+        n = len(data[0])
+        if n > self.width:
+            self._alloc(max(n, 2 * self.width))
+        for (name, _dtype, fill), row in zip(self.FIELDS, data, strict=True):
+            self.rows[name][pos, :n] = row
+            self.rows[name][pos, n:] = fill
+        self.length[pos] = n
+
+    def bounds(self, n: int, vehicles: np.ndarray) -> np.ndarray:
+        """The position bounds of request ``n`` for the vehicles at positions
+        ``vehicles``, one row each (``inf`` past a route's end, and for a route that is
+        infeasible): a row's smallest is the vehicle's bound; its first
+        ``len(route) + 1`` are what ``_pickup_bounds`` returns."""
+        for pos in vehicles[self.stale[vehicles]].tolist():
+            self._build(pos)
+        length = self.length[vehicles]
+        cols = slice(0, max(int(length.max()) if len(vehicles) else 1, 1))
+
+        def field(name: str) -> np.ndarray:
+            return self.rows[name][vehicles, cols]
+
+        ctx = self.table._ctx
+        T = ctx.T_array
+        sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
+        ride_lb = ctx.wr * (0.0 if sp == sd else ctx.T[sp][sd] + ctx.dwell)
+        stop, next_stop = field("stop"), field("next_stop")
+        at_p = stop == sp
+        h_p = T[stop, sp]
+        h_p[:, 0] = self.table.hops[vehicles, sp]  # the first state is the origin
+        h_p = np.where(at_p, 0.0, h_p)
+        t_p = np.where(at_p, field("arr"), field("free") + h_p)
+        t_p = np.where(t_p > tr, t_p, tr)
+        bound = ctx.ww * (t_p - tr) + ride_lb
+        # the terms of a pickup before codes[i] (i < L): its detour, the suffix's delay
+        in_route = next_stop >= 0
+        next_at_p = next_stop == sp
+        h_b = np.where(next_at_p, 0.0, T[sp, np.maximum(next_stop, 0)])
+        detour = h_p + h_b - field("hop_in")
+        bound = np.where(in_route & (detour > 0.0), bound + ctx.wd * detour, bound)
+        delta = np.where(next_at_p, t_p, t_p + ctx.dwell + h_b) - field("arr_next")
+        bound = np.where(in_route & field("nowait") & (delta > 0.0),
+                         bound + delta * field("shift"), bound)
+        filled = np.arange(bound.shape[1]) < length[:, None]
+        return np.where(filled, bound, np.inf)
+
 def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,
           table: ReachTable | None = None) -> list[list[int]]:
     """Per vehicle, the pending requests it may add: each request goes to the ``k``

@@ -523,6 +523,7 @@ class VehicleContext:
         return out
 
     def cheapest_insertion(self, codes: Codes, n: int, beat: float = math.inf,
+                           bounds: Sequence[float] | None = None,
                            ) -> tuple[float, int, int] | None:
         """The first of :meth:`insertions` (cheapest, then lowest position), or None, when
         it adds at most ``beat`` to the route's cost; otherwise None or a costlier one.
@@ -534,7 +535,8 @@ class VehicleContext:
         delayed and the drive only lengthens (the triangle inequality, as
         :func:`~microtransit.dispatch.pricing.cost_bound`). Uses the memos of
         :meth:`insertions` and :meth:`cheapest_insertions`; fills the latter when
-        ``beat`` is infinite.
+        ``beat`` is infinite. ``bounds``: those position bounds (:meth:`_pickup_bounds`),
+        when the caller has them already (the same floats).
         """
         hit = self._insertions.get((codes, n))
         if hit is None:
@@ -547,11 +549,12 @@ class VehicleContext:
         states = self.prefix_states(codes)
         if len(states) < len(codes) + 1:
             return None
-        out = self._scan_insertions(codes, n, states, beat, keep=1)
+        out = self._scan_insertions(codes, n, states, beat, keep=1, bounds=bounds)
         return out[0] if out else None
 
     def _scan_insertions(self, codes: Codes, n: int, states: list[State],
                          beat: float = math.inf, keep: int | None = None,
+                         bounds: Sequence[float] | None = None,
                          ) -> list[tuple[float, int, int]]:
         """:meth:`insertions` of ``n`` into a feasible route with prefix ``states``: each
         pickup position ``i``, then each drop-off position ``j`` along the way.
@@ -569,8 +572,11 @@ class VehicleContext:
         base_cost = states[L][4]
         out: list[tuple[float, int, int]] = []
         step, p = self.step, 2 * n
-        bounds = (None if beat == math.inf and keep is None
-                  else self._pickup_bounds(states, n, codes, tail))
+        if tail is None or (beat == math.inf and keep is None):
+            bounds = None if beat == math.inf and keep is None else self._pickup_bounds(
+                states, n, codes, tail)
+        elif bounds is None:
+            bounds = self._pickup_bounds(states, n, codes, tail)
         limit = beat + 1e-6  # the bound is exact arithmetic's: float ties are kept
         for i in range(L + 1):
             if bounds is not None and bounds[i] > limit:
@@ -712,6 +718,27 @@ class VehicleContext:
                         bound += delta * tail[2][i]
             out.append(bound)
         return out
+
+    def bound_rows(self, codes: Codes) -> tuple[list[int], list[float], list[float],
+                                                list[int], list[float], list[bool],
+                                                list[float], list[float]] | None:
+        """The per-position data :meth:`_pickup_bounds` reads of the feasible route
+        ``codes``, for a request the route does not visit, as lists over the ``L + 1``
+        pickup positions (:class:`~microtransit.dispatch.pricing.InsertionBounds` evaluates
+        them for every vehicle at once): the stop, arrival and free time of each state; for
+        ``i < L`` the stop of ``codes[i]``, the base hop into it, whether no pickup from
+        ``i`` on waits, the arrival at ``codes[i]`` and the suffix's cost of a second's
+        delay (stop -1 and zeros at ``i = L``). None when the route is infeasible."""
+        states = self.prefix_states(codes)
+        L = len(codes)
+        if len(states) < L + 1:
+            return None
+        tail = self._tail(codes, states)
+        stop_of = self.ctx.stop_of
+        # the tail tables have L + 1 entries already (position L: no hop, no delay)
+        return ([st[0] for st in states], [st[1] for st in states],
+                [st[2] for st in states], [*(stop_of[c] for c in codes), -1],
+                tail[3], tail[0], [*(st[1] for st in states[1:]), 0.0], tail[2])
 
     def _rerun(self, codes: Codes, state: State, i: int, j: int,
                ) -> list[tuple[float, int, int]]:
