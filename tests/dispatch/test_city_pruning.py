@@ -12,7 +12,13 @@ from hypothesis import strategies as st
 from microtransit.config import DispatchParams
 from microtransit.dispatch.cg import worth_moving
 from microtransit.dispatch.insertion import greedy_insertion
-from microtransit.dispatch.pricing import ReachTable, cost_bound, pools, reach_bound
+from microtransit.dispatch.pricing import (
+    InsertionBounds,
+    ReachTable,
+    cost_bound,
+    pools,
+    reach_bound,
+)
 from microtransit.dispatch.routes import Codes, RouteContext, VehicleContext, encode_all
 from microtransit.dispatch.types import VehicleState, Visit
 
@@ -154,6 +160,36 @@ def test_reach_table_is_the_bounds_bit_for_bit(case):  # type: ignore[no-untyped
             if table.free[k]:  # the closed form is the scan's cheapest insertion, exactly
                 ins = vc.insertions((), n)
                 assert empty[k] == (ins[0][0] if ins else float("inf"))
+
+
+@settings(max_examples=120, deadline=None)
+@given(fleets())
+def test_insertion_bounds_are_the_scans_position_bounds_bit_for_bit(case):  # type: ignore[no-untyped-def]
+    """Every vehicle's row of ``InsertionBounds`` is what the scan's ``_pickup_bounds``
+    gives for each request the route does not visit, on the current plans and on routes
+    lengthened by the greedy insertion (rows rebuilt after ``update``), padded with inf."""
+    _params, _req, _vehicles, pending = case
+    vcs = _contexts(case)
+    table = ReachTable(vcs)
+    plans = [vc.keep for vc in vcs]
+    bounds = InsertionBounds(vcs, plans, table)
+    longer, _costs, _assigned = greedy_insertion(vcs, pending, table=table)
+    everyone = np.arange(len(vcs))
+    for stage in (plans, longer):
+        for k, codes in enumerate(stage):
+            bounds.update(k, codes)
+        for n in range(len(case[1])):
+            rows = bounds.bounds(n, everyone)
+            for k, (vc, codes) in enumerate(zip(vcs, stage, strict=True)):
+                states = vc.prefix_states(codes)
+                feasible = len(states) == len(codes) + 1
+                if not feasible or 2 * n in codes or 2 * n + 1 in codes:
+                    if not feasible:
+                        assert np.isinf(rows[k]).all()
+                    continue
+                want = vc._pickup_bounds(states, n, codes, vc._tail(codes, states))
+                assert rows[k, :len(want)].tolist() == want
+                assert np.isinf(rows[k, len(want):]).all()
 
 
 @settings(max_examples=150, deadline=None)
