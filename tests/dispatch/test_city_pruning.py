@@ -5,7 +5,10 @@ trying every vehicle chooses, on small fleets checked by brute force."""
 
 from __future__ import annotations
 
+import random
+
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -164,10 +167,12 @@ def test_reach_table_is_the_bounds_bit_for_bit(case):  # type: ignore[no-untyped
 
 @settings(max_examples=120, deadline=None)
 @given(fleets())
-def test_insertion_bounds_are_the_scans_position_bounds_bit_for_bit(case):  # type: ignore[no-untyped-def]
-    """Every vehicle's row of ``InsertionBounds`` is what the scan's ``_pickup_bounds``
-    gives for each request the route does not visit, on the current plans and on routes
-    lengthened by the greedy insertion (rows rebuilt after ``update``), padded with inf."""
+def test_insertion_bounds_are_valid_and_tighter_than_the_scans(case):  # type: ignore[no-untyped-def]
+    """Every vehicle's row of ``InsertionBounds``, for each request the route does not
+    visit, on the current plans and on routes lengthened by the greedy insertion (rows
+    rebuilt after ``update``): at each pickup position at least the scan's own bound
+    (``_pickup_bounds``), at most what every feasible insertion there adds (brute force:
+    all of them), and inf past the route's end."""
     _params, _req, _vehicles, pending = case
     vcs = _contexts(case)
     table = ReachTable(vcs)
@@ -187,9 +192,58 @@ def test_insertion_bounds_are_the_scans_position_bounds_bit_for_bit(case):  # ty
                     if not feasible:
                         assert np.isinf(rows[k]).all()
                     continue
-                want = vc._pickup_bounds(states, n, codes, vc._tail(codes, states))
-                assert rows[k, :len(want)].tolist() == want
-                assert np.isinf(rows[k, len(want):]).all()
+                scan = vc._pickup_bounds(states, n, codes, vc._tail(codes, states))
+                got = rows[k, :len(scan)].tolist()
+                assert all(g >= w for g, w in zip(got, scan, strict=True))
+                base = states[-1][4]
+                for c, i, _j in vc.insertions(codes, n):
+                    assert c - base >= got[i] - 1e-6
+                assert np.isinf(rows[k, len(scan):]).all()
+
+
+#: 9 stops at random points, seconds = metres at 10 m/s: detours of every size (on the grid
+#: many are free), so the bounds are often tight
+_XY = np.random.default_rng(7).uniform(0.0, 2000.0, size=(9, 2))
+PLANE = np.linalg.norm(_XY[:, None, :] - _XY[None, :, :], axis=2) / 10.0
+
+
+@pytest.mark.parametrize("metric", ["grid", "plane"])
+def test_insertion_bounds_hold_and_bind_on_long_routes(metric: str) -> None:
+    """On 1,500 seeded random routes of up to four requests, under every weighting: at each
+    pickup position the bound is at most what every feasible insertion there adds (all of
+    them, by brute force), and on the plane it is attained, often with the drop-off
+    inside the route (so each of its terms is checked at equality). As for the scan's
+    own bounds, no pickup waits for its request time (docs/dispatch.md "Approximations")."""
+    T = T3 if metric == "grid" else PLANE
+    rng = random.Random(18)
+    attained_inside = 0
+    for _ in range(1500):
+        k = rng.randint(1, 4)
+        trips = []
+        for _n in range(k + 1):
+            a = rng.randrange(9)
+            b = rng.choice([s for s in range(9) if s != a])
+            trips.append((a, b, rng.randint(1, 2), float(rng.choice([0.0, 50.0, 100.0]))))
+        visits = [Visit(n, pickup) for n in range(k) for pickup in (True, False)]
+        rng.shuffle(visits)
+        for n in range(k):  # each pickup before its drop-off
+            at = [i for i, v in enumerate(visits) if v.request == n]
+            visits[at[0]], visits[at[1]] = Visit(n, True), Visit(n, False)
+        params = weighted(rng.choice(WEIGHTS), capacity=rng.randint(2, 6),
+                          ride_slack_s=rng.choice([100.0, 600.0]))
+        req = make_requests(T, trips, params)
+        v = VehicleState(0, rng.randrange(9), 100.0)
+        codes = encode_all(visits)
+        vc = RouteContext(req, T, params, [v]).vehicle(v)
+        base = vc.run(codes)
+        if base is None:
+            continue
+        row = InsertionBounds([vc], [codes], ReachTable([vc])).bounds(k, np.arange(1))[0]
+        for c, i, j in vc.insertions(codes, k):
+            assert c - base >= row[i] - 1e-6
+            attained_inside += abs(c - base - row[i]) < 1e-6 and i < j < len(codes)
+    if metric == "plane":
+        assert attained_inside > 100
 
 
 @settings(max_examples=150, deadline=None)

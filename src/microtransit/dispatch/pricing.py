@@ -152,20 +152,18 @@ class InsertionBounds:
     uses a weaker bound: such a vehicle must not be skipped by this one.
     """
 
-    #: the per-position fields (:meth:`VehicleContext.bound_rows` gives them in this
-    #: order) and their padding past a route's end
-    FIELDS = (("stop", np.int64, 0), ("arr", np.float64, 0.0), ("free", np.float64, 0.0),
-              ("next_stop", np.int64, -1), ("hop_in", np.float64, 0.0),
-              ("nowait", np.bool_, False), ("arr_next", np.float64, 0.0),
-              ("shift", np.float64, 0.0))
+    #: the per-position fields, in the order :meth:`VehicleContext.bound_rows` gives
+    #: them, and their padding past a route's end; all kept as floats in one array, so
+    #: that one gather takes a batch of vehicles (stops are exact in float64)
+    FIELDS = (("stop", 0.0), ("arr", 0.0), ("free", 0.0), ("next_stop", -1.0),
+              ("hop_in", 0.0), ("nowait", 0.0), ("arr_next", 0.0), ("shift", 0.0))
 
     def __init__(self, vcs: Sequence[VehicleContext], plans: Sequence[Codes],
                  table: ReachTable) -> None:
         self.vcs = vcs
         self.table = table
         k = len(vcs)
-        self.width = 0
-        self.rows: dict[str, np.ndarray] = {}
+        self.data = np.zeros((k, len(self.FIELDS), 0))
         self._alloc(max((len(p) for p in plans), default=0) + 1)
         # a vehicle's row is built when it is first asked for (most never are)
         self.plans = list(plans)
@@ -173,13 +171,12 @@ class InsertionBounds:
         self.length = np.zeros(k, dtype=np.int64)  # positions filled (0: infeasible)
 
     def _alloc(self, width: int) -> None:
-        k, old = len(self.vcs), self.width
-        for name, dtype, fill in self.FIELDS:
-            arr = np.full((k, width), fill, dtype=dtype)
-            if old:
-                arr[:, :old] = self.rows[name]
-            self.rows[name] = arr
-        self.width = width
+        k, old = len(self.vcs), self.data.shape[2]
+        data = np.empty((k, len(self.FIELDS), width))
+        for f, (_name, fill) in enumerate(self.FIELDS):
+            data[:, f, :] = fill
+        data[:, :, :old] = self.data
+        self.data = data
 
     def update(self, pos: int, codes: Codes) -> None:
         """Take the route ``codes`` of vehicle ``vcs[pos]``."""
@@ -189,15 +186,16 @@ class InsertionBounds:
     def _build(self, pos: int) -> None:
         self.stale[pos] = False
         self.length[pos] = 0
-        data = self.vcs[pos].bound_rows(self.plans[pos])
-        if data is None:
+        rows = self.vcs[pos].bound_rows(self.plans[pos])
+        if rows is None:
             return
-        n = len(data[0])
-        if n > self.width:
-            self._alloc(max(n, 2 * self.width))
-        for (name, _dtype, fill), row in zip(self.FIELDS, data, strict=True):
-            self.rows[name][pos, :n] = row
-            self.rows[name][pos, n:] = fill
+        n = len(rows[0])
+        if n > self.data.shape[2]:
+            self._alloc(max(n, 2 * self.data.shape[2]))
+        out = self.data[pos]
+        for f, ((_name, fill), row) in enumerate(zip(self.FIELDS, rows, strict=True)):
+            out[f, :n] = row
+            out[f, n:] = fill
         self.length[pos] = n
 
     def bounds(self, n: int, vehicles: np.ndarray) -> np.ndarray:
@@ -208,34 +206,66 @@ class InsertionBounds:
         for pos in vehicles[self.stale[vehicles]].tolist():
             self._build(pos)
         length = self.length[vehicles]
-        cols = slice(0, max(int(length.max()) if len(vehicles) else 1, 1))
-
-        def field(name: str) -> np.ndarray:
-            return self.rows[name][vehicles, cols]
-
+        width = max(int(length.max()) if len(vehicles) else 1, 1)
+        batch = self.data[vehicles, :, :width]
+        (stop_f, arr, free, next_f, hop_in, nowait_f, arr_next, shift) = (
+            batch[:, f, :] for f in range(len(self.FIELDS)))
+        stop, next_stop = stop_f.astype(np.intp), next_f.astype(np.intp)
+        nowait = nowait_f > 0.0
         ctx = self.table._ctx
         T = ctx.T_array
         sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
         ride_lb = ctx.wr * (0.0 if sp == sd else ctx.T[sp][sd] + ctx.dwell)
-        stop, next_stop = field("stop"), field("next_stop")
         at_p = stop == sp
         h_p = T[stop, sp]
         h_p[:, 0] = self.table.hops[vehicles, sp]  # the first state is the origin
         h_p = np.where(at_p, 0.0, h_p)
-        t_p = np.where(at_p, field("arr"), field("free") + h_p)
+        t_p = np.where(at_p, arr, free + h_p)
         t_p = np.where(t_p > tr, t_p, tr)
         bound = ctx.ww * (t_p - tr) + ride_lb
         # the terms of a pickup before codes[i] (i < L): its detour, the suffix's delay
         in_route = next_stop >= 0
         next_at_p = next_stop == sp
         h_b = np.where(next_at_p, 0.0, T[sp, np.maximum(next_stop, 0)])
-        detour = h_p + h_b - field("hop_in")
+        detour = h_p + h_b - hop_in
         bound = np.where(in_route & (detour > 0.0), bound + ctx.wd * detour, bound)
-        delta = np.where(next_at_p, t_p, t_p + ctx.dwell + h_b) - field("arr_next")
-        bound = np.where(in_route & field("nowait") & (delta > 0.0),
-                         bound + delta * field("shift"), bound)
-        filled = np.arange(bound.shape[1]) < length[:, None]
-        return np.where(filled, bound, np.inf)
+        delta = np.where(next_at_p, t_p, t_p + ctx.dwell + h_b) - arr_next
+        bound = np.where(in_route & nowait & (delta > 0.0), bound + delta * shift, bound)
+        filled = np.arange(width) < length[:, None]
+        return np.where(filled, bound + self._dropoff(sp, sd, stop, next_stop, hop_in, h_b,
+                                                      nowait, shift, filled), np.inf)
+
+    def _dropoff(self, sp: int, sd: int, stop: np.ndarray, next_stop: np.ndarray,
+                 hop_in: np.ndarray, h_b: np.ndarray, nowait: np.ndarray, shift: np.ndarray,
+                 filled: np.ndarray) -> np.ndarray:
+        """Per pickup position ``i``, a lower bound on what the drop-off adds beyond the
+        pickup's own terms, over every drop-off position ``j >= i``: its detour under the
+        drive weight (the triangle inequality: drives are geometric, whatever the
+        schedule) and, when no pickup from ``i`` on waits, the delay that detour causes
+        to the suffix from ``j`` (then every delay propagates in full and adds to the
+        pickup's). Drop-off right after the pickup (``j = i``): the drive from the pickup
+        through the drop-off to ``codes[i]`` beyond the pickup's direct hop."""
+        ctx = self.table._ctx
+        T, wd = ctx.T_array, ctx.wd
+        in_route = next_stop >= 0
+        h_pd = 0.0 if sp == sd else ctx.T[sp][sd]
+        # j > i: the drop-off between codes[j - 1] (at stop[j]) and codes[j]
+        h_sd = np.where(stop == sd, 0.0, T[np.maximum(stop, 0), sd])
+        h_db = np.where(next_stop == sd, 0.0, T[sd, np.maximum(next_stop, 0)])
+        dd = h_sd + h_db - hop_in
+        dd = np.where(dd > 0.0, dd, 0.0)
+        drive = np.where(in_route, wd * dd, wd * h_sd)  # j = L: appended after the last
+        full = drive + np.where(in_route, dd * shift, 0.0)
+        drive = np.where(filled, drive, np.inf)
+        full = np.where(filled, full, np.inf)
+        later = np.full_like(drive, np.inf)  # min over j > i
+        later_full = np.full_like(full, np.inf)
+        later[:, :-1] = np.minimum.accumulate(drive[:, :0:-1], axis=1)[:, ::-1]
+        later_full[:, :-1] = np.minimum.accumulate(full[:, :0:-1], axis=1)[:, ::-1]
+        # j = i
+        extra = h_pd + h_db - h_b
+        same = np.where(in_route, wd * np.where(extra > 0.0, extra, 0.0), wd * h_pd)
+        return np.minimum(same, np.where(in_route & nowait, later_full, later))
 
 def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,
           table: ReachTable | None = None) -> list[list[int]]:
