@@ -43,6 +43,14 @@ def register(app: typer.Typer) -> None:
         config: Path | None = typer.Option(None, help="A scenario TOML; flags override it."),
         clock: str = typer.Option("virtual", help="virtual (time moves by POST "
                                   "/v1/clock/advance) | wall (the time of day)"),
+        lookahead: str | None = typer.Option(
+            None, help="epoch (default: each epoch decided as it starts, the vehicle model "
+            "one epoch ahead) | none (decided once the clock passes its end, after the "
+            "vehicles' reports: no-shows, acknowledgements)"),
+        acknowledge: str = typer.Option(
+            "off", help="off (drivers respond after the sampled delay) | required (SFL I, "
+            "II: a driver given work acts once it posts 'acknowledged'; implies "
+            "--lookahead none)"),
         db: str | None = typer.Option(None, help="Store URL: sqlite:///PATH or "
                                       "postgresql://... (default: service.sqlite in --dir)"),
         dir: Path = typer.Option(Path("service"), "--dir",
@@ -105,6 +113,7 @@ def register(app: typer.Typer) -> None:
                           zone_name=loaded.name)
         store = Store(db or sqlite_url(dir))
         svc = Service(loaded, scenario, store, clock=clock, decisions=decisions,
+                      lookahead=lookahead, acknowledge=acknowledge,
                       wait_time_by=wait_time_by)  # type: ignore[arg-type]
         stop = threading.Event()
         ticker = None
@@ -112,7 +121,8 @@ def register(app: typer.Typer) -> None:
             ticker = threading.Thread(target=svc.run_wall_clock, args=(stop,), daemon=True)
             ticker.start()
         typer.echo(f"microtransit serve: {scenario.zone}, {scenario.fleet} shuttles, SFL "
-                   f"{scenario.sfl}, {clock} clock, store {store.url}; {svc.restored} stored "
+                   f"{scenario.sfl}, {clock} clock, lookahead {svc.lookahead}, acknowledgements "
+                   f"{svc.acknowledge}, store {store.url}; {svc.restored} stored "
                    f"inputs replayed; http://{host}:{port}/v1/health", err=True)
         try:
             tls = {} if ssl_certfile is None else {"ssl_certfile": str(ssl_certfile),

@@ -159,6 +159,13 @@ def dry_copy(engine: Engine, *, by: QuoteBy = "insertion") -> Engine:
         if v.drive is not None:
             memo[id(v.drive.leg)] = v.drive.leg
     dry = copy.deepcopy(engine, memo)
+    if dry.acknowledge:
+        # nobody acknowledges in the copy: its drivers respond as the driver model does
+        dry.acknowledge = False
+        for v in dry.vehicles:
+            if v.awaiting is not None:
+                v.respond_at = max(v.awaiting[0] + v.awaiting[1], dry.t_epoch)
+                v.awaiting = None
     if dry._wall0 is not None:  # started: the insertion dispatcher still needs the day
         dry._merge_added()
         decider.prepare(DayContext(dry.requests, dry.times, dry.params))

@@ -35,13 +35,15 @@ class Place(BaseModel):
 
 class RideRequest(BaseModel):
     """``POST /v1/requests``: a ride for ``passengers`` persons, now (the default) or at
-    ``t_request`` (seconds since midnight, within the booking horizon)."""
+    ``t_request``, or booked now for a pickup at ``pickup_at`` (a prebooked ride); times in
+    seconds since midnight, within the booking horizon."""
 
     model_config = ConfigDict(extra="forbid")
     pickup: Place
     dropoff: Place
     passengers: int = Field(1, strict=True)
     t_request: float | None = None
+    pickup_at: float | None = None
     request_id: str | None = None
     user_id: str | None = None
 
@@ -94,14 +96,16 @@ def get_plan(vehicle_id: int, svc: Service = Depends(service)) -> dict[str, Any]
 
 class VehicleEvent(BaseModel):
     """``POST /v1/vehicles/{id}/events``: what a vehicle did at ``t`` (seconds since
-    midnight): ``arrived`` / ``departed`` (``stop``), ``picked_up`` / ``dropped_off``
-    (``request``, the id the service gave), or ``position`` (``lat``, ``lon``)."""
+    midnight): ``arrived`` / ``departed`` (``stop``), ``picked_up`` / ``dropped_off`` /
+    ``no_show`` (``request``, the id the service gave), ``position`` (``lat``, ``lon``),
+    or ``acknowledged`` (``version``: the plan's, with ``--acknowledge required``)."""
 
     model_config = ConfigDict(extra="forbid")
     type: str
     t: float
     stop: str | None = None
     request: int | None = Field(None, strict=True)
+    version: int | None = Field(None, strict=True)
     lat: float | None = None
     lon: float | None = None
 

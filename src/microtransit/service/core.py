@@ -13,6 +13,7 @@ One lock serializes everything: the engine is a single sequential day.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -51,7 +52,18 @@ logger = logging.getLogger("microtransit")
 
 #: How far ahead of the clock a ride may be booked, seconds.
 BOOKING_HORIZON_S = 24 * 3600.0
-STATUSES = ("pending", "assigned", "onboard", "completed", "cancelled")
+STATUSES = ("pending", "assigned", "onboard", "completed", "cancelled", "rejected", "no_show")
+#: ``lookahead``: how far ahead of the clock the vehicle model runs (docs/service.md
+#: "Lookahead"): ``epoch`` (each epoch simulated as soon as it starts, plans carried out
+#: to its end, the paper's plan latency) or ``none`` (simulated once the clock has passed
+#: its end, after every vehicle report up to then).
+LOOKAHEADS = ("epoch", "none")
+#: ``acknowledge``: ``off`` (a human driver responds after the engine's sampled delay) or
+#: ``required`` (after its ``acknowledged`` event, docs/service.md "Acknowledgements").
+ACKNOWLEDGE = ("off", "required")
+#: Vehicle events that change what the vehicle model does (the others are only checked
+#: and stored): they wait for a clock advance under way, as a cancellation does.
+TWIN_EVENTS = ("no_show", "acknowledged")
 #: Fault injection for the kill test (tests/service/test_kill.py): ``POINT:N`` in this
 #: environment variable makes the process kill itself (SIGKILL, as ``kill -9``) the N-th
 #: time it reaches ``POINT``: ``solved`` (a decision made, not yet committed),
@@ -193,6 +205,25 @@ def haversine_m(lat1: float, lon1: float, lat2: FloatArray, lon2: FloatArray) ->
     return np.asarray(2 * r * np.arcsin(np.sqrt(a)), dtype=np.float64)
 
 
+def twin_options(scenario: Scenario, lookahead: str | None, acknowledge: str) -> str:
+    """The service's ``lookahead`` (its default: ``none`` with acknowledgements, else
+    ``epoch``), once it and ``acknowledge`` are checked against each other and the SFL."""
+    if acknowledge not in ACKNOWLEDGE:
+        raise InputError(f"unknown {acknowledge!r}: off or required", field="--acknowledge")
+    if acknowledge == "required" and scenario.sfl not in ("I", "II"):
+        raise InputError(f"SFL {scenario.sfl} has no drivers to acknowledge plans (SFL I "
+                         "and II have)", field="--acknowledge")
+    if lookahead is None:
+        lookahead = "none" if acknowledge == "required" else "epoch"
+    if lookahead not in LOOKAHEADS:
+        raise InputError(f"unknown {lookahead!r}: epoch or none", field="--lookahead")
+    if acknowledge == "required" and lookahead != "none":
+        raise InputError("--acknowledge required needs --lookahead none: an "
+                         "acknowledgement must reach the vehicle model before it carries "
+                         "that moment out", field="--lookahead")
+    return lookahead
+
+
 class Service:
     """The dispatcher of one zone and fleet behind the API, durable in ``store``.
 
@@ -217,17 +248,23 @@ class Service:
         ``"process"`` (the scenario's dispatcher and rebalancer in a child process,
         :mod:`microtransit.service.decider`; not with ``dispatcher`` or ``rebalancer``
         given). The same decisions either way; call :meth:`close` at the end.
+    lookahead, acknowledge
+        :data:`LOOKAHEADS`, :data:`ACKNOWLEDGE` (``acknowledge = "required"`` needs
+        ``lookahead = "none"``, its default then). Both are kept in the store: a
+        restart must give the same.
     """
 
     def __init__(self, zone: Zone, scenario: Scenario, store: Store, *,
                  dispatcher: Dispatcher | None = None, rebalancer: Rebalancer | None = None,
                  response_times: FloatArray | None = None, clock: str = "virtual",
-                 wait_time_by: QuoteBy = "insertion", decisions: str = "thread") -> None:
+                 wait_time_by: QuoteBy = "insertion", decisions: str = "thread",
+                 lookahead: str | None = None, acknowledge: str = "off") -> None:
         from microtransit.demand.response import scenario_response_times
         from microtransit.sim.run import make_dispatcher
 
         if clock not in ("virtual", "wall"):
             raise InputError(f"unknown clock {clock!r}: virtual or wall", field="--clock")
+        lookahead = twin_options(scenario, lookahead, acknowledge)
         self.clock = clock
         if wait_time_by not in QUOTE_BY:
             raise InputError(f"unknown wait-time rule {wait_time_by!r}: "
@@ -239,6 +276,8 @@ class Service:
         if decisions == "process" and (dispatcher is not None or rebalancer is not None):
             raise InputError("decisions in a process are the scenario's own dispatcher "
                              "and rebalancer's", field="--decisions")
+        self.lookahead = lookahead
+        self.acknowledge = acknowledge
         self.zone = zone
         self.area = service_area(zone)  # the one the GOFS feed publishes
         self.scenario = scenario
@@ -270,7 +309,23 @@ class Service:
             raise InputError("the store holds another scenario's service (zone, fleet, SFL "
                              "or settings differ): use another --db or the same settings",
                              field="--db")
+        self._keep_options(new_store=stored is None)
         self._rebuild()
+
+    def _keep_options(self, *, new_store: bool) -> None:
+        """Record ``lookahead`` and ``acknowledge`` in the store, or refuse ones other than
+        those it ran with (a store written before they existed ran with the defaults)."""
+        store = self.store
+        for key, value, default in (("lookahead", self.lookahead, "epoch"),
+                                    ("acknowledge", self.acknowledge, "off")):
+            had = store.get_meta(key)
+            if had is None and not new_store:
+                had = default
+            if had is not None and had != value:
+                raise InputError(f"the store's service ran with --{key} {had}: use it "
+                                 "again, or another --db", field=f"--{key}")
+            if store.get_meta(key) is None:
+                store.set_meta(key, value)
 
     # ----- state ------------------------------------------------------------------------
     def _rebuild(self) -> None:
@@ -281,7 +336,9 @@ class Service:
                                            self.store.decisions("dispatch")),
             rebalancer=RecordingRebalancer(self._rebalancer, self.store,
                                            self.store.decisions("rebalance")),
-            response_times=self._response_times)
+            response_times=self._response_times,
+            acknowledge=self.acknowledge == "required")
+        self.engine.defer_moves = self.lookahead == "none"
         self.now = self.engine.service_start_s
         self._plan_ends = {}
         self._advancing = False  # (a rebuild during an advance completes it)
@@ -308,11 +365,18 @@ class Service:
             return {"id": n}
         if kind == "advance":
             self._plan_ends = {}
-            ran = self.engine.advance_to(float(body["to"]))
+            ran = self._run_epochs(self.engine, float(body["to"]))
             self.now = max(self.now, float(body["to"]))
             return {"epochs": ran}
         if kind == "event":
-            self.vehicle_events[int(body["vehicle"])].append(body)
+            vid = int(body["vehicle"])
+            if body["type"] in TWIN_EVENTS:
+                self._plan_ends = {}  # what the vehicle model does changes
+            if body["type"] == "no_show":
+                self.engine.report_no_show(int(body["request"]))
+            elif body["type"] == "acknowledged":
+                self.engine.acknowledge_work(vid, float(body["t"]))
+            self.vehicle_events[vid].append(body)
             return {}
         if kind == "cancel":
             n, t = int(body["request"]), float(body["t"])
@@ -325,7 +389,8 @@ class Service:
     def _add_to_engine(self, n: int, body: dict[str, Any]) -> None:
         got = self.engine.add_request(pickup=body["pickup"], dropoff=body["dropoff"],
                                       passengers=body["passengers"],
-                                      t_request=body["t_request"])
+                                      t_request=body["t_request"],
+                                      t_booked=body.get("t_booked"))
         if got != n:
             raise MicrotransitError(f"the engine gave request {n} index {got}")
 
@@ -391,7 +456,7 @@ class Service:
             if done is not None:
                 return done
             unknown = sorted(set(body) - {"pickup", "dropoff", "passengers", "t_request",
-                                          "request_id", "user_id"})
+                                          "pickup_at", "request_id", "user_id"})
             if unknown:
                 raise InputError("unknown field", field=unknown[0])
             pickup = self._stop(body.get("pickup"), "pickup")
@@ -402,19 +467,15 @@ class Service:
             if pax > self.scenario.dispatch.capacity or pax < 1:
                 raise InputError(f"{pax} passengers: every shuttle seats 1 to "
                                  f"{self.scenario.dispatch.capacity}", field="passengers")
-            t_req = body.get("t_request", self.now)
-            if not isinstance(t_req, int | float) or isinstance(t_req, bool) \
-                    or not math.isfinite(t_req):
-                raise InputError("must be seconds since midnight", field="t_request")
-            t_req = float(t_req)
-            if t_req < self.now:
-                raise InputError(f"{t_req:g} s is in the past (the clock is at "
-                                 f"{self.now:g} s)", field="t_request")
-            end = self.engine.service_end_s
-            if t_req > min(self.now + BOOKING_HORIZON_S, end):
-                raise InputError(f"{t_req:g} s is beyond the booking horizon (the end of "
-                                 f"service {end:g} s, at most {BOOKING_HORIZON_S:g} s "
-                                 "ahead)", field="t_request")
+            # a ride requested for a time (t_request: known to the dispatcher from then),
+            # or booked now for a pickup time (pickup_at: a prebooked ride, known now)
+            when = "pickup_at" if "pickup_at" in body else "t_request"
+            if when == "pickup_at" and "t_request" in body:
+                raise InputError("give t_request (a ride requested at that time) or pickup_at "
+                                 "(a ride booked now for that time), not both",
+                                 field="pickup_at")
+            t_req = self._bookable_time(body.get(when, self.now), when)
+            t_booked = self.now if when == "pickup_at" else None
             n = len(self.riders)
             rid = body.get("request_id", f"r{n}")
             if not isinstance(rid, str) or not rid or rid in self.by_request_id:
@@ -424,12 +485,15 @@ class Service:
             if not isinstance(uid, str):
                 raise InputError("must be a string", field="user_id")
             self.engine.check_request(pickup=pickup, dropoff=dropoff, passengers=pax,
-                                      t_request=t_req)
-            entry = {"pickup": pickup, "dropoff": dropoff, "passengers": pax,
-                     "t_request": t_req, "request_id": rid, "user_id": uid}
+                                      t_request=t_req, t_booked=t_booked)
+            entry: dict[str, Any] = {"pickup": pickup, "dropoff": dropoff, "passengers": pax,
+                                     "t_request": t_req, "request_id": rid, "user_id": uid}
+            if t_booked is not None:
+                entry["t_booked"] = t_booked
             self._apply("request", entry)
-            reply = {"id": n, "request_id": rid, "status": "pending",
-                     "quoted_pickup_s": self._quote(pickup, t_req)}
+            # a prebooked ride is planned from now on, and picked up no earlier than asked
+            quote = max(self._quote(pickup, self.now if t_booked is not None else t_req), t_req)
+            reply = {"id": n, "request_id": rid, "status": "pending", "quoted_pickup_s": quote}
             if quoting(self.scenario.dispatch):
                 # the offer the day makes at the ride's first decision (docs/service.md)
                 offer = promised_quote(self.engine, n)
@@ -438,6 +502,22 @@ class Service:
             self._commit("request", entry, 201, reply,
                          None if idem_key is None else f"request:{idem_key}", body)
             return 201, reply
+
+    def _bookable_time(self, value: Any, name: str) -> float:
+        """A ride's time from the body: seconds since midnight, from the clock to the booking
+        horizon (the end of service, at most :data:`BOOKING_HORIZON_S` ahead)."""
+        if not isinstance(value, int | float) or isinstance(value, bool) \
+                or not math.isfinite(value):
+            raise InputError("must be seconds since midnight", field=name)
+        t = float(value)
+        if t < self.now:
+            raise InputError(f"{t:g} s is in the past (the clock is at {self.now:g} s)",
+                             field=name)
+        end = self.engine.service_end_s
+        if t > min(self.now + BOOKING_HORIZON_S, end):
+            raise InputError(f"{t:g} s is beyond the booking horizon (the end of service "
+                             f"{end:g} s, at most {BOOKING_HORIZON_S:g} s ahead)", field=name)
+        return t
 
     def _quote(self, pickup: int, t_req: float) -> float:
         """A pickup time to promise: the earliest any vehicle could be at ``pickup`` after
@@ -490,8 +570,8 @@ class Service:
         vid = int(log.vehicle[n]) if known else -1
         if self._cancelled(n, t_pick):
             status = "cancelled"
-        elif known and log.status[n] == "rejected":
-            status = "rejected"
+        elif known and log.status[n] in ("rejected", "no_show"):
+            status = str(log.status[n])
         elif t_drop <= self.now:
             status = "completed"
         elif t_pick <= self.now:
@@ -610,6 +690,10 @@ class Service:
                               tuple(v.plan))
         else:
             ready = v.free_at if v.respond_at is None else max(v.free_at, v.respond_at)
+            if v.awaiting is not None:
+                # waiting for its driver's acknowledgement: timed as if it came when the
+                # driver model would give it, and not before the clock
+                ready = max(v.free_at, v.awaiting[0] + v.awaiting[1], self.now)
             st = VehicleState(v.vid, v.stop, ready, onboard, tuple(v.plan))
         ev = evaluate_route(st, st.plan, eng.requests, eng.times, eng.params)
         return list(zip(st.plan, ev.times, strict=True))
@@ -621,7 +705,7 @@ class Service:
         vehicles up to the next epoch start; a visit decided and made at an epoch start
         without plan latency is seen only after it), then its remaining plan."""
         log = self.engine.log
-        since = self.now - self.scenario.dispatch.epoch_s
+        since = min(self.now, self.engine.t_epoch) - self.scenario.dispatch.epoch_s
         mine = np.flatnonzero(log.vehicle == vid)
         out: list[tuple[float, int, bool]] = []
         for n in mine.tolist():
@@ -644,7 +728,15 @@ class Service:
             if not stops or stops[-1]["stop"] != stop or stops[-1]["eta_s"] != t:
                 stops.append({"stop": stop, "eta_s": t, "board": [], "alight": []})
             stops[-1]["board" if pickup else "alight"].append(n)
-        return {"vehicle": vid, "t": self.now, "stops": stops}
+        v = self.engine.vehicles[vid]
+        view: dict[str, Any] = {"vehicle": vid, "t": self.now, "version": v.version,
+                                "stops": stops}
+        if self.acknowledge == "required":
+            # the work its driver has to acknowledge (with this version): when it was given,
+            # and the delay the engine's driver model takes for it (docs/service.md)
+            view["awaiting_ack"] = None if v.awaiting is None else {
+                "since_s": v.awaiting[0], "model_delay_s": v.awaiting[1]}
+        return view
 
     def plan(self, vid: int) -> dict[str, Any]:
         """``GET /v1/vehicles/{id}/plan``: the next stops after the clock, each with its
@@ -668,7 +760,10 @@ class Service:
         (``stop``), ``picked_up`` or ``dropped_off`` (``request``), or a ``position``
         (``lat``, ``lon``) at time ``t``. Checked against the vehicle's plan and its earlier
         reports, journalled, answered 201."""
-        with self.lock:
+        # a report the vehicle model acts on waits for an advance under way (it changes
+        # what the next epoch does), as a cancellation does
+        twin = body.get("type") in TWIN_EVENTS
+        with self.epoch_lock if twin else contextlib.nullcontext(), self.lock:
             self._vehicle(vid)
             done = self._idempotent(f"event:{vid}", idem_key, body)
             if done is not None:
@@ -682,7 +777,8 @@ class Service:
 
     def _check_event(self, vid: int, body: dict[str, Any]) -> dict[str, Any]:
         """The journal entry of a vehicle event, or the error naming what is wrong."""
-        kinds = ("arrived", "departed", "picked_up", "dropped_off", "position")
+        kinds = ("arrived", "departed", "picked_up", "dropped_off", "no_show", "position",
+                 "acknowledged")
         kind = body.get("type")
         if kind not in kinds:
             raise InputError(f"type must be one of {', '.join(kinds)}", field="type")
@@ -711,27 +807,77 @@ class Service:
                 if not isinstance(value, int | float) or isinstance(value, bool):
                     raise InputError("must be a number", field=key)
                 entry[key] = float(value)
+        elif kind == "acknowledged":
+            entry["version"] = self._check_ack(vid, body, float(t))
         else:
-            n = body.get("request")
-            eng = self.engine
-            if (not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < eng.n
-                    or int(eng.log.vehicle[n]) != vid):
-                raise InputError(f"request {n!r} is not on vehicle {vid}'s plan",
-                                 field="request")
-            pickup = kind == "picked_up"
-            stop = self.zone.stop_id[int(eng.requests.pickup[n] if pickup
-                                         else eng.requests.dropoff[n])]
-            if at != stop:
-                raise ServiceError(409, f"{kind.replace('_', ' ')} before arriving at {stop}",
-                                   field="type")
-            reported = {(e["type"], e.get("request")) for e in events}
-            if (kind, n) in reported:
-                raise ServiceError(409, f"request {n} reported {kind} already", field="request")
-            if not pickup and ("picked_up", n) not in reported:
-                raise ServiceError(409, f"request {n} dropped off before it was picked up",
-                                   field="request")
-            entry["request"] = n
+            entry["request"] = self._check_visit(vid, kind, body.get("request"), float(t), at)
         return entry
+
+    def _check_visit(self, vid: int, kind: str, n: Any, t: float, at: str | None) -> int:
+        """A ``picked_up``, ``dropped_off`` or ``no_show`` report of request ``n``, the
+        vehicle last reported at stop ``at``: the request, or the error."""
+        eng = self.engine
+        if (not isinstance(n, int) or isinstance(n, bool) or not 0 <= n < eng.n
+                or int(eng.log.vehicle[n]) != vid):
+            raise InputError(f"request {n!r} is not on vehicle {vid}'s plan", field="request")
+        pickup = kind in ("picked_up", "no_show")
+        stop = self.zone.stop_id[int(eng.requests.pickup[n] if pickup
+                                     else eng.requests.dropoff[n])]
+        if at != stop:
+            raise ServiceError(409, f"{kind.replace('_', ' ')} before arriving at {stop}",
+                               field="type")
+        reported = {(e["type"], e.get("request")) for e in self.vehicle_events[vid]}
+        if (kind, n) in reported:
+            raise ServiceError(409, f"request {n} reported {kind} already", field="request")
+        if kind == "no_show":
+            self._check_no_show(n, t, reported)
+        elif not pickup and ("picked_up", n) not in reported:
+            raise ServiceError(409, f"request {n} dropped off before it was picked up",
+                               field="request")
+        elif pickup and ("no_show", n) in reported:
+            raise ServiceError(409, f"request {n} was reported not there", field="request")
+        return n
+
+    def _check_no_show(self, n: int, t: float, reported: set[Any]) -> None:
+        """A ``no_show`` report of request ``n`` (its vehicle at its pickup stop):
+        refused when the rider was picked up, is not due yet, or when the vehicle model has
+        played the pickup already (it runs ahead of the clock: docs/service.md
+        "Lookahead")."""
+        eng = self.engine
+        if ("picked_up", n) in reported:
+            raise ServiceError(409, f"request {n} was reported picked up", field="request")
+        t_req = float(eng.requests.t_request[n])
+        if t < t_req:
+            raise ServiceError(409, f"{t:g} s is before request {n}'s time ({t_req:g} s): its "
+                               "rider is not due yet", field="t")
+        if eng.log.status[n] or not np.isnan(eng.log.t_pickup[n]):
+            done = eng.log.status[n] or f"picked up at {eng.log.t_pickup[n]:g} s"
+            hint = (" (the vehicle model runs one epoch ahead of the clock: serve with "
+                    "--lookahead none to take no-shows)" if self.lookahead == "epoch" else "")
+            raise ServiceError(409, f"too late: the vehicle model has played request {n}'s "
+                               f"pickup already ({done}){hint}", field="request")
+
+    def _check_ack(self, vid: int, body: dict[str, Any], t: float) -> int:
+        """An ``acknowledged`` report: the vehicle's current plan ``version``, with work
+        waiting for it (``--acknowledge required``), given no later than ``t``."""
+        if self.acknowledge != "required":
+            raise ServiceError(409, "this service does not wait for acknowledgements "
+                               "(--acknowledge off)", field="type")
+        version = body.get("version")
+        if not isinstance(version, int) or isinstance(version, bool):
+            raise InputError("must be the plan's version (GET /v1/vehicles/{id}/plan)",
+                             field="version")
+        v = self.engine.vehicles[vid]
+        if version != v.version:
+            raise ServiceError(409, f"version {version} is not the vehicle's plan: it is at "
+                               f"version {v.version} (read the plan again)", field="version")
+        if v.awaiting is None:
+            raise ServiceError(409, f"vehicle {vid} has no work waiting for an "
+                               "acknowledgement", field="type")
+        if t < v.awaiting[0]:
+            raise ServiceError(409, f"{t:g} s is before the work was given "
+                               f"({v.awaiting[0]:g} s)", field="t")
+        return version
 
     def _reported_stop(self, vid: int) -> str | None:
         """The stop the vehicle last reported arriving at and has not left, or None."""
@@ -790,14 +936,31 @@ class Service:
                              "finished": self.engine.finished, "open": self._open()}
 
     def _run_epochs(self, engine: Engine, to: float) -> int:
-        """Simulate every epoch of ``engine`` that starts before ``to``, each decision
-        made outside the lock; returns how many ran."""
+        """Simulate every epoch of ``engine`` that starts before ``to`` (the clock), each
+        decision made outside the lock; returns how many ran.
+
+        With ``lookahead = "none"`` the vehicle model stays behind the clock: under the
+        paper's plan latency an epoch (which moves the vehicles to its end, then decides)
+        runs once the clock has passed its end; without plan latency an epoch decides at
+        its start and its vehicles move to its end once the clock has passed that
+        (:attr:`Engine.defer_moves`), and a day over then runs no further epoch, as
+        ``run`` stops there."""
         ran = 0
+        until = to
+        if self.lookahead == "none" and engine.latency:
+            until = to - self.scenario.dispatch.epoch_s
+        elif self.lookahead == "none":
+            with self.lock:
+                if engine.epoch and engine.t_epoch < to:
+                    self._plan_ends = {}
+                    engine.complete_moves()
+                    if engine.finished:
+                        return ran
         while True:
             with self.lock:
                 if self.engine is not engine:  # rebuilt from the store meanwhile
                     return ran
-                if engine.t_epoch >= to:
+                if engine.t_epoch >= until:
                     return ran
                 parts = engine.epoch_parts()
                 self._plan_ends = {}  # the vehicles move and take new plans
@@ -886,6 +1049,7 @@ class Service:
         """``GET /v1/health``."""
         return {"status": "ok", "zone": self.zone.name, "fleet": self.scenario.fleet,
                 "sfl": self.scenario.sfl, "t": self.now, "clock": self.clock,
+                "lookahead": self.lookahead, "acknowledge": self.acknowledge,
                 "schema_version": self.store.version, "scenario": self.scenario.to_toml()}
 
     def day_log(self) -> Any:

@@ -114,16 +114,37 @@ def frame(data: dict[str, Any]) -> pd.DataFrame:
 
 
 class VehiclePlayer:
-    """Plays every vehicle: reads the plans, and reports each visit once it is due."""
+    """Plays every vehicle: reads the plans, and reports each visit once it is due; a
+    rider of ``no_shows`` (the service's request ids) is reported not there instead of
+    picked up, and work waiting for an acknowledgement is acknowledged when the engine's
+    driver model would respond (:meth:`acknowledge`)."""
 
-    def __init__(self, client: Client, fleet: int, dwell_s: float) -> None:
+    def __init__(self, client: Client, fleet: int, dwell_s: float,
+                 no_shows: set[int] | None = None) -> None:
         self.client = client
         self.dwell_s = dwell_s
+        self.no_shows = no_shows if no_shows is not None else set()
+        self.views: list[dict[str, Any]] = [{} for _ in range(fleet)]
         self.plans: list[list[dict[str, Any]]] = [[] for _ in range(fleet)]
         self.done: set[tuple[int, str, int]] = set()  # (vehicle, type, request)
         self.at: list[str | None] = [None] * fleet  # the stop last reported arrived at
         self.last_t = [float("-inf")] * fleet  # the vehicle's last reported time
         self.events = 0
+
+    def play(self, t_now: float, *, behind: bool, acks: bool) -> None:
+        """Play the vehicles up to ``t_now``, the clock just moved there. A vehicle model
+        ahead of the clock (lookahead ``epoch``) has carried out the plans last read:
+        report those visits, then read the plans. One behind it (``behind``) carries out
+        next what the plans say now: read them, acknowledge (``acks``), and report each
+        visit due by the clock before it does (a no-show, an acknowledgement in time)."""
+        if behind:
+            self.read()
+            if acks:
+                self.acknowledge(t_now)
+            self.report(t_now)
+        else:
+            self.report(t_now)
+            self.read()
 
     def idle(self) -> bool:
         """No vehicle has a visit ahead in the plans last read."""
@@ -133,6 +154,23 @@ class VehiclePlayer:
         """Take every vehicle's plan (``GET /v1/vehicles``)."""
         for p in self.client.call("plans", "GET", "/v1/vehicles"):
             self.plans[int(p["vehicle"])] = p["stops"]
+            self.views[int(p["vehicle"])] = p
+
+    def acknowledge(self, t_now: float) -> None:
+        """Acknowledge every plan whose work waits for it, by ``t_now``, at the time the
+        engine's driver model responds: when the work was given plus the model's delay
+        (``awaiting_ack`` of the plan); then read that vehicle's plan again."""
+        for vid, view in enumerate(self.views):
+            wait = view.get("awaiting_ack")
+            if not wait:
+                continue
+            t = float(wait["since_s"]) + float(wait["model_delay_s"])
+            if t > t_now:
+                continue
+            self._post(vid, {"type": "acknowledged", "version": int(view["version"]), "t": t})
+            p = self.client.call("plans", "GET", f"/v1/vehicles/{vid}/plan")
+            self.plans[vid] = p["stops"]
+            self.views[vid] = p
 
     def report(self, t_now: float) -> None:
         """Report, vehicle by vehicle in time order, every visit due by ``t_now``."""
@@ -145,8 +183,10 @@ class VehiclePlayer:
     def _visit(self, vid: int, stop: dict[str, Any]) -> None:
         t = float(stop["eta_s"])
         todo = [("dropped_off", n) for n in stop["alight"]
-                if (vid, "dropped_off", n) not in self.done]
-        todo += [("picked_up", n) for n in stop["board"] if (vid, "picked_up", n) not in self.done]
+                if (vid, "dropped_off", n) not in self.done and n not in self.no_shows]
+        todo += [("no_show" if n in self.no_shows else "picked_up", n) for n in stop["board"]
+                 if (vid, "picked_up", n) not in self.done
+                 and (vid, "no_show", n) not in self.done]
         if not todo:
             return
         here = self.at[vid]
@@ -161,7 +201,8 @@ class VehiclePlayer:
             self.done.add((vid, kind, n))
 
     def _post(self, vid: int, body: dict[str, Any]) -> None:
-        key = f"{body['type']}-{body.get('request', body.get('stop'))}-{body['t']!r}"
+        what = body.get("request", body.get("stop", body.get("version")))
+        key = f"{body['type']}-{what}-{body['t']!r}"
         self.client.call("events", "POST", f"/v1/vehicles/{vid}/events", json=body,
                          headers={"Idempotency-Key": key})
         self.last_t[vid] = body["t"]
@@ -177,6 +218,34 @@ class ReplayOutcome:
     retries: int
     events: int
     wall_s: float
+
+
+def _check_day(demand: Any, now: float, behind: bool) -> None:
+    """What a service must allow for the day: its no-shows reported in time (the vehicle
+    model behind the clock), each request known no earlier than the service's clock."""
+    no_show = np.asarray(demand.no_show, dtype=bool)
+    if no_show.any() and not behind:
+        raise InputError(f"the day has {int(no_show.sum())} no-show(s), which the vehicles "
+                         "report: the service must run with --lookahead none", field="--url")
+    t_known = np.asarray(demand.t_known, dtype=np.float64)
+    early = np.flatnonzero(t_known < now)
+    if len(early):
+        raise InputError(f"request {demand.request_id[int(early[0])]} is known at "
+                         f"{t_known[early[0]]:g} s, before the service's clock ({now:g} s)",
+                         field="t_booked")
+
+
+def _booking(demand: Any, zone: Zone, k: int) -> dict[str, Any]:
+    """The booking of the day's request ``k``: at its request time, or, booked ahead, now
+    (its ``t_booked``) for a pickup at its request time (``pickup_at``)."""
+    body: dict[str, Any] = {
+        "pickup": {"stop": zone.stop_id[int(demand.pickup[k])]},
+        "dropoff": {"stop": zone.stop_id[int(demand.dropoff[k])]},
+        "passengers": int(demand.passengers[k]),
+        "request_id": demand.request_id[k], "user_id": demand.user_id[k]}
+    t_req = float(demand.t_request[k])
+    body["pickup_at" if np.isfinite(demand.t_booked[k]) else "t_request"] = t_req
+    return body
 
 
 def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None = None,
@@ -212,7 +281,19 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
     start = scenario.service_window[0]
     epoch_s = scenario.dispatch.epoch_s
     now = float(health["t"])
-    player = VehiclePlayer(client, scenario.fleet, scenario.dispatch.dwell_s)
+    # a vehicle report the vehicle model acts on must reach it before it carries that
+    # moment out: with lookahead "none" it runs behind the clock (docs/service.md)
+    behind = health.get("lookahead", "epoch") == "none"
+    acks = health.get("acknowledge", "off") == "required"
+    no_show = np.asarray(demand.no_show, dtype=bool)
+    t_known = np.asarray(demand.t_known, dtype=np.float64)
+    _check_day(demand, now, behind)
+    # each request is submitted when it becomes known (its booking time, for a ride booked
+    # ahead), in the engine's arrival order; the service numbers them in that order
+    order = [int(k) for k in np.lexsort((np.arange(len(demand)), t_known))]
+    service_id = {k: i for i, k in enumerate(order)}
+    player = VehiclePlayer(client, scenario.fleet, scenario.dispatch.dwell_s,
+                           no_shows={service_id[int(k)] for k in np.flatnonzero(no_show)})
 
     open_requests = 1  # not known before the first advance
 
@@ -221,8 +302,7 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
         reply = client.call("advance", "POST", "/v1/clock/advance", json={"to": to})
         now = max(now, to)
         open_requests = int(reply["open"])
-        player.report(now)
-        player.read()
+        player.play(now, behind=behind, acks=acks)
         if progress is not None:
             progress(now)
         return bool(reply["finished"])
@@ -230,37 +310,39 @@ def replay(requests_file: str | Path, http: Any, *, out_dir: str | Path | None =
     def next_boundary(t: float) -> float:
         return start + (np.floor((t - start) / epoch_s) + 1) * epoch_s
 
-    for k in range(len(demand)):
-        t_req = float(demand.t_request[k])
-        while next_boundary(now) <= t_req:
-            if open_requests == 0 and player.idle():
+    for i, k in enumerate(order):
+        t_at = float(t_known[k])
+        while next_boundary(now) <= t_at:
+            if open_requests == 0 and player.idle() and not acks:
                 # nothing to report until this request: the service runs those epochs
-                # (the same ones) in one call
-                advance(t_req)
+                # (the same ones) in one call (not with acknowledgements: a relocation
+                # needs one too)
+                advance(t_at)
                 break
             advance(next_boundary(now))
-        if t_req > now:
-            advance(t_req)
-        body = {"pickup": {"stop": zone.stop_id[int(demand.pickup[k])]},
-                "dropoff": {"stop": zone.stop_id[int(demand.dropoff[k])]},
-                "passengers": int(demand.passengers[k]), "t_request": t_req,
-                "request_id": demand.request_id[k], "user_id": demand.user_id[k]}
-        reply = client.call("bookings", "POST", "/v1/requests", json=body,
+        if t_at > now:
+            advance(t_at)
+        reply = client.call("bookings", "POST", "/v1/requests", json=_booking(demand, zone, k),
                             headers={"Idempotency-Key": f"replay-{demand.request_id[k]}"})
         open_requests += 1  # open until the service says otherwise
-        if int(reply["id"]) != k:
+        if int(reply["id"]) != i:
             raise MicrotransitError(f"the service gave request {demand.request_id[k]} id "
-                                    f"{reply['id']}, not {k}: it had other requests (a "
+                                    f"{reply['id']}, not {i}: it had other requests (a "
                                     "replay needs a new service)")
         t_cancel = float(demand.t_cancel[k])
         if np.isfinite(t_cancel):
             # the rider's cancellation, told as it books: the service acts on it when its
             # time comes, as the simulator does (a rider picked up before it rides on)
-            client.call("cancels", "DELETE", f"/v1/requests/{k}", params={"at": t_cancel})
+            client.call("cancels", "DELETE", f"/v1/requests/{i}", params={"at": t_cancel})
     while not advance(next_boundary(now)):
         pass
     log = client.call("log", "GET", "/v1/log")
-    trips, legs, epochs = frame(log["trips"]), frame(log["legs"]), frame(log["epochs"])
+    # the trips in the request file's order; its no_show column is the file's (what the
+    # vehicles reported came out as the rows' status)
+    trips = frame(log["trips"]).iloc[[service_id[k] for k in range(len(demand))]]
+    trips = trips.reset_index(drop=True)
+    trips["no_show"] = no_show
+    legs, epochs = frame(log["legs"]), frame(log["epochs"])
     responses = frame(log["responses"])
     idle = [(float(t), tuple(int(s) for s in stops)) for t, stops in log["idle_schedule"]]
     wall = time.perf_counter() - wall0

@@ -133,10 +133,11 @@ def quoting(params: DispatchParams) -> bool:
 
 
 def _joined_promises(old: RequestTable, t_add: FloatArray, params: DispatchParams,
-                     ) -> FloatArray | None:
-    """The promises of ``old``'s requests followed by those of immediate requests at
-    ``t_add`` (None when neither has any)."""
-    added = promised_pickups(t_add, np.full(len(t_add), np.nan), params)
+                     t_booked: FloatArray | None = None) -> FloatArray | None:
+    """The promises of ``old``'s requests followed by those of requests at ``t_add``,
+    booked at ``t_booked`` (NaN or None: immediate ones); None when neither has any."""
+    booked = np.full(len(t_add), np.nan) if t_booked is None else t_booked
+    added = promised_pickups(t_add, booked, params)
     if old.pickup_by is None and added is None:
         return None if not quoting(params) else np.full(len(old) + len(t_add), np.inf)
     before = old.pickup_by if old.pickup_by is not None else np.full(len(old), np.inf)
@@ -191,8 +192,16 @@ class Engine:
         rebalancer: Rebalancer | None = None,
         response_times: FloatArray | None = None,
         progress: Callable[[float], None] | None = None,
+        acknowledge: bool = False,
     ) -> None:
         self.zone = zone
+        # human drivers act on work given while unoccupied when they acknowledge it
+        # (acknowledge), not after a sampled delay: the service's --acknowledge required
+        self.acknowledge = acknowledge
+        # without plan latency an epoch decides at its start and then moves every vehicle
+        # to its end; with defer_moves that move waits for complete_moves() or the next
+        # epoch (the service's --lookahead none: vehicle reports come in first)
+        self.defer_moves = False
         self.scenario = scenario
         self.params = scenario.dispatch
         self.dispatcher = dispatcher
@@ -268,8 +277,9 @@ class Engine:
         self.meters = np.zeros(scenario.fleet)  # driven so far, per vehicle (tie-breaking)
         self.epoch = 0  # the next epoch to simulate
         self._wall0: float | None = None  # when the day started (perf_counter)
-        # added, not yet in the table: (pickup, dropoff, passengers, t_request, t_cancel)
-        self._added: list[tuple[int, int, int, float, float]] = []
+        # added, not yet in the table: (pickup, dropoff, passengers, t_request, t_cancel,
+        # t_booked: NaN for an immediate request)
+        self._added: list[tuple[int, int, int, float, float, float]] = []
         # the dispatcher was prepared with an older request table: requests were merged
         # since (by an epoch, or by day_log between epochs, as the service's GET /v1/log)
         self._context_stale = False
@@ -354,7 +364,7 @@ class Engine:
         self._reveal(t_tau)
         stats = yield from self._dispatch(t_tau, t_dec)
         moving, relocations = yield from self._rebalance(t_tau, t_dec)
-        if not self.latency:
+        if not self.latency and not self.defer_moves:
             for v in self.vehicles:
                 self._advance(v, t_next)
         self.log.epoch(epoch, t_tau, len(self.unassigned), stats, idle_moving=moving,
@@ -376,6 +386,12 @@ class Engine:
             ran += 1
         return ran
 
+    def complete_moves(self) -> None:
+        """Move every vehicle to the start of the next epoch (what each epoch does last
+        without plan latency, unless :attr:`defer_moves`); the next epoch does it too."""
+        for v in self.vehicles:
+            self._advance(v, self.t_epoch)
+
     @property
     def finished(self) -> bool:
         """Every request known so far dropped off and every vehicle parked (the end of
@@ -383,22 +399,25 @@ class Engine:
         return not self._added and self._finished()
 
     def add_request(self, *, pickup: int, dropoff: int, passengers: int,
-                    t_request: float) -> int:
+                    t_request: float, t_booked: float | None = None) -> int:
         """Add a request to the running day (zone stop indices); returns its index.
 
-        It is shown to the dispatcher at the first epoch start after ``t_request`` (at it,
-        without plan latency), exactly as if it had been in the day from the start, so it
-        must not be due at an epoch already simulated. Raises
+        It is shown to the dispatcher at the first epoch start after it is known (at it,
+        without plan latency): ``t_request``, or ``t_booked`` for a ride booked ahead (a
+        prebooked ride, docs/operating-rules.md, picked up no earlier than
+        ``t_request``), exactly as if it had been in the day from the start, so it must not
+        be due at an epoch already simulated. Raises
         :class:`~microtransit.errors.InputError` naming the field that is wrong (see
         :meth:`check_request`), and then nothing is added.
         """
         self.check_request(pickup=pickup, dropoff=dropoff, passengers=passengers,
-                           t_request=t_request)
-        self._added.append((pickup, dropoff, passengers, float(t_request), math.inf))
+                           t_request=t_request, t_booked=t_booked)
+        self._added.append((pickup, dropoff, passengers, float(t_request), math.inf,
+                            math.nan if t_booked is None else float(t_booked)))
         return self.n + len(self._added) - 1
 
     def check_request(self, *, pickup: int, dropoff: int, passengers: int,
-                      t_request: float) -> None:
+                      t_request: float, t_booked: float | None = None) -> None:
         """The checks of :meth:`add_request`, changing nothing: InputError naming the field."""
         n_stops = self.times.shape[0]
         for name, stop in (("pickup", pickup), ("dropoff", dropoff)):
@@ -413,11 +432,17 @@ class Engine:
         if not np.isfinite(t_request):
             raise InputError("t_request must be a finite number of seconds",
                              field="t_request")
+        known, name = t_request, "t_request"
+        if t_booked is not None:
+            if not np.isfinite(t_booked) or t_booked > t_request:
+                raise InputError(f"t_booked {t_booked:g} s must be a finite time at most "
+                                 f"t_request ({t_request:g} s)", field="t_booked")
+            known, name = t_booked, "t_booked"
         last = self.t_epoch - self.params.epoch_s  # the start of the last simulated epoch
-        if self.epoch and (t_request < last or (t_request == last and not self.latency)):
-            raise InputError(f"t_request {t_request:g} s is before the current epoch "
+        if self.epoch and (known < last or (known == last and not self.latency)):
+            raise InputError(f"{name} {known:g} s is before the current epoch "
                              f"({last:g} s): it would already have been dispatched",
-                             field="t_request")
+                             field=name)
         direct = float(self.times[pickup, dropoff])
         p = self.params
         if direct + p.dwell_s > max(p.ride_factor * direct, direct + p.ride_slack_s) + 1e-9:
@@ -445,12 +470,13 @@ class Engine:
         if not np.isfinite(t_cancel):
             raise InputError("t_cancel must be a finite number of seconds", field="t_cancel")
         if added >= 0:
-            p, d, pax, t_req, old = self._added[added]
-            if t_cancel < t_req:
-                raise InputError(f"t_cancel {t_cancel:g} s is before the request "
-                                 f"({t_req:g} s)", field="t_cancel")
+            p, d, pax, t_req, old, t_booked = self._added[added]
+            known = t_req if math.isnan(t_booked) else t_booked
+            if t_cancel < known:
+                raise InputError(f"t_cancel {t_cancel:g} s is before the request was known "
+                                 f"({known:g} s)", field="t_cancel")
             if math.isinf(old):
-                self._added[added] = (p, d, pax, t_req, float(t_cancel))
+                self._added[added] = (p, d, pax, t_req, float(t_cancel), t_booked)
             return
         if self.log.status[n]:
             raise InputError(f"request {n} is closed already ({self.log.status[n]})",
@@ -476,6 +502,22 @@ class Engine:
         self.log.t_cancel[n] = float(t_cancel)
         self._insert_cancel(n)
 
+    def report_no_show(self, n: int) -> None:
+        """Request ``n``'s rider is not there, as its vehicle reports it (the service's
+        ``no_show`` event, docs/service.md): the vehicle model plays the pickup as the
+        request file's ``no_show`` (docs/operating-rules.md "Cancellations and
+        no-shows"). Only before the vehicle model has made that pickup (it carries plans
+        out up to the next epoch start): :class:`~microtransit.errors.InputError` (field
+        ``request``) otherwise, changing nothing."""
+        if not 0 <= n < self.n:
+            raise InputError(f"request {n} is not on a plan", field="request")
+        if self.log.status[n] or not np.isnan(self.log.t_pickup[n]):
+            done = self.log.status[n] or f"picked up at {self.log.t_pickup[n]:g} s"
+            raise InputError(f"too late: the vehicle model has played request {n}'s pickup "
+                             f"already ({done})", field="request")
+        self.no_show[n] = True
+        self.log.no_show[n] = True
+
     def _insert_cancel(self, n: int) -> None:
         """Put ``n`` among the cancellations still ahead, in ``(t_cancel, index)`` order
         (the order of ``__init__``)."""
@@ -492,6 +534,7 @@ class Engine:
             return False
         add = np.asarray([a[:3] for a in self._added], dtype=np.int64).reshape(-1, 3)
         t_add = np.asarray([a[3] for a in self._added], dtype=np.float64)
+        booked_add = np.asarray([a[5] for a in self._added], dtype=np.float64)
         pickup, dropoff, pax = add[:, 0], add[:, 1], add[:, 2]
         direct = self.times[pickup, dropoff]
         p = self.params
@@ -507,17 +550,20 @@ class Engine:
             # requests added while the day runs need no wheelchair place
             wheelchair=None if old.wheelchair is None else np.concatenate(
                 [old.wheelchair, np.zeros(len(pickup), dtype=bool)]),
-            pickup_by=_joined_promises(old, t_add, p),
+            pickup_by=_joined_promises(old, t_add, p, booked_add),
         )
         first = self.n
-        # an added request is an immediate one (docs/operating-rules.md)
-        self.t_known = np.concatenate([self.t_known, t_add])
+        # an added request is known from its request time, or its booking time when it
+        # was booked ahead (docs/operating-rules.md "Prebooked rides")
+        self.t_known = np.concatenate([self.t_known, np.where(np.isfinite(booked_add),
+                                                              booked_add, t_add)])
         t_cancel_add = np.asarray([a[4] for a in self._added], dtype=np.float64)
         self.t_cancel = np.concatenate([self.t_cancel, t_cancel_add])
         self.no_show = np.concatenate([self.no_show, np.zeros(len(t_add), dtype=bool)])
         self.requests = new
         self.n = len(new)
         self.log.grow(self.n)
+        self.log.t_booked[first:] = booked_add
         for i in np.flatnonzero(np.isfinite(t_cancel_add)).tolist():
             self.log.t_cancel[first + i] = t_cancel_add[i]
             self._insert_cancel(first + i)
@@ -894,17 +940,56 @@ class Engine:
         v.drive = Drive(self.zone.leg_from(pos, stop), t, kind, -1)
 
     def _needs_response(self, v: Vehicle, t: float) -> bool:
-        """A standing human driver (SFL I) responds to a new instruction after a delay.
+        """A standing human driver (SFL I) responds to a new instruction after a delay
+        (with acknowledgements, SFL I and II: when it acknowledges).
 
         While a response is pending, further changes are taken up when the driver
         responds, with no second delay (docs/design.md §6).
         """
-        return self.scenario.response_delay and (v.respond_at is None or v.respond_at <= t)
+        return ((self.scenario.response_delay or self.acknowledge)
+                and (v.respond_at is None or v.respond_at <= t))
 
-    def _draw_delay(self, vid: int, t: float) -> float:
+    def _draw_delay(self, vid: int, t: float, *, record: bool = True) -> float:
         d = float(self.response_times[self.delay_rng.integers(len(self.response_times))])
-        self.log.responses.append((vid, t, d))
+        if record:
+            self.log.responses.append((vid, t, d))
         return d
+
+    def _respond(self, v: Vehicle, t: float) -> None:
+        """``v``'s driver is given work at ``t`` and acts on it after a sampled delay, or,
+        with acknowledgements, once it acknowledges (:meth:`acknowledge`): until then the
+        vehicle waits. The sampled delay is drawn either way (SFL I; SFL II's drivers
+        take none), so the generator's stream is the same, and kept in ``v.awaiting`` as
+        the delay the driver model would take (the service's replay acknowledges by it)."""
+        if not self.acknowledge:
+            v.respond_at = t + self._draw_delay(v.vid, t)
+            return
+        d = self._draw_delay(v.vid, t, record=False) if self.scenario.response_delay else 0.0
+        v.respond_at = math.inf
+        v.awaiting = (t, d)
+
+    def acknowledge_work(self, vid: int, t: float) -> float:
+        """Vehicle ``vid``'s driver acknowledges its work at ``t`` (with acknowledgements,
+        :attr:`acknowledge`): it acts from then, or from where the vehicle model has carried
+        plans out to (the next epoch start) when that is later; the response delay is
+        then minus the instruction's time (in ``responses``: every one at SFL I, one that
+        delayed the vehicle at SFL II, whose model has none). Returns when it acts.
+        :class:`~microtransit.errors.InputError` (field ``type``: nothing to acknowledge;
+        ``t``: before the instruction) changes nothing."""
+        v = self.vehicles[vid]
+        if v.awaiting is None:
+            raise InputError(f"vehicle {vid} has no work waiting for an acknowledgement",
+                             field="type")
+        t_given, _ = v.awaiting
+        if t < t_given:
+            raise InputError(f"{t:g} s is before the work was given ({t_given:g} s)",
+                             field="t")
+        t_act = max(t, self.t_epoch)
+        v.respond_at = t_act
+        v.awaiting = None
+        if self.scenario.response_delay or t_act > t_given:
+            self.log.responses.append((vid, t_given, t_act - t_given))
+        return t_act
 
     # ----- dispatch ----------------------------------------------------------------------
     def _planning_state(self, v: Vehicle, t_next: float) -> tuple[VehicleState, int]:
@@ -1122,6 +1207,7 @@ class Engine:
         v.plan = plan
         if not changed:
             return
+        v.version += 1
         if plan:
             v.target = None
         if v.drive is not None:
@@ -1134,11 +1220,11 @@ class Engine:
             elif was_idle and plan and self._needs_response(v, t):
                 # an unoccupied human-driven shuttle on its way to an idle stop: its driver
                 # responds to the trip after a sampled delay (paper Section 3.2.1)
-                v.respond_at = t + self._draw_delay(v.vid, t)
+                self._respond(v, t)
             return
         v.free_at = max(v.free_at, t)
         if was_idle and plan and self._needs_response(v, t):
-            v.respond_at = t + self._draw_delay(v.vid, t)
+            self._respond(v, t)
 
     # ----- rebalancing -------------------------------------------------------------------
     def _pickup_idle(self) -> IntArray:
@@ -1214,6 +1300,7 @@ class Engine:
     def _retarget(self, v: Vehicle, target: int, t_tau: float, t_next: float) -> None:
         """Send idle vehicle ``v`` to idle stop ``target`` from ``t_next``."""
         v.target = target
+        v.version += 1
         v.target_at = t_tau
         if v.drive is not None:
             if self.reroute:
@@ -1222,13 +1309,14 @@ class Engine:
             elif target != v.drive.leg.end_stop and self._needs_response(v, t_next):
                 # a human driver told a new idle stop on the way responds after a sampled
                 # delay, and drives on from the end of its leg
-                v.respond_at = t_next + self._draw_delay(v.vid, t_next)
+                self._respond(v, t_next)
             return
         v.free_at = max(v.free_at, t_next)
         if target == v.stop:
             v.respond_at = None  # told to stay: nothing to respond to
+            v.awaiting = None
         elif self._needs_response(v, t_next):
-            v.respond_at = t_next + self._draw_delay(v.vid, t_next)
+            self._respond(v, t_next)
 
 def start_stops(rule: str, fleet: int, idle_stops: IntArray, times: FloatArray) -> list[int]:
     """Where each vehicle starts the day.

@@ -75,7 +75,7 @@ class EventLog:
         self.t_pickup = np.concatenate([self.t_pickup, np.full(extra, np.nan)])
         self.t_dropoff = np.concatenate([self.t_dropoff, np.full(extra, np.nan)])
         self.vehicle = np.concatenate([self.vehicle, np.full(extra, -1, dtype=np.int64)])
-        # added requests are immediate ones: not prebooked, never cancelled, there
+        # the engine sets what it learns of them: booked ahead, cancelled, not there
         self.status = np.concatenate([self.status, np.full(extra, "", dtype=object)])
         self.t_booked = np.concatenate([self.t_booked, np.full(extra, np.nan)])
         self.t_cancel = np.concatenate([self.t_cancel, np.full(extra, np.nan)])

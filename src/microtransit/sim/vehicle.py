@@ -45,6 +45,10 @@ class Vehicle:
     load: int = 0  # persons on board
     target: int | None = None  # relocation target (an idle stop), when idle
     target_at: float = float("-inf")  # when the rebalancer last set it
+    version: int = 0  # how many times a decision changed its plan or target
+    # with acknowledgements (Engine.acknowledge): when the work waiting for one was given,
+    # and the delay the driver model would take
+    awaiting: tuple[float, float] | None = None
 
     @property
     def is_idle(self) -> bool:
