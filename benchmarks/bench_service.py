@@ -12,6 +12,7 @@ Usage::
     python benchmarks/bench_service.py                       # belvedere base day, SQLite
     python benchmarks/bench_service.py --case nyc --db both  # nyc-midtown morning, 100 shuttles
     python benchmarks/bench_service.py --json out.json
+    python benchmarks/bench_service.py --acknowledge required  # drivers acknowledge (SFL I)
 """
 
 from __future__ import annotations
@@ -87,10 +88,12 @@ def compare(run: Any, got: Any) -> str:
     pd.testing.assert_frame_equal(run.legs, got.legs)
     pd.testing.assert_frame_equal(run.epochs.drop(columns=["solve_s"]),
                                   got.epochs.drop(columns=["solve_s"]))
+    pd.testing.assert_frame_equal(run.responses, got.responses)
     return f"identical: {len(run.trips)} trips, {len(run.legs)} legs, {len(run.epochs)} epochs"
 
 
-def measure(case: str, dbs: list[str], work: Path) -> list[dict[str, Any]]:
+def measure(case: str, dbs: list[str], work: Path, options: list[str] | None = None,
+            ) -> list[dict[str, Any]]:
     zone_name, fleet, sfl, preset, day = CASES[case]
     scenario = build_service_scenario(zone_name, fleet, sfl, preset, None, None)
     if day is not None:
@@ -109,7 +112,8 @@ def measure(case: str, dbs: list[str], work: Path) -> list[dict[str, Any]]:
              "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - cpu0,
              "load": os.getloadavg()}]
     print(rows[-1], flush=True)
-    serve_args = ["--zone", zone_name, "--fleet", str(fleet), "--sfl", sfl, "--preset", preset]
+    serve_args = ["--zone", zone_name, "--fleet", str(fleet), "--sfl", sfl, "--preset", preset,
+                  *(options or [])]
     for db in dbs:
         pg = None
         if db == "postgresql":
@@ -129,7 +133,8 @@ def measure(case: str, dbs: list[str], work: Path) -> list[dict[str, Any]]:
             proc.wait(timeout=60)
             if pg is not None:
                 pg.cleanup()
-        rows.append({"case": case, "what": f"replay ({db})", "requests": len(demand),
+        what = " ".join([db, *(options or [])])
+        rows.append({"case": case, "what": f"replay ({what})", "requests": len(demand),
                      "wall_s": wall, "replay_cpu_s": replay_cpu,
                      "server_cpu_s": children_cpu_s() - ccpu0, "events": out.events,
                      "latency": out.latencies, "load": os.getloadavg(),
@@ -143,10 +148,14 @@ def main() -> None:
     ap.add_argument("--case", choices=sorted(CASES), default="belvedere")
     ap.add_argument("--db", choices=("sqlite", "postgresql", "both"), default="sqlite")
     ap.add_argument("--json", help="write the rows as JSON here")
+    ap.add_argument("--lookahead", choices=("epoch", "none"), help="serve's --lookahead")
+    ap.add_argument("--acknowledge", choices=("off", "required"), help="serve's --acknowledge")
     args = ap.parse_args()
     dbs = ["sqlite", "postgresql"] if args.db == "both" else [args.db]
+    options = [x for name in ("lookahead", "acknowledge") if getattr(args, name)
+               for x in (f"--{name}", getattr(args, name))]
     with tempfile.TemporaryDirectory(prefix="bench-service-") as tmp:
-        rows = measure(args.case, dbs, Path(tmp))
+        rows = measure(args.case, dbs, Path(tmp), options)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
 
