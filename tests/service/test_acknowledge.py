@@ -8,7 +8,7 @@ import pytest
 from microtransit.demand import read_requests
 from microtransit.errors import InputError
 from microtransit.service.core import Service
-from microtransit.service.replay import replay
+from microtransit.service.replay import frame, replay
 from microtransit.sim import simulate
 
 from .conftest import T0, day_rows, grid_scenario
@@ -19,8 +19,9 @@ from .test_replay import write_day
 def test_replay_acknowledging_by_the_driver_model_equals_run(open_service, grid, tmp_path,
                                                             sfl) -> None:  # type: ignore[no-untyped-def]
     day = tmp_path / "day.csv"
-    write_day(day, day_rows(5, 25))
-    scenario = grid_scenario(sfl=sfl)
+    # six shuttles: work given to several at one epoch, acknowledged in another order
+    write_day(day, day_rows(7, 30))
+    scenario = grid_scenario(sfl=sfl, fleet=6)
     client = open_service(scenario, acknowledge="required")
     out = replay(day, client, zone=grid)
     demand = read_requests(day, grid, capacity=scenario.dispatch.capacity,
@@ -120,6 +121,15 @@ def test_acknowledgements_are_checked(open_service) -> None:  # type: ignore[no-
     assert client.post("/v1/vehicles/0/events", json={
         "type": "acknowledged", "version": version, "t": T0 + 90}).status_code == 201
     assert svc.engine.vehicles[0].awaiting is None
+    client.post("/v1/clock/advance", json={"to": T0 + 400})
+    # a restart replays the acknowledgement from the journal: the same day
+    again = open_service(grid_scenario(sfl="I", fleet=1), acknowledge="required")
+    first, second = client.get("/v1/log").json(), again.get("/v1/log").json()
+    for table in ("trips", "legs", "responses"):
+        assert second[table] == first[table]
+    epochs = [frame(x["epochs"]).drop(columns=["solve_s"]) for x in (first, second)]
+    pd.testing.assert_frame_equal(*epochs)
+    assert again.get("/v1/vehicles").json() == client.get("/v1/vehicles").json()
 
 
 def test_acknowledgements_need_drivers_and_the_model_behind_the_clock(open_service) -> None:  # type: ignore[no-untyped-def]

@@ -198,6 +198,10 @@ class Engine:
         # human drivers act on work given while unoccupied when they acknowledge it
         # (acknowledge), not after a sampled delay: the service's --acknowledge required
         self.acknowledge = acknowledge
+        # with acknowledgements, each response is recorded when it comes, in the order the
+        # work was given (that of run's draws): (time given, how many were given before)
+        self._given = 0
+        self._response_keys: list[tuple[float, int]] = []
         # without plan latency an epoch decides at its start and then moves every vehicle
         # to its end; with defer_moves that move waits for complete_moves() or the next
         # epoch (the service's --lookahead none: vehicle reports come in first)
@@ -966,7 +970,8 @@ class Engine:
             return
         d = self._draw_delay(v.vid, t, record=False) if self.scenario.response_delay else 0.0
         v.respond_at = math.inf
-        v.awaiting = (t, d)
+        v.awaiting = (t, d, self._given)
+        self._given += 1
 
     def acknowledge_work(self, vid: int, t: float) -> float:
         """Vehicle ``vid``'s driver acknowledges its work at ``t`` (with acknowledgements,
@@ -980,7 +985,7 @@ class Engine:
         if v.awaiting is None:
             raise InputError(f"vehicle {vid} has no work waiting for an acknowledgement",
                              field="type")
-        t_given, _ = v.awaiting
+        t_given, _, order = v.awaiting
         if t < t_given:
             raise InputError(f"{t:g} s is before the work was given ({t_given:g} s)",
                              field="t")
@@ -988,7 +993,9 @@ class Engine:
         v.respond_at = t_act
         v.awaiting = None
         if self.scenario.response_delay or t_act > t_given:
-            self.log.responses.append((vid, t_given, t_act - t_given))
+            k = bisect.bisect(self._response_keys, (t_given, order))
+            self._response_keys.insert(k, (t_given, order))
+            self.log.responses.insert(k, (vid, t_given, t_act - t_given))
         return t_act
 
     # ----- dispatch ----------------------------------------------------------------------

@@ -47,8 +47,8 @@ class Vehicle:
     target_at: float = float("-inf")  # when the rebalancer last set it
     version: int = 0  # how many times a decision changed its plan or target
     # with acknowledgements (Engine.acknowledge): when the work waiting for one was given,
-    # and the delay the driver model would take
-    awaiting: tuple[float, float] | None = None
+    # the delay the driver model would take, and how many were given before it
+    awaiting: tuple[float, float, int] | None = None
 
     @property
     def is_idle(self) -> bool:
