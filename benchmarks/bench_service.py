@@ -13,6 +13,7 @@ Usage::
     python benchmarks/bench_service.py --case nyc --db both  # nyc-midtown morning, 100 shuttles
     python benchmarks/bench_service.py --json out.json
     python benchmarks/bench_service.py --acknowledge required  # drivers acknowledge (SFL I)
+    python benchmarks/bench_service.py --rules --lookahead none  # prebooked rides, no-shows
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
 import pandas as pd
 
 from microtransit.commands.serve import build_service_scenario
@@ -83,17 +85,35 @@ def serve(args: list[str]) -> tuple[subprocess.Popen[bytes], str]:
     raise RuntimeError("serve did not become ready")
 
 
-def compare(run: Any, got: Any) -> str:
+#: epoch columns that follow the service's numbering of requests (by booking) rather than
+#: the decisions, when rides are booked ahead (docs/service.md "Replay")
+BY_NUMBERING = ["columns", "lp_iterations", "cg_iterations", "objective", "reassigned"]
+
+
+def compare(run: Any, got: Any, *, prebooked: bool = False) -> str:
     pd.testing.assert_frame_equal(run.trips, got.trips)
     pd.testing.assert_frame_equal(run.legs, got.legs)
-    pd.testing.assert_frame_equal(run.epochs.drop(columns=["solve_s"]),
-                                  got.epochs.drop(columns=["solve_s"]))
+    drop = ["solve_s", *(BY_NUMBERING if prebooked else [])]
+    pd.testing.assert_frame_equal(run.epochs.drop(columns=drop), got.epochs.drop(columns=drop))
     pd.testing.assert_frame_equal(run.responses, got.responses)
-    return f"identical: {len(run.trips)} trips, {len(run.legs)} legs, {len(run.epochs)} epochs"
+    but = f" (epochs without {', '.join(BY_NUMBERING)})" if prebooked else ""
+    return (f"identical: {len(run.trips)} trips, {len(run.legs)} legs, {len(run.epochs)} "
+            f"epochs{but}")
+
+
+def with_rules(day_file: Path, start_s: float) -> None:
+    """A third of the rides booked 20 to 40 min ahead, a quarter of the riders not there."""
+    df = pd.read_csv(day_file)
+    rng = np.random.default_rng(11)
+    k = np.arange(len(df))
+    ahead = np.maximum(start_s, df["t_request"] - rng.uniform(1200, 2400, len(df))).round(1)
+    df["t_booked"] = np.where(k % 3 == 1, ahead, np.nan)
+    df["no_show"] = k % 4 == 2
+    df.to_csv(day_file, index=False)
 
 
 def measure(case: str, dbs: list[str], work: Path, options: list[str] | None = None,
-            ) -> list[dict[str, Any]]:
+            rules: bool = False) -> list[dict[str, Any]]:
     zone_name, fleet, sfl, preset, day = CASES[case]
     scenario = build_service_scenario(zone_name, fleet, sfl, preset, None, None)
     if day is not None:
@@ -103,6 +123,8 @@ def measure(case: str, dbs: list[str], work: Path, options: list[str] | None = N
     # the day `run` would simulate for this scenario, as a request file both sides read
     write_requests(load_demand(zone, ridership=1, day=day, seed=scenario.demand_seed_used),
                    zone, day_file)
+    if rules:
+        with_rules(day_file, scenario.service_window[0])
     demand = read_requests(day_file, zone, capacity=scenario.dispatch.capacity,
                            service=scenario.service_window)
     run_scenario = scenario.replace(day=None, requests_file=str(day_file))
@@ -138,7 +160,7 @@ def measure(case: str, dbs: list[str], work: Path, options: list[str] | None = N
                      "wall_s": wall, "replay_cpu_s": replay_cpu,
                      "server_cpu_s": children_cpu_s() - ccpu0, "events": out.events,
                      "latency": out.latencies, "load": os.getloadavg(),
-                     "same_as_run": compare(run, out.result)})
+                     "same_as_run": compare(run, out.result, prebooked=rules)})
         print(json.dumps(rows[-1]), flush=True)
     return rows
 
@@ -150,12 +172,14 @@ def main() -> None:
     ap.add_argument("--json", help="write the rows as JSON here")
     ap.add_argument("--lookahead", choices=("epoch", "none"), help="serve's --lookahead")
     ap.add_argument("--acknowledge", choices=("off", "required"), help="serve's --acknowledge")
+    ap.add_argument("--rules", action="store_true",
+                    help="a third of the rides prebooked, a quarter no-shows (--lookahead none)")
     args = ap.parse_args()
     dbs = ["sqlite", "postgresql"] if args.db == "both" else [args.db]
     options = [x for name in ("lookahead", "acknowledge") if getattr(args, name)
                for x in (f"--{name}", getattr(args, name))]
     with tempfile.TemporaryDirectory(prefix="bench-service-") as tmp:
-        rows = measure(args.case, dbs, Path(tmp), options)
+        rows = measure(args.case, dbs, Path(tmp), options, rules=args.rules)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
 
