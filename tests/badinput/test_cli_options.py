@@ -119,13 +119,21 @@ OTHER_CASES: dict[str, tuple[tuple[str, ...], str]] = {
     "plan-max-fleet-and-start-huge": (("plan", "--max-fleet", "20000", "--start", "20000"),
                                       "field '--max-fleet'"),
     "plan-start-huge": (("plan", "--start", "20000"), "field '--start'"),
+    # issue 21: refused before the service's store is made
+    "serve-acknowledge-sav": (("serve", "--sfl", "III", "--acknowledge", "required", "--dir",
+                               "state", "--port", "0"), "field '--acknowledge'"),
+    "serve-acknowledge-ahead": (("serve", "--sfl", "I", "--acknowledge", "required",
+                                 "--lookahead", "epoch", "--dir", "state", "--port", "0"),
+                                "field '--lookahead'"),
+    "serve-lookahead-unknown": (("serve", "--lookahead", "later", "--dir", "state", "--port",
+                                 "0"), "field '--lookahead'"),
 }
 
 
 @pytest.mark.parametrize("case", list(OTHER_CASES))
 def test_other_commands(refuse: Refuse, work: Path, data_dir: Path, case: str) -> None:
     args, says = OTHER_CASES[case]
-    if args and args[0] in ("plan", "demand") and "--data" not in args:
+    if args and args[0] in ("plan", "demand", "serve") and "--data" not in args:
         args = (*args, "--data", str(data_dir))
     if args and args[0] == "plan":
         args = (*args, "--out", "p", "--executor" if "--executor" not in args else "",

@@ -89,6 +89,7 @@ def register(app: typer.Typer) -> None:
         from microtransit.gofs.wait_time import QUOTE_BY
         from microtransit.service import Service, Store, create_app, sqlite_url
         from microtransit.service.auth import RateLimiter
+        from microtransit.service.core import twin_options
         from microtransit.service.decider import DECISIONS
 
         if wait_time_by not in QUOTE_BY:  # before the store is opened (or made)
@@ -111,6 +112,7 @@ def register(app: typer.Typer) -> None:
             vehicle_specs(scenario.fleet_groups, fleet=scenario.fleet,
                           seats=scenario.dispatch.capacity, stop_index=loaded.stop_index,
                           zone_name=loaded.name)
+        twin_options(scenario, lookahead, acknowledge)  # before the store is opened (or made)
         store = Store(db or sqlite_url(dir))
         svc = Service(loaded, scenario, store, clock=clock, decisions=decisions,
                       lookahead=lookahead, acknowledge=acknowledge,
