@@ -308,7 +308,11 @@ def count_store(db: str) -> dict[str, Any]:
                               if db.startswith("postgresql://") else db)
     with engine.connect() as conn:
         rows = conn.execute(sa.text("select kind, idem_key, body from inputs")).all()
+        decided = conn.execute(sa.text("select t_epoch, payload from decisions "
+                                       "where kind = 'dispatch' order by t_epoch")).all()
     engine.dispose()
+    # each dispatch decision's own time (the engine's solve_s), as the store recorded it
+    solve = [float(json.loads(p)["stats"]["solve_s"]) for _t, p in decided]
     keys = [r[1] for r in rows if r[0] == "request" and r[1] is not None]
     per_vehicle: dict[int, int] = {}
     for kind, _key, body in rows:
@@ -316,7 +320,7 @@ def count_store(db: str) -> dict[str, Any]:
             v = int(json.loads(body)["vehicle"])
             per_vehicle[v] = per_vehicle.get(v, 0) + 1
     return {"requests": sum(r[0] == "request" for r in rows), "request_keys": keys,
-            "events": per_vehicle}
+            "events": per_vehicle, "dispatch_solve_s": solve}
 
 
 def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any]:
@@ -399,6 +403,9 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "epochs": {"count": len(got["epochs_s"]), "mean_s": float(ep.mean()),
                    "p95_s": float(np.percentile(ep, 95)), "max_s": float(ep.max()),
                    "over_epoch": int(np.sum(ep > EPOCH_S))},
+        "dispatch_solve_s": {"count": len(stored["dispatch_solve_s"]),
+                             "mean_s": float(np.mean(stored["dispatch_solve_s"] or [0.0])),
+                             "max_s": float(np.max(stored["dispatch_solve_s"] or [0.0]))},
         "bookings_acked": len(acked), "bookings_stored": stored["requests"],
         "bookings_lost": len(lost_bookings), "booking_keys_duplicated": dup_keys,
         "events_acked": int(sum(ev)), "events_stored": int(sum(stored["events"].values())),
@@ -426,7 +433,11 @@ def markdown(results: list[dict[str, Any]]) -> str:
         ep = r["epochs"]
         lines += ["", f"Epochs decided: {ep['count']}, mean {ep['mean_s']:.2f} s, p95 "
                   f"{ep['p95_s']:.2f} s, max {ep['max_s']:.2f} s; longer than the epoch: "
-                  f"{ep['over_epoch']}. Bookings acknowledged {r['bookings_acked']}, in the "
+                  f"{ep['over_epoch']}. Dispatch decisions in the store: "
+                  f"{r['dispatch_solve_s']['count']}, solve mean "
+                  f"{r['dispatch_solve_s']['mean_s']:.2f} s, max "
+                  f"{r['dispatch_solve_s']['max_s']:.2f} s. Bookings acknowledged "
+                  f"{r['bookings_acked']}, in the "
                   f"store {r['bookings_stored']} (lost {r['bookings_lost']}, keys twice "
                   f"{r['booking_keys_duplicated']}); events acknowledged "
                   f"{r['events_acked']}, stored {r['events_stored']} (lost {r['events_lost']}"
