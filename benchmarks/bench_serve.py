@@ -341,6 +341,8 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
     cmd = [sys.executable, "-m", "microtransit.cli", "serve", "--config", str(config),
            "--clock", "virtual", "--db", db, "--port", str(port), "--rate", "1000",
            "--burst", "2000", "--decisions", args.decisions]
+    if db_kind == "sqlite":
+        cmd += ["--sqlite-synchronous", args.sqlite_synchronous]
     log_path = work / "serve.log"  # a file: a pipe nobody reads would stall the server
     server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log_path.open("wb"),
                               start_new_session=True)
@@ -396,6 +398,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "db": db_kind, "vehicles": args.vehicles, "bookings_per_s": args.bookings,
         "period_s": args.period, "minutes": args.minutes, "dispatcher": args.dispatcher,
         "decisions": args.decisions,
+        "sqlite_synchronous": args.sqlite_synchronous if db_kind == "sqlite" else None,
         "wall_s": got["wall_s"], "endpoints": got["rec"].table(got["wall_s"]),
         "endpoints_from_planned": got["queued"].table(got["wall_s"]),
         "calls_planned": got["planned"], "launched_late": got["late_launches"],
@@ -422,7 +425,9 @@ def markdown(results: list[dict[str, Any]]) -> str:
         lines += [f"### {r['db']}: {r['vehicles']} vehicles every {r['period_s']:g} s, "
                   f"{r['bookings_per_s']:g} bookings/s, {r['minutes']:g} min "
                   f"({r['dispatcher']} dispatcher, decisions in a "
-                  f"{r.get('decisions', 'thread')})", "",
+                  f"{r.get('decisions', 'thread')}"
+                  + (f", SQLite synchronous {r['sqlite_synchronous']}"
+                     if r.get("sqlite_synchronous") else "") + ")", "",
                   "| endpoint | calls | per s | p50 ms | p99 ms | max ms | p99 ms from planned "
                   "| statuses |", "|---|---|---|---|---|---|---|---|"]
         for name, e in r["endpoints"].items():
@@ -461,6 +466,7 @@ def main() -> None:
     ap.add_argument("--dispatcher", default="insertion", choices=("insertion", "cg"))
     ap.add_argument("--decisions", default="process", choices=("thread", "process"),
                     help="serve --decisions: where the epochs are decided")
+    ap.add_argument("--sqlite-synchronous", default="full", choices=("full", "normal"))
     ap.add_argument("--db", default="both", choices=("sqlite", "postgresql", "both"))
     ap.add_argument("--connections", type=int, default=64, help="per client process")
     ap.add_argument("--processes", type=int, default=1,

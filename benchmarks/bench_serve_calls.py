@@ -73,6 +73,7 @@ def main() -> None:
     ap.add_argument("--warm-epochs", type=int, default=4)
     ap.add_argument("--connections", type=int, default=16)
     ap.add_argument("--db", default="sqlite", choices=("sqlite", "postgresql"))
+    ap.add_argument("--sqlite-synchronous", default="full", choices=("full", "normal"))
     ap.add_argument("--profile", type=Path, default=None,
                     help="write py-spy samples of each phase here")
     ap.add_argument("--server-env", action="append", default=[],
@@ -107,11 +108,14 @@ def measure(args: argparse.Namespace, work: Path) -> dict[str, Any]:
     server = subprocess.Popen(
         [sys.executable, "-m", "microtransit.cli", "serve", "--config", str(config),
          "--clock", "virtual", "--db", db, "--port", str(port), "--rate", "100000",
-         "--burst", "100000"], stdout=subprocess.DEVNULL, stderr=log,
+         "--burst", "100000",
+         *(["--sqlite-synchronous", args.sqlite_synchronous] if args.db == "sqlite" else [])],
+        stdout=subprocess.DEVNULL, stderr=log,
         start_new_session=True, env=env)
     stops = list(load_zone("nyc-midtown").stop_id)
     rng = random.Random(0)
-    out: dict[str, Any] = {"db": args.db, "vehicles": args.vehicles, "phases": {}}
+    out: dict[str, Any] = {"db": args.db, "vehicles": args.vehicles, "phases": {},
+                           "sqlite_synchronous": args.sqlite_synchronous}
     try:
         out["phases"] = asyncio.run(_run(args, port, server, op, cars, riders, stops, rng))
         out["load_avg_1min"] = os.getloadavg()[0]
@@ -203,7 +207,8 @@ async def _run(args: argparse.Namespace, port: int, server: subprocess.Popen[byt
 
 
 def markdown(r: dict[str, Any]) -> str:
-    lines = [f"### {r['db']}, {r['vehicles']} vehicles, clock still (load average "
+    sync = f" synchronous {r['sqlite_synchronous']}" if r["db"] == "sqlite" else ""
+    lines = [f"### {r['db']}{sync}, {r['vehicles']} vehicles, clock still (load average "
              f"{r.get('load_avg_1min', float('nan')):.1f})", "",
              "| call | calls | server CPU ms/call | client CPU ms/call | calls/s | p50 ms "
              "| p99 ms |", "|---|---|---|---|---|---|---|"]

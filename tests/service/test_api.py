@@ -465,3 +465,18 @@ def test_decisions_in_a_process_take_no_dispatcher_of_the_callers(tmp_path, grid
             Service(grid, grid_scenario(), store, **kw)  # type: ignore[arg-type]
         assert exc.value.field == "--decisions"
     store.close()
+
+
+def test_a_sqlite_store_syncs_as_asked(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import sqlalchemy as sa
+
+    for asked, pragma in (("full", 2), ("normal", 1)):
+        store = Store(sqlite_url(tmp_path / asked), synchronous=asked)
+        with store.engine.connect() as conn:
+            assert conn.execute(sa.text("PRAGMA synchronous")).scalar() == pragma
+            assert conn.execute(sa.text("PRAGMA journal_mode")).scalar() == "wal"
+        store.close()
+    with pytest.raises(InputError) as exc:
+        Store(sqlite_url(tmp_path / "x"), synchronous="off")
+    assert exc.value.field == "--sqlite-synchronous"
+    assert not (tmp_path / "x").exists()  # refused before anything is made

@@ -65,6 +65,10 @@ def register(app: typer.Typer) -> None:
         wait_time_by: str = typer.Option(
             "insertion", help="Who decides the GOFS wait_time quote: insertion (cheapest "
             "insertion) | dispatcher (the service's own, on a copy of the day)."),
+        sqlite_synchronous: str = typer.Option(
+            "full", help="A SQLite store's PRAGMA synchronous: full (every commit on disk "
+            "before its reply) | normal (WAL synced at checkpoints: survives a crash of the "
+            "process, not of the machine)."),
         decisions: str = typer.Option(
             "thread", help="Where the epochs' decisions are made: thread (in the "
             "server's process) | process (a child process of their own: API calls do "
@@ -91,10 +95,14 @@ def register(app: typer.Typer) -> None:
         from microtransit.service.auth import RateLimiter
         from microtransit.service.core import twin_options
         from microtransit.service.decider import DECISIONS
+        from microtransit.service.store import SQLITE_SYNCHRONOUS
 
         if wait_time_by not in QUOTE_BY:  # before the store is opened (or made)
             raise InputError(f"unknown wait-time rule {wait_time_by!r}: "
                              f"{' or '.join(QUOTE_BY)}", field="--wait-time-by")
+        if sqlite_synchronous not in SQLITE_SYNCHRONOUS:
+            raise InputError(f"unknown synchronous {sqlite_synchronous!r}: "
+                             f"{' or '.join(SQLITE_SYNCHRONOUS)}", field="--sqlite-synchronous")
         if decisions not in DECISIONS:
             raise InputError(f"unknown place for decisions {decisions!r}: "
                              f"{' or '.join(DECISIONS)}", field="--decisions")
@@ -113,7 +121,7 @@ def register(app: typer.Typer) -> None:
                           seats=scenario.dispatch.capacity, stop_index=loaded.stop_index,
                           zone_name=loaded.name)
         twin_options(scenario, lookahead, acknowledge)  # before the store is opened (or made)
-        store = Store(db or sqlite_url(dir))
+        store = Store(db or sqlite_url(dir), synchronous=sqlite_synchronous)
         svc = Service(loaded, scenario, store, clock=clock, decisions=decisions,
                       lookahead=lookahead, acknowledge=acknowledge,
                       wait_time_by=wait_time_by)  # type: ignore[arg-type]

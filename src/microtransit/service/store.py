@@ -110,28 +110,44 @@ def sqlite_url(directory: str | Path) -> str:
     return f"sqlite:///{Path(directory).expanduser().resolve() / 'service.sqlite'}"
 
 
-def _sqlite_pragmas(dbapi_conn: Any, _record: Any) -> None:
-    # WAL: readers do not block the writer; synchronous FULL: a commit that returned is on
-    # disk (the reply is sent only after it); foreign keys for good measure
-    cur = dbapi_conn.cursor()
-    cur.execute("PRAGMA journal_mode=WAL")
-    cur.execute("PRAGMA synchronous=FULL")
-    cur.close()
+#: ``PRAGMA synchronous`` of a SQLite store (``serve --sqlite-synchronous``): ``full``
+#: (the default) syncs the journal to the disk at every commit, so an acknowledged input
+#: survives a crash of the machine; ``normal`` (in WAL mode) syncs only at checkpoints, so
+#: it survives a crash of the process (``kill -9``, what tests/service/test_kill.py
+#: checks) but the last commits before a power loss or an OS crash may be lost.
+SQLITE_SYNCHRONOUS = ("full", "normal")
+
+
+def _sqlite_pragmas(synchronous: str) -> Callable[[Any, Any], None]:
+    def set_pragmas(dbapi_conn: Any, _record: Any) -> None:
+        # WAL: readers do not block the writer; synchronous: when a commit is on disk (the
+        # reply is sent only after the commit returns)
+        cur = dbapi_conn.cursor()
+        cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute(f"PRAGMA synchronous={synchronous.upper()}")
+        cur.close()
+
+    return set_pragmas
 
 
 class Store:
     """The journal and decisions of one service, at ``url`` (``sqlite:///PATH`` or
-    ``postgresql://...``); opening it creates or migrates the schema."""
+    ``postgresql://...``); opening it creates or migrates the schema. ``synchronous``:
+    a SQLite store's :data:`SQLITE_SYNCHRONOUS` (PostgreSQL commits durably as it is
+    configured)."""
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, *, synchronous: str = "full") -> None:
         self.url = url
+        if synchronous not in SQLITE_SYNCHRONOUS:
+            raise InputError(f"unknown synchronous {synchronous!r}: "
+                             f"{' or '.join(SQLITE_SYNCHRONOUS)}", field="--sqlite-synchronous")
         try:
             if url.startswith("sqlite"):
                 path = url.split("///", 1)[-1]
                 if path and path != ":memory:":
                     Path(path).parent.mkdir(parents=True, exist_ok=True)
                 self.engine: Engine = sa.create_engine(url)
-                sa.event.listen(self.engine, "connect", _sqlite_pragmas)
+                sa.event.listen(self.engine, "connect", _sqlite_pragmas(synchronous))
             elif url.startswith("postgresql"):
                 if url.startswith("postgresql://"):  # psycopg 3, the maintained driver
                     url = "postgresql+psycopg://" + url[len("postgresql://"):]
