@@ -207,14 +207,22 @@ _XY = np.random.default_rng(7).uniform(0.0, 2000.0, size=(9, 2))
 PLANE = np.linalg.norm(_XY[:, None, :] - _XY[None, :, :], axis=2) / 10.0
 
 
-@pytest.mark.parametrize("metric", ["grid", "plane"])
-def test_insertion_bounds_hold_and_bind_on_long_routes(metric: str) -> None:
-    """On 1,500 seeded random routes of up to four requests, under every weighting: at each
-    pickup position the bound is at most what every feasible insertion there adds (all of
-    them, by brute force), and on the plane it is attained, often with the drop-off
-    inside the route (so each of its terms is checked at equality). As for the scan's
-    own bounds, no pickup waits for its request time (docs/dispatch.md "Approximations")."""
+#: weights whose wait weight is at least the ride weight (the paper's, the service preset's)
+WAIT_FIRST = [w for w in WEIGHTS if w[0] >= w[1]] + [(1.25, 1.15, 0.5)]
+
+
+@pytest.mark.parametrize(("metric", "waits"), [("grid", False), ("plane", False),
+                                               ("grid", True), ("plane", True)])
+def test_insertion_bounds_hold_and_bind_on_long_routes(metric: str, waits: bool) -> None:
+    """On 1,500 seeded random routes of up to four requests: at each pickup position the
+    bound is at most what every feasible insertion there adds (all of them, by brute
+    force), and on the plane it is attained, often with the drop-off inside the route (so
+    each of its terms is checked at equality). Under every weighting when no pickup waits
+    for its request time; with prebooked pickups that wait, under the weights whose wait
+    weight is at least the ride weight (docs/dispatch.md "Approximations")."""
     T = T3 if metric == "grid" else PLANE
+    weights = WAIT_FIRST if waits else WEIGHTS
+    times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
     rng = random.Random(18)
     attained_inside = 0
     for _ in range(1500):
@@ -223,13 +231,13 @@ def test_insertion_bounds_hold_and_bind_on_long_routes(metric: str) -> None:
         for _n in range(k + 1):
             a = rng.randrange(9)
             b = rng.choice([s for s in range(9) if s != a])
-            trips.append((a, b, rng.randint(1, 2), float(rng.choice([0.0, 50.0, 100.0]))))
+            trips.append((a, b, rng.randint(1, 2), float(rng.choice(times))))
         visits = [Visit(n, pickup) for n in range(k) for pickup in (True, False)]
         rng.shuffle(visits)
         for n in range(k):  # each pickup before its drop-off
             at = [i for i, v in enumerate(visits) if v.request == n]
             visits[at[0]], visits[at[1]] = Visit(n, True), Visit(n, False)
-        params = weighted(rng.choice(WEIGHTS), capacity=rng.randint(2, 6),
+        params = weighted(rng.choice(weights), capacity=rng.randint(2, 6),
                           ride_slack_s=rng.choice([100.0, 600.0]))
         req = make_requests(T, trips, params)
         v = VehicleState(0, rng.randrange(9), 100.0)
