@@ -1,5 +1,5 @@
 """The final MIP answered by enumeration: the same answer as HiGHS, and only when it is
-the unique optimum by a margin (docs/dispatch.md, "Profile")."""
+the unique optimum by a margin (docs/dispatch.md, "Master problem")."""
 
 from __future__ import annotations
 

@@ -6,7 +6,8 @@ II-IV: no response delay at all.
 
 Each vehicle's trips and legs are read into plain arrays once (:class:`_Trips`,
 :class:`_Legs`): a day has thousands of draws, and filtering the tables with pandas for
-each of them was most of the audit's time (docs/dispatch.md, "Profile")."""
+each of them was most of the audit's time (docs/experiments.md, "`sweep paper`, second
+round")."""
 
 from __future__ import annotations
 

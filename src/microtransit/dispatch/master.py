@@ -139,7 +139,7 @@ class LPSolver(Protocol):
 
 #: HiGHS objects this process has finished with, cleared, for the next solver: building
 #: one costs about as much as solving a small master's LP, and an epoch needs one or two
-#: (docs/dispatch.md, "Profile"). ``clear()`` restores the default options and drops the
+#: (docs/dispatch.md, "Master problem"). ``clear()`` restores the default options and drops the
 #: model and every solver state (tests/dispatch/test_highs_reuse.py checks that a reused
 #: object solves bit for bit as a new one).
 HIGHS_KEPT = 8
@@ -177,7 +177,7 @@ def _release_highs(h: object) -> None:
 
 #: Nodes the exact enumeration of a final MIP may visit before HiGHS solves it instead
 #: (:meth:`HighsSolver.solve_mip`); most masters of the paper's fleets have a few vehicles
-#: and at most 20 columns (docs/dispatch.md, "Profile").
+#: and at most 20 columns (docs/dispatch.md, "Master problem").
 ENUMERATION_NODES = 2000
 
 #: Rows above which a master is not enumerated (nor its columns kept as bit masks): the
