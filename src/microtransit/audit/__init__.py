@@ -13,11 +13,13 @@ recomputed from the day's requests, not taken from the engine. The rules:
 2. *Ride limits* (docs/design.md §5). ``direct_time_s`` is the congested fastest path
    from the pickup to the drop-off stop, recomputed from the raw graph (or matrices), and
    every ride (``t_dropoff - t_pickup``) lasts at most ``max(ride_factor * direct,
-   direct + ride_slack_s)`` of that recomputed direct time. The engine's ride allowance (a
-   planned rider may keep the ride the current plan gives it) never lets a ride past
-   this limit: the engine carries out its plans exactly as they were evaluated, so the
-   allowance exceeds the limit only after a dispatcher returned a plan beyond it
-   (docs/simulation.md "Outputs and the audit").
+   direct + ride_slack_s)`` of that recomputed direct time, plus the time its vehicle
+   stood at a no-show's stop beyond the planned dwell while the rider was on board (a
+   wait no plan foresees; docs/operating-rules.md "Cancellations and no-shows"). The
+   engine's ride allowance (a planned rider may keep the ride the current plan gives it)
+   never lets a ride past more: the engine carries out its plans exactly as they were
+   evaluated but for no-shows, so the allowance exceeds the limit otherwise only after a
+   dispatcher returned a plan beyond it (docs/simulation.md "Outputs and the audit").
 3. *Stops and loads.* The vehicle stood at the pickup and drop-off stop at those times;
    loads never exceed the capacity and equal what the legs report.
 4. *Dwell* (docs/design.md §4). After every pickup or drop-off the vehicle stands at

@@ -1,9 +1,12 @@
 """Demand, trips and ride limits (rules 1 and 2 of :mod:`microtransit.audit`): every
 request of the day once, as asked, served in order by a vehicle, and every ride within its
-limit of the congested direct time recomputed from the raw graph (docs/design.md §1, §5)."""
+limit of the congested direct time recomputed from the raw graph (docs/design.md §1, §5),
+or beyond it only by the no-show waits its vehicle made with the rider on board
+(docs/operating-rules.md "Cancellations and no-shows")."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -99,10 +102,11 @@ def check_trips(ctx: AuditContext) -> list[str]:
 
 
 def check_rides(ctx: AuditContext) -> list[str]:
-    """``direct_time_s`` as the raw graph gives it, and every ride within its limit.
+    """``direct_time_s`` as the raw graph gives it, and every ride within its limit, or
+    beyond it by at most :func:`no_show_delays` of its vehicle during the ride.
 
     The direct times are recomputed once per pickup stop for all its trips, and the
-    limits compared as arrays; only the trips at fault are visited one by one."""
+    limits compared as arrays; only the trips over their limit are visited one by one."""
     trips, roads = ctx.trips, ctx.roads
     p = ctx.scenario.dispatch
     index = ctx.zone.stop_index
@@ -125,6 +129,8 @@ def check_rides(ctx: AuditContext) -> list[str]:
         limit = np.maximum(p.ride_factor * direct, direct + p.ride_slack_s)
         ride = drop - pick
         too_long = known & np.isfinite(pick) & np.isfinite(drop) & (ride > limit + RIDE_TOL_S)
+    vehicle = trips["vehicle_id"].to_numpy(dtype=np.int64)
+    delays = no_show_delays(ctx) if too_long.any() else None
     out = []
     for k in np.flatnonzero(~known | wrong_direct | too_long):
         if not known[k]:
@@ -136,7 +142,53 @@ def check_rides(ctx: AuditContext) -> list[str]:
             out.append(f"request {rid[k]}: direct_time_s {float(claimed[k]):.3f} s, the "
                        f"raw graph says {d:.3f} s")
         if too_long[k]:
-            out.append(f"request {rid[k]}: on board {float(ride[k]):.1f} s, above its ride "
-                       f"limit {float(limit[k]):.1f} s (max({p.ride_factor:g} x direct "
-                       f"{d:.1f} s, direct + {p.ride_slack_s:g} s))")
+            assert delays is not None
+            allowed = delays(int(vehicle[k]), float(pick[k]), float(drop[k]))
+            if ride[k] > limit[k] + allowed + RIDE_TOL_S:
+                out.append(f"request {rid[k]}: on board {float(ride[k]):.1f} s, above its "
+                           f"ride limit {float(limit[k]):.1f} s (max({p.ride_factor:g} x "
+                           f"direct {d:.1f} s, direct + {p.ride_slack_s:g} s)) plus the "
+                           f"no-show waits of its ride {allowed:.1f} s")
+    return out
+
+
+def no_show_delays(ctx: AuditContext) -> Callable[[int, float, float], float]:
+    """``f(vehicle, t0, t1)``: how long, within ``[t0, t1]``, the vehicle stood at a
+    no-show's stop beyond the dwell its plan gave that pickup, in seconds.
+
+    A plan counts a no-show as a pickup: it leaves the stop ``dwell_s`` after it; the
+    vehicle instead waits ``no_show_wait_s`` from ``t_no_show`` (docs/operating-rules.md
+    "Cancellations and no-shows"). The delay no planner could foresee is so the part of
+    ``[t_no_show + dwell_s, t_no_show + no_show_wait_s]`` the vehicle really stood there
+    (its stand in the legs); overlapping waits (two no-shows at one stop) count once.
+    """
+    trips = ctx.trips
+    p = ctx.scenario.dispatch
+    spans: dict[int, list[tuple[float, float]]] = {}
+    if "t_no_show" in trips.columns and p.no_show_wait_s > p.dwell_s:
+        t_ns = trips["t_no_show"].to_numpy(dtype=np.float64)
+        for k in np.flatnonzero(np.isfinite(t_ns)):
+            vid, t, stop = int(trips["vehicle_id"].iat[k]), float(t_ns[k]), \
+                str(trips["pickup_stop"].iat[k])
+            stood = [s.b for s in ctx.stands.get(vid, [])
+                     if s.stop == stop and s.a - TOL <= t <= s.b + TOL]
+            a, b = t + p.dwell_s, min(t + p.no_show_wait_s, max(stood, default=t))
+            if b > a:
+                spans.setdefault(vid, []).append((a, b))
+    merged = {vid: _union(v) for vid, v in spans.items()}
+
+    def within(vid: int, t0: float, t1: float) -> float:
+        return sum(max(0.0, min(b, t1) - max(a, t0)) for a, b in merged.get(vid, ()))
+
+    return within
+
+
+def _union(spans: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The intervals merged where they overlap, in time order."""
+    out: list[tuple[float, float]] = []
+    for a, b in sorted(spans):
+        if out and a <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], b))
+        else:
+            out.append((a, b))
     return out

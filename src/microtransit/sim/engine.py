@@ -1043,9 +1043,10 @@ class Engine:
         Keeping the current plan must stay feasible (docs/design.md §5: the empty route
         always exists). The engine carries out plans exactly as they are evaluated (a
         response delay is drawn only before anyone is on board, so it shifts the whole
-        plan; a re-route follows the path ``Zone.times_from`` costs), so this exceeds
-        ``max_ride_s`` only after a dispatcher returned a plan beyond it, which the audit
-        then fails (docs/simulation.md "Outputs and the audit").
+        plan; a re-route follows the path ``Zone.times_from`` costs), but for a no-show's
+        wait with riders on board, which no plan foresees; so this exceeds ``max_ride_s``
+        only by such waits (which the audit allows) or after a dispatcher returned a plan
+        beyond it, which the audit then fails (docs/simulation.md "Outputs and the audit").
         """
         if not st.plan:
             return st
