@@ -92,7 +92,7 @@ def test_without_the_no_show_the_same_ride_fails(street_run):  # type: ignore[no
     ctx = context(street, dataclasses.replace(res, trips=trips), scenario, demand)
     assert check_rides(ctx) == [
         "request q000: on board 430.0 s, above its ride limit 420.0 s (max(1.5 x direct "
-        "280.0 s, direct + 0 s)) plus the no-show waits of its ride 0.0 s"]
+        "280.0 s, direct + 0 s))"]
 
 
 def grid_day(seed: int, n: int, *, prebook_every: int) -> Demand:

@@ -145,10 +145,11 @@ def check_rides(ctx: AuditContext) -> list[str]:
             assert delays is not None
             allowed = delays(int(vehicle[k]), float(pick[k]), float(drop[k]))
             if ride[k] > limit[k] + allowed + RIDE_TOL_S:
+                waits = f" plus the no-show waits of its ride {allowed:.1f} s" \
+                    if allowed > 0 else ""
                 out.append(f"request {rid[k]}: on board {float(ride[k]):.1f} s, above its "
                            f"ride limit {float(limit[k]):.1f} s (max({p.ride_factor:g} x "
-                           f"direct {d:.1f} s, direct + {p.ride_slack_s:g} s)) plus the "
-                           f"no-show waits of its ride {allowed:.1f} s")
+                           f"direct {d:.1f} s, direct + {p.ride_slack_s:g} s)){waits}")
     return out
 
 
