@@ -167,12 +167,10 @@ def test_reach_table_is_the_bounds_bit_for_bit(case):  # type: ignore[no-untyped
 
 @settings(max_examples=120, deadline=None)
 @given(fleets())
-def test_insertion_bounds_are_valid_and_tighter_than_the_scans(case):  # type: ignore[no-untyped-def]
-    """Every vehicle's row of ``InsertionBounds``, for each request the route does not
-    visit, on the current plans and on routes lengthened by the greedy insertion (rows
-    rebuilt after ``update``): at each pickup position at least the scan's own bound
-    (``_pickup_bounds``), at most what every feasible insertion there adds (brute force:
-    all of them), and inf past the route's end."""
+def test_insertion_bounds_are_the_scans_position_bounds_bit_for_bit(case):  # type: ignore[no-untyped-def]
+    """Every vehicle's row of ``InsertionBounds`` is what the scan's ``_pickup_bounds``
+    gives for each request the route does not visit, on the current plans and on routes
+    lengthened by the greedy insertion (rows rebuilt after ``update``), padded with inf."""
     _params, _req, _vehicles, pending = case
     vcs = _contexts(case)
     table = ReachTable(vcs)
@@ -192,13 +190,9 @@ def test_insertion_bounds_are_valid_and_tighter_than_the_scans(case):  # type: i
                     if not feasible:
                         assert np.isinf(rows[k]).all()
                     continue
-                scan = vc._pickup_bounds(states, n, codes, vc._tail(codes, states))
-                got = rows[k, :len(scan)].tolist()
-                assert all(g >= w for g, w in zip(got, scan, strict=True))
-                base = states[-1][4]
-                for c, i, _j in vc.insertions(codes, n):
-                    assert c - base >= got[i] - 1e-6
-                assert np.isinf(rows[k, len(scan):]).all()
+                want = vc._pickup_bounds(states, n, codes, vc._tail(codes, states))
+                assert rows[k, :len(want)].tolist() == want
+                assert np.isinf(rows[k, len(want):]).all()
 
 
 #: 9 stops at random points, seconds = metres at 10 m/s: detours of every size (on the grid
@@ -213,18 +207,19 @@ WAIT_FIRST = [w for w in WEIGHTS if w[0] >= w[1]] + [(1.25, 1.15, 0.5)]
 
 @pytest.mark.parametrize(("metric", "waits"), [("grid", False), ("plane", False),
                                                ("grid", True), ("plane", True)])
-def test_insertion_bounds_hold_and_bind_on_long_routes(metric: str, waits: bool) -> None:
+def test_insertion_bounds_hold_on_long_routes(metric: str, waits: bool) -> None:
     """On 1,500 seeded random routes of up to four requests: at each pickup position the
-    bound is at most what every feasible insertion there adds (all of them, by brute
-    force), and on the plane it is attained, often with the drop-off inside the route (so
-    each of its terms is checked at equality). Under every weighting when no pickup waits
-    for its request time; with prebooked pickups that wait, under the weights whose wait
-    weight is at least the ride weight (docs/dispatch.md "Approximations")."""
+    bound is the scan's own, bit for bit, and at most what every feasible insertion there
+    adds (all of them, by brute force), and attained more than 50 times (an overstated
+    term would break that inequality somewhere). Under every weighting
+    when no pickup waits for its request time; with prebooked pickups that wait, under the
+    weights whose wait weight is at least the ride weight (docs/dispatch.md
+    "Approximations")."""
     T = T3 if metric == "grid" else PLANE
     weights = WAIT_FIRST if waits else WEIGHTS
     times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
     rng = random.Random(18)
-    attained_inside = 0
+    attained = 0
     for _ in range(1500):
         k = rng.randint(1, 4)
         trips = []
@@ -247,11 +242,12 @@ def test_insertion_bounds_hold_and_bind_on_long_routes(metric: str, waits: bool)
         if base is None:
             continue
         row = InsertionBounds([vc], [codes], ReachTable([vc])).bounds(k, np.arange(1))[0]
-        for c, i, j in vc.insertions(codes, k):
+        states = vc.prefix_states(codes)
+        assert row.tolist() == vc._pickup_bounds(states, k, codes, vc._tail(codes, states))
+        for c, i, _j in vc.insertions(codes, k):
             assert c - base >= row[i] - 1e-6
-            attained_inside += abs(c - base - row[i]) < 1e-6 and i < j < len(codes)
-    if metric == "plane":
-        assert attained_inside > 100
+            attained += abs(c - base - row[i]) < 1e-6
+    assert attained > 50
 
 
 @settings(max_examples=150, deadline=None)

@@ -146,7 +146,7 @@ class InsertionBounds:
     exceeds it finds nothing, and need not be asked (the greedy insertion's winner is the
     same). Profiled at 10 times the nyc-midtown demand with 1,000 shuttles, asking
     vehicles that find nothing was 41% of the insertion dispatcher's time
-    (docs/dispatch.md "Profile"). The floats are the scan's own, the same operations in
+    (docs/dispatch.md "Third round"). The floats are the scan's own, the same operations in
     the same order. Rows are padded to the longest route; :meth:`update` a vehicle
     whenever its route changes. For a request that the route already visits the scan
     uses a weaker bound: such a vehicle must not be skipped by this one.
@@ -232,40 +232,8 @@ class InsertionBounds:
         delta = np.where(next_at_p, t_p, t_p + ctx.dwell + h_b) - arr_next
         bound = np.where(in_route & nowait & (delta > 0.0), bound + delta * shift, bound)
         filled = np.arange(width) < length[:, None]
-        return np.where(filled, bound + self._dropoff(sp, sd, stop, next_stop, hop_in, h_b,
-                                                      nowait, shift, filled), np.inf)
+        return np.where(filled, bound, np.inf)
 
-    def _dropoff(self, sp: int, sd: int, stop: np.ndarray, next_stop: np.ndarray,
-                 hop_in: np.ndarray, h_b: np.ndarray, nowait: np.ndarray, shift: np.ndarray,
-                 filled: np.ndarray) -> np.ndarray:
-        """Per pickup position ``i``, a lower bound on what the drop-off adds beyond the
-        pickup's own terms, over every drop-off position ``j >= i``: its detour under the
-        drive weight (the triangle inequality: drives are geometric, whatever the
-        schedule) and, when no pickup from ``i`` on waits, the delay that detour causes
-        to the suffix from ``j`` (then every delay propagates in full and adds to the
-        pickup's). Drop-off right after the pickup (``j = i``): the drive from the pickup
-        through the drop-off to ``codes[i]`` beyond the pickup's direct hop."""
-        ctx = self.table._ctx
-        T, wd = ctx.T_array, ctx.wd
-        in_route = next_stop >= 0
-        h_pd = 0.0 if sp == sd else ctx.T[sp][sd]
-        # j > i: the drop-off between codes[j - 1] (at stop[j]) and codes[j]
-        h_sd = np.where(stop == sd, 0.0, T[np.maximum(stop, 0), sd])
-        h_db = np.where(next_stop == sd, 0.0, T[sd, np.maximum(next_stop, 0)])
-        dd = h_sd + h_db - hop_in
-        dd = np.where(dd > 0.0, dd, 0.0)
-        drive = np.where(in_route, wd * dd, wd * h_sd)  # j = L: appended after the last
-        full = drive + np.where(in_route, dd * shift, 0.0)
-        drive = np.where(filled, drive, np.inf)
-        full = np.where(filled, full, np.inf)
-        later = np.full_like(drive, np.inf)  # min over j > i
-        later_full = np.full_like(full, np.inf)
-        later[:, :-1] = np.minimum.accumulate(drive[:, :0:-1], axis=1)[:, ::-1]
-        later_full[:, :-1] = np.minimum.accumulate(full[:, :0:-1], axis=1)[:, ::-1]
-        # j = i
-        extra = h_pd + h_db - h_b
-        same = np.where(in_route, wd * np.where(extra > 0.0, extra, 0.0), wd * h_pd)
-        return np.minimum(same, np.where(in_route & nowait, later_full, later))
 
 def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,
           table: ReachTable | None = None) -> list[list[int]]:
