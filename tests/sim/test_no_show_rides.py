@@ -69,6 +69,7 @@ def test_a_no_show_on_the_way_lengthens_the_ride_by_its_wait_beyond_the_dwell(st
     assert delays(0, r0.t_pickup, T0 + 280) == 0.0  # the dwell was planned
     assert delays(1, r0.t_pickup, r0.t_dropoff) == 0.0  # another vehicle's
     assert audit_run(street, res.trips, res.legs, scenario=scenario, demand=demand) == []
+    assert res.summary["rides_over_limit"] == 1  # the ride as it happened
 
 
 @pytest.mark.parametrize(("later", "fails"), [(80.0, False), (81.0, True)])
@@ -126,6 +127,7 @@ def test_no_show_days_that_failed_their_audit_pass_it(sfl, seed, prebook_every):
     limit = np.maximum(p.ride_factor * t.direct_time_s, t.direct_time_s + p.ride_slack_s)
     over = t[t.t_dropoff - t.t_pickup > limit + 1e-3]
     assert len(over) >= 1  # the no-show allowance was needed, not idle
+    assert res.summary["rides_over_limit"] == len(over)
     delays = no_show_delays(context(grid, res, scenario, demand))
     for row, lim in zip(over.itertuples(index=False), limit[over.index], strict=True):
         allowed = delays(int(row.vehicle_id), row.t_pickup, row.t_dropoff)

@@ -133,6 +133,8 @@ def summarize(
 
 #: promised pickups are checked with this slack against float round-off
 PROMISE_TOL_S = 1e-6
+#: ride limits: round-off and the dispatchers' 1e-6 s slack per re-plan (as the audit)
+RIDE_LIMIT_TOL_S = 1e-3
 
 
 def served_mask(trips: pd.DataFrame) -> np.ndarray:
@@ -162,6 +164,17 @@ def status_counts(trips: pd.DataFrame) -> dict[str, Any]:
             late = int((trips["t_pickup"].to_numpy(dtype=float) > by + PROMISE_TOL_S).sum())
     out["promises_late"] = late
     return out
+
+
+def rides_over_limit(trips: pd.DataFrame, *, ride_factor: float, ride_slack_s: float) -> int:
+    """Served rides longer than their limit ``max(ride_factor * direct, direct +
+    ride_slack_s)``: only a no-show's wait with the rider on board, which no plan foresees,
+    makes one (docs/operating-rules.md "Cancellations and no-shows")."""
+    direct = trips["direct_time_s"].to_numpy(dtype=float)
+    ride = trips["t_dropoff"].to_numpy(dtype=float) - trips["t_pickup"].to_numpy(dtype=float)
+    limit = np.maximum(ride_factor * direct, direct + ride_slack_s)
+    with np.errstate(invalid="ignore"):
+        return int((ride > limit + RIDE_LIMIT_TOL_S).sum())
 
 
 def quote_counts(trips: pd.DataFrame, epochs: pd.DataFrame) -> dict[str, Any]:

@@ -25,6 +25,7 @@ from microtransit.dispatch.registry import make_dispatcher
 from microtransit.dispatch.types import Dispatcher
 from microtransit.errors import AuditError
 from microtransit.metrics import summarize
+from microtransit.metrics.summary import rides_over_limit
 from microtransit.sim.engine import simulate_day
 from microtransit.zone import Zone
 
@@ -172,7 +173,10 @@ def finish_run(
     hours = (end - start) / 3600.0
     summary: dict[str, Any] = {"scenario": scenario.to_dict()}
     summary.update(summarize(trips, legs, epochs, fleet=scenario.fleet, service_hours=hours))
+    p = scenario.dispatch
     summary.update({
+        "rides_over_limit": rides_over_limit(trips, ride_factor=p.ride_factor,
+                                             ride_slack_s=p.ride_slack_s),
         "reassigned": int(epochs["reassigned"].sum()) if len(epochs) else 0,
         "response_delays": len(responses),
         "response_delay_mean_s": float(responses["delay_s"].mean()) if len(responses) else 0.0,
