@@ -4,7 +4,7 @@ recomputed from the raw graph)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from itertools import pairwise
@@ -114,3 +114,14 @@ class AuditContext:
         """The last arrival of the day (the service start when nothing moved)."""
         legs = self.legs
         return float(legs["t_arrive"].max()) if len(legs) else self.scenario.service_window[0]
+
+
+def union_spans(spans: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The time intervals ``spans`` merged where they overlap, in time order."""
+    out: list[tuple[float, float]] = []
+    for a, b in sorted(spans):
+        if out and a <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], b))
+        else:
+            out.append((a, b))
+    return out

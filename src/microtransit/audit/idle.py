@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from microtransit._types import IntArray
-from microtransit.audit._context import AuditContext, Stand
+from microtransit.audit._context import AuditContext, Stand, union_spans
 from microtransit.audit.roads import Roads
 from microtransit.audit.tolerances import TOL
 from microtransit.config import Scenario
@@ -168,21 +168,11 @@ def _longest_without_event(st: Stand, events: list[tuple[str, float]],
     spans = [(a, b) for s, a, b in work if s == st.stop]
 
     def idle(a: float, b: float) -> float:
-        covered = sum(max(0.0, min(b, y) - max(a, x)) for x, y in _union(spans))
+        covered = sum(max(0.0, min(b, y) - max(a, x)) for x, y in union_spans(spans))
         return (b - a) - covered
 
     return max(idle(a, b) for a, b in pairwise(marks))
 
-
-def _union(spans: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
-    """``spans`` merged where they overlap, in order."""
-    out: list[tuple[float, float]] = []
-    for a, b in sorted(spans):
-        if out and a <= out[-1][1]:
-            out[-1] = (out[-1][0], max(out[-1][1], b))
-        else:
-            out.append((a, b))
-    return out
 
 
 def _depots(ctx: AuditContext) -> tuple[dict[int, set[str]], dict[int, bool]]:

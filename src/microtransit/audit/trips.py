@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext
+from microtransit.audit._context import AuditContext, union_spans
 from microtransit.audit.tolerances import RIDE_TOL_S, TOL
 
 
@@ -176,20 +176,9 @@ def no_show_delays(ctx: AuditContext) -> Callable[[int, float, float], float]:
             a, b = t + p.dwell_s, min(t + p.no_show_wait_s, max(stood, default=t))
             if b > a:
                 spans.setdefault(vid, []).append((a, b))
-    merged = {vid: _union(v) for vid, v in spans.items()}
+    merged = {vid: union_spans(v) for vid, v in spans.items()}
 
     def within(vid: int, t0: float, t1: float) -> float:
         return sum(max(0.0, min(b, t1) - max(a, t0)) for a, b in merged.get(vid, ()))
 
     return within
-
-
-def _union(spans: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """The intervals merged where they overlap, in time order."""
-    out: list[tuple[float, float]] = []
-    for a, b in sorted(spans):
-        if out and a <= out[-1][1]:
-            out[-1] = (out[-1][0], max(out[-1][1], b))
-        else:
-            out.append((a, b))
-    return out
