@@ -58,6 +58,16 @@ EPOCH_S = 30.0
 RETRY_EVERY = 50
 
 
+def stop_server(server: subprocess.Popen[Any]) -> None:
+    """Stop the server's process group: SIGTERM, then SIGKILL after 30 s."""
+    os.killpg(server.pid, signal.SIGTERM)
+    try:
+        server.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(server.pid, signal.SIGKILL)
+        server.wait()
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -377,12 +387,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         server_cpu = proc_cpu_s(server.pid) - cpu0
         load = os.getloadavg()[0]
     finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        try:
-            server.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(server.pid, signal.SIGKILL)
-            server.wait()
+        stop_server(server)
     stored = count_store(db)
     if pg is not None:
         pg.cleanup()

@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bench_serve import free_port, issue_tokens, proc_cpu_s, start_postgres
+from bench_serve import free_port, issue_tokens, proc_cpu_s, start_postgres, stop_server
 from raw_http import RawClient
 
 
@@ -123,12 +123,7 @@ def measure(args: argparse.Namespace, work: Path) -> dict[str, Any]:
         print((work / "serve.log").read_text()[-3000:], file=sys.stderr)
         raise
     finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        try:
-            server.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(server.pid, signal.SIGKILL)
-            server.wait()
+        stop_server(server)
         if pg is not None:
             pg.cleanup()
     return out
