@@ -6,6 +6,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -95,4 +96,27 @@ def open_service(tmp_path: Path, grid: Zone) -> Iterator[Callable[..., TestClien
     yield make
     for c in clients:
         c.__exit__(None, None, None)
-        c.app.state.service.store.close()  # type: ignore[attr-defined]
+        c.app.state.service.store.close()
+
+
+#: summary keys that differ between a replay and ``run`` by nature: timings and provenance
+NOT_COMPARED = {"wall_s", "dispatch_s_mean", "dispatch_s_p95", "dispatch_s_max", "replay",
+                "scenario"}
+
+
+def assert_replay_equals_run(run: Any, got: Any, *, responses: bool = False) -> None:
+    """The replayed day equals ``run``'s: trips, legs, epochs (but their solve times),
+    the summary (but :data:`NOT_COMPARED`), with ``responses`` the drawn response delays
+    too; and its audit passed."""
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(run.trips, got.trips)
+    pd.testing.assert_frame_equal(run.legs, got.legs)
+    pd.testing.assert_frame_equal(run.epochs.drop(columns=["solve_s"]),
+                                  got.epochs.drop(columns=["solve_s"]))
+    if responses:
+        pd.testing.assert_frame_equal(run.responses, got.responses)
+    summary = {k: v for k, v in run.summary.items() if k not in NOT_COMPARED}
+    assert summary == {k: v for k, v in got.summary.items()
+                       if k not in NOT_COMPARED}
+    assert got.summary["audit"] == "passed"

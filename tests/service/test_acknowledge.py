@@ -11,7 +11,7 @@ from microtransit.service.core import Service
 from microtransit.service.replay import frame, replay
 from microtransit.sim import simulate
 
-from .conftest import T0, day_rows, grid_scenario
+from .conftest import T0, assert_replay_equals_run, day_rows, grid_scenario
 from .test_replay import write_day
 
 
@@ -28,21 +28,16 @@ def test_replay_acknowledging_by_the_driver_model_equals_run(open_service, grid,
                            service=scenario.service_window)
     run = simulate(grid, demand, scenario)
     got = out.result
-    pd.testing.assert_frame_equal(run.trips, got.trips)
-    pd.testing.assert_frame_equal(run.legs, got.legs)
-    pd.testing.assert_frame_equal(run.epochs.drop(columns=["solve_s"]),
-                                  got.epochs.drop(columns=["solve_s"]))
-    pd.testing.assert_frame_equal(run.responses, got.responses)
-    skip = {"wall_s", "dispatch_s_mean", "dispatch_s_p95", "dispatch_s_max", "replay",
-            "scenario"}
-    assert {k: v for k, v in run.summary.items() if k not in skip} == \
-        {k: v for k, v in got.summary.items() if k not in skip}
+    assert_replay_equals_run(run, got, responses=True)
     svc: Service = client.app.state.service
     acks = [e for evs in svc.vehicle_events for e in evs if e["type"] == "acknowledged"]
     # every response of the day was an acknowledgement (SFL II's model takes no delay:
     # its drivers acknowledge at once, and nothing is recorded)
-    assert len(acks) == (len(run.responses) if sfl == "I" else len(acks))
     assert acks
+    if sfl == "I":
+        assert len(acks) == len(run.responses)
+    else:
+        assert run.responses.empty
 
 
 def one_ride(open_service, late_s: float):  # type: ignore[no-untyped-def]

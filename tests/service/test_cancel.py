@@ -20,7 +20,7 @@ from microtransit.sim.engine import Engine
 from microtransit.sim.run import make_dispatcher
 
 from ..sim.conftest import make_demand
-from .conftest import T0, day_rows, grid_scenario
+from .conftest import T0, assert_replay_equals_run, day_rows, grid_scenario
 from .test_api import book, frames, service_of
 from .test_replay import write_day
 
@@ -167,15 +167,7 @@ def test_replay_with_cancellations_equals_run(open_service, grid, tmp_path, sfl,
     assert statuses.get("cancelled", 0) >= 3  # the case is not empty
     served_late = run.trips[(run.trips["status"] == "served") & run.trips["t_cancel"].notna()]
     assert len(served_late) >= 1  # and some cancellations came too late
-    pd.testing.assert_frame_equal(run.trips, got.trips)
-    pd.testing.assert_frame_equal(run.legs, got.legs)
-    pd.testing.assert_frame_equal(run.epochs.drop(columns=["solve_s"]),
-                                  got.epochs.drop(columns=["solve_s"]))
-    skip = {"wall_s", "dispatch_s_mean", "dispatch_s_p95", "dispatch_s_max", "replay",
-            "scenario"}
-    assert {k: v for k, v in run.summary.items() if k not in skip} == \
-        {k: v for k, v in got.summary.items() if k not in skip}
-    assert got.summary["audit"] == "passed"
+    assert_replay_equals_run(run, got)
 
 
 def test_engine_refuses_a_cancellation_it_could_not_honour(grid) -> None:  # type: ignore[no-untyped-def]

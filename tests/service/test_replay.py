@@ -9,7 +9,7 @@ from microtransit.demand import read_requests
 from microtransit.service.replay import replay
 from microtransit.sim import simulate
 
-from .conftest import day_rows, grid_scenario
+from .conftest import assert_replay_equals_run, day_rows, grid_scenario
 
 
 def write_day(path, rows) -> None:  # type: ignore[no-untyped-def]
@@ -43,15 +43,7 @@ def test_replay_equals_run(open_service, grid, tmp_path, sfl, preset, sparse) ->
                            service=scenario.service_window)
     run = simulate(grid, demand, scenario)
     got = out.result
-    pd.testing.assert_frame_equal(run.trips, got.trips)
-    pd.testing.assert_frame_equal(run.legs, got.legs)
-    pd.testing.assert_frame_equal(run.epochs.drop(columns=["solve_s"]),
-                                  got.epochs.drop(columns=["solve_s"]))
-    skip = {"wall_s", "dispatch_s_mean", "dispatch_s_p95", "dispatch_s_max", "replay",
-            "scenario"}
-    assert {k: v for k, v in run.summary.items() if k not in skip} == \
-        {k: v for k, v in got.summary.items() if k not in skip}
-    assert got.summary["audit"] == "passed"
+    assert_replay_equals_run(run, got)
     assert (tmp_path / "run" / "trips.parquet").exists()
     # every visit was reported by the played vehicles: boarding and alighting per request
     assert out.events >= 2 * len(run.trips)
