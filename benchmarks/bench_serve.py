@@ -351,6 +351,8 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
     cmd = [sys.executable, "-m", "microtransit.cli", "serve", "--config", str(config),
            "--clock", "virtual", "--db", db, "--port", str(port), "--rate", "1000",
            "--burst", "2000", "--decisions", args.decisions]
+    if args.decisions_nice is not None:
+        cmd += ["--decisions-nice", str(args.decisions_nice)]
     if db_kind == "sqlite":
         cmd += ["--sqlite-synchronous", args.sqlite_synchronous]
     log_path = work / "serve.log"  # a file: a pipe nobody reads would stall the server
@@ -402,7 +404,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
     return {
         "db": db_kind, "vehicles": args.vehicles, "bookings_per_s": args.bookings,
         "period_s": args.period, "minutes": args.minutes, "dispatcher": args.dispatcher,
-        "decisions": args.decisions,
+        "decisions": args.decisions, "decisions_nice": args.decisions_nice,
         "sqlite_synchronous": args.sqlite_synchronous if db_kind == "sqlite" else None,
         "wall_s": got["wall_s"], "endpoints": got["rec"].table(got["wall_s"]),
         "endpoints_from_planned": got["queued"].table(got["wall_s"]),
@@ -431,6 +433,9 @@ def markdown(results: list[dict[str, Any]]) -> str:
                   f"{r['bookings_per_s']:g} bookings/s, {r['minutes']:g} min "
                   f"({r['dispatcher']} dispatcher, decisions in a "
                   f"{r.get('decisions', 'thread')}"
+                  + (f" at nice {r['decisions_nice']}"
+                     if r.get("decisions") == "process" and r.get("decisions_nice") is not None
+                     else "")
                   + (f", SQLite synchronous {r['sqlite_synchronous']}"
                      if r.get("sqlite_synchronous") else "") + ")", "",
                   "| endpoint | calls | per s | p50 ms | p99 ms | max ms | p99 ms from planned "
@@ -471,6 +476,8 @@ def main() -> None:
     ap.add_argument("--dispatcher", default="insertion", choices=("insertion", "cg"))
     ap.add_argument("--decisions", default="process", choices=("thread", "process"),
                     help="serve --decisions: where the epochs are decided")
+    ap.add_argument("--decisions-nice", type=int, default=None,
+                    help="serve --decisions-nice (default: serve's own)")
     ap.add_argument("--sqlite-synchronous", default="full", choices=("full", "normal"))
     ap.add_argument("--db", default="both", choices=("sqlite", "postgresql", "both"))
     ap.add_argument("--connections", type=int, default=64, help="per client process")

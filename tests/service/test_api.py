@@ -13,6 +13,7 @@ from microtransit.config import DispatchParams
 from microtransit.demand.response import scenario_response_times
 from microtransit.errors import InputError
 from microtransit.service.core import Service
+from microtransit.service.decider import DECISIONS_NICE
 from microtransit.service.store import SCHEMA_VERSION, Store, sqlite_url
 from microtransit.sim.engine import Engine
 from microtransit.sim.run import make_dispatcher
@@ -418,6 +419,9 @@ def test_decisions_in_a_process_of_their_own_are_the_same(open_service, grid,
         assert child is not None
         assert child != os.getpid()
         drive_day(client, rows)
+        # it decides at a lower scheduling priority than the server's (the API first)
+        assert os.getpriority(os.PRIO_PROCESS, child) == min(
+            19, os.getpriority(os.PRIO_PROCESS, 0) + DECISIONS_NICE)
         client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
         assert svc.engine.finished
         assert svc.decider._proc.is_alive()  # it decided throughout: nothing fell back
@@ -464,6 +468,9 @@ def test_decisions_in_a_process_take_no_dispatcher_of_the_callers(tmp_path, grid
         with pytest.raises(InputError) as exc:
             Service(grid, grid_scenario(), store, **kw)  # type: ignore[arg-type]
         assert exc.value.field == "--decisions"
+    with pytest.raises(InputError) as exc:
+        Service(grid, grid_scenario(), store, decisions="process", decisions_nice=20)
+    assert exc.value.field == "--decisions-nice"
     store.close()
 
 

@@ -73,6 +73,10 @@ def register(app: typer.Typer) -> None:
             "thread", help="Where the epochs' decisions are made: thread (in the "
             "server's process) | process (a child process of their own: API calls do "
             "not wait for them on the interpreter lock)."),
+        decisions_nice: int | None = typer.Option(
+            None, min=0, max=19, help="With --decisions process: how much lower the "
+            "decision process's scheduling priority is (os.nice; default 10), so API calls "
+            "get the CPU first; 0: the server's."),
         ssl_certfile: Path | None = typer.Option(None, help="TLS: the certificate (PEM), "
                                                  "passed to uvicorn."),
         ssl_keyfile: Path | None = typer.Option(None, help="TLS: the private key (PEM), "
@@ -124,7 +128,9 @@ def register(app: typer.Typer) -> None:
         store = Store(db or sqlite_url(dir), synchronous=sqlite_synchronous)
         svc = Service(loaded, scenario, store, clock=clock, decisions=decisions,
                       lookahead=lookahead, acknowledge=acknowledge,
-                      wait_time_by=wait_time_by)  # type: ignore[arg-type]
+                      wait_time_by=wait_time_by,  # type: ignore[arg-type]
+                      **({} if decisions_nice is None
+                         else {"decisions_nice": decisions_nice}))
         stop = threading.Event()
         ticker = None
         if clock == "wall":

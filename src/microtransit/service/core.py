@@ -42,7 +42,7 @@ from microtransit.dispatch.types import (
 )
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.gofs.wait_time import QUOTE_BY, QuoteBy, promised_quote
-from microtransit.service.decider import DECISIONS, DecisionProcess
+from microtransit.service.decider import DECISIONS, DECISIONS_NICE, DecisionProcess
 from microtransit.service.store import Store, body_hash
 from microtransit.sim.engine import Engine, quoting
 from microtransit.zone.area import contains, service_area
@@ -248,6 +248,10 @@ class Service:
         ``"process"`` (the scenario's dispatcher and rebalancer in a child process,
         :mod:`microtransit.service.decider`; not with ``dispatcher`` or ``rebalancer``
         given). The same decisions either way; call :meth:`close` at the end.
+    decisions_nice
+        With ``decisions = "process"``, how much lower the child's scheduling priority is
+        (:data:`~microtransit.service.decider.DECISIONS_NICE`: the API's calls get the
+        CPU first).
     lookahead, acknowledge
         :data:`LOOKAHEADS`, :data:`ACKNOWLEDGE` (``acknowledge = "required"`` needs
         ``lookahead = "none"``, its default then). Both are kept in the store: a
@@ -258,7 +262,8 @@ class Service:
                  dispatcher: Dispatcher | None = None, rebalancer: Rebalancer | None = None,
                  response_times: FloatArray | None = None, clock: str = "virtual",
                  wait_time_by: QuoteBy = "insertion", decisions: str = "thread",
-                 lookahead: str | None = None, acknowledge: str = "off") -> None:
+                 lookahead: str | None = None, acknowledge: str = "off",
+                 decisions_nice: int = DECISIONS_NICE) -> None:
         from microtransit.demand.response import scenario_response_times
         from microtransit.sim.run import make_dispatcher
 
@@ -296,7 +301,7 @@ class Service:
         self._rebalancer = rebalancer or make_rebalancer(scenario)
         self.decider: DecisionProcess | None = None
         if decisions == "process":
-            self.decider = DecisionProcess(scenario)
+            self.decider = DecisionProcess(scenario, nice=decisions_nice)
             self._dispatcher = self.decider.dispatcher(self._dispatcher)
             self._rebalancer = self.decider.rebalancer(self._rebalancer)
         self._response_times = (scenario_response_times(scenario) if response_times is None

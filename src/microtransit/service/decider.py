@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 import threading
 from collections.abc import Sequence
 from multiprocessing.connection import Connection
@@ -23,19 +24,27 @@ from typing import Any
 from microtransit.config import Scenario
 from microtransit.control import IdleVehicle, Rebalancer
 from microtransit.dispatch.types import DayContext, Dispatcher, DispatchResult, VehicleState
-from microtransit.errors import MicrotransitError
+from microtransit.errors import InputError, MicrotransitError
 
 logger = logging.getLogger("microtransit")
 
 #: Where decisions are made: in the service's process, or in a child of its own.
 DECISIONS = ("thread", "process")
+#: How much lower the decision process's scheduling priority is than the server's
+#: (``serve --decisions-nice``, added to its niceness by :func:`os.nice`, 0 to 19): on a
+#: machine with no core to spare, the server's API calls get the CPU first and the
+#: decisions take what is left (docs/service.md "How it decides"). 0: the same priority.
+DECISIONS_NICE = 10
 
 
-def _serve(conn: Connection, scenario: Scenario) -> None:
-    """The child: build the scenario's dispatcher and rebalancer, then answer calls."""
+def _serve(conn: Connection, scenario: Scenario, nice: int) -> None:
+    """The child: lower its priority by ``nice``, build the scenario's dispatcher and
+    rebalancer, then answer calls."""
     from microtransit.control.registry import make_rebalancer
     from microtransit.sim.run import make_dispatcher
 
+    if nice:
+        os.nice(nice)
     dispatcher = make_dispatcher(scenario)
     rebalancer = make_rebalancer(scenario)
     while True:
@@ -60,13 +69,16 @@ def _serve(conn: Connection, scenario: Scenario) -> None:
 
 class DecisionProcess:
     """The scenario's dispatcher and rebalancer in a child process; :meth:`dispatcher`
-    and :meth:`rebalancer` are their stand-ins in the service (one call at a time)."""
+    and :meth:`rebalancer` are their stand-ins in the service (one call at a time);
+    ``nice``: how much lower its scheduling priority is (:data:`DECISIONS_NICE`)."""
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, *, nice: int = DECISIONS_NICE) -> None:
+        if not 0 <= nice <= 19:
+            raise InputError(f"niceness {nice} is not in 0 to 19", field="--decisions-nice")
         # spawn, not fork: the service has threads (uvicorn, the clock) by now
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, scenario), daemon=True,
+        self._proc = ctx.Process(target=_serve, args=(child, scenario, nice), daemon=True,
                                  name="microtransit-decisions")
         self._proc.start()
         child.close()
