@@ -98,7 +98,7 @@ def register(app: typer.Typer) -> None:
         from microtransit.service import Service, Store, create_app, sqlite_url
         from microtransit.service.auth import RateLimiter
         from microtransit.service.core import twin_options
-        from microtransit.service.decider import DECISIONS
+        from microtransit.service.decider import DECISIONS, DECISIONS_NICE
         from microtransit.service.store import SQLITE_SYNCHRONOUS
 
         if wait_time_by not in QUOTE_BY:  # before the store is opened (or made)
@@ -129,8 +129,8 @@ def register(app: typer.Typer) -> None:
         svc = Service(loaded, scenario, store, clock=clock, decisions=decisions,
                       lookahead=lookahead, acknowledge=acknowledge,
                       wait_time_by=wait_time_by,  # type: ignore[arg-type]
-                      **({} if decisions_nice is None
-                         else {"decisions_nice": decisions_nice}))
+                      decisions_nice=(DECISIONS_NICE if decisions_nice is None
+                                      else decisions_nice))
         stop = threading.Event()
         ticker = None
         if clock == "wall":
