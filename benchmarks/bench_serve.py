@@ -22,7 +22,9 @@ some rider tokens and an operator token, then for ``--minutes`` of wall clock, o
 
 Every call is bounded (``--timeout``) and counted. At the end the store is read directly:
 the bookings and events it holds against those acknowledged (201), so a lost or
-duplicated one shows. Writes ``OUT.json`` and ``OUT.md``: per endpoint the count,
+duplicated one shows. ``--record-epochs PKL`` then records what each epoch gave the
+dispatcher (:func:`replay_epochs.from_store`), for ``replay_epochs.py replay``. Writes
+``OUT.json`` and ``OUT.md``: per endpoint the count,
 throughput, p50 / p99 / max latency and refusals; the epoch decisions (count, mean, p95,
 max, and how many took longer than the epoch); losses; the server's and this client's CPU
 seconds; the load average (2 cores: above 2 means other jobs competed).
@@ -391,6 +393,13 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
     finally:
         stop_server(server)
     stored = count_store(db)
+    if args.record_epochs is not None:
+        from replay_epochs import from_store
+
+        out = args.record_epochs
+        if args.db == "both":  # one recording per store
+            out = out.with_name(f"{out.stem}-{db_kind}{out.suffix}")
+        from_store(db, out)
     if pg is not None:
         pg.cleanup()
     acked = got["acked"]
@@ -487,6 +496,10 @@ def main() -> None:
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("bench-serve"))
+    ap.add_argument("--record-epochs", type=Path, default=None, metavar="PKL",
+                    help="after the run, record every epoch's dispatch inputs from the "
+                         "store into PKL (replay_epochs.py from-store; with --db both, "
+                         "PKL-sqlite and PKL-postgresql)")
     args = ap.parse_args()
     if not 0 < args.minutes <= 60:
         ap.error("--minutes must be in (0, 60]")

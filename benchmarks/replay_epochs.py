@@ -11,8 +11,17 @@ decision's hash (plans, assignments, objective, status) and its CPU time.
 Usage::
 
     python benchmarks/replay_epochs.py record --case 10x --minutes 10 --out rec.pkl
+    python benchmarks/replay_epochs.py from-store --db sqlite:///service.sqlite --out rec.pkl
     python benchmarks/replay_epochs.py replay rec.pkl --out replay.json [--profile prof.out]
     python benchmarks/replay_epochs.py compare before.json after.json
+
+``from-store`` records a served day instead (``microtransit serve``'s store, e.g. the one
+:mod:`bench_serve` loads, ``bench_serve.py --record-epochs``): it replays the store's
+inputs through the service as a restart does, taking each decision from the store, and
+keeps what each epoch gave the dispatcher, with the hash of the decision the service made
+(``replay`` counts the epochs whose decision equals it). Its ``day`` is the day's last
+(every request booked): as in ``run``, a dispatcher is given the whole day's requests and
+plans only for the pending ones.
 
 The recording runs column generation with its wall-clock budgets lifted
 (``time_limit_s`` 3600 s, ``mip_time_limit_s`` 600 s), and the replay uses the recorded
@@ -88,6 +97,67 @@ def record(case: str, sfl: str, minutes: float | None, settings: list[str], out:
     print(f"recorded {len(rec.epochs)} epochs into {out}", file=sys.stderr)
 
 
+class _UnrecordedError(Exception):
+    """The store has no decision for this epoch (the service stopped during it)."""
+
+
+def from_store(db: str, out: Path) -> None:
+    """Record a served day's dispatch inputs from its store (see the module's doc)."""
+    import tomllib
+
+    from microtransit.config import Scenario
+    from microtransit.service import core
+    from microtransit.service.store import Store
+    from microtransit.zone import load_zone
+
+    store = Store(db)
+    text = store.get_meta("scenario")
+    if text is None:
+        raise SystemExit(f"{db}: no served day in this store")
+    scenario = Scenario.from_dict(tomllib.loads(text))
+    day: list[Any] = [None]
+    epochs: list[dict[str, Any]] = []
+
+    class Capturing(core.RecordingDispatcher):
+        def prepare(self, ctx: Any) -> None:
+            day[0] = ctx
+            super().prepare(ctx)
+
+        def dispatch(self, **epoch: Any) -> Any:
+            if epoch["t_epoch"] not in self.recorded:
+                raise _UnrecordedError
+            result = super().dispatch(**epoch)
+            epochs.append({"t_epoch": epoch["t_epoch"], "vehicles": list(epoch["vehicles"]),
+                           "pending": list(epoch["pending"]),
+                           "served_hash": decision_hash(result)})
+            return result
+
+    class Replaying(core.RecordingRebalancer):
+        def rebalance(self, **epoch: Any) -> Any:
+            if epoch["t_now"] not in self.recorded:
+                raise _UnrecordedError
+            return super().rebalance(**epoch)
+
+    patched = core.RecordingDispatcher, core.RecordingRebalancer
+    core.RecordingDispatcher, core.RecordingRebalancer = Capturing, Replaying  # type: ignore[misc]
+    try:
+        core.Service(load_zone(scenario.zone), scenario, store,
+                     lookahead=store.get_meta("lookahead"),
+                     acknowledge=store.get_meta("acknowledge") or "off").close()
+    except _UnrecordedError:
+        pass  # the epochs before it are all there
+    finally:
+        core.RecordingDispatcher, core.RecordingRebalancer = patched  # type: ignore[misc]
+        store.close()
+    with open(out, "wb") as fh:
+        pickle.dump({"case": "served", "store": db, "sfl": scenario.sfl, "minutes": None,
+                     "settings": [], "dispatcher": scenario.dispatcher,
+                     "params": scenario.dispatch, "day": day[0], "epochs": epochs}, fh)
+    new = [len(e["pending"]) for e in epochs]
+    print(f"recorded {len(epochs)} epochs of the served day into {out} (pending requests "
+          f"per epoch: max {max(new, default=0)})", file=sys.stderr)
+
+
 def decision_hash(result: Any) -> str:
     """A hash of everything a decision says (not its timing)."""
     s = result.stats
@@ -131,8 +201,11 @@ def replay(path: Path, out: Path, profile: Path | None, settings: list[str],
         if prof is not None:
             prof.disable()
         rows.append({"t_epoch": e["t_epoch"], "cpu_s": time.process_time() - c0,
+                     "wall_s": res.stats.solve_s, "pending": len(e["pending"]),
                      "status": res.stats.status, "objective": res.stats.objective,
                      "hash": decision_hash(res)})
+        if "served_hash" in e:  # recorded from a served day: the service's own decision
+            rows[-1]["same_as_served"] = rows[-1]["hash"] == e["served_hash"]
     if prof is not None:
         assert profile is not None
         prof.dump_stats(str(profile))
@@ -143,6 +216,8 @@ def replay(path: Path, out: Path, profile: Path | None, settings: list[str],
                "objective_sum": float(sum(r["objective"] for r in rows
                                           if r["status"] != "empty")),
                "load_avg": os.getloadavg()[0], "settings": settings}
+    if any("same_as_served" in r for r in rows):
+        summary["same_as_served"] = sum(bool(r.get("same_as_served")) for r in rows)
     out.write_text(json.dumps({"summary": summary, "epochs": rows}, indent=1))
     print(json.dumps(summary))
 
@@ -169,6 +244,9 @@ def main() -> None:
     r.add_argument("--minutes", type=float, default=None)
     r.add_argument("--set", dest="settings", action="append", default=[])
     r.add_argument("--out", type=Path, required=True)
+    f = sub.add_parser("from-store")
+    f.add_argument("--db", required=True, help="the served day's store URL")
+    f.add_argument("--out", type=Path, required=True)
     p = sub.add_parser("replay")
     p.add_argument("recording", type=Path)
     p.add_argument("--out", type=Path, required=True)
@@ -183,6 +261,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.cmd == "record":
         record(args.case, args.sfl, args.minutes, args.settings, args.out, args.dispatcher)
+    elif args.cmd == "from-store":
+        from_store(args.db, args.out)
     elif args.cmd == "replay":
         replay(args.recording, args.out, args.profile, args.settings, args.dispatcher)
     else:
