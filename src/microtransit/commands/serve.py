@@ -77,6 +77,10 @@ def register(app: typer.Typer) -> None:
             None, min=0, max=19, help="With --decisions process: how much lower the "
             "decision process's scheduling priority is (os.nice; default 10), so API calls "
             "get the CPU first; 0: the server's."),
+        commit: str = typer.Option(
+            "each", help="each (every input committed alone, in turn) | group (the inputs "
+            "of concurrent calls committed together in one transaction, each answered "
+            "once it is stored)."),
         ssl_certfile: Path | None = typer.Option(None, help="TLS: the certificate (PEM), "
                                                  "passed to uvicorn."),
         ssl_keyfile: Path | None = typer.Option(None, help="TLS: the private key (PEM), "
@@ -99,6 +103,7 @@ def register(app: typer.Typer) -> None:
         from microtransit.service.auth import RateLimiter
         from microtransit.service.core import twin_options
         from microtransit.service.decider import DECISIONS, DECISIONS_NICE
+        from microtransit.service.journal import COMMITS
         from microtransit.service.store import SQLITE_SYNCHRONOUS
 
         if wait_time_by not in QUOTE_BY:  # before the store is opened (or made)
@@ -110,6 +115,9 @@ def register(app: typer.Typer) -> None:
         if decisions not in DECISIONS:
             raise InputError(f"unknown place for decisions {decisions!r}: "
                              f"{' or '.join(DECISIONS)}", field="--decisions")
+        if commit not in COMMITS:
+            raise InputError(f"unknown commit {commit!r}: {' or '.join(COMMITS)}",
+                             field="--commit")
         if (ssl_certfile is None) != (ssl_keyfile is None):
             raise InputError("TLS needs both the certificate and the key",
                              field="--ssl-keyfile" if ssl_keyfile is None else "--ssl-certfile")
@@ -130,7 +138,7 @@ def register(app: typer.Typer) -> None:
                       lookahead=lookahead, acknowledge=acknowledge,
                       wait_time_by=wait_time_by,  # type: ignore[arg-type]
                       decisions_nice=(DECISIONS_NICE if decisions_nice is None
-                                      else decisions_nice))
+                                      else decisions_nice), commit=commit)
         stop = threading.Event()
         ticker = None
         if clock == "wall":
@@ -138,8 +146,8 @@ def register(app: typer.Typer) -> None:
             ticker.start()
         typer.echo(f"microtransit serve: {scenario.zone}, {scenario.fleet} shuttles, SFL "
                    f"{scenario.sfl}, {clock} clock, lookahead {svc.lookahead}, acknowledgements "
-                   f"{svc.acknowledge}, store {store.url}; {svc.restored} stored "
-                   f"inputs replayed; http://{host}:{port}/v1/health", err=True)
+                   f"{svc.acknowledge}, store {store.url} (commit {commit}); {svc.restored} "
+                   f"stored inputs replayed; http://{host}:{port}/v1/health", err=True)
         try:
             tls = {} if ssl_certfile is None else {"ssl_certfile": str(ssl_certfile),
                                                    "ssl_keyfile": str(ssl_keyfile)}

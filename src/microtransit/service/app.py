@@ -23,6 +23,7 @@ from microtransit.errors import InputError
 from microtransit.service import api, console, gofs_routes
 from microtransit.service.auth import Guard, RateLimiter, Tokens
 from microtransit.service.core import Service, ServiceError
+from microtransit.service.journal import CommitError
 
 #: Bodies above this many bytes are refused with 413 before they are read whole.
 MAX_BODY_BYTES = 64 * 1024
@@ -114,6 +115,12 @@ def create_app(svc: Service, *, routers: Sequence[APIRouter] | None = None,
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
         return JSONResponse(error_body(exc.status, str(exc), exc.field), status_code=exc.status)
+
+    @app.exception_handler(CommitError)
+    async def _not_stored(_request: Request, exc: CommitError) -> JSONResponse:
+        # nothing of the input was kept: the client may send it again
+        return JSONResponse(error_body(503, str(exc)), status_code=503,
+                            headers={"Retry-After": "1"})
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_request: Request, exc: RequestValidationError) -> JSONResponse:

@@ -43,7 +43,8 @@ from microtransit.dispatch.types import (
 from microtransit.errors import InputError, MicrotransitError
 from microtransit.gofs.wait_time import QUOTE_BY, QuoteBy, promised_quote
 from microtransit.service.decider import DECISIONS, DECISIONS_NICE, DecisionProcess
-from microtransit.service.store import Store, body_hash
+from microtransit.service.journal import COMMITS, Journal, Pending
+from microtransit.service.store import Store, body_hash, input_row
 from microtransit.sim.engine import Engine, quoting
 from microtransit.zone.area import contains, service_area
 from microtransit.zone.model import Zone
@@ -248,6 +249,10 @@ class Service:
         ``"process"`` (the scenario's dispatcher and rebalancer in a child process,
         :mod:`microtransit.service.decider`; not with ``dispatcher`` or ``rebalancer``
         given). The same decisions either way; call :meth:`close` at the end.
+    commit
+        :data:`~microtransit.service.journal.COMMITS`: ``"each"`` (every input committed
+        alone, under the service's lock) or ``"group"`` (the inputs of concurrent calls
+        committed together, :mod:`microtransit.service.journal`).
     decisions_nice
         With ``decisions = "process"``, how much lower the child's scheduling priority is
         (:data:`~microtransit.service.decider.DECISIONS_NICE`: the API's calls get the
@@ -263,7 +268,7 @@ class Service:
                  response_times: FloatArray | None = None, clock: str = "virtual",
                  wait_time_by: QuoteBy = "insertion", decisions: str = "thread",
                  lookahead: str | None = None, acknowledge: str = "off",
-                 decisions_nice: int = DECISIONS_NICE) -> None:
+                 decisions_nice: int = DECISIONS_NICE, commit: str = "each") -> None:
         from microtransit.demand.response import scenario_response_times
         from microtransit.sim.run import make_dispatcher
 
@@ -281,6 +286,10 @@ class Service:
         if decisions == "process" and (dispatcher is not None or rebalancer is not None):
             raise InputError("decisions in a process are the scenario's own dispatcher "
                              "and rebalancer's", field="--decisions")
+        if commit not in COMMITS:
+            raise InputError(f"unknown commit {commit!r}: {' or '.join(COMMITS)}",
+                             field="--commit")
+        self.commit = commit
         self.lookahead = lookahead
         self.acknowledge = acknowledge
         self.zone = zone
@@ -291,6 +300,7 @@ class Service:
         # whole clock advance, whose decisions are made outside ``lock``
         self.lock = threading.RLock()
         self.epoch_lock = threading.Lock()
+        self.journal = Journal(store, self.lock, self._rebuild)
         self._advancing = False
         self._held: list[dict[str, Any]] = []  # bookings taken while an advance runs
         self._times_cache: dict[int, list[tuple[Visit, float]]] | None = None
@@ -400,11 +410,20 @@ class Service:
             raise MicrotransitError(f"the engine gave request {n} index {got}")
 
     def _idempotent(self, scope: str, key: str | None, body: dict[str, Any],
-                    ) -> tuple[int, dict[str, Any]] | None:
-        """The stored reply to ``key`` (same body), or a 409 (another body), or None."""
+                    ) -> tuple[int, dict[str, Any]] | Pending | None:
+        """The stored reply to ``key`` (same body), or the same input still waiting for
+        its commit (``commit = "group"``: the caller answers once it is committed), or a
+        409 (another body), or None."""
         if key is None:
             return None
-        found = self.store.by_key(f"{scope}:{key}")
+        full = f"{scope}:{key}"
+        queued = self.journal.queued(full)
+        if queued is not None:
+            if queued.values["body_hash"] != body_hash(body):
+                raise ServiceError(409, "this Idempotency-Key was used with another body",
+                                   field="Idempotency-Key")
+            return queued
+        found = self.store.by_key(full)
         if found is None:
             return None
         digest, status, response = found
@@ -414,17 +433,27 @@ class Service:
         return status, response
 
     def _commit(self, kind: str, body: dict[str, Any], status: int, response: dict[str, Any],
-                idem: str | None, sent: dict[str, Any] | None = None) -> None:
-        """Journal an input already applied; on a store failure, rebuild from the store
-        (the in-memory state must never hold what the journal does not) and re-raise."""
-        try:
-            self.store.append(kind, body, status_code=status, response=response, idem_key=idem,
-                              request_hash=None if sent is None else body_hash(sent))
-            kill_point("advance" if kind == "advance" else "committed")
-        except Exception:
-            logger.exception("store: journal write failed; rebuilding the state from it")
-            self._rebuild()
-            raise
+                idem: str | None, sent: dict[str, Any] | None = None) -> Pending:
+        """Journal an input just applied (under the lock); :meth:`_committed` answers it.
+        With ``commit = "each"`` it is committed here, under the lock. On a store
+        failure the state is rebuilt from the store (it must never hold what the journal
+        does not) and :class:`~microtransit.service.journal.CommitError` raised."""
+        pending = self.journal.add(
+            input_row(kind, body, status_code=status, response=response, idem_key=idem,
+                      request_hash=None if sent is None else body_hash(sent)),
+            idem, (status, response))
+        if self.commit == "each":
+            self.journal.wait(pending)
+        return pending
+
+    def _committed(self, pending: Pending, point: str | None = "committed",
+                   ) -> tuple[int, dict[str, Any]]:
+        """``pending``'s reply once it is committed (called outside the lock: with
+        ``commit = "group"`` it waits for the group commit holding it)."""
+        self.journal.wait(pending)
+        if point is not None:
+            kill_point(point)
+        return pending.reply
 
     # ----- riders -----------------------------------------------------------------------
     def _stop(self, place: Any, name: str) -> int:
@@ -458,55 +487,63 @@ class Service:
         """Book a ride (``POST /v1/requests``); returns the HTTP status and the reply."""
         with self.lock:
             done = self._idempotent("request", idem_key, body)
-            if done is not None:
+            if isinstance(done, tuple):
                 return done
-            unknown = sorted(set(body) - {"pickup", "dropoff", "passengers", "t_request",
-                                          "pickup_at", "request_id", "user_id"})
-            if unknown:
-                raise InputError("unknown field", field=unknown[0])
-            pickup = self._stop(body.get("pickup"), "pickup")
-            dropoff = self._stop(body.get("dropoff"), "dropoff")
-            pax = body.get("passengers", 1)
-            if not isinstance(pax, int) or isinstance(pax, bool):
-                raise InputError("must be a whole number of persons", field="passengers")
-            if pax > self.scenario.dispatch.capacity or pax < 1:
-                raise InputError(f"{pax} passengers: every shuttle seats 1 to "
-                                 f"{self.scenario.dispatch.capacity}", field="passengers")
-            # a ride requested for a time (t_request: known to the dispatcher from then),
-            # or booked now for a pickup time (pickup_at: a prebooked ride, known now)
-            when = "pickup_at" if "pickup_at" in body else "t_request"
-            if when == "pickup_at" and "t_request" in body:
-                raise InputError("give t_request (a ride requested at that time) or pickup_at "
-                                 "(a ride booked now for that time), not both",
-                                 field="pickup_at")
-            t_req = self._bookable_time(body.get(when, self.now), when)
-            t_booked = self.now if when == "pickup_at" else None
-            n = len(self.riders)
-            rid = body.get("request_id", f"r{n}")
-            if not isinstance(rid, str) or not rid or rid in self.by_request_id:
-                raise InputError(f"request_id {rid!r} is empty or already used",
-                                 field="request_id")
-            uid = body.get("user_id", rid)
-            if not isinstance(uid, str):
-                raise InputError("must be a string", field="user_id")
-            self.engine.check_request(pickup=pickup, dropoff=dropoff, passengers=pax,
-                                      t_request=t_req, t_booked=t_booked)
-            entry: dict[str, Any] = {"pickup": pickup, "dropoff": dropoff, "passengers": pax,
-                                     "t_request": t_req, "request_id": rid, "user_id": uid}
-            if t_booked is not None:
-                entry["t_booked"] = t_booked
-            self._apply("request", entry)
-            # a prebooked ride is planned from now on, and picked up no earlier than asked
-            quote = max(self._quote(pickup, self.now if t_booked is not None else t_req), t_req)
-            reply = {"id": n, "request_id": rid, "status": "pending", "quoted_pickup_s": quote}
-            if quoting(self.scenario.dispatch):
-                # the offer the day makes at the ride's first decision (docs/service.md)
-                offer = promised_quote(self.engine, n)
-                reply["quoted_pickup_s"] = None if offer is None else offer[0]
-                reply["promised_pickup_by_s"] = None if offer is None else offer[1]
-            self._commit("request", entry, 201, reply,
-                         None if idem_key is None else f"request:{idem_key}", body)
-            return 201, reply
+            if done is None:
+                done = self._book(body, idem_key)
+                point: str | None = "committed"
+            else:  # the same booking, its commit under way: its reply once committed
+                point = None
+        return self._committed(done, point)
+
+    def _book(self, body: dict[str, Any], idem_key: str | None) -> Pending:
+        """:meth:`submit`'s booking, checked, applied and journalled (under the lock)."""
+        unknown = sorted(set(body) - {"pickup", "dropoff", "passengers", "t_request",
+                                      "pickup_at", "request_id", "user_id"})
+        if unknown:
+            raise InputError("unknown field", field=unknown[0])
+        pickup = self._stop(body.get("pickup"), "pickup")
+        dropoff = self._stop(body.get("dropoff"), "dropoff")
+        pax = body.get("passengers", 1)
+        if not isinstance(pax, int) or isinstance(pax, bool):
+            raise InputError("must be a whole number of persons", field="passengers")
+        if pax > self.scenario.dispatch.capacity or pax < 1:
+            raise InputError(f"{pax} passengers: every shuttle seats 1 to "
+                             f"{self.scenario.dispatch.capacity}", field="passengers")
+        # a ride requested for a time (t_request: known to the dispatcher from then),
+        # or booked now for a pickup time (pickup_at: a prebooked ride, known now)
+        when = "pickup_at" if "pickup_at" in body else "t_request"
+        if when == "pickup_at" and "t_request" in body:
+            raise InputError("give t_request (a ride requested at that time) or pickup_at "
+                             "(a ride booked now for that time), not both",
+                             field="pickup_at")
+        t_req = self._bookable_time(body.get(when, self.now), when)
+        t_booked = self.now if when == "pickup_at" else None
+        n = len(self.riders)
+        rid = body.get("request_id", f"r{n}")
+        if not isinstance(rid, str) or not rid or rid in self.by_request_id:
+            raise InputError(f"request_id {rid!r} is empty or already used",
+                             field="request_id")
+        uid = body.get("user_id", rid)
+        if not isinstance(uid, str):
+            raise InputError("must be a string", field="user_id")
+        self.engine.check_request(pickup=pickup, dropoff=dropoff, passengers=pax,
+                                  t_request=t_req, t_booked=t_booked)
+        entry: dict[str, Any] = {"pickup": pickup, "dropoff": dropoff, "passengers": pax,
+                                 "t_request": t_req, "request_id": rid, "user_id": uid}
+        if t_booked is not None:
+            entry["t_booked"] = t_booked
+        self._apply("request", entry)
+        # a prebooked ride is planned from now on, and picked up no earlier than asked
+        quote = max(self._quote(pickup, self.now if t_booked is not None else t_req), t_req)
+        reply = {"id": n, "request_id": rid, "status": "pending", "quoted_pickup_s": quote}
+        if quoting(self.scenario.dispatch):
+            # the offer the day makes at the ride's first decision (docs/service.md)
+            offer = promised_quote(self.engine, n)
+            reply["quoted_pickup_s"] = None if offer is None else offer[0]
+            reply["promised_pickup_by_s"] = None if offer is None else offer[1]
+        return self._commit("request", entry, 201, reply,
+                            None if idem_key is None else f"request:{idem_key}", body)
 
     def _bookable_time(self, value: Any, name: str) -> float:
         """A ride's time from the body: seconds since midnight, from the clock to the booking
@@ -617,47 +654,52 @@ class Service:
         stands); one picked up (or to be picked up within the epoch under way, which the
         vehicle model has carried out already) is 409. It waits for a clock advance under
         way: it changes what the next decision sees."""
-        with self.epoch_lock, self.lock:
-            if not 0 <= n < len(self.riders):
-                raise ServiceError(404, f"no request {n}", field="id")
-            rider = self.riders[n]
-            if rider.t_cancel is not None:
-                return 200, self._cancel_reply(n)
-            if at is None:
-                t = self.now
-            elif (not isinstance(at, int | float) or isinstance(at, bool)
-                    or not math.isfinite(at)):
-                raise InputError("must be seconds since midnight", field="at")
-            else:
-                t = float(at)
-            if t < self.now:
-                raise InputError(f"{t:g} s is in the past (the clock is at {self.now:g} s)",
-                                 field="at")
-            if t > self.now + BOOKING_HORIZON_S:
-                raise InputError(f"{t:g} s is beyond the booking horizon "
-                                 f"({BOOKING_HORIZON_S:g} s ahead)", field="at")
-            eng = self.engine
-            status = self._request_view(n)["status"]
-            if status in ("onboard", "completed"):
-                raise ServiceError(409, f"request {n} is {status}: a ride is cancelled "
-                                   "before its pickup only", field="id")
-            if n < eng.n:
-                t_pick = float(eng.log.t_pickup[n])
-                if t_pick < t:
-                    raise ServiceError(409, f"request {n} is picked up at {t_pick:g} s, "
-                                       f"before the cancellation at {t:g} s", field="at")
-                if not math.isnan(t_pick):
-                    raise ServiceError(409, f"too late: request {n}'s shuttle picks it up at "
-                                       f"{t_pick:g} s, in the epoch under way (its plan is "
-                                       "carried out up to the next epoch start)", field="id")
-                if eng.log.status[n]:
-                    raise ServiceError(409, f"request {n} is closed ({eng.log.status[n]})",
-                                       field="id")
-            entry = {"request": n, "t": t}
-            self._apply("cancel", entry)
-            reply = self._cancel_reply(n)
-            self._commit("cancel", entry, 200, reply, None)
-            return 200, reply
+        with self.epoch_lock:
+            with self.lock:
+                done = self._cancel(n, at)
+            return done if isinstance(done, tuple) else self._committed(done)
+
+    def _cancel(self, n: int, at: Any) -> tuple[int, dict[str, Any]] | Pending:
+        """:meth:`cancel` under the locks: the reply (cancelled already) or the journalled
+        cancellation."""
+        if not 0 <= n < len(self.riders):
+            raise ServiceError(404, f"no request {n}", field="id")
+        rider = self.riders[n]
+        if rider.t_cancel is not None:
+            return 200, self._cancel_reply(n)
+        if at is None:
+            t = self.now
+        elif (not isinstance(at, int | float) or isinstance(at, bool)
+                or not math.isfinite(at)):
+            raise InputError("must be seconds since midnight", field="at")
+        else:
+            t = float(at)
+        if t < self.now:
+            raise InputError(f"{t:g} s is in the past (the clock is at {self.now:g} s)",
+                             field="at")
+        if t > self.now + BOOKING_HORIZON_S:
+            raise InputError(f"{t:g} s is beyond the booking horizon "
+                             f"({BOOKING_HORIZON_S:g} s ahead)", field="at")
+        eng = self.engine
+        status = self._request_view(n)["status"]
+        if status in ("onboard", "completed"):
+            raise ServiceError(409, f"request {n} is {status}: a ride is cancelled "
+                               "before its pickup only", field="id")
+        if n < eng.n:
+            t_pick = float(eng.log.t_pickup[n])
+            if t_pick < t:
+                raise ServiceError(409, f"request {n} is picked up at {t_pick:g} s, "
+                                   f"before the cancellation at {t:g} s", field="at")
+            if not math.isnan(t_pick):
+                raise ServiceError(409, f"too late: request {n}'s shuttle picks it up at "
+                                   f"{t_pick:g} s, in the epoch under way (its plan is "
+                                   "carried out up to the next epoch start)", field="id")
+            if eng.log.status[n]:
+                raise ServiceError(409, f"request {n} is closed ({eng.log.status[n]})",
+                                   field="id")
+        entry = {"request": n, "t": t}
+        self._apply("cancel", entry)
+        return self._commit("cancel", entry, 200, self._cancel_reply(n), None)
 
     def _cancel_reply(self, n: int) -> dict[str, Any]:
         view = self._request_view(n)
@@ -768,17 +810,21 @@ class Service:
         # a report the vehicle model acts on waits for an advance under way (it changes
         # what the next epoch does), as a cancellation does
         twin = body.get("type") in TWIN_EVENTS
-        with self.epoch_lock if twin else contextlib.nullcontext(), self.lock:
-            self._vehicle(vid)
-            done = self._idempotent(f"event:{vid}", idem_key, body)
-            if done is not None:
-                return done
-            entry = self._check_event(vid, body)
-            self._apply("event", entry)
-            reply = {"vehicle": vid, "accepted": len(self.vehicle_events[vid])}
-            self._commit("event", entry, 201, reply,
-                         None if idem_key is None else f"event:{vid}:{idem_key}", body)
-            return 201, reply
+        with self.epoch_lock if twin else contextlib.nullcontext():
+            with self.lock:
+                self._vehicle(vid)
+                done = self._idempotent(f"event:{vid}", idem_key, body)
+                if isinstance(done, tuple):
+                    return done
+                point: str | None = None  # the same event, its commit under way
+                if done is None:
+                    entry = self._check_event(vid, body)
+                    self._apply("event", entry)
+                    reply = {"vehicle": vid, "accepted": len(self.vehicle_events[vid])}
+                    done = self._commit("event", entry, 201, reply, None if idem_key is None
+                                        else f"event:{vid}:{idem_key}", body)
+                    point = "committed"
+            return self._committed(done, point)
 
     def _check_event(self, vid: int, body: dict[str, Any]) -> dict[str, Any]:
         """The journal entry of a vehicle event, or the error naming what is wrong."""
@@ -922,11 +968,14 @@ class Service:
                     return 200, {"t": self.now, "epochs": 0,
                                  "finished": self.engine.finished, "open": self._open()}
                 body = {"to": to}
-                self._commit("advance", body, 200, {"t": to, "epochs": None}, None)
+                journalled = self._commit("advance", body, 200, {"t": to, "epochs": None},
+                                          None)
                 self.now = to
                 self._advancing = True
                 engine = self.engine
             try:
+                # committed before its epochs run (a failed commit rebuilds the state)
+                self._committed(journalled, "advance")
                 ran = self._run_epochs(engine, to)
             finally:
                 with self.lock:

@@ -105,6 +105,16 @@ def body_hash(body: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def input_row(kind: str, body: dict[str, Any], *, status_code: int,
+              response: dict[str, Any], idem_key: str | None = None,
+              request_hash: str | None = None) -> dict[str, Any]:
+    """One ``inputs`` row (:meth:`Store.append`)."""
+    return {"kind": kind, "idem_key": idem_key,
+            "body_hash": request_hash or body_hash(body),
+            "body": json.dumps(body, sort_keys=True), "status_code": status_code,
+            "response": json.dumps(response, sort_keys=True)}
+
+
 def sqlite_url(directory: str | Path) -> str:
     """The default store: ``service.sqlite`` in the service directory."""
     return f"sqlite:///{Path(directory).expanduser().resolve() / 'service.sqlite'}"
@@ -218,14 +228,21 @@ class Store:
         """Journal an accepted input and the reply to it; returns its sequence number.
         ``request_hash``: the hash of the body as the client sent it (the one an
         idempotency key is checked against), by default that of ``body``."""
-        values = {"kind": kind, "idem_key": idem_key,
-                  "body_hash": request_hash or body_hash(body),
-                  "body": json.dumps(body, sort_keys=True), "status_code": status_code,
-                  "response": json.dumps(response, sort_keys=True)}
+        values = input_row(kind, body, status_code=status_code, response=response,
+                           idem_key=idem_key, request_hash=request_hash)
         if conn is None:
             with self.engine.begin() as own:
                 return self._insert(own, values)
         return self._insert(conn, values)
+
+    def append_many(self, rows: list[dict[str, Any]]) -> None:
+        """Journal several inputs (:func:`input_row`) in one transaction, in this order:
+        all of them, or none if it fails."""
+        with self.engine.begin() as conn:
+            if len(rows) == 1:
+                self._insert(conn, rows[0])
+            else:  # one statement run for each row, in order (the sequence numbers too)
+                conn.execute(sa.insert(inputs_table), rows)
 
     @staticmethod
     def _insert(conn: Connection, values: dict[str, Any]) -> int:
