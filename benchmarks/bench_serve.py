@@ -38,6 +38,7 @@ import json
 import multiprocessing
 import os
 import random
+import re
 import resource
 import signal
 import socket
@@ -352,7 +353,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
     op, cars, riders = issue_tokens(db, args.vehicles, args.riders)
     cmd = [sys.executable, "-m", "microtransit.cli", "serve", "--config", str(config),
            "--clock", "virtual", "--db", db, "--port", str(port), "--rate", "1000",
-           "--burst", "2000", "--decisions", args.decisions]
+           "--burst", "2000", "--decisions", args.decisions, "--commit", args.commit]
     if args.decisions_nice is not None:
         cmd += ["--decisions-nice", str(args.decisions_nice)]
     if db_kind == "sqlite":
@@ -392,6 +393,9 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         load = os.getloadavg()[0]
     finally:
         stop_server(server)
+    # serve says at its end how many commits the inputs took (group commit: fewer)
+    said = re.search(r"journal: (\d+) inputs in (\d+) commits", log_path.read_text())
+    commits = None if said is None else {"inputs": int(said[1]), "commits": int(said[2])}
     stored = count_store(db)
     if args.record_epochs is not None:
         from replay_epochs import from_store
@@ -414,6 +418,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "db": db_kind, "vehicles": args.vehicles, "bookings_per_s": args.bookings,
         "period_s": args.period, "minutes": args.minutes, "dispatcher": args.dispatcher,
         "decisions": args.decisions, "decisions_nice": args.decisions_nice,
+        "commit": args.commit,
         "sqlite_synchronous": args.sqlite_synchronous if db_kind == "sqlite" else None,
         "wall_s": got["wall_s"], "endpoints": got["rec"].table(got["wall_s"]),
         "endpoints_from_planned": got["queued"].table(got["wall_s"]),
@@ -429,7 +434,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "bookings_lost": len(lost_bookings), "booking_keys_duplicated": dup_keys,
         "events_acked": int(sum(ev)), "events_stored": int(sum(stored["events"].values())),
         "events_lost": lost_events, "events_extra": extra_events,
-        "server_cpu_s": server_cpu,
+        "server_cpu_s": server_cpu, "journal_commits": commits,
         "client_cpu_s": got["cpu_s"], "client_processes": args.processes,
         "load_avg_1min": load,
     }
@@ -445,6 +450,7 @@ def markdown(results: list[dict[str, Any]]) -> str:
                   + (f" at nice {r['decisions_nice']}"
                      if r.get("decisions") == "process" and r.get("decisions_nice") is not None
                      else "")
+                  + f", commit {r.get('commit', 'each')}"
                   + (f", SQLite synchronous {r['sqlite_synchronous']}"
                      if r.get("sqlite_synchronous") else "") + ")", "",
                   "| endpoint | calls | per s | p50 ms | p99 ms | max ms | p99 ms from planned "
@@ -466,7 +472,11 @@ def markdown(results: list[dict[str, Any]]) -> str:
                   f"{r['booking_keys_duplicated']}); events acknowledged "
                   f"{r['events_acked']}, stored {r['events_stored']} (lost {r['events_lost']}"
                   f", stored without an acknowledgement {r['events_extra']}: replies lost to "
-                  f"client errors). Server CPU {r['server_cpu_s']:.0f} s, "
+                  f"client errors). "
+                  + (f"Journal: {r['journal_commits']['inputs']} inputs in "
+                     f"{r['journal_commits']['commits']} commits. "
+                     if r.get("journal_commits") else "")
+                  + f"Server CPU {r['server_cpu_s']:.0f} s, "
                   f"client CPU {r['client_cpu_s']:.0f} s ({r['client_processes']} "
                   f"processes) over {r['wall_s']:.0f} s of wall; "
                   f"calls launched late (> 50 ms): {r['launched_late']} of "
@@ -487,6 +497,8 @@ def main() -> None:
                     help="serve --decisions: where the epochs are decided")
     ap.add_argument("--decisions-nice", type=int, default=None,
                     help="serve --decisions-nice (default: serve's own)")
+    ap.add_argument("--commit", default="each", choices=("each", "group"),
+                    help="serve --commit: each input committed alone, or in groups")
     ap.add_argument("--sqlite-synchronous", default="full", choices=("full", "normal"))
     ap.add_argument("--db", default="both", choices=("sqlite", "postgresql", "both"))
     ap.add_argument("--connections", type=int, default=64, help="per client process")
