@@ -127,6 +127,11 @@ OTHER_CASES: dict[str, tuple[tuple[str, ...], str]] = {
                                 "field '--lookahead'"),
     "serve-lookahead-unknown": (("serve", "--lookahead", "later", "--dir", "state", "--port",
                                  "0"), "field '--lookahead'"),
+    "serve-commit-unknown": (("serve", "--commit", "later", "--dir", "state", "--port", "0"),
+                             "field '--commit'"),
+    "serve-decisions-nice-too-high": (("serve", "--decisions", "process", "--decisions-nice",
+                                       "20", "--dir", "state", "--port", "0"),
+                                      "--decisions-nice"),
 }
 
 
