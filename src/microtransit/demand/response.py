@@ -31,7 +31,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
-from scipy.stats import norm
+# the standard normal's cdf, quantile and log cdf: what scipy.stats.norm computes them
+# with, without importing scipy.stats (about 1 s of CPU in every process of a sweep)
+from scipy.special import log_ndtr, ndtr, ndtri
 
 from microtransit._types import FloatArray
 from microtransit.errors import InputError
@@ -66,13 +68,13 @@ class ResponseFit:
 
 def _trunc_median(mu: float, sigma: float, upper: float) -> float:
     zu = (math.log(upper) - mu) / sigma
-    return math.exp(mu + sigma * norm.ppf(0.5 * norm.cdf(zu)))
+    return math.exp(mu + sigma * ndtri(0.5 * ndtr(zu)))
 
 
 def _trunc_mean(mu: float, sigma: float, upper: float) -> float:
     zu = (math.log(upper) - mu) / sigma
     # In logs: exp(mu + sigma^2 / 2) alone overflows for large sigma.
-    return math.exp(mu + 0.5 * sigma**2 + norm.logcdf(zu - sigma) - norm.logcdf(zu))
+    return math.exp(mu + 0.5 * sigma**2 + log_ndtr(zu - sigma) - log_ndtr(zu))
 
 
 def fit_truncated_lognormal(
@@ -111,8 +113,8 @@ def fit_truncated_lognormal(
 def _draw(mu: float, sigma: float, upper: float, n: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     u = rng.random(n)
-    fu = norm.cdf((math.log(upper) - mu) / sigma)
-    x = np.exp(mu + sigma * norm.ppf(u * fu))
+    fu = ndtr((math.log(upper) - mu) / sigma)
+    x = np.exp(mu + sigma * ndtri(u * fu))
     return np.clip(np.rint(x), 1, upper)
 
 
