@@ -74,3 +74,21 @@ def test_bad_response_files(tmp_path, text: str, row: int | None, words: str | N
 def test_missing_file(tmp_path) -> None:
     with pytest.raises(InputError, match="file not found"):
         read_response_times(tmp_path / "none.csv")
+
+
+def test_the_normal_functions_are_scipy_stats_norm_bit_for_bit() -> None:
+    # response.py calls scipy.special's ndtr, ndtri and log_ndtr (not importing
+    # scipy.stats, about 1 s per process): the values scipy.stats.norm gives
+    from scipy.special import log_ndtr, ndtr, ndtri
+    from scipy.stats import norm
+
+    rng = np.random.default_rng(7)
+    for x in [*rng.normal(0.0, 4.0, 500), -40.0, 0.0, 9.5]:
+        assert ndtr(float(x)) == norm.cdf(float(x))
+        assert log_ndtr(float(x)) == norm.logcdf(float(x))
+    for u in [*rng.random(500), 0.0, 0.5, 1.0 - 1e-16]:
+        assert ndtri(float(u)) == norm.ppf(float(u))
+    # the default set's fit, as it was computed with scipy.stats.norm
+    fit = default_response_fit()
+    assert (fit.mu, fit.sigma) == (3.0644218115209556, 1.8376150305089247)
+    assert fit.raw_mean_s == 41.74058060531192
