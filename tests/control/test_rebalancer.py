@@ -16,6 +16,7 @@ from microtransit.control import (
     relocate,
 )
 from microtransit.control.ratio import recent_demand
+from microtransit.control.rebalancer import ALLOCATIONS
 
 from .helpers import bad_argument
 
@@ -191,7 +192,8 @@ def test_decision_invariants(epoch):
        st.lists(st.integers(0, 2), min_size=3, max_size=3))
 def test_memoized_ratio_model_decides_as_a_fresh_one(epochs, parked):
     # one rebalancer over a day of epochs whose demand and fleet counts repeat decides,
-    # epoch by epoch, exactly what a fresh rebalancer (an empty memo) decides
+    # epoch by epoch, exactly what the ratio model and the relocation decide unmemoized
+    ALLOCATIONS.clear()  # the process-wide memo: its hits are counted from empty
     memo = {mode: MPCRebalancer(RebalanceParams(mode=mode)) for mode in ("paper", "parked-aware")}
     for demand, n_vehicles, mode in epochs:
         pickup_idle = [s for s, count in enumerate(demand) for _ in range(count)]
@@ -202,14 +204,18 @@ def test_memoized_ratio_model_decides_as_a_fresh_one(epochs, parked):
                       t_request=np.array(times, dtype=np.float64),
                       pickup_idle=np.array(pickup_idle, dtype=np.int64))
         got = memo[mode].decide(**kwargs)
-        fresh = MPCRebalancer(RebalanceParams(mode=mode)).decide(**kwargs)
-        assert got.targets == fresh.targets
+        gamma = recent_demand(T_NOW, RebalanceParams().window_s, kwargs["t_request"],
+                              kwargs["pickup_idle"], 3)
+        fresh = allocate(gamma, n_vehicles,
+                         parked=np.array(parked) if mode == "parked-aware" else None)
         assert got.allocation is not None
-        assert fresh.allocation is not None
         for name in ("base", "tied", "upper"):
-            assert np.array_equal(getattr(got.allocation, name),
-                                  getattr(fresh.allocation, name))
-        assert got.allocation.k == fresh.allocation.k
+            assert np.array_equal(getattr(got.allocation, name), getattr(fresh, name))
+        assert got.allocation.k == fresh.k
+        assert got.allocation.objective == fresh.objective
+        rho = np.array([v.times_to_idle for v in moving])
+        best = relocate(rho, fresh.base, fresh.upper, current=np.full(n_vehicles, -1))
+        assert got.targets == {v.vid: int(IDLE[j]) for v, j in zip(moving, best, strict=True)}
     repeats = len(epochs) - len({(tuple(d), k, m, tuple(parked) if m != "paper" else None)
                                  for d, k, m in epochs})
     assert sum(r.memo_hits for r in memo.values()) == repeats

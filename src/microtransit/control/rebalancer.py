@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -93,18 +93,9 @@ class MPCRebalancer:
     order of ``moving``.
     """
 
-    #: Entries kept by each memo below before it is emptied (a day has at most a few
-    #: thousand epochs; the keys are small).
-    MEMO_SIZE = 4096
-
     def __init__(self, params: RebalanceParams | None = None) -> None:
         self.params = params if params is not None else RebalanceParams()
-        # The ratio model is a pure function of small integer inputs that repeat from
-        # epoch to epoch (the same recent demand and number of vehicles): it is memoized
-        # on them, the same answer computed once (82% of the paper sweep's calls hit).
-        # The relocation is not: its travel times change as vehicles drive (4% repeat).
-        self._allocations: dict[tuple[object, ...], Allocation] = {}
-        self.memo_hits = 0  # allocations taken from the memo
+        self.memo_hits = 0  # allocations taken from ALLOCATIONS
 
     def rebalance(
         self,
@@ -207,20 +198,28 @@ class MPCRebalancer:
         """:func:`allocate` for the configured mode, memoized on its exact inputs (the
         arrays of a memoized allocation are read-only)."""
         aware = self.params.mode == "parked-aware"
-        key = (gamma.tobytes(), len(gamma), n_units, parked.tobytes() if aware else None)
-        hit = self._allocations.get(key)
+        key = (aware, gamma.tobytes(), len(gamma), n_units,
+               parked.tobytes() if aware else None)
+        hit = ALLOCATIONS.get(key)
         if hit is not None:
             self.memo_hits += 1
             return hit
         allocation = allocate(gamma, n_units, parked=parked if aware else None)
         for arr in (allocation.base, allocation.tied, allocation.upper):
             arr.setflags(write=False)  # shared by every epoch that hits the memo
-        _remember(self._allocations, key, allocation, self.MEMO_SIZE)
+        if len(ALLOCATIONS) >= ALLOCATIONS_KEPT:
+            ALLOCATIONS.clear()
+        ALLOCATIONS[key] = allocation
         return allocation
 
 
-def _remember(memo: dict[tuple[object, ...], Any], key: tuple[object, ...], value: Any,
-              size: int) -> None:
-    if len(memo) >= size:
-        memo.clear()
-    memo[key] = value
+#: The ratio model's answers, memoized on its exact inputs for the whole process: it is a
+#: pure function of small integers (recent demand per idle stop, vehicles to place, in
+#: parked-aware mode the parked counts) that repeat from epoch to epoch and from run to run
+#: of a sweep (the runs of one day of requests see the same demand), so the same answer is
+#: computed once. The relocation is not memoized: its travel times change as vehicles
+#: drive. A dict's get and set are atomic, so threads may share it; its arrays are read-only.
+ALLOCATIONS: dict[tuple[object, ...], Allocation] = {}
+
+#: Entries ALLOCATIONS keeps before it is emptied (the keys are small).
+ALLOCATIONS_KEPT = 16384

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Sequence
 
 import numpy as np
@@ -28,7 +29,7 @@ class Day:
     def __init__(self, day: DayContext) -> None:
         self.requests: RequestTable = day.requests
         self.times: FloatArray = np.asarray(day.times, dtype=np.float64)
-        self.rows: list[list[float]] = np.asarray(day.times, dtype=np.float64).tolist()
+        self.rows: list[list[float]] = matrix_rows(self.times)
         self.lists = RequestLists(day.requests)
 
     def context(self, params: DispatchParams, vehicles: Sequence[VehicleState],
@@ -36,6 +37,30 @@ class Day:
         """The epoch's evaluator over this day."""
         return RouteContext(self.requests, self.rows, params, vehicles, lists=self.lists,
                             array=self.times)
+
+
+#: The travel-time matrices this process has turned into lists, most recent last: (the
+#: array, a copy of it, its rows). The runs of a sweep share a zone (RUN_INPUTS), and a
+#: zone's matrix as lists (235,000 floats in West Atlanta) cost 15-60 ms a run to build.
+_ROWS: list[tuple[FloatArray, FloatArray, list[list[float]]]] = []
+_ROWS_KEPT = 3
+_ROWS_LOCK = threading.Lock()
+
+
+def matrix_rows(times: FloatArray) -> list[list[float]]:
+    """``times.tolist()``, shared by every dispatcher of this process given the same array
+    with the same values (checked against a copy: an array changed in place gets new
+    rows). The rows are read, never written, by the evaluator (routes.RouteContext)."""
+    with _ROWS_LOCK:  # a Dask worker may run several threads
+        for k, (arr, copy, rows) in enumerate(_ROWS):
+            if arr is times and np.array_equal(arr, copy):
+                _ROWS.append(_ROWS.pop(k))
+                return rows
+    rows = times.tolist()
+    with _ROWS_LOCK:
+        _ROWS[:] = [e for e in _ROWS if e[0] is not times][-(_ROWS_KEPT - 1):]
+        _ROWS.append((times, times.copy(), rows))
+    return rows
 
 
 def prepared(day: Day | None) -> Day:
