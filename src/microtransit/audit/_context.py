@@ -4,6 +4,8 @@ recomputed from the raw graph)."""
 
 from __future__ import annotations
 
+import collections
+import functools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -30,9 +32,25 @@ class Stand:
     b: float  # departure (inf: the end of the day)
 
 
+def records(df: pd.DataFrame) -> list[Any]:
+    """``list(df.itertuples(index=False))``: the rows as named tuples of Python values,
+    built from each column's ``tolist()`` (a tenth of the time: pandas iterates a string
+    column value by value). tests/sim/test_audit_records.py checks they are the same."""
+    if len(df.columns) == 0:
+        return list(df.itertuples(index=False))
+    row = _row_type(tuple(df.columns))
+    return list(map(row._make, zip(*(df[c].tolist() for c in df.columns), strict=True)))
+
+
+@functools.lru_cache(maxsize=64)
+def _row_type(columns: tuple[Any, ...]) -> Any:
+    # as pandas names them: invalid or repeated names become _0, _1, ...
+    return collections.namedtuple("Pandas", columns, rename=True)  # type: ignore[misc]
+
+
 def stands_of(g: pd.DataFrame) -> list[Stand]:
     """Each time the vehicle stood at a stop: before its first leg, between legs, after."""
-    rows: list[Any] = list(g.itertuples(index=False))
+    rows: list[Any] = records(g)
     out = []
     if rows and rows[0].from_stop != "":
         out.append(Stand(rows[0].from_stop, -np.inf, float(rows[0].t_depart)))

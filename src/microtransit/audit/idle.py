@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from microtransit._types import IntArray
-from microtransit.audit._context import AuditContext, Stand, union_spans
+from microtransit.audit._context import AuditContext, Stand, records, union_spans
 from microtransit.audit.roads import Roads
 from microtransit.audit.tolerances import TOL
 from microtransit.config import Scenario
@@ -136,7 +136,7 @@ def _work_spans(trips: pd.DataFrame, wait_s: float, *, reassigned: bool = False,
     out: dict[int, list[tuple[str, float, float]]] = {}
     if "t_booked" not in trips.columns:
         return out
-    rows: list[Any] = list(trips.itertuples(index=False))
+    rows: list[Any] = records(trips)
     for row in rows:
         if reassigned and np.isfinite(row.t_booked) and row.t_booked < row.t_request:
             out.setdefault(-1, []).append((str(row.pickup_stop), float(row.t_booked),

@@ -10,7 +10,7 @@ from typing import Any
 
 import pandas as pd
 
-from microtransit.audit._context import AuditContext
+from microtransit.audit._context import AuditContext, records
 from microtransit.audit.roads import Cut, PathPiece, Piece, Roads
 from microtransit.audit.tolerances import TOL, TOL_DEG, TOL_M
 
@@ -109,7 +109,7 @@ def _check_vehicle_legs(roads: Roads, vid: int, g: pd.DataFrame, *, human: bool)
     prev = None
     # candidate (position, rest of the cut plan) pairs after a cut leg
     after_cut: list[tuple[Cut, list[Piece]]] = []
-    legs: list[Any] = list(g.itertuples(index=False))
+    legs: list[Any] = records(g)
     for row in legs:
         where = f"vehicle {vid} leg at {row.t_depart:.1f}"
         out += _leg_continuity(row, prev, where, human=human)

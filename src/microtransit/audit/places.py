@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext
+from microtransit.audit._context import AuditContext, records
 from microtransit.audit.fleet import fleet_specs
 from microtransit.audit.tolerances import TOL
 
@@ -33,7 +33,7 @@ def check_places(ctx: AuditContext) -> list[str]:
         drop = trips["t_dropoff"].to_numpy(dtype=float)[mine]
         pax = trips["passengers"].to_numpy(dtype=np.int64)[mine]
         w = wc[mine].astype(np.int64)
-        legs: list[Any] = list(g.itertuples(index=False))
+        legs: list[Any] = records(g)
         for leg in legs:
             on = (pick <= leg.t_depart + TOL) & (drop >= leg.t_arrive - TOL)
             seats, places = int((pax - w)[on].sum()), int(w[on].sum())

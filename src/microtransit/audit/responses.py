@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from microtransit.audit._context import AuditContext, Stand
+from microtransit.audit._context import AuditContext, Stand, records
 from microtransit.audit.tolerances import TOL
 
 
@@ -123,7 +123,7 @@ def check_responses(ctx: AuditContext) -> list[str]:
     # each draw belongs to the stand the vehicle leaves after responding: the one it stands
     # in, or the one its relocation leg ends in (a driver told of work on the way)
     draws: dict[tuple[int, int], list[tuple[float, float]]] = {}
-    rows: list[Any] = list(responses.itertuples(index=False))
+    rows: list[Any] = records(responses)
     for r in rows:
         vid, t, d = int(r.vehicle_id), float(r.t), float(r.delay_s)
         k = int(np.searchsorted(d_set, d))

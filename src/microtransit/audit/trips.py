@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext, union_spans
+from microtransit.audit._context import AuditContext, records, union_spans
 from microtransit.audit.tolerances import RIDE_TOL_S, TOL
 
 
@@ -20,7 +20,7 @@ def check_demand(ctx: AuditContext) -> list[str]:
     trips, demand, zone = ctx.trips, ctx.demand, ctx.zone
     out = []
     rows: dict[str, list[Any]] = {}
-    for row in trips.itertuples(index=False):
+    for row in records(trips):
         rows.setdefault(str(row.request_id), []).append(row)
     asked = set(demand.request_id)
     for n, rid in enumerate(demand.request_id):
@@ -61,7 +61,7 @@ def check_trips(ctx: AuditContext) -> list[str]:
     out = []
     sc = ctx.scenario
     epoch_s = sc.dispatch.epoch_s
-    rows: list[Any] = list(trips.itertuples(index=False))
+    rows: list[Any] = records(trips)
     for row in rows:
         rid = row.request_id
         status = getattr(row, "status", "served")
