@@ -149,6 +149,14 @@ def test_no_vehicles():
         (np.array([[1.0, -1.0], [1.0, 1.0]]), [1, 1], [1, 1], None),
         (np.ones((2, 2)), [1, 1], [1, 1], [0, 2]),  # current outside the idle stops
         (np.ones(2), [1, 1], [1, 1], None),
+        # one vehicle (its own path, docs in relocation._one_vehicle): the same refusals
+        (np.array([[1.0, np.nan]]), [0, 0], [1, 1], None),
+        (np.array([[1.0, -0.5]]), [0, 0], [1, 1], None),
+        (np.array([[1.0, 2.0]]), [0, 0], [1, 1], [2]),
+        (np.array([[1.0, 2.0]]), [0, 0], [1, 1], [-2]),
+        (np.array([[1.0, 2.0]]), [0, 0], [1, 1], [0, 1]),
+        (np.array([[1e13, 2.0]]), [0, 0], [1, 1], None),  # beyond exact comparison
+        (np.array([[1.0, 2.0]]), [1, 1], [1, 1], None),  # two stops to fill, one vehicle
     ],
 )
 
@@ -176,3 +184,32 @@ def test_one_vehicle_equals_brute_force(data):
     current = np.array([data.draw(st.integers(-1, n_s - 1))])
     assign = relocate(rho, lower, upper, current=current)
     assert tuple(assign.tolist()) == brute_force(rho, lower, upper, current)[2]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.data())
+def test_one_vehicle_at_the_millisecond_resolution(data):
+    # float times compared after rounding to 1 ms (half to even, as np.rint), ties at that
+    # resolution kept by the current target, then the lowest index: the general rule's
+    # costs (_lexicographic_costs) and the one-vehicle answer computed from them in numpy
+    from microtransit.control.relocation import _lexicographic_costs
+
+    n_s = data.draw(st.integers(1, 6))
+    base = data.draw(st.lists(st.sampled_from([0.0, 0.0005, 0.0015, 0.0025, 12.3456,
+                                               12.3465, 900.0, 900.0004]),
+                              min_size=n_s, max_size=n_s))
+    rho = np.array([base], dtype=np.float64)
+    upper = np.array(data.draw(st.lists(st.integers(0, 2), min_size=n_s, max_size=n_s)))
+    if upper.sum() == 0:
+        upper[data.draw(st.integers(0, n_s - 1))] = 1
+    lower = np.zeros(n_s, dtype=np.int64)
+    if data.draw(st.booleans()):
+        lower[data.draw(st.sampled_from(np.flatnonzero(upper > 0).tolist()))] = 1
+    current = data.draw(st.one_of(st.none(), st.integers(-1, n_s - 1).map(lambda c: np.array([c]))))
+    cost = _lexicographic_costs(rho, current, 1e-3)[0]
+    forced = np.flatnonzero(lower > 0)
+    room = np.flatnonzero(upper > 0)
+    want = int(forced[0]) if len(forced) else int(room[np.argmin(cost[room])])
+    got = relocate(rho, lower, upper, current=current)
+    assert got.dtype == np.int64
+    assert got.tolist() == [want]

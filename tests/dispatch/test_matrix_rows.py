@@ -14,10 +14,12 @@ def test_rows_are_the_matrix_and_shared_while_it_is_unchanged() -> None:
     assert rows == a.tolist()
     assert matrix_rows(a) is rows  # the same array, the same values: built once
     b = a.copy()  # equal values, another array: its own rows
-    assert matrix_rows(b) is not rows and matrix_rows(b) == rows
+    assert matrix_rows(b) is not rows
+    assert matrix_rows(b) == rows
     a[2, 3] += 1.0  # changed in place: the rows follow
     again = matrix_rows(a)
-    assert again is not rows and again == a.tolist()
+    assert again is not rows
+    assert again == a.tolist()
     assert again[2][3] == rows[2][3] + 1.0
 
 

@@ -45,7 +45,7 @@ def records(df: pd.DataFrame) -> list[Any]:
 @functools.lru_cache(maxsize=64)
 def _row_type(columns: tuple[Any, ...]) -> Any:
     # as pandas names them: invalid or repeated names become _0, _1, ...
-    return collections.namedtuple("Pandas", columns, rename=True)  # type: ignore[misc]
+    return collections.namedtuple("Pandas", columns, rename=True)
 
 
 def stands_of(g: pd.DataFrame) -> list[Stand]:

@@ -150,7 +150,7 @@ class MPCRebalancer:
         if stops.ndim != 1 or n_idle == 0:
             raise ValueError("there must be at least one idle stop")
         parked_arr = np.asarray(parked, dtype=np.int64)
-        if parked_arr.shape != (n_idle,) or (parked_arr < 0).any():
+        if parked_arr.shape != (n_idle,) or min(parked_arr.tolist()) < 0:
             raise ValueError("parked needs one non-negative count per idle stop")
         gamma = recent_demand(t_now, self.params.window_s, t_request, pickup_idle, n_idle)
 
@@ -167,7 +167,8 @@ class MPCRebalancer:
                 raise ValueError(
                     f"vehicle {v.vid}: times_to_idle needs one entry per idle stop")
             rho[row] = times
-        position = {int(s): i for i, s in enumerate(stops)}
+        stop_list = stops.tolist()
+        position = {s: i for i, s in enumerate(stop_list)}
         # A target that is no longer an idle stop (SFL IV moved them) counts as none.
         current = np.array(
             [position.get(v.target, -1) if v.target is not None else -1 for v in vehicles],
@@ -182,9 +183,11 @@ class MPCRebalancer:
             allocation = None
             assign = nearest(rho, current=current)
 
-        targets = {vid: int(stops[j]) for vid, j in zip(vids, assign.tolist(), strict=True)}
-        kept = int((assign == current).sum())
-        travel = assignment_cost(rho, assign)
+        chosen = assign.tolist()
+        targets = {vid: stop_list[j] for vid, j in zip(vids, chosen, strict=True)}
+        kept = sum(j == c for j, c in zip(chosen, current.tolist(), strict=True))
+        # one vehicle: its own time (a sum of one float is that float)
+        travel = float(rho[0, chosen[0]]) if len(chosen) == 1 else assignment_cost(rho, assign)
         if log.isEnabledFor(logging.DEBUG):  # its arguments cost more than the rest
             log.debug(
                 "rebalance t=%.0f gamma=%s K=%d tied=%s k=%d kept=%d travel=%.0fs",

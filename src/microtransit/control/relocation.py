@@ -25,6 +25,8 @@ re-solves, keeping a fix only when the optimal value is unchanged.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
@@ -76,20 +78,22 @@ def relocate(
     up = np.asarray(upper, dtype=np.int64)
     if lo.shape != (n_s,) or up.shape != (n_s,):
         raise ValueError("lower and upper need one entry per idle stop")
-    if (lo < 0).any() or (up < lo).any():
+    # the bounds as Python ints: a few idle stops, where numpy's reductions cost more
+    lo_list, up_list = lo.tolist(), up.tolist()
+    if any(a < 0 or b < a for a, b in zip(lo_list, up_list, strict=True)):
         raise ValueError("bounds must satisfy 0 <= lower <= upper")
-    if not int(lo.sum()) <= n_v <= int(up.sum()):
+    if not sum(lo_list) <= n_v <= sum(up_list):
         raise ValueError(
-            f"{n_v} vehicles cannot meet stop counts between {int(lo.sum())} and {int(up.sum())}"
+            f"{n_v} vehicles cannot meet stop counts between {sum(lo_list)} and {sum(up_list)}"
         )
+    if n_v == 1:  # most epochs move one vehicle: the assignment is a choice of one stop
+        return _one_vehicle(R[0].tolist(), lo_list, up_list, current, resolution_s)
     if not np.isfinite(R).all() or (R < 0).any():
         raise ValueError("travel times must be finite and non-negative")
     if n_v == 0:
         return np.zeros(0, dtype=np.int64)
 
     cost = _lexicographic_costs(R, current, resolution_s)
-    if n_v == 1:  # most epochs move one vehicle: the assignment is a choice of one stop
-        return _one_vehicle(cost[0], lo, up)
     slot_stop = np.repeat(np.arange(n_s), up)
     # A slot is mandatory when it is among the first lower_s slots of its stop.
     rank = np.arange(len(slot_stop)) - np.repeat(np.cumsum(up) - up, up)
@@ -162,15 +166,38 @@ def _lexicographic_costs(
     return ticks.astype(np.int64) * weight + changed
 
 
-def _one_vehicle(cost: IntArray, lo: IntArray, up: IntArray) -> IntArray:
-    """What the assignment and its step 3 give for a single vehicle: the stop it must
-    fill (a lower bound of 1) if any, else the cheapest stop with room, the lowest index
-    among equal costs."""
-    forced = np.flatnonzero(lo > 0)
-    if len(forced):
-        return forced[:1].astype(np.int64)
-    room = np.flatnonzero(up > 0)
-    return room[np.argmin(cost[room])].reshape(1).astype(np.int64)
+def _one_vehicle(times: list[float], lo: list[int], up: list[int], current: IntArray | None,
+                 resolution_s: float) -> IntArray:
+    """What the assignment and its step 3 give for a single vehicle (``times``: its row of
+    ``rho``), with :func:`relocate`'s checks and :func:`_lexicographic_costs`' costs, in
+    Python (a few idle stops): the stop it must fill (a lower bound of 1) if any, else
+    the cheapest stop with room, the lowest index among equal costs.
+    tests/control/test_relocation.py checks it against the general path."""
+    if not all(math.isfinite(x) and x >= 0 for x in times):
+        raise ValueError("travel times must be finite and non-negative")
+    if not resolution_s > 0:
+        raise ValueError("resolution_s must be positive")
+    n_s = len(times)
+    cur = -1
+    if current is not None:
+        c = np.asarray(current, dtype=np.int64)
+        if c.shape != (1,) or not -1 <= int(c[0]) < n_s:
+            raise ValueError("current must give, per vehicle, an idle-stop index or -1")
+        cur = int(c[0])
+    # round half to even, as np.rint: ticks of resolution_s, weight K + 1 = 2
+    ticks = [round(x / resolution_s) for x in times]
+    if float(max(ticks)) * 2 * 1 + 1 >= _EXACT:
+        raise ValueError("travel times too large for exact comparison at this resolution")
+    for s, a in enumerate(lo):
+        if a > 0:
+            return np.array([s], dtype=np.int64)
+    best, best_cost = -1, 0
+    for s, b in enumerate(up):
+        if b > 0:
+            cost = ticks[s] * 2 + (0 if s == cur else 1)
+            if best < 0 or cost < best_cost:
+                best, best_cost = s, cost
+    return np.array([best], dtype=np.int64)
 
 
 def _solve(matrix: FloatArray, slot_stop: IntArray, n_v: int) -> IntArray:
