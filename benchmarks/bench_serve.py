@@ -38,7 +38,6 @@ import json
 import multiprocessing
 import os
 import random
-import re
 import resource
 import signal
 import socket
@@ -391,11 +390,10 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
                 got = merge_shares([f.result() for f in futures])
         server_cpu = proc_cpu_s(server.pid) - cpu0
         load = os.getloadavg()[0]
+        # how many commits the inputs took (fewer with --commit group)
+        commits = httpx.get(url + "/v1/health", timeout=args.timeout).json().get("commit")
     finally:
         stop_server(server)
-    # serve says at its end how many commits the inputs took (group commit: fewer)
-    said = re.search(r"journal: (\d+) inputs in (\d+) commits", log_path.read_text())
-    commits = None if said is None else {"inputs": int(said[1]), "commits": int(said[2])}
     stored = count_store(db)
     if args.record_epochs is not None:
         from replay_epochs import from_store

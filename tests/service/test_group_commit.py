@@ -104,6 +104,8 @@ def test_concurrent_inputs_are_committed_together_in_the_order_applied(
     assert not errors, errors
     # commits held several inputs each
     assert svc.journal.committed == len(journal(store_url))
+    assert svc.health()["commit"] == {"mode": "group", "inputs": svc.journal.committed,
+                                      "commits": svc.journal.commits}
     assert svc.journal.commits < svc.journal.committed / 2, (svc.journal.commits,
                                                              svc.journal.committed)
     # a key sent twice at once is one booking with one reply

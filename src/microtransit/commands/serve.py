@@ -157,7 +157,5 @@ def register(app: typer.Typer) -> None:
             stop.set()
             if ticker is not None:
                 ticker.join(timeout=5)
-            typer.echo(f"microtransit serve: journal: {svc.journal.committed} inputs in "
-                       f"{svc.journal.commits} commits", err=True)
             svc.close()
             store.close()

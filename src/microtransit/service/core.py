@@ -1104,7 +1104,11 @@ class Service:
         return {"status": "ok", "zone": self.zone.name, "fleet": self.scenario.fleet,
                 "sfl": self.scenario.sfl, "t": self.now, "clock": self.clock,
                 "lookahead": self.lookahead, "acknowledge": self.acknowledge,
-                "schema_version": self.store.version, "scenario": self.scenario.to_toml()}
+                "schema_version": self.store.version, "scenario": self.scenario.to_toml(),
+                # inputs journalled since the start and the commits they took (fewer with
+                # --commit group)
+                "commit": {"mode": self.commit, "inputs": self.journal.committed,
+                           "commits": self.journal.commits}}
 
     def day_log(self) -> Any:
         """The engine's log so far (trips, legs, epochs), under the lock."""
