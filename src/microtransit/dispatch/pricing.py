@@ -384,7 +384,6 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
         children = []
         top = _Smallest(width)  # reduced costs of this depth's children
         for rc0, codes, _cost, reqs in frontier:
-            states = None
             for n in cands:
                 if n in reqs:
                     continue
@@ -396,13 +395,14 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
                 beat = cutoff - rc0 + pi[n] + _SLACK
                 if bound[n] > beat:
                     continue
+                # only the keep cheapest positions are used: the others are not scanned
+                found_n = vc.cheapest_insertions_within(codes, n, keep, beat)
+                if not found_n:  # most pairs: then no child, nothing more to compute
+                    continue
                 p, d = 2 * n, 2 * n + 1
-                if states is None and not vc.has_insertions(codes, n, keep):
-                    states = vc.prefix_states(codes)
                 reqs2 = tuple(sorted((*reqs, n)))
                 duals = sum(pi[m] for m in reqs2)
-                # only the keep cheapest positions are used: the others are not scanned
-                for c2, i, j in vc.cheapest_insertions_within(codes, n, keep, beat, states):
+                for c2, i, j in found_n:
                     rc = c2 - duals - mu
                     if rc > cutoff + _SLACK:  # it cannot matter either (see above)
                         continue

@@ -339,9 +339,13 @@ class VehicleContext:
         self._insertions: dict[tuple[Codes, int], list[tuple[float, int, int]]] = {}
         self._cheapest: dict[tuple[Codes, int, int], list[tuple[float, int, int]]] = {}
         self._tails: dict[Codes, TailTables] = {}
+        self._rows: dict[Codes, list[tuple[int, float, float, int, float, bool, float,
+                                           float]]] = {}
         self._states: dict[Codes, list[State]] = {}
-        # cheapest_insertions_within: (the largest beat scanned, what it found)
-        self._within: dict[tuple[Codes, int, int], tuple[float, Insertions]] = {}
+        # cheapest_insertions_within: (the largest beat scanned, what it found, the
+        # route's pickup-position bounds for the request: None if the route is infeasible)
+        self._within: dict[tuple[Codes, int, int],
+                           tuple[float, Insertions, list[float] | None]] = {}
 
     def hop(self, stop: int, s: int) -> float:
         """Congested seconds from ``stop`` to stop ``s``; ``stop = -1`` is the vehicle's
@@ -502,7 +506,9 @@ class VehicleContext:
         """The insertions of ``cheapest_insertions(codes, n, keep)`` that add at most
         ``beat`` to the route's cost, and possibly some of the others (those that add
         more are not all found): pickup positions whose bound (:meth:`_pickup_bounds`)
-        exceeds ``beat`` are not scanned. Memoized with the largest ``beat`` scanned."""
+        exceeds ``beat`` are not scanned. Memoized with the largest ``beat`` scanned and
+        the position bounds (the route's, for ``n``): a later call with a larger ``beat``
+        reuses them, and one that no position can meet returns at once."""
         hit = self._insertions.get((codes, n))
         if hit is not None:
             return hit[:keep]
@@ -513,14 +519,32 @@ class VehicleContext:
             return self.cheapest_insertions(codes, n, keep, states)
         key = (codes, n, keep)
         part = self._within.get(key)
-        if part is not None and part[0] >= beat:
-            return part[1]
-        if states is None:
-            states = self.prefix_states(codes)
-        out = ([] if len(states) < len(codes) + 1
-               else self._scan_insertions(codes, n, states, beat, keep=keep))
-        self._within[key] = (beat, out)
+        if part is not None:
+            if part[0] >= beat:
+                return part[1]
+            bounds = part[2]  # a larger beat: the same route, the same position bounds
+        else:
+            if states is None:
+                states = self.prefix_states(codes)
+            bounds = self._position_bounds(codes, n, states)
+        if bounds is None or min(bounds) > beat + 1e-6:
+            # infeasible route, or the scan would skip every pickup position
+            out: Insertions = []
+        else:
+            if states is None:
+                states = self.prefix_states(codes)
+            out = self._scan_insertions(codes, n, states, beat, keep=keep, bounds=bounds)
+        self._within[key] = (beat, out, bounds)
         return out
+
+    def _position_bounds(self, codes: Codes, n: int, states: list[State],
+                         ) -> list[float] | None:
+        """The pickup-position bounds :meth:`_scan_insertions` prunes by when given a
+        ``beat`` or ``keep`` (the same list), None when the route is infeasible."""
+        if len(states) < len(codes) + 1:
+            return None
+        tail = None if (2 * n in codes or 2 * n + 1 in codes) else self._tail(codes, states)
+        return self._pickup_bounds(states, n, codes, tail)
 
     def cheapest_insertion(self, codes: Codes, n: int, beat: float = math.inf,
                            bounds: Sequence[float] | None = None,
@@ -699,25 +723,53 @@ class VehicleContext:
         sp, sd, tr = stop_of[2 * n], stop_of[2 * n + 1], ctx.treq[n]
         ride_lb = ctx.wr * (0.0 if sp == sd else T[sp][sd] + ctx.dwell)
         ww, wd, dwell = ctx.ww, ctx.wd, ctx.dwell
-        L = len(codes) if tail is not None else -1
         out = []
-        for i, (s_i, a_i, f_i, *_) in enumerate(states):
+        if tail is None:
+            for s_i, a_i, f_i, _load, _cost, _pt in states:
+                h_p = 0.0 if s_i == sp else (T[s_i][sp] if s_i >= 0 else orow[sp])
+                t_p = a_i if s_i == sp else f_i + h_p
+                t_p = t_p if t_p > tr else tr
+                out.append(ww * (t_p - tr) + ride_lb)
+            return out
+        # the route's per-position data, read once per route (_position_rows); the same
+        # float operations in the same order as term by term
+        T_sp = T[sp]
+        for s_i, a_i, f_i, s_b, hop_in, nowait, a_next, shift in self._position_rows(
+                codes, states, tail):
             h_p = 0.0 if s_i == sp else (T[s_i][sp] if s_i >= 0 else orow[sp])
             t_p = a_i if s_i == sp else f_i + h_p
             t_p = t_p if t_p > tr else tr
             bound = ww * (t_p - tr) + ride_lb
-            if i < L and tail is not None:
-                s_b = stop_of[codes[i]]
-                h_b = 0.0 if s_b == sp else T[sp][s_b]
-                detour = h_p + h_b - tail[3][i]
+            if s_b >= 0:  # a position before codes[i] (i < L)
+                h_b = 0.0 if s_b == sp else T_sp[s_b]
+                detour = h_p + h_b - hop_in
                 if detour > 0.0:
                     bound += wd * detour
-                if tail[0][i]:
-                    delta = (t_p if s_b == sp else t_p + dwell + h_b) - states[i + 1][1]
+                if nowait:
+                    delta = (t_p if s_b == sp else t_p + dwell + h_b) - a_next
                     if delta > 0.0:
-                        bound += delta * tail[2][i]
+                        bound += delta * shift
             out.append(bound)
         return out
+
+    def _position_rows(self, codes: Codes, states: list[State], tail: TailTables,
+                       ) -> list[tuple[int, float, float, int, float, bool, float, float]]:
+        """Per pickup position ``i`` of the feasible route ``codes``, what
+        :meth:`_pickup_bounds` reads: the stop, arrival and free time of ``states[i]``;
+        for ``i < L`` the stop of ``codes[i]``, the base hop into it, whether no pickup
+        from ``i`` on waits, the arrival at ``codes[i]`` and the suffix's cost of a
+        second's delay (stop -1 at ``i = L``). Memoized per route."""
+        hit = self._rows.get(codes)
+        if hit is not None:
+            return hit
+        stop_of = self.ctx.stop_of
+        nowait, _drops, shift, hops = tail[0], tail[1], tail[2], tail[3]
+        rows = [(st[0], st[1], st[2], stop_of[c], hops[i], nowait[i], states[i + 1][1],
+                 shift[i]) for i, (st, c) in enumerate(zip(states, codes))]
+        last = states[len(codes)]
+        rows.append((last[0], last[1], last[2], -1, 0.0, False, 0.0, 0.0))
+        self._rows[codes] = rows
+        return rows
 
     def bound_rows(self, codes: Codes) -> tuple[list[int], list[float], list[float],
                                                 list[int], list[float], list[bool],
