@@ -10,9 +10,11 @@ solution, at worst "keep every plan, leave the new requests unserved".
 
 from __future__ import annotations
 
+import gc
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,6 +63,26 @@ class _Progress:
     keep: dict[int, Column] = field(default_factory=dict)
     best: Selection | None = None
     stats: DispatchStats = field(default_factory=DispatchStats)
+
+
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block, back on after it (if it was on).
+
+    An epoch builds millions of short-lived tuples, lists and dicts (pricing's routes and
+    memos); they hold no reference cycles and are freed by reference counting, but their
+    allocation keeps triggering the collector, whose passes over the epoch's growing memos
+    (and, once they are promoted, over the whole heap) were a third of column generation's
+    CPU on the nyc-midtown morning (docs/dispatch.md "Fourth round"). What the collector
+    would have freed (a few recursive closures per epoch) is freed at its next pass after
+    the block. Decisions do not depend on it: nothing here relies on finalizers."""
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_on:
+            gc.enable()
 
 
 def _state_key(v: VehicleState) -> tuple[object, ...]:
@@ -260,15 +282,16 @@ class ColumnGenerationDispatcher:
         day = prepared(self._day)
         t0 = self.clock()
         progress = _Progress()
-        try:
-            pend = clean_pending(pending, vehicles)
-            if not pend and not any(v.movable for v in vehicles):
-                return keep_plans(vehicles, DispatchStats(status="empty",
-                                                          solve_s=self.clock() - t0))
-            result = self._solve(day, t_epoch, list(vehicles), pend, t0, progress)
-        except Exception as exc:  # the simulation must go on (docs/design.md §5)
-            log.warning("dispatch at t=%.0f fell back: %s", t_epoch, exc)
-            result = self._fallback(vehicles, progress, f"{type(exc).__name__}: {exc}")
+        with collector_paused():
+            try:
+                pend = clean_pending(pending, vehicles)
+                if not pend and not any(v.movable for v in vehicles):
+                    return keep_plans(vehicles, DispatchStats(status="empty",
+                                                              solve_s=self.clock() - t0))
+                result = self._solve(day, t_epoch, list(vehicles), pend, t0, progress)
+            except Exception as exc:  # the simulation must go on (docs/design.md §5)
+                log.warning("dispatch at t=%.0f fell back: %s", t_epoch, exc)
+                result = self._fallback(vehicles, progress, f"{type(exc).__name__}: {exc}")
         result.stats.solve_s = self.clock() - t0
         return result
 
