@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 
 import numpy as np
@@ -243,6 +244,48 @@ def test_fallback_never_raises(factory, reason):
         assert res.stats.objective <= ins.stats.objective + 1e-6
         assert res.stats.objective == pytest.approx(
             plan_objective(res, vehicles, pending, req, params, t_epoch))
+
+
+def test_collector_paused_during_a_decision_and_restored_after():
+    """The cyclic garbage collector is off while an epoch is decided (its passes over
+    pricing's memos cost a third of the CPU) and back to its prior state after, also when
+    the epoch falls back, when nothing is to be solved, and when it was off before."""
+    from microtransit.dispatch.cg import collector_paused
+
+    seen: list[bool] = []
+
+    class Watching(HighsSolver):
+        def solve_lp(self, time_limit_s):
+            seen.append(gc.isenabled())
+            return super().solve_lp(time_limit_s)
+
+    def failing():
+        seen.append(gc.isenabled())
+        raise RuntimeError("no solver today")
+
+    assert gc.isenabled()
+    params, req, vehicles, pending, t_epoch = random_case(2, 4, busy=True)
+    for factory, status in ((Watching, "optimal"), (failing, "fallback")):
+        res = dispatch_once(ColumnGenerationDispatcher(params, solver_factory=factory),
+                            t_epoch=t_epoch, vehicles=vehicles, pending=pending,
+                            requests=req, times=T3)
+        assert res.stats.status == status
+        assert seen and not any(seen)
+        assert gc.isenabled()
+        seen.clear()
+    res = dispatch_once(ColumnGenerationDispatcher(params), t_epoch=t_epoch,
+                        vehicles=vehicles, pending=[], requests=req, times=T3)
+    assert res.stats.status == "empty" and gc.isenabled()
+    with pytest.raises(KeyError), collector_paused():
+        raise KeyError("inside")
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with collector_paused():
+            pass
+        assert not gc.isenabled()  # it was off: it stays off
+    finally:
+        gc.enable()
 
 
 def test_bad_vehicle_state_falls_back_to_keeping_plans():

@@ -18,7 +18,7 @@ from microtransit.dispatch.routes import Codes, VehicleContext, encode_all
 
 from .helpers import make_requests
 from .test_city_pruning import T3, _contexts, fleets
-from .test_routes import route_cases, weighted
+from .test_routes import WEIGHTS, route_cases, weighted
 
 Child = tuple[float, Codes, float, tuple[int, ...]]
 
@@ -118,7 +118,9 @@ def test_pruned_beam_search_is_the_unpruned_one(case, depth, width, positions, n
 def test_insertions_within_a_beat(case, a, b, keep, beat):  # type: ignore[no-untyped-def]
     """``cheapest_insertions_within(codes, n, keep, beat)`` holds every one of the ``keep``
     cheapest insertions that adds at most ``beat``, and only true insertions; a second call
-    with a smaller beat reuses the scan, with a larger one scans again."""
+    with a smaller beat reuses the scan, with a larger one scans again (from the position
+    bounds it kept): then, as on the first call, exactly what a fresh scan returns (also
+    when no pickup position can meet the beat, answered without a scan)."""
     from microtransit.dispatch.routes import RouteContext
     from microtransit.dispatch.types import VehicleState, Visit
 
@@ -136,8 +138,76 @@ def test_insertions_within_a_beat(case, a, b, keep, beat):  # type: ignore[no-un
     base = ref.run(codes)
     full = ref.insertions(codes, new) if base is not None else []
     vc = RouteContext(req, T3, params, [v]).vehicle(v)
-    for b2 in (beat, beat - 50.0, beat + 50.0):
+    largest = -math.inf
+    for b2 in (beat, beat - 50.0, beat + 50.0, beat + 10.0, beat + 300.0):
         got = vc.cheapest_insertions_within(codes, new, keep, b2)
         assert set(got) <= set(full)
         want = [x for x in full[:keep] if base is not None and x[0] - base <= b2]
         assert [x for x in got if x in want] == want
+        if b2 > largest:  # scanned (again): what a fresh memo's scan gives
+            fresh = RouteContext(req, T3, params, [v]).vehicle(v)
+            assert got == fresh.cheapest_insertions_within(codes, new, keep, b2)
+            largest = b2
+
+
+def reference_pickup_bounds(vc: VehicleContext, states: list, n: int, codes: Codes,
+                            tail: object) -> list[float]:
+    """The scan's pickup-position bounds as first written, term by term from the states
+    and the tail tables (the per-route rows must give the same floats)."""
+    ctx = vc.ctx
+    T, orow, stop_of = ctx.T, vc.origin_row, ctx.stop_of
+    sp, sd, tr = stop_of[2 * n], stop_of[2 * n + 1], ctx.treq[n]
+    ride_lb = ctx.wr * (0.0 if sp == sd else T[sp][sd] + ctx.dwell)
+    ww, wd, dwell = ctx.ww, ctx.wd, ctx.dwell
+    L = len(codes) if tail is not None else -1
+    out = []
+    for i, (s_i, a_i, f_i, *_) in enumerate(states):
+        h_p = 0.0 if s_i == sp else (T[s_i][sp] if s_i >= 0 else orow[sp])
+        t_p = a_i if s_i == sp else f_i + h_p
+        t_p = t_p if t_p > tr else tr
+        bound = ww * (t_p - tr) + ride_lb
+        if i < L and tail is not None:
+            s_b = stop_of[codes[i]]
+            h_b = 0.0 if s_b == sp else T[sp][s_b]
+            detour = h_p + h_b - tail[3][i]  # type: ignore[index]
+            if detour > 0.0:
+                bound += wd * detour
+            if tail[0][i]:  # type: ignore[index]
+                delta = (t_p if s_b == sp else t_p + dwell + h_b) - states[i + 1][1]
+                if delta > 0.0:
+                    bound += delta * tail[2][i]  # type: ignore[index]
+        out.append(bound)
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(route_cases(), st.integers(0, 8), st.integers(0, 8), st.sampled_from(WEIGHTS),
+       st.booleans())
+def test_position_bounds_from_route_rows_bit_for_bit(case, a, b, w, mid_leg):  # type: ignore[no-untyped-def]
+    """``_pickup_bounds`` read from the route's memoized rows equals the term-by-term
+    formula bit for bit, for a new request (with the tail tables) and for a request the
+    route already visits (without), from a stop or mid-leg, under every weight triple."""
+    from microtransit.dispatch.routes import RouteContext
+    from microtransit.dispatch.types import VehicleState, Visit
+
+    trips, onboard, visits, cap, slack, origin = case
+    if a == b:
+        b = (a + 1) % 9
+    params = weighted(w, capacity=cap, ride_slack_s=slack)
+    new = len(trips)
+    req = make_requests(T3, [*trips, (a, b, 1, 0.0)], params)
+    row = [float(t) + 7.0 for t in T3[origin]] if mid_leg else None
+    v = VehicleState(0, -1 if mid_leg else origin, 100.0, onboard=onboard,
+                     plan=tuple(Visit(n, False) for n, _ in onboard), origin_times=row)
+    codes = encode_all(visits)
+    vc = RouteContext(req, T3, params, [v]).vehicle(v)
+    states = vc.prefix_states(codes)
+    if len(states) < len(codes) + 1:
+        return
+    tail = vc._tail(codes, states)
+    for _ in range(2):  # the second time from the memoized rows
+        assert vc._pickup_bounds(states, new, codes, tail) == reference_pickup_bounds(
+            vc, states, new, codes, tail)
+    for n in {c >> 1 for c in codes}:
+        assert vc._pickup_bounds(states, n, codes, None) == reference_pickup_bounds(
+            vc, states, n, codes, None)
