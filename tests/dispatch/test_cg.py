@@ -270,12 +270,14 @@ def test_collector_paused_during_a_decision_and_restored_after():
                             t_epoch=t_epoch, vehicles=vehicles, pending=pending,
                             requests=req, times=T3)
         assert res.stats.status == status
-        assert seen and not any(seen)
+        assert seen
+        assert not any(seen)
         assert gc.isenabled()
         seen.clear()
     res = dispatch_once(ColumnGenerationDispatcher(params), t_epoch=t_epoch,
                         vehicles=vehicles, pending=[], requests=req, times=T3)
-    assert res.stats.status == "empty" and gc.isenabled()
+    assert res.stats.status == "empty"
+    assert gc.isenabled()
     with pytest.raises(KeyError), collector_paused():
         raise KeyError("inside")
     assert gc.isenabled()

@@ -764,8 +764,8 @@ class VehicleContext:
             return hit
         stop_of = self.ctx.stop_of
         nowait, _drops, shift, hops = tail[0], tail[1], tail[2], tail[3]
-        rows = [(st[0], st[1], st[2], stop_of[c], hops[i], nowait[i], states[i + 1][1],
-                 shift[i]) for i, (st, c) in enumerate(zip(states, codes))]
+        rows = [(states[i][0], states[i][1], states[i][2], stop_of[c], hops[i], nowait[i],
+                 states[i + 1][1], shift[i]) for i, c in enumerate(codes)]
         last = states[len(codes)]
         rows.append((last[0], last[1], last[2], -1, 0.0, False, 0.0, 0.0))
         self._rows[codes] = rows
