@@ -276,6 +276,10 @@ class Engine:
         self.latency = scenario.engine.latency != "none"
         self._pickup_idle_key: tuple[int, ...] = ()
         self._pickup_idle_cache: IntArray = np.zeros(0, dtype=np.int64)
+        # the current idle stops' positions and every stop's times to them (_idle_view)
+        self._idle_view_key = b""
+        self._idle_pos: dict[int, int] = {}
+        self._times_to_idle: FloatArray = np.zeros((0, 0))
         self.dwell = self.params.dwell_s
         self.no_show_wait = self.params.no_show_wait_s
         self.meters = np.zeros(scenario.fleet)  # driven so far, per vehicle (tie-breaking)
@@ -1274,7 +1278,7 @@ class Engine:
         """The rebalancer's input: idle vehicles parked at each idle stop, and
         ``V_idle_hat`` with every vehicle's travel times to the idle stops from ``t_next``."""
         idle = self.idle_stops
-        idle_pos = {int(s): k for k, s in enumerate(idle)}
+        idle_pos, to_idle = self._idle_view()
         parked = np.zeros(len(idle), dtype=np.int64)
         moving: list[IdleVehicle] = []
         commit_s = self.scenario.rebalance.commit_s
@@ -1287,14 +1291,14 @@ class Engine:
                 # driver on its way to one is in it. It finishes its leg (no re-routing), so
                 # its time to each idle stop runs through the leg's end.
                 end = v.drive.leg.end_stop
-                times = (v.drive.t_arrive - t_next) + self.times[end, idle]
+                times = (v.drive.t_arrive - t_next) + to_idle[end]
             elif v.drive is not None:
                 times = self.zone.times_from(v.drive.position(t_next))[idle]
             elif v.stop in idle_pos and v.target in (None, v.stop) and not move_parked:
                 parked[idle_pos[v.stop]] += 1
                 continue
             else:
-                times = self.times[v.stop, idle]
+                times = to_idle[v.stop]  # a read-only row, never changed in place
             times = np.asarray(times, dtype=np.float64)
             if (commit_s > 0 and v.drive is not None and v.target in idle_pos
                     and t_tau - v.target_at < commit_s):
@@ -1304,6 +1308,19 @@ class Engine:
                 times[idle_pos[v.target]] -= COMMIT_PENALTY_S
             moving.append(IdleVehicle(vid=v.vid, times_to_idle=times, target=v.target))
         return parked, moving
+
+    def _idle_view(self) -> tuple[dict[int, int], FloatArray]:
+        """The current idle stops' positions (stop -> index) and ``times[:, idle_stops]``,
+        read-only, built again only when the idle stops change (SFL IV's shifts): the
+        rebalancer's input is read from them every epoch."""
+        key = self.idle_stops.tobytes()
+        if key != self._idle_view_key:
+            self._idle_pos = {int(s): k for k, s in enumerate(self.idle_stops)}
+            self._times_to_idle = np.ascontiguousarray(self.times[:, self.idle_stops],
+                                                       dtype=np.float64)
+            self._times_to_idle.setflags(write=False)
+            self._idle_view_key = key
+        return self._idle_pos, self._times_to_idle
 
     def _retarget(self, v: Vehicle, target: int, t_tau: float, t_next: float) -> None:
         """Send idle vehicle ``v`` to idle stop ``target`` from ``t_next``."""
