@@ -724,7 +724,14 @@ class _PartitionSearch:
                 continue
             after = covered | masks[j]
             z = value + self.costs[j]
-            left = sum(x for r, x in enumerate(share) if not after >> r & 1)
+            # the rows left, lowest first (the same sum, in the same order, as over every
+            # row skipping the covered ones)
+            rest = self.full & ~after
+            left = 0.0
+            while rest:
+                low = rest & -rest
+                left += share[low.bit_length() - 1]
+                rest ^= low
             if z + left > best[0] + self.margin(best[0]):
                 continue
             self.chosen.append(j)
