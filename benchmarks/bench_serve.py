@@ -58,6 +58,8 @@ from raw_http import HTTPError, RawClient, Response
 START_S = 6 * 3600.0
 EPOCH_S = 30.0
 RETRY_EVERY = 50
+#: calls slower than this (seconds) are listed by when they were sent, against the advances
+SLOW_S = 0.1
 
 
 def stop_server(server: subprocess.Popen[Any]) -> None:
@@ -183,6 +185,9 @@ class Load:
         self.epochs: list[float] = []
         self.rng = random.Random(seed)
         self.queued = Recorder()  # from the planned time to the reply (client queue too)
+        self.t0 = time.perf_counter()  # the plan's start (set by run_load)
+        self.slow: list[tuple[float, float]] = []  # (sent, seconds) of calls over SLOW_S
+        self.advances: list[tuple[float, float]] = []  # (sent, answered) of each advance
 
     async def call(self, name: str, path: str, tok: str, body: dict[str, Any],
                    key: str | None = None, *, http: RawClient | None = None,
@@ -203,6 +208,8 @@ class Load:
             t1 = time.perf_counter()
         self.rec.add(name, t1 - t0, status)
         self.queued.add(name, t1 - planned, status)
+        if t1 - t0 > SLOW_S and name != "POST /v1/clock/advance":
+            self.slow.append((t0 - self.t0, t1 - t0))
         return r
 
     async def position(self, v: int) -> None:
@@ -236,6 +243,7 @@ class Load:
         if r is not None and r.status_code == 200:
             self.t = t
             self.epochs.append(time.perf_counter() - t0)
+            self.advances.append((t0 - self.t0, time.perf_counter() - self.t0))
 
 
 async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops: list[str],
@@ -253,6 +261,7 @@ async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops:
         loop = asyncio.get_running_loop()
         t_start = loop.time() + (0.0 if t_start_wall is None
                                  else max(0.0, t_start_wall - time.time()))
+        load.t0 = time.perf_counter() + (t_start - loop.time())
         late = 0
         for t, kind, idx in plan:
             delay = t_start + t - loop.time()
@@ -276,7 +285,8 @@ async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops:
         await clock_http.aclose()
     return {"rec": load.rec, "queued": load.queued, "wall_s": wall, "acked": load.acked,
             "events_acked": load.events_acked, "epochs_s": load.epochs,
-            "late_launches": late, "planned": len(plan), "unanswered": unanswered}
+            "late_launches": late, "planned": len(plan), "unanswered": unanswered,
+            "slow": load.slow, "advances": load.advances}
 
 
 def load_share(url: str, op: str, cars: list[str], riders: list[str], stops: list[str],
@@ -311,6 +321,8 @@ def merge_shares(parts: list[dict[str, Any]]) -> dict[str, Any]:
             "late_launches": sum(p["late_launches"] for p in parts),
             "planned": sum(p["planned"] for p in parts),
             "unanswered": sum(p["unanswered"] for p in parts),
+            "slow": [x for p in parts for x in p["slow"]],
+            "advances": [x for p in parts for x in p["advances"]],
             "cpu_s": sum(p["cpu_s"] for p in parts)}
 
 
@@ -433,9 +445,23 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "events_acked": int(sum(ev)), "events_stored": int(sum(stored["events"].values())),
         "events_lost": lost_events, "events_extra": extra_events,
         "server_cpu_s": server_cpu, "journal_commits": commits,
+        "slow_calls": slow_calls(got["slow"], got["advances"], got["wall_s"]),
         "client_cpu_s": got["cpu_s"], "client_processes": args.processes,
         "load_avg_1min": load,
     }
+
+
+def slow_calls(slow: list[tuple[float, float]], advances: list[tuple[float, float]],
+               wall_s: float) -> dict[str, Any]:
+    """When the calls slower than :data:`SLOW_S` were sent: how many while an advance
+    (its epoch's decisions) was under way, and per 10 s of the run."""
+    during = sum(any(a <= t < b for a, b in advances) for t, _ in slow)
+    per_10s = [0] * (int(wall_s // 10) + 1)
+    for t, _ in slow:
+        per_10s[min(len(per_10s) - 1, max(0, int(t // 10)))] += 1
+    return {"over_ms": SLOW_S * 1000, "count": len(slow), "during_advance": during,
+            "advance_s": sum(b - a for a, b in advances), "per_10s": per_10s,
+            "advances": [[round(a, 1), round(b, 1)] for a, b in advances]}
 
 
 def markdown(results: list[dict[str, Any]]) -> str:
@@ -478,7 +504,13 @@ def markdown(results: list[dict[str, Any]]) -> str:
                   f"client CPU {r['client_cpu_s']:.0f} s ({r['client_processes']} "
                   f"processes) over {r['wall_s']:.0f} s of wall; "
                   f"calls launched late (> 50 ms): {r['launched_late']} of "
-                  f"{r['calls_planned']}, never answered {r['calls_unanswered']}; load "
+                  f"{r['calls_planned']}, never answered {r['calls_unanswered']}; "
+                  + (f"calls over {r['slow_calls']['over_ms']:.0f} ms: "
+                     f"{r['slow_calls']['count']}, {r['slow_calls']['during_advance']} of "
+                     f"them sent while an advance was deciding (advances under way "
+                     f"{r['slow_calls']['advance_s']:.0f} s of the run); "
+                     if r.get("slow_calls") else "")
+                  + "load "
                   f"average {r['load_avg_1min']:.1f}.", ""]
     return "\n".join(lines)
 
