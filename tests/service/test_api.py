@@ -13,7 +13,6 @@ from microtransit.config import DispatchParams
 from microtransit.demand.response import scenario_response_times
 from microtransit.errors import InputError
 from microtransit.service.core import Service
-from microtransit.service.decider import DECISIONS_NICE
 from microtransit.service.store import SCHEMA_VERSION, Store, sqlite_url
 from microtransit.sim.engine import Engine
 from microtransit.sim.run import make_dispatcher
@@ -411,7 +410,7 @@ def test_decisions_in_a_process_of_their_own_are_the_same(open_service, grid,
     # rebalancer in a child process, the same day row for row as the engine's
     rows = day_rows(11, 30)
     scenario = grid_scenario(sfl=sfl)
-    client = open_service(scenario, decisions="process")
+    client = open_service(scenario, decisions="process", decisions_nice=5)
     svc = service_of(client)
     try:
         assert svc.decider is not None
@@ -419,9 +418,9 @@ def test_decisions_in_a_process_of_their_own_are_the_same(open_service, grid,
         assert child is not None
         assert child != os.getpid()
         drive_day(client, rows)
-        # it decides at a lower scheduling priority than the server's (the API first)
+        # it decides at the lower scheduling priority asked for (the API first)
         assert os.getpriority(os.PRIO_PROCESS, child) == min(
-            19, os.getpriority(os.PRIO_PROCESS, 0) + DECISIONS_NICE)
+            19, os.getpriority(os.PRIO_PROCESS, 0) + 5)
         client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
         assert svc.engine.finished
         assert svc.decider._proc.is_alive()  # it decided throughout: nothing fell back

@@ -75,8 +75,8 @@ def register(app: typer.Typer) -> None:
             "not wait for them on the interpreter lock)."),
         decisions_nice: int | None = typer.Option(
             None, min=0, max=19, help="With --decisions process: how much lower the "
-            "decision process's scheduling priority is (os.nice; default 10), so API calls "
-            "get the CPU first; 0: the server's."),
+            "decision process's scheduling priority is (os.nice), so API calls get the CPU "
+            "first; default 0, the server's."),
         commit: str = typer.Option(
             "each", help="each (every input committed alone, in turn) | group (the inputs "
             "of concurrent calls committed together in one transaction, each answered "

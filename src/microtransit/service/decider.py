@@ -31,10 +31,11 @@ logger = logging.getLogger("microtransit")
 #: Where decisions are made: in the service's process, or in a child of its own.
 DECISIONS = ("thread", "process")
 #: How much lower the decision process's scheduling priority is than the server's
-#: (``serve --decisions-nice``, added to its niceness by :func:`os.nice`, 0 to 19): on a
-#: machine with no core to spare, the server's API calls get the CPU first and the
-#: decisions take what is left (docs/service.md "How it decides"). 0: the same priority.
-DECISIONS_NICE = 10
+#: (``serve --decisions-nice``, added to its niceness by :func:`os.nice`, 0 to 19), so that
+#: the server's API calls get the CPU before the decisions. 0 (the same priority) by
+#: default: on the shared 2-core machine, 10 gave the API a worse p99, not a better one
+#: (docs/service.md "How it decides").
+DECISIONS_NICE = 0
 
 
 def _serve(conn: Connection, scenario: Scenario, nice: int) -> None:
