@@ -414,6 +414,7 @@ def test_decisions_in_a_process_of_their_own_are_the_same(open_service, grid,
     svc = service_of(client)
     try:
         assert svc.decider is not None
+        assert svc.decider.ready  # built before the service answers
         child = svc.decider.pid
         assert child is not None
         assert child != os.getpid()

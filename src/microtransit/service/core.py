@@ -326,6 +326,8 @@ class Service:
                              field="--db")
         self._keep_options(new_store=stored is None)
         self._rebuild()
+        if self.decider is not None:  # ready before the first call, not during the load
+            self.decider.wait_ready()
 
     def _keep_options(self, *, new_store: bool) -> None:
         """Record ``lookahead`` and ``acknowledge`` in the store, or refuse ones other than

@@ -48,6 +48,7 @@ def _serve(conn: Connection, scenario: Scenario, nice: int) -> None:
         os.nice(nice)
     dispatcher = make_dispatcher(scenario)
     rebalancer = make_rebalancer(scenario)
+    conn.send((True, "ready"))
     while True:
         try:
             kind, kwargs = conn.recv()
@@ -84,6 +85,23 @@ class DecisionProcess:
         self._proc.start()
         child.close()
         self._lock = threading.Lock()
+        self.ready = False  # the child has built its dispatcher and rebalancer
+
+    def wait_ready(self, timeout_s: float = 600.0) -> bool:
+        """Wait until the child has built its dispatcher and rebalancer (its start takes
+        CPU seconds: better before the first call than during the load); False if it
+        died or took longer than ``timeout_s`` (its calls then fall back)."""
+        with self._lock:
+            return self._await_ready(timeout_s)
+
+    def _await_ready(self, timeout_s: float) -> bool:
+        if not self.ready:
+            try:
+                if self._conn.poll(timeout_s):
+                    self.ready = self._conn.recv() == (True, "ready")
+            except (EOFError, OSError):
+                logger.exception("decisions: the decision process did not start")
+        return self.ready
 
     @property
     def pid(self) -> int | None:
@@ -94,6 +112,8 @@ class DecisionProcess:
         """One call in the child; raises :class:`MicrotransitError` if it failed there
         or the child is gone."""
         with self._lock:
+            if not self._await_ready(600.0):
+                raise MicrotransitError("the decision process did not start")
             try:
                 self._conn.send((kind, kwargs))
                 ok, answer = self._conn.recv()
