@@ -152,18 +152,25 @@ class InsertionBounds:
     uses a weaker bound: such a vehicle must not be skipped by this one.
     """
 
-    #: the per-position fields, in the order :meth:`VehicleContext.bound_rows` gives
-    #: them, and their padding past a route's end; all kept as floats in one array, so
-    #: that one gather takes a batch of vehicles (stops are exact in float64)
-    FIELDS = (("stop", 0.0), ("arr", 0.0), ("free", 0.0), ("next_stop", -1.0),
-              ("hop_in", 0.0), ("nowait", 0.0), ("arr_next", 0.0), ("shift", 0.0))
+    #: the per-position float fields and their padding past a route's end, kept in one
+    #: array so that one gather takes a batch of vehicles. They are stored so that the
+    #: scan's conditional terms need no masks: the hop into the route's end is +inf (its
+    #: detour is then -inf, clipped to 0), the suffix's cost of a second's delay is 0
+    #: where a later pickup waits (and at the end), and ``pad`` is +inf past the end
+    FIELDS = (("arr", 0.0), ("free", 0.0), ("hop_in", math.inf), ("arr_next", 0.0),
+              ("shift", 0.0), ("pad", math.inf))
+    #: the per-position stop fields (ints): the state's stop, and the stop of the visit
+    #: that follows (0 at and past the route's end, where the terms above neutralize it)
+    STOPS = (("stop", 0), ("next_stop", 0))
 
     def __init__(self, vcs: Sequence[VehicleContext], plans: Sequence[Codes],
                  table: ReachTable) -> None:
         self.vcs = vcs
         self.table = table
         k = len(vcs)
-        self.data = np.zeros((k, len(self.FIELDS), 0))
+        # field-major (field, vehicle, position): a gather of vehicles is contiguous per field
+        self.data = np.zeros((len(self.FIELDS), k, 0))
+        self.stops = np.zeros((len(self.STOPS), k, 0), dtype=np.intp)
         self._alloc(max((len(p) for p in plans), default=0) + 1)
         # a vehicle's row is built when it is first asked for (most never are)
         self.plans = list(plans)
@@ -172,11 +179,14 @@ class InsertionBounds:
 
     def _alloc(self, width: int) -> None:
         k, old = len(self.vcs), self.data.shape[2]
-        data = np.empty((k, len(self.FIELDS), width))
+        data = np.empty((len(self.FIELDS), k, width))
         for f, (_name, fill) in enumerate(self.FIELDS):
-            data[:, f, :] = fill
+            data[f] = fill
         data[:, :, :old] = self.data
         self.data = data
+        stops = np.zeros((len(self.STOPS), k, width), dtype=np.intp)
+        stops[:, :, :old] = self.stops
+        self.stops = stops
 
     def update(self, pos: int, codes: Codes) -> None:
         """Take the route ``codes`` of vehicle ``vcs[pos]``."""
@@ -187,31 +197,39 @@ class InsertionBounds:
         self.stale[pos] = False
         self.length[pos] = 0
         rows = self.vcs[pos].bound_rows(self.plans[pos])
+        out, stops = self.data[:, pos], self.stops[:, pos]
+        for f, (_name, fill) in enumerate(self.FIELDS):
+            out[f] = fill
+        stops[:] = 0
         if rows is None:
             return
-        n = len(rows[0])
+        stop, arr, free, next_stop, hop_in, nowait, arr_next, shift = rows
+        n = len(stop)
         if n > self.data.shape[2]:
             self._alloc(max(n, 2 * self.data.shape[2]))
-        out = self.data[pos]
-        for f, ((_name, fill), row) in enumerate(zip(self.FIELDS, rows, strict=True)):
-            out[f, :n] = row
-            out[f, n:] = fill
+            out, stops = self.data[:, pos], self.stops[:, pos]
+        last = n - 1  # the route's end: no visit follows
+        out[0, :n] = arr
+        out[1, :n] = free
+        out[2, :last] = hop_in[:last]
+        out[3, :n] = arr_next
+        out[4, :last] = [s if w else 0.0 for s, w in zip(shift[:last], nowait, strict=False)]
+        out[5, :n] = 0.0
+        stops[0, :n] = stop
+        stops[1, :last] = next_stop[:last]
         self.length[pos] = n
 
     def bounds(self, n: int, vehicles: np.ndarray) -> np.ndarray:
         """The position bounds of request ``n`` for the vehicles at positions
         ``vehicles``, one row each (``inf`` past a route's end, and for a route that is
         infeasible): a row's smallest is the vehicle's bound; its first
-        ``len(route) + 1`` are what ``_pickup_bounds`` returns."""
+        ``len(route) + 1`` are what ``_pickup_bounds`` returns, the same floats."""
         for pos in vehicles[self.stale[vehicles]].tolist():
             self._build(pos)
         length = self.length[vehicles]
         width = max(int(length.max()) if len(vehicles) else 1, 1)
-        batch = self.data[vehicles, :, :width]
-        (stop_f, arr, free, next_f, hop_in, nowait_f, arr_next, shift) = (
-            batch[:, f, :] for f in range(len(self.FIELDS)))
-        stop, next_stop = stop_f.astype(np.intp), next_f.astype(np.intp)
-        nowait = nowait_f > 0.0
+        arr, free, hop_in, arr_next, shift, pad = self.data[:, vehicles, :width]
+        stop, next_stop = self.stops[:, vehicles, :width]
         ctx = self.table._ctx
         T = ctx.T_array
         sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
@@ -219,20 +237,21 @@ class InsertionBounds:
         at_p = stop == sp
         h_p = T[stop, sp]
         h_p[:, 0] = self.table.hops[vehicles, sp]  # the first state is the origin
-        h_p = np.where(at_p, 0.0, h_p)
+        h_p[at_p] = 0.0
         t_p = np.where(at_p, arr, free + h_p)
-        t_p = np.where(t_p > tr, t_p, tr)
+        np.maximum(t_p, tr, out=t_p)  # a pickup never happens before its request
         bound = ctx.ww * (t_p - tr) + ride_lb
-        # the terms of a pickup before codes[i] (i < L): its detour, the suffix's delay
-        in_route = next_stop >= 0
+        # the terms of a pickup before codes[i] (i < L): its detour (adding 0.0 where it
+        # is not positive changes nothing), the suffix's delay
         next_at_p = next_stop == sp
-        h_b = np.where(next_at_p, 0.0, T[sp, np.maximum(next_stop, 0)])
-        detour = h_p + h_b - hop_in
-        bound = np.where(in_route & (detour > 0.0), bound + ctx.wd * detour, bound)
+        h_b = T[sp, next_stop]
+        h_b[next_at_p] = 0.0
+        detour = h_p + h_b - hop_in  # -inf at the end: travel times are finite (zone.model)
+        bound += ctx.wd * np.maximum(detour, 0.0)
         delta = np.where(next_at_p, t_p, t_p + ctx.dwell + h_b) - arr_next
-        bound = np.where(in_route & nowait & (delta > 0.0), bound + delta * shift, bound)
-        filled = np.arange(width) < length[:, None]
-        return np.where(filled, bound, np.inf)
+        bound += np.maximum(delta, 0.0) * shift
+        bound += pad
+        return bound
 
 
 def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,
