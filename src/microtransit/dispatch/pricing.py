@@ -402,14 +402,17 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
         last = depth == opts.max_insertions - 1  # then the beam is not needed
         children = []
         top = _Smallest(width)  # reduced costs of this depth's children
+        stale = True  # the cutoffs change only when a child is pushed
+        cutoff = math.inf
         for rc0, codes, _cost, reqs in frontier:
             for n in cands:
                 if n in reqs:
                     continue
-                # the output's cutoff, then the beam's (none at the last depth)
-                cutoff = best.kth(-eps)
-                if not last:
-                    cutoff = max(cutoff, top.kth(math.inf))
+                if stale:  # the output's cutoff, then the beam's (none at the last depth)
+                    cutoff = best.kth(-eps)
+                    if not last:
+                        cutoff = max(cutoff, top.kth(math.inf))
+                    stale = False
                 # what the insertion may add for a child to matter (round-off slack)
                 beat = cutoff - rc0 + pi[n] + _SLACK
                 if bound[n] > beat:
@@ -436,6 +439,7 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
                         if known is not None and new not in known:
                             best.push(rc)
                     top.push(rc)
+                    stale = True
         if not children or last:
             break
         children.sort(key=lambda ch: (ch[0], ch[1]))
