@@ -925,6 +925,10 @@ class VehicleContext:
 
         st0 = self.start
         dfs(st0[0], st0[1], st0[2], st0[3], st0[4], [], visits)
+        # a recursive closure is a reference cycle, and through in_time it holds this
+        # context with all its memos: break it, so that reference counting frees the
+        # context at the end of its epoch (the collector is paused then: cg.py)
+        del dfs
         found.sort()
         return found, budget[0] > 0
 
