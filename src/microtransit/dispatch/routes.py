@@ -872,7 +872,11 @@ class VehicleContext:
         ctx = self.ctx
         T, stop_of, pax, treq, limit = ctx.T, ctx.stop_of, ctx.pax, ctx.treq, ctx.limit
         over, dwell, orow, dead = OVER, ctx.dwell, self.origin_row, self.overloaded
-        timed, in_time = self.timed, self.in_time
+        # in_time() inlined: the recursive closure below is a reference cycle, which must
+        # not hold this context (with all its memos), or the context outlives its epoch
+        # until the collector's next pass, which cg.py pauses during a decision
+        timed, back, end_lim = self.timed, self.back, self.end_by + RIDE_TOL_S
+        back_mid_leg = orow[self.end_stop] if timed and self.end_stop >= 0 and orow else 0.0
         ww, wr, wd, latest = ctx.ww, ctx.wr, ctx.wd, ctx.latest
         pt = dict(self.onboard)  # pickup times so far; undone on backtracking
 
@@ -880,7 +884,7 @@ class VehicleContext:
         def dfs(stop: int, arr: float, free: float, load: int, cost: float,
                 seq: list[int], rest: list[int]) -> None:
             if not rest:
-                if timed and not in_time(stop, free):
+                if timed and free + (back[stop] if stop >= 0 else back_mid_leg) > end_lim:
                     return
                 found.append((cost, tuple(seq)))
                 if keep is not None:
@@ -925,10 +929,6 @@ class VehicleContext:
 
         st0 = self.start
         dfs(st0[0], st0[1], st0[2], st0[3], st0[4], [], visits)
-        # a recursive closure is a reference cycle, and through in_time it holds this
-        # context with all its memos: break it, so that reference counting frees the
-        # context at the end of its epoch (the collector is paused then: cg.py)
-        del dfs
         found.sort()
         return found, budget[0] > 0
 
