@@ -290,6 +290,33 @@ def test_collector_paused_during_a_decision_and_restored_after():
         gc.enable()
 
 
+@pytest.mark.parametrize("end_by", [math.inf, 5_000.0])
+def test_vehicle_contexts_are_freed_without_the_collector(end_by):
+    """An epoch's vehicle contexts (with all their memos) hold no reference cycle once
+    their mandatory orderings are enumerated: reference counting frees them, with the
+    collector off as during a decision (a cycle there kept every context alive until the
+    collector's first pass after the decision, which then walked and freed them all)."""
+    import weakref
+
+    from microtransit.dispatch.routes import RouteContext
+
+    params, req, vehicles, _pending, _t = random_case(2, 4, busy=True)
+    vehicles = [dataclasses.replace(v, end_by=end_by, end_stop=0) for v in vehicles]
+    assert any(v.plan for v in vehicles)
+    ctx = RouteContext(req, T3, params, vehicles)
+    gc.disable()
+    try:
+        refs = []
+        for v in vehicles:
+            vc = ctx.vehicle(v)
+            vc.orderings(10_000, 2)
+            refs.append(weakref.ref(vc))
+            del vc
+        assert [r() for r in refs] == [None] * len(refs)
+    finally:
+        gc.enable()
+
+
 def test_bad_vehicle_state_falls_back_to_keeping_plans():
     params, req, vehicles, pending, t_epoch = random_case(2, 3, busy=False)
     broken = [VehicleState(0, -1, 360.0), vehicles[1]]  # mid-leg without origin_times
