@@ -230,3 +230,31 @@ def test_replay_runs_with_an_operator_token(open_service, grid, tmp_path: Path) 
     out = replay(day, client, out_dir=tmp_path / "run", zone=grid)
     assert out.result.summary["audit"] == "passed"
     assert len(out.result.trips) == 8
+
+
+def test_tokens_in_the_store_at_start_are_checked_without_a_query(open_service, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # the guard runs on the event loop: a token's first call must not wait for the store
+    import sqlalchemy as sa
+
+    from microtransit.service import Store, sqlite_url
+
+    store = Store(sqlite_url(tmp_path / "svc"))
+    early = Tokens(store)
+    operator = early.add("operator")[1]
+    car = early.add("vehicle", vehicle=0)[1]
+    expired = early.add("operator", expires_at=time.time() - 1)[1]
+    store.close()
+    client = open_service()
+    engine = client.app.state.service.store.engine
+    queries: list[str] = []
+    sa.event.listen(engine, "before_cursor_execute",
+                    lambda _c, _cur, sql, *_a: queries.append(sql))
+    assert _call(client, operator, "GET", "/v1/state") == 200
+    assert _call(client, car, "GET", "/v1/vehicles/0/plan") == 200
+    assert _call(client, expired, "GET", "/v1/state") == 401
+    assert not [q for q in queries if "tokens" in q]
+    # one issued after the start is looked up when first seen
+    later = Tokens(client.app.state.service.store).add("rider")[1]
+    queries.clear()
+    assert _call(client, later, "GET", "/v1/requests/0") == 404
+    assert [q for q in queries if "tokens" in q]

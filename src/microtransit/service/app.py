@@ -104,6 +104,7 @@ def create_app(svc: Service, *, routers: Sequence[APIRouter] | None = None,
                   description="On-demand shuttle dispatch (docs/service.md)")
     app.state.service = svc
     app.state.tokens = Tokens(svc.store)
+    app.state.tokens.preload()
     app.state.limiter = limiter or RateLimiter()
     for router in ROUTERS if routers is None else routers:
         app.include_router(router)

@@ -116,6 +116,21 @@ class Tokens:
             self._any = True
         return int(key[0]), token
 
+    def preload(self) -> None:
+        """Cache every token the store holds now, so that a token's first call is not a
+        query: the guard runs on the server's event loop, where a query blocks every
+        connection (1,000 vehicle tokens first seen within 5 s on PostgreSQL stalled the
+        first seconds of a load test). Tokens issued later are looked up when first seen."""
+        with self.engine.connect() as conn:
+            rows = conn.execute(sa.select(self.table)).all()
+        with self._lock:
+            for row in rows:
+                self._cache[str(row.token_hash)] = (
+                    Principal(int(row.id), str(row.role),
+                              None if row.vehicle is None else int(row.vehicle)),
+                    None if row.expires_at is None else float(row.expires_at))
+            self._any = self._any or bool(rows)
+
     def any(self) -> bool:
         """Whether the store holds a token (then every guarded route needs one)."""
         if self._any:
