@@ -7,16 +7,18 @@ Usage::
     python benchmarks/bench_scale.py --cases 1x,3x --dispatchers cg --sfl II
     python benchmarks/bench_scale.py --cases 10x --set dispatch.pricing.vehicles_per_request=4
 
-Each case runs the service preset (docs/dispatch.md), ``--rebalance stay`` (no
-repositioning) and one SFL on a ``K``-times morning of ``microtransit demand nyc-midtown
---scale K`` (docs/demand.md; seed ``--demand-seed``), in a fresh process so that its peak
-resident memory is its own. ``--minutes M`` keeps the requests of the first ``M`` minutes
-and ends service there (the vehicles still deliver everyone on board). Writes
-``OUT.csv`` and ``OUT.md``: KPIs (mean / p95 wait, mean in-vehicle time, km, km per
-request, the summed epoch objective), the decision time per dispatching epoch (mean, p95,
-max; wall clock, and CPU time, which a shared machine's load inflates much less), the wall
-and CPU time of the simulation, the peak RSS of the process, and the machine's 1-minute load
-average at the end of the case (2 cores: above 2, other jobs were competing).
+Each case runs the service preset (docs/dispatch.md), ``--rebalance R`` (default ``stay``:
+no repositioning, as the earlier tables; ``paper``: the paper's MPC rebalancing, the
+``microtransit run`` default) and one SFL on a ``K``-times morning of ``microtransit demand
+nyc-midtown --scale K`` (docs/demand.md; seed ``--demand-seed``), in a fresh process so that
+its peak resident memory is its own. ``--minutes M`` keeps the requests of the first ``M``
+minutes and ends service there (the vehicles still deliver everyone on board). Writes
+``OUT.csv`` and ``OUT.md``: KPIs (mean / p95 wait, mean in-vehicle time, km, km per request,
+the summed epoch objective), the decision time per dispatching epoch (mean, p95, max; wall
+clock, and CPU time, which a shared machine's load inflates much less), the rebalancing
+decision's CPU time per epoch that has one (mean, p95, max), the wall and CPU time of the
+simulation, the peak RSS of the process, and the machine's 1-minute load average at the end
+of the case (2 cores: above 2, other jobs were competing).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ COLUMNS = ("case", "scale", "fleet", "sfl", "dispatcher", "minutes", "settings",
            "wait_mean_s", "wait_p95_s", "ride_mean_s", "km_total", "km_per_request",
            "objective_sum", "epochs", "decision_mean_s", "decision_p95_s",
            "decision_max_s", "decision_cpu_mean_s", "decision_cpu_p95_s", "decision_cpu_max_s",
+           "rebalance", "rebalance_cpu_mean_s", "rebalance_cpu_p95_s", "rebalance_cpu_max_s",
            "wall_s", "cpu_s", "peak_rss_mb", "load_avg")
 
 
@@ -78,12 +81,37 @@ class CpuTimed:
         return result
 
 
+class CpuTimedRebalancer:
+    """A rebalancer wrapped to record each call's CPU seconds."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.cpu_s: list[float] = []
+
+    def rebalance(self, **epoch: Any) -> Any:
+        c0 = time.process_time()
+        targets = self.inner.rebalance(**epoch)
+        self.cpu_s.append(time.process_time() - c0)
+        return targets
+
+
+def _stats(values: list[float] | Any) -> tuple[float, float, float]:
+    """Mean, p95 and max (zeros for none)."""
+    import numpy as np
+
+    a = np.asarray(values, dtype=float)
+    if not len(a):
+        return 0.0, 0.0, 0.0
+    return float(a.mean()), float(np.percentile(a, 95)), float(a.max())
+
+
 def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_seed: int,
-            settings: list[str]) -> dict[str, Any]:
+            settings: list[str], rebalance: str = "stay") -> dict[str, Any]:
     """One case in this process; returns its row."""
     import numpy as np
 
-    from microtransit.config import Scenario
+    from microtransit.config import Scenario, rebalance_overrides
+    from microtransit.control.registry import make_rebalancer
     from microtransit.demand.city_scale import nyc_scaled_morning
     from microtransit.dispatch.registry import make_dispatcher
     from microtransit.sim import simulate
@@ -98,14 +126,15 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
         demand = demand.select(np.flatnonzero(demand.t_request < end))
     overrides: dict[str, Any] = {
         "zone": "nyc-midtown", "fleet": fleet, "sfl": sfl, "dispatcher": dispatcher,
-        "dispatch.preset": "service", "rebalance.enabled": False, "rebalance.park": "anywhere"}
+        "dispatch.preset": "service", **rebalance_overrides(rebalance)}
     if end is not None:
         overrides["service_end_s"] = end
     overrides.update(parse_setting(s) for s in settings)
     scenario = Scenario().with_overrides(overrides)
     timed = CpuTimed(make_dispatcher(scenario))
+    balancer = CpuTimedRebalancer(make_rebalancer(scenario))
     t0, c0 = time.perf_counter(), time.process_time()
-    r = simulate(zone, demand, scenario, dispatcher=timed)
+    r = simulate(zone, demand, scenario, dispatcher=timed, rebalancer=balancer)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     s = r.summary
     e = r.epochs[r.epochs.status != "empty"]
@@ -126,6 +155,9 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
         "decision_cpu_mean_s": float(busy.mean()) if len(busy) else 0.0,
         "decision_cpu_p95_s": float(np.percentile(busy, 95)) if len(busy) else 0.0,
         "decision_cpu_max_s": float(busy.max()) if len(busy) else 0.0,
+        "rebalance": rebalance,
+        **dict(zip(("rebalance_cpu_mean_s", "rebalance_cpu_p95_s", "rebalance_cpu_max_s"),
+                   _stats(balancer.cpu_s), strict=True)),
         "wall_s": wall, "cpu_s": cpu, "load_avg": os.getloadavg()[0],
         # Linux reports ru_maxrss in KiB
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
@@ -136,7 +168,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     """The rows as a Markdown table (times in s, RSS in MB)."""
     head = ("case", "shuttles", "SFL", "dispatcher", "min", "settings", "requests",
             "wait mean / p95 (s)", "ride mean (s)", "km", "km/req", "objective",
-            "decision mean / p95 / max (s)", "decision CPU mean / p95 / max (s)", "wall (s)",
+            "decision mean / p95 / max (s)", "decision CPU mean / p95 / max (s)",
+            "rebalance", "rebalancing CPU mean / p95 / max (s)", "wall (s)",
             "CPU (s)", "peak RSS (MB)", "load")
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -148,7 +181,9 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             f"{r['decision_mean_s']:.3f} / {r['decision_p95_s']:.3f} / "
             f"{r['decision_max_s']:.3f}",
             f"{r['decision_cpu_mean_s']:.3f} / {r['decision_cpu_p95_s']:.3f} / "
-            f"{r['decision_cpu_max_s']:.3f}",
+            f"{r['decision_cpu_max_s']:.3f}", r.get("rebalance", "stay"),
+            f"{r.get('rebalance_cpu_mean_s', 0.0):.3f} / {r.get('rebalance_cpu_p95_s', 0.0):.3f}"
+            f" / {r.get('rebalance_cpu_max_s', 0.0):.3f}",
             f"{r['wall_s']:.1f}", f"{r['cpu_s']:.1f}", f"{r['peak_rss_mb']:,.0f}",
             f"{r['load_avg']:.1f}"]) + " |")
     return "\n".join(out) + "\n"
@@ -164,6 +199,8 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=None,
                     help="simulate only the first M minutes of the morning")
     ap.add_argument("--demand-seed", type=int, default=0)
+    ap.add_argument("--rebalance", default="stay", choices=("stay", "paper", "parked-aware", "off"),
+                    help="as microtransit run --rebalance (default stay: no repositioning)")
     ap.add_argument("--set", dest="settings", action="append", default=[],
                     metavar="KEY=VALUE",
                     help="a scenario setting by dotted key, e.g. dispatch.time_limit_s=3600")
@@ -174,7 +211,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.one:  # a child: one case, its row as JSON on stdout
         row = run_one(args.cases, args.sfl, args.dispatchers, args.minutes, args.demand_seed,
-                      args.settings)
+                      args.settings, args.rebalance)
         print(json.dumps(row))
         return
     rows: list[dict[str, Any]] = []
@@ -184,7 +221,8 @@ def main() -> None:
         for sfl in args.sfl.split(","):
             for dispatcher in args.dispatchers.split(","):
                 cmd = [sys.executable, __file__, "--one", "--cases", case, "--sfl", sfl,
-                       "--dispatchers", dispatcher, "--demand-seed", str(args.demand_seed)]
+                       "--dispatchers", dispatcher, "--demand-seed", str(args.demand_seed),
+                       "--rebalance", args.rebalance]
                 if args.minutes is not None:
                     cmd += ["--minutes", str(args.minutes)]
                 for s in args.settings:
