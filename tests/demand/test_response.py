@@ -78,7 +78,7 @@ def test_missing_file(tmp_path) -> None:
 
 def test_the_normal_functions_are_scipy_stats_norm_bit_for_bit() -> None:
     # response.py calls scipy.special's ndtr, ndtri and log_ndtr (not importing
-    # scipy.stats, about 1 s per process): the values scipy.stats.norm gives
+    # scipy.stats, 0.6 s per process): the values scipy.stats.norm gives
     from scipy.special import log_ndtr, ndtr, ndtri
     from scipy.stats import norm
 

@@ -52,6 +52,8 @@ def test_every_kind_of_column_as_itertuples_gives_it() -> None:
     # a slice with a gappy index, and no rows
     assert same_rows(list(df.iloc[[2, 0]].itertuples(index=False)), records(df.iloc[[2, 0]]))
     assert records(df.iloc[:0]) == []
+    twice = pd.DataFrame([[1, 2.5], [3, 4.5]], columns=["a", "a"])  # a repeated name
+    assert same_rows(list(twice.itertuples(index=False)), records(twice))
     assert same_rows(list(pd.DataFrame(index=[0, 1]).itertuples(index=False)),
                      records(pd.DataFrame(index=[0, 1])))
 

@@ -36,7 +36,7 @@ def records(df: pd.DataFrame) -> list[Any]:
     """``list(df.itertuples(index=False))``: the rows as named tuples of Python values,
     built from each column's ``tolist()`` (a tenth of the time: pandas iterates a string
     column value by value). tests/sim/test_audit_records.py checks they are the same."""
-    if len(df.columns) == 0:
+    if len(df.columns) == 0 or not df.columns.is_unique:  # (no run table is either)
         return list(df.itertuples(index=False))
     row = _row_type(tuple(df.columns))
     return list(map(row._make, zip(*(df[c].tolist() for c in df.columns), strict=True)))

@@ -33,7 +33,7 @@ import pandas as pd
 from scipy.optimize import brentq
 
 # the standard normal's cdf, quantile and log cdf: what scipy.stats.norm computes them
-# with, without importing scipy.stats (about 1 s of CPU in every process of a sweep)
+# with, without importing scipy.stats (0.6 s of CPU in every process of a sweep)
 from scipy.special import log_ndtr, ndtr, ndtri
 
 from microtransit._types import FloatArray
