@@ -247,10 +247,11 @@ def test_fallback_never_raises(factory, reason):
 
 
 def test_collector_paused_during_a_decision_and_restored_after():
-    """The cyclic garbage collector is off while an epoch is decided (its passes over
-    pricing's memos cost a third of the CPU) and back to its prior state after, also when
-    the epoch falls back, when nothing is to be solved, and when it was off before."""
-    from microtransit.dispatch.cg import collector_paused
+    """The cyclic garbage collector is off while an epoch is decided, by column generation
+    or by insertion (its passes over the memos cost a quarter to a third of the CPU), and
+    back to its prior state after, also when the epoch falls back, when nothing is to be
+    solved, and when it was off before."""
+    from microtransit.dispatch._common import collector_paused
 
     seen: list[bool] = []
 
@@ -277,6 +278,17 @@ def test_collector_paused_during_a_decision_and_restored_after():
     res = dispatch_once(ColumnGenerationDispatcher(params), t_epoch=t_epoch,
                         vehicles=vehicles, pending=[], requests=req, times=T3)
     assert res.stats.status == "empty"
+    assert gc.isenabled()
+
+    class WatchingInsertion(InsertionDispatcher):
+        def _insert(self, *args, **kwargs):
+            seen.append(gc.isenabled())
+            return super()._insert(*args, **kwargs)
+
+    res = dispatch_once(WatchingInsertion(params), t_epoch=t_epoch, vehicles=vehicles,
+                        pending=pending, requests=req, times=T3)
+    assert res.stats.status != "fallback"
+    assert seen == [False]  # the insertion dispatcher's decision too
     assert gc.isenabled()
     with pytest.raises(KeyError), collector_paused():
         raise KeyError("inside")

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -85,3 +87,24 @@ def clean_pending(pending: Sequence[int], vehicles: Sequence[VehicleState]) -> l
 def keep_plans(vehicles: Sequence[VehicleState], stats: DispatchStats) -> DispatchResult:
     """Every vehicle keeps its plan; no request is assigned."""
     return DispatchResult({v.vid: tuple(v.plan) for v in vehicles}, {}, stats)
+
+
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block, back on after it (if it was on).
+
+    An epoch builds millions of short-lived tuples, lists and dicts (pricing's routes and
+    memos); they hold no reference cycles and are freed by reference counting, but their
+    allocation keeps triggering the collector, whose passes over the epoch's growing memos
+    (and, once they are promoted, over the whole heap) were a third of column generation's
+    CPU on the nyc-midtown morning (docs/dispatch.md "Fourth round"), and a quarter of the
+    insertion dispatcher's at 10x. What the collector would have freed (a few recursive
+    closures per epoch) is freed at its next pass after the block. Decisions do not depend
+    on it: nothing here relies on finalizers."""
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_on:
+            gc.enable()

@@ -10,17 +10,21 @@ solution, at worst "keep every plan, leave the new requests unserved".
 
 from __future__ import annotations
 
-import gc
 import logging
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from microtransit.config import DispatchParams
-from microtransit.dispatch._common import Day, clean_pending, keep_plans, prepared
+from microtransit.dispatch._common import (
+    Day,
+    clean_pending,
+    collector_paused,
+    keep_plans,
+    prepared,
+)
 from microtransit.dispatch.insertion import greedy_insertion
 from microtransit.dispatch.master import (
     Column,
@@ -63,26 +67,6 @@ class _Progress:
     keep: dict[int, Column] = field(default_factory=dict)
     best: Selection | None = None
     stats: DispatchStats = field(default_factory=DispatchStats)
-
-
-@contextmanager
-def collector_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector off for the block, back on after it (if it was on).
-
-    An epoch builds millions of short-lived tuples, lists and dicts (pricing's routes and
-    memos); they hold no reference cycles and are freed by reference counting, but their
-    allocation keeps triggering the collector, whose passes over the epoch's growing memos
-    (and, once they are promoted, over the whole heap) were a third of column generation's
-    CPU on the nyc-midtown morning (docs/dispatch.md "Fourth round"). What the collector
-    would have freed (a few recursive closures per epoch) is freed at its next pass after
-    the block. Decisions do not depend on it: nothing here relies on finalizers."""
-    was_on = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_on:
-            gc.enable()
 
 
 def _state_key(v: VehicleState) -> tuple[object, ...]:

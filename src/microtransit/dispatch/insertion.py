@@ -16,7 +16,13 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from microtransit.config import DispatchParams
-from microtransit.dispatch._common import Day, clean_pending, keep_plans, prepared
+from microtransit.dispatch._common import (
+    Day,
+    clean_pending,
+    collector_paused,
+    keep_plans,
+    prepared,
+)
 from microtransit.dispatch.master import penalty
 from microtransit.dispatch.pricing import InsertionBounds, ReachTable, cost_bound
 from microtransit.dispatch.routes import Codes, VehicleContext, decode_all
@@ -63,7 +69,8 @@ class InsertionDispatcher:
             if not pend and not any(v.movable for v in vehicles):
                 result = keep_plans(vehicles, DispatchStats(status="empty"))
             else:
-                result = self._insert(day, t_epoch, vehicles, pend)
+                with collector_paused():  # a quarter of the CPU at 10x (docs/dispatch.md)
+                    result = self._insert(day, t_epoch, vehicles, pend)
         except Exception as exc:  # the simulation must go on (docs/design.md §5)
             log.warning("insertion dispatch at t=%.0f fell back: %s", t_epoch, exc)
             result = keep_plans(vehicles, DispatchStats(
