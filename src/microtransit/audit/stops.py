@@ -71,8 +71,14 @@ def _loads(ctx: AuditContext, vid: int, tv: pd.DataFrame, g: pd.DataFrame,
     drop = tv["t_dropoff"].to_numpy()
     pax = tv["passengers"].to_numpy()
     dep = g["t_depart"].to_numpy()
-    on = (pick[None, :] <= dep[:, None] + TOL) & (drop[None, :] >= g["t_arrive"].to_numpy()[
-        :, None] - TOL)
+    arr = g["t_arrive"].to_numpy()
+    on = (pick[None, :] <= dep[:, None] + TOL) & (drop[None, :] >= arr[:, None] - TOL)
+    # a leg that reaches the pickup stop no later than the pickup is its approach, even
+    # when it takes no time (a vehicle rerouted back to the stop it was just leaving,
+    # SFL III): the rider boards after it
+    approach = ((g["to_stop"].to_numpy()[:, None] == tv["pickup_stop"].to_numpy()[None, :])
+                & (arr[:, None] <= pick[None, :] + TOL))
+    on &= ~approach
     load = np.where(on, pax[None, :], 0).sum(axis=1)
     count = on.sum(axis=1)
     reported = g["onboard_passengers"].to_numpy()
