@@ -785,12 +785,12 @@ class VehicleContext:
         L = len(codes)
         if len(states) < L + 1:
             return None
-        tail = self._tail(codes, states)
-        stop_of = self.ctx.stop_of
-        # the tail tables have L + 1 entries already (position L: no hop, no delay)
-        return ([st[0] for st in states], [st[1] for st in states],
-                [st[2] for st in states], [*(stop_of[c] for c in codes), -1],
-                tail[3], tail[0], [*(st[1] for st in states[1:]), 0.0], tail[2])
+        # the scan's own rows (memoized per route), field by field; position L has no
+        # next visit (stop -1, no hop, no delay)
+        rows = self._position_rows(codes, states, self._tail(codes, states))
+        stop, arr, free, next_stop, hop_in, nowait, arr_next, shift = (
+            list(field) for field in zip(*rows, strict=True))
+        return stop, arr, free, next_stop, hop_in, nowait, arr_next, shift
 
     def _rerun(self, codes: Codes, state: State, i: int, j: int,
                ) -> list[tuple[float, int, int]]:
