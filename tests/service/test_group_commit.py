@@ -231,3 +231,68 @@ def test_commit_is_checked(grid: Zone, tmp_path: Path) -> None:
         Service(grid, grid_scenario(), store, commit="later")
     assert exc.value.field == "--commit"
     store.close()
+
+
+def test_a_failed_rebuild_keeps_the_state_whole_and_refuses_calls_until_rebuilt(
+        grid: Zone, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the store fails a commit, then cannot be read for the rebuild either: the state is
+    # the one before (not half rebuilt), and every call is 503 until a rebuild succeeds
+    from microtransit.service import core
+
+    db = sqlite_url(tmp_path / "svc")
+    store = Store(db)
+    svc = Service(grid, grid_scenario(), store, commit="group")
+    assert svc.submit(booking(0), "a")[0] == 201
+    svc.advance(T0 + 60.0)
+    before_engine, before_riders = svc.engine, svc.riders
+    inner_append, inner_inputs = store.append_many, store.inputs
+    down = {"append": 1, "inputs": 2}
+
+    def append(rows: list[dict[str, Any]]) -> None:
+        if down["append"]:
+            down["append"] -= 1
+            raise sa.exc.OperationalError("insert", {}, Exception("disk I/O error"))
+        inner_append(rows)
+
+    def inputs() -> Any:
+        if down["inputs"]:
+            down["inputs"] -= 1
+            raise sa.exc.OperationalError("select", {}, Exception("unable to open file"))
+        return inner_inputs()
+
+    store.append_many = append  # type: ignore[method-assign]
+    store.inputs = inputs  # type: ignore[method-assign]
+    monkeypatch.setattr(core, "REBUILD_RETRY_S", 3600.0)
+    with TestClient(create_app(svc)) as client:
+        r = client.post("/v1/requests", json=booking(1), headers={"Idempotency-Key": "b"})
+        assert r.status_code == 503, r.text
+        assert "did not take" in r.json()["error"]["message"]
+        assert down == {"append": 0, "inputs": 1}  # the rebuild was tried, and failed
+        # all or nothing: the state before the failed rebuild, not an empty day
+        assert svc.engine is before_engine
+        assert svc.riders is before_riders
+        # refused, reads included, until rebuilt: the state holds what the store does not
+        for method, path, body in [("POST", "/v1/requests", booking(2)),
+                                   ("GET", "/v1/requests/0", None),
+                                   ("GET", "/v1/state", None), ("GET", "/v1/health", None),
+                                   ("POST", "/v1/clock/advance", {"to": T0 + 90.0}),
+                                   ("POST", "/v1/vehicles/0/events",
+                                    {"type": "position", "t": T0, "lat": 0.0, "lon": 0.0})]:
+            r = client.request(method, path, json=body)
+            assert r.status_code == 503, (path, r.text)
+            assert r.headers["Retry-After"] == "1"
+            assert "rebuilding its state" in r.json()["error"]["message"]
+        assert down["inputs"] == 1  # not retried before REBUILD_RETRY_S
+        monkeypatch.setattr(core, "REBUILD_RETRY_S", 0.0)
+        svc._retry_at = 0.0
+        r = client.get("/v1/health")  # retried: fails once more, still refused
+        assert r.status_code == 503
+        assert down["inputs"] == 0
+        r = client.post("/v1/requests", json=booking(1), headers={"Idempotency-Key": "b"})
+        assert r.status_code == 201, r.text  # rebuilt: the failed booking never was
+        assert r.json()["id"] == 1
+        assert svc.engine is not before_engine
+        assert client.get("/v1/health").status_code == 200
+    state = svc.state()
+    store.close()
+    assert restarted_state(grid, db)[0] == state

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -92,6 +93,8 @@ def register(app: typer.Typer) -> None:
         """
         if ctx.invoked_subcommand is not None:
             return
+        import signal
+        import sys
         import threading
 
         import uvicorn
@@ -148,14 +151,52 @@ def register(app: typer.Typer) -> None:
                    f"{scenario.sfl}, {clock} clock, lookahead {svc.lookahead}, acknowledgements "
                    f"{svc.acknowledge}, store {store.url} (commit {commit}); {svc.restored} "
                    f"stored inputs replayed; http://{host}:{port}/v1/health", err=True)
+        signalled: list[int] = []
         try:
             tls = {} if ssl_certfile is None else {"ssl_certfile": str(ssl_certfile),
                                                    "ssl_keyfile": str(ssl_keyfile)}
-            uvicorn.run(create_app(svc, limiter=RateLimiter(rate, burst)), host=host,
-                        port=port, log_level="warning", **tls)  # type: ignore[arg-type]
+            served = uvicorn.Config(create_app(svc, limiter=RateLimiter(rate, burst)),
+                                    host=host, port=port, log_level="warning",
+                                    **tls)  # type: ignore[arg-type]
+            # uvicorn answers the calls under way, then raises the signal again: this
+            # handler then ends the command through the clean-up below, exit code 0
+            previous = signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+            server = _stopping_server_class()(served, svc, signalled)
+            try:
+                server.run()
+            except KeyboardInterrupt:  # SIGINT, raised again the same way
+                pass
+            finally:
+                signal.signal(signal.SIGTERM, previous)
+            if not server.started and not signalled:
+                sys.exit(3)  # as uvicorn.run: it could not start (the port is taken, say)
         finally:
             stop.set()
+            svc.close()  # ends the decision process; what is queued is committed
             if ticker is not None:
                 ticker.join(timeout=5)
-            svc.close()
             store.close()
+            if signalled:
+                typer.echo(f"microtransit serve: stopped ({signal.Signals(signalled[0]).name}"
+                           f"); {svc.journal.committed} inputs stored since the start, store "
+                           "closed", err=True)
+
+
+def _stopping_server_class() -> type:
+    """:class:`uvicorn.Server` that, on SIGTERM or SIGINT, tells the service at once
+    (it refuses new inputs, and an epoch's decision under way in the decision process
+    ends: docs/service.md "Stopping") before uvicorn's own graceful shutdown."""
+    import uvicorn
+
+    class StoppingServer(uvicorn.Server):
+        def __init__(self, config: uvicorn.Config, svc: Any, signalled: list[int]) -> None:
+            super().__init__(config)
+            self.svc = svc
+            self.signalled = signalled
+
+        def handle_exit(self, sig: int, frame: Any) -> None:
+            self.signalled.append(sig)
+            self.svc.begin_stop()
+            super().handle_exit(sig, frame)
+
+    return StoppingServer

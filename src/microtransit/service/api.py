@@ -21,6 +21,8 @@ router = APIRouter(prefix="/v1")
 def service(request: Request) -> Service:
     """The app's :class:`Service` (a FastAPI dependency for any router's routes)."""
     svc: Service = request.app.state.service
+    # 503 while the state is rebuilt after a failed write, or (but reads) while stopping
+    svc.check_usable(read=request.method in ("GET", "HEAD"))
     return svc
 
 

@@ -115,7 +115,10 @@ def create_app(svc: Service, *, routers: Sequence[APIRouter] | None = None,
 
     @app.exception_handler(ServiceError)
     async def _service_error(_request: Request, exc: ServiceError) -> JSONResponse:
-        return JSONResponse(error_body(exc.status, str(exc), exc.field), status_code=exc.status)
+        # 503: refused for now (rebuilding from the store, stopping), the client may retry
+        headers = {"Retry-After": "1"} if exc.status == 503 else None
+        return JSONResponse(error_body(exc.status, str(exc), exc.field), status_code=exc.status,
+                            headers=headers)
 
     @app.exception_handler(CommitError)
     async def _not_stored(_request: Request, exc: CommitError) -> JSONResponse:

@@ -20,6 +20,7 @@ import math
 import os
 import signal
 import threading
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -72,6 +73,15 @@ TWIN_EVENTS = ("no_show", "acknowledged")
 #: not yet sent), ``advance`` (a clock advance journalled, its epochs not yet run).
 KILL_ENV = "MICROTRANSIT_SERVICE_KILL_AT"
 _kill_counts: dict[str, int] = {}
+#: After a failed write whose state rebuild from the store failed too, how long the
+#: service waits before it tries the rebuild again (on the next call), seconds.
+REBUILD_RETRY_S = 1.0
+#: :meth:`Service.close`: how long it waits for an epoch's decision under way in the
+#: server's process (one in a decision process is ended at once), seconds.
+STOP_WAIT_S = 60.0
+#: What a rebuild from the store replaces, all or nothing (:meth:`Service._rebuild`).
+_STATE = ("engine", "now", "_plan_ends", "_advancing", "_held", "riders", "by_request_id",
+          "vehicle_events", "restored")
 
 
 def kill_point(point: str) -> None:
@@ -300,7 +310,12 @@ class Service:
         # whole clock advance, whose decisions are made outside ``lock``
         self.lock = threading.RLock()
         self.epoch_lock = threading.Lock()
-        self.journal = Journal(store, self.lock, self._rebuild)
+        self.journal = Journal(store, self.lock, self._rebuild_or_refuse)
+        # why every call is refused (503) until a rebuild from the store succeeds, and
+        # when to try it again; and whether the service is stopping (:meth:`close`)
+        self._refusal: str | None = None
+        self._retry_at = 0.0
+        self.stopping = False
         self._advancing = False
         self._held: list[dict[str, Any]] = []  # bookings taken while an advance runs
         self._times_cache: dict[int, list[tuple[Visit, float]]] | None = None
@@ -346,7 +361,19 @@ class Service:
 
     # ----- state ------------------------------------------------------------------------
     def _rebuild(self) -> None:
-        """A fresh engine, with every journalled input applied again in order."""
+        """A fresh engine, with every journalled input applied again in order: all or
+        nothing (if the store cannot be read, or an input not applied, the state is the
+        one before and the error raised)."""
+        before = {name: getattr(self, name) for name in _STATE if hasattr(self, name)}
+        try:
+            self._replay()
+        except BaseException:
+            for name, value in before.items():
+                setattr(self, name, value)
+            raise
+
+    def _replay(self) -> None:
+        """:meth:`_rebuild`'s work."""
         self.engine = Engine(
             self.zone, empty_demand(self.zone), self.scenario,
             dispatcher=RecordingDispatcher(self._dispatcher, self.store,
@@ -367,6 +394,40 @@ class Service:
         for inp in inputs:
             self._apply(inp.kind, inp.body)
         self.restored = len(inputs)
+
+    def _rebuild_or_refuse(self) -> None:
+        """After a failed write (under the lock): the state rebuilt from the store, or, if
+        that fails too (the store is unreachable, say), every call refused with 503 until
+        a rebuild succeeds: the state before holds inputs the store does not."""
+        try:
+            self._rebuild()
+        except Exception as exc:
+            logger.exception("store: rebuilding the state from it failed; refusing calls "
+                             "until it succeeds")
+            self._refusal = (f"the service is rebuilding its state from the store after a "
+                             f"failed write ({type(exc).__name__}): retry later")
+            self._retry_at = time.monotonic() + REBUILD_RETRY_S
+        else:
+            self._refusal = None
+
+    def check_usable(self, *, read: bool = False) -> None:
+        """Raise :class:`ServiceError` 503 while the service refuses calls until its
+        state is rebuilt from the store (it tries again at most every
+        :data:`REBUILD_RETRY_S`), or, unless ``read``, while it is stopping; every route
+        calls it first."""
+        if self._refusal is None and not self.stopping:
+            return
+        with self.lock:
+            self._usable(read=read)
+
+    def _usable(self, *, read: bool = False) -> None:
+        """:meth:`check_usable` under the lock."""
+        if self.stopping and not read:
+            raise ServiceError(503, "the service is stopping")
+        if self._refusal is not None and time.monotonic() >= self._retry_at:
+            self._rebuild_or_refuse()
+        if self._refusal is not None:
+            raise ServiceError(503, self._refusal)
 
     def _apply(self, kind: str, body: dict[str, Any]) -> dict[str, Any]:
         """Apply one checked input to the engine (live, or replayed on restart)."""
@@ -488,6 +549,7 @@ class Service:
                ) -> tuple[int, dict[str, Any]]:
         """Book a ride (``POST /v1/requests``); returns the HTTP status and the reply."""
         with self.lock:
+            self._usable()
             done = self._idempotent("request", idem_key, body)
             if isinstance(done, tuple):
                 return done
@@ -602,6 +664,7 @@ class Service:
     def request(self, n: int) -> dict[str, Any]:
         """``GET /v1/requests/{id}``: status, vehicle and current ETA."""
         with self.lock:
+            self._usable(read=True)
             if not 0 <= n < len(self.riders):
                 raise ServiceError(404, f"no request {n}", field="id")
             return self._request_view(n)
@@ -658,6 +721,7 @@ class Service:
         way: it changes what the next decision sees."""
         with self.epoch_lock:
             with self.lock:
+                self._usable()
                 done = self._cancel(n, at)
             return done if isinstance(done, tuple) else self._committed(done)
 
@@ -791,12 +855,14 @@ class Service:
         """``GET /v1/vehicles/{id}/plan``: the next stops after the clock, each with its
         planned time, who boards and who alights."""
         with self.lock:
+            self._usable(read=True)
             self._vehicle(vid)
             return self._plan_view(vid)
 
     def plans(self) -> list[dict[str, Any]]:
         """``GET /v1/vehicles``: every vehicle's plan (:meth:`plan`)."""
         with self.lock:
+            self._usable(read=True)
             return [self._plan_view(v) for v in range(len(self.engine.vehicles))]
 
     def _vehicle(self, vid: int) -> None:
@@ -814,6 +880,7 @@ class Service:
         twin = body.get("type") in TWIN_EVENTS
         with self.epoch_lock if twin else contextlib.nullcontext():
             with self.lock:
+                self._usable()
                 self._vehicle(vid)
                 done = self._idempotent(f"event:{vid}", idem_key, body)
                 if isinstance(done, tuple):
@@ -956,6 +1023,7 @@ class Service:
         """
         with self.epoch_lock:
             with self.lock:
+                self._usable()
                 if self.clock == "wall" and not wall:
                     raise ServiceError(409, "this service runs on the wall clock "
                                        "(--clock wall)", field="to")
@@ -975,10 +1043,15 @@ class Service:
                 self.now = to
                 self._advancing = True
                 engine = self.engine
+            failed: Exception | None = None
+            ran = 0
             try:
                 # committed before its epochs run (a failed commit rebuilds the state)
                 self._committed(journalled, "advance")
-                ran = self._run_epochs(engine, to)
+                try:
+                    ran = self._run_epochs(engine, to)
+                except Exception as exc:  # a decision not stored or not made, or stopping
+                    failed = exc
             finally:
                 with self.lock:
                     self._advancing = False
@@ -988,8 +1061,23 @@ class Service:
                         for k, entry in enumerate(held):
                             self._add_to_engine(first + k, entry)
             with self.lock:
+                if failed is not None:
+                    self._advance_failed(engine, to, failed)
                 return 200, {"t": self.now, "epochs": ran,
                              "finished": self.engine.finished, "open": self._open()}
+
+    def _advance_failed(self, engine: Engine, to: float, exc: Exception) -> None:
+        """After an advance's epochs failed (under the lock): the engine stopped inside an
+        epoch, but the advance is stored, so the state is rebuilt from the store (which
+        completes it); stopping, or when that rebuild fails, :class:`ServiceError` 503."""
+        if self.stopping:
+            raise ServiceError(503, f"the service is stopping: the advance to {to:g} s is "
+                               "stored, and a restart completes its epochs") from exc
+        if self.engine is engine:  # not rebuilt meanwhile (after a failed input's commit)
+            logger.error("advance to %.0f s: an epoch failed (%s); rebuilding the state "
+                         "from the store", to, exc, exc_info=exc)
+            self._rebuild_or_refuse()
+        self._usable()
 
     def _run_epochs(self, engine: Engine, to: float) -> int:
         """Simulate every epoch of ``engine`` that starts before ``to`` (the clock), each
@@ -1016,6 +1104,8 @@ class Service:
             with self.lock:
                 if self.engine is not engine:  # rebuilt from the store meanwhile
                     return ran
+                if self.stopping:  # the advance is stored: a restart completes it
+                    raise ServiceError(503, "the service is stopping")
                 if engine.t_epoch >= until:
                     return ran
                 parts = engine.epoch_parts()
@@ -1060,6 +1150,7 @@ class Service:
     def state(self) -> dict[str, Any]:
         """``GET /v1/state``: vehicles, plans, open requests and the day's KPIs so far."""
         with self.lock:
+            self._usable(read=True)
             eng = self.engine
             vehicles = []
             for v in eng.vehicles:
@@ -1088,6 +1179,7 @@ class Service:
         ``{"columns", "data", "dtypes"}``), the idle-stop schedule, and whether the day is
         over (every request known dropped off, every vehicle parked)."""
         with self.lock:
+            self._usable(read=True)
             day = self.engine.day_log()
             ids = tuple(r.request_id for r in self.riders)
             users = tuple(r.user_id for r in self.riders)
@@ -1117,7 +1209,26 @@ class Service:
         with self.lock:
             return self.engine.day_log()
 
-    def close(self) -> None:
-        """End the decision process, if any (the store is the caller's to close)."""
+    def begin_stop(self) -> None:
+        """The first step of :meth:`close`, safe in a signal handler: refuse further
+        inputs, and end a decision under way in the decision process."""
+        self.stopping = True
+        if self.decider is not None:
+            self.decider.interrupt()
+
+    def close(self, wait_s: float = STOP_WAIT_S) -> None:
+        """Stop (``serve`` on SIGTERM): refuse further inputs (503; reads go on), end a
+        clock advance under way after the part it is in, or at once if its decision is
+        in the decision process (the advance is stored: a restart completes it, and a
+        decision is stored before it is applied), commit the inputs queued, and end the
+        decision process. A decision made in this process is waited for, up to
+        ``wait_s``. The store is the caller's to close."""
+        self.begin_stop()
         if self.decider is not None:
             self.decider.close()
+        if self.epoch_lock.acquire(timeout=wait_s):
+            self.epoch_lock.release()
+        else:
+            logger.warning("stopping: an epoch's decision still under way after %.0f s "
+                           "(a restart makes it again)", wait_s)
+        self.journal.drain()

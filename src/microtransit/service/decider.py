@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
 import threading
 from collections.abc import Sequence
 from multiprocessing.connection import Connection
@@ -44,6 +45,8 @@ def _serve(conn: Connection, scenario: Scenario, nice: int) -> None:
     from microtransit.control.registry import make_rebalancer
     from microtransit.sim.run import make_dispatcher
 
+    # Ctrl-C reaches the whole process group: the service ends this process itself
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if nice:
         os.nice(nice)
     dispatcher = make_dispatcher(scenario)
@@ -86,6 +89,7 @@ class DecisionProcess:
         child.close()
         self._lock = threading.Lock()
         self.ready = False  # the child has built its dispatcher and rebalancer
+        self.closed = False  # ended by close(): a call that fails is not made here
 
     def wait_ready(self, timeout_s: float = 600.0) -> bool:
         """Wait until the child has built its dispatcher and rebalancer (its start takes
@@ -112,6 +116,8 @@ class DecisionProcess:
         """One call in the child; raises :class:`MicrotransitError` if it failed there
         or the child is gone."""
         with self._lock:
+            if self.closed:
+                raise MicrotransitError("the decision process was ended")
             if not self._await_ready(600.0):
                 raise MicrotransitError("the decision process did not start")
             try:
@@ -132,13 +138,26 @@ class DecisionProcess:
         """The rebalancer's stand-in (``inner`` as for :meth:`dispatcher`)."""
         return RemoteRebalancer(self, inner)
 
+    def interrupt(self) -> None:
+        """Take no more calls, and end the child at once if a call is under way (its
+        caller gets :class:`MicrotransitError`); safe in a signal handler."""
+        self.closed = True
+        if self._lock.locked() and self._proc.is_alive():
+            self._proc.kill()  # it holds nothing but the decision: no clean-up to wait for
+
     def close(self) -> None:
-        """End the child."""
-        self._conn.close()
-        self._proc.join(timeout=10)
-        if self._proc.is_alive():
-            self._proc.kill()
-            self._proc.join()
+        """End the child: at once if a call is under way (:meth:`interrupt`), else once
+        it has read the end of its pipe."""
+        self.interrupt()
+        self._lock.acquire()  # a call under way has seen the pipe's end
+        try:
+            self._conn.close()
+            self._proc.join(timeout=10)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join()
+        finally:
+            self._lock.release()
 
 
 class RemoteDispatcher:
@@ -162,6 +181,8 @@ class RemoteDispatcher:
         try:
             self.worker.call("prepare", day=day)
         except MicrotransitError:
+            if self.worker.closed:  # the service is stopping
+                raise
             logger.exception("decisions: preparing in the child failed; deciding here")
             self._go_local()
 
@@ -175,6 +196,8 @@ class RemoteDispatcher:
                     pending=list(pending))
                 return result
             except MicrotransitError:
+                if self.worker.closed:  # the service is stopping
+                    raise
                 logger.exception("decisions: the child failed at %.0f s; deciding here",
                                  t_epoch)
                 self._go_local()
@@ -205,6 +228,8 @@ class RemoteRebalancer:
                     parked=parked, t_request=t_request, pickup_idle=pickup_idle)
                 return targets
             except MicrotransitError:
+                if self.worker.closed:  # the service is stopping
+                    raise
                 logger.exception("decisions: the child failed at %.0f s; deciding here",
                                  t_now)
                 self._local = True

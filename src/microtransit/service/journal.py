@@ -125,6 +125,21 @@ class Journal:
             self._committing = False
             self._cv.notify_all()
 
+    def drain(self) -> None:
+        """Commit every input queued and wait for a commit under way (the service is
+        stopping: nothing new is applied)."""
+        while True:
+            with self._cv:
+                while self._committing:
+                    self._cv.wait()
+                if not self._queue:
+                    return
+                last = self._queue[-1]
+            try:
+                self.wait(last)  # leads the commit of everything queued, in order
+            except CommitError:
+                return  # failed and rebuilt: nothing is queued any more
+
     def _fail(self, batch: list[Pending], exc: BaseException) -> None:
         """Fail ``batch`` and everything queued after it, then rebuild the state."""
         logger.exception("store: journal write failed; rebuilding the state from it")
