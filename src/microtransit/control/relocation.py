@@ -202,46 +202,31 @@ def _lexicographically_smallest(
 
     Row ``i``, now at stop ``a``, can take stop ``j`` in an optimum keeping rows
     ``0..i-1`` iff ``cost[i, j] - cost[i, a] + d(j, a) == 0``, where ``d`` is the shortest
-    path from ``j`` to ``a`` in the residual graph of the rows after ``i``: an edge
-    ``s -> k`` moves one of them from ``s`` to ``k`` (the least extra cost among them),
-    ``s -> slack`` keeps an extra vehicle at ``s`` (room below ``upper``), and
-    ``slack -> k`` lets ``k`` lose one (above ``lower``). The assignment is optimal, so no
-    cycle is negative and the sum is never below zero; at zero, the cycle is applied.
+    path from ``j`` to ``a`` in the residual graph of the rows after ``i``
+    (:func:`_stop_graph`). The assignment is optimal, so no cycle is negative and the sum
+    is never below zero; at zero, the cycle is applied.
+
+    Only rows with a tie can move: with potentials ``pi`` of the stop graph (the stops'
+    dual prices), every optimum sends row ``r`` to a stop minimizing ``cost[r] - pi``
+    (complementary slackness; the potentials stay valid as zero-cost cycles are applied),
+    so a row whose lowest such stop is its own is skipped without a path search.
     """
     n_v, n_s = cost.shape
     assign = assign.copy()
     counts = np.bincount(assign, minlength=n_s)
-    lo, up = np.asarray(lower), np.asarray(upper)
     # extra[r, k]: what moving row r from its stop to stop k adds to the total
     extra = cost - cost[np.arange(n_v), assign][:, None]
-    slack = n_s  # the counts' slack node
+    pi = _potentials(_stop_graph(extra, assign, counts, lower, upper))
+    reduced = cost - pi[None, :n_s]
+    lowest_optimal = (reduced == reduced.min(axis=1, keepdims=True)).argmax(axis=1).tolist()
+    slack = n_s
     for i in range(n_v):
         a = int(assign[i])
-        if a == 0:  # no lower stop to take
+        if lowest_optimal[i] >= a:
             continue
-        rows = slice(i + 1, None)
-        weight = np.full((n_s + 1, n_s + 1), _INF, dtype=np.int64)
-        later_extra = np.pad(extra[rows], ((0, 0), (0, 1)), constant_values=_INF)
-        np.minimum.at(weight, assign[rows], later_extra)
-        np.fill_diagonal(weight, _INF)
-        weight[:n_s, slack] = np.where(counts < up, 0, _INF)
-        weight[slack, :n_s] = np.where(counts > lo, 0, _INF)
-        # Bellman-Ford towards a: dist[x] is the cheapest path x -> a
-        dist = np.full(n_s + 1, _INF, dtype=np.int64)
-        dist[a] = 0
-        hop = np.full(n_s + 1, -1, dtype=np.int64)
-        for _ in range(n_s):
-            # only through edges and nodes that exist: a negative edge into an unreached
-            # node would otherwise look like a path
-            via = np.where((weight < _INF) & (dist < _INF)[None, :], weight + dist[None, :], _INF)
-            best = via.argmin(axis=1)
-            shorter = via[np.arange(n_s + 1), best] < dist
-            if not shorter.any():
-                break
-            dist = np.where(shorter, via[np.arange(n_s + 1), best], dist)
-            hop = np.where(shorter, best, hop)
-        gain = extra[i, :a] + dist[:a]
-        zero = np.flatnonzero(gain == 0)
+        later = slice(i + 1, None)
+        dist, hop = _paths_to(_stop_graph(extra[later], assign[later], counts, lower, upper), a)
+        zero = np.flatnonzero(extra[i, :a] + dist[:a] == 0)
         if len(zero) == 0:
             continue
         j = int(zero[0])
@@ -251,15 +236,67 @@ def _lexicographically_smallest(
         while node != a:
             nxt = int(hop[node])
             if node != slack and nxt != slack:
-                later = i + 1 + np.flatnonzero(assign[rows] == node)
-                r = int(later[np.argmin(extra[later, nxt])])
-                moved.append((r, nxt))
+                there = i + 1 + np.flatnonzero(assign[later] == node)
+                moved.append((int(there[np.argmin(extra[there, nxt])]), nxt))
             node = nxt
         for r, k in moved:
             assign[r] = k
             extra[r] = cost[r] - cost[r, k]
         counts = np.bincount(assign, minlength=n_s)
     return assign
+
+
+def _stop_graph(
+    extra: IntArray, assign: IntArray, counts: IntArray, lower: IntArray, upper: IntArray
+) -> IntArray:
+    """The residual graph of an assignment on the idle stops plus a slack node (last):
+    ``s -> k`` moves one of the given rows from ``s`` to ``k`` (the least ``extra`` among
+    them), ``s -> slack`` keeps one more vehicle at ``s`` (room below ``upper``), ``slack ->
+    k`` lets ``k`` lose one (above ``lower``); ``_INF`` where there is no edge."""
+    n_s = len(counts)
+    weight = np.full((n_s + 1, n_s + 1), _INF, dtype=np.int64)
+    np.minimum.at(weight[:n_s, :n_s], assign, extra)
+    np.fill_diagonal(weight, _INF)
+    weight[:n_s, n_s] = np.where(counts < upper, 0, _INF)
+    weight[n_s, :n_s] = np.where(counts > lower, 0, _INF)
+    return weight
+
+
+def _relax(weight: IntArray, dist: IntArray) -> tuple[IntArray, IntArray]:
+    """Per node, the best ``weight[x, y] + dist[y]`` and its ``y``, over existing edges and
+    reached nodes only (a negative edge into an unreached node is no path)."""
+    via = np.where((weight < _INF) & (dist < _INF)[None, :], weight + dist[None, :], _INF)
+    best = via.argmin(axis=1)
+    return via[np.arange(len(dist)), best], best
+
+
+def _paths_to(weight: IntArray, target: int) -> tuple[IntArray, IntArray]:
+    """Bellman-Ford towards ``target``: the cheapest path's cost from each node, and its
+    next node (``_INF`` and -1 when there is none). No cycle may be negative."""
+    n = len(weight)
+    dist = np.full(n, _INF, dtype=np.int64)
+    dist[target] = 0
+    hop = np.full(n, -1, dtype=np.int64)
+    for _ in range(n - 1):
+        value, best = _relax(weight, dist)
+        shorter = value < dist
+        if not shorter.any():
+            break
+        dist = np.where(shorter, value, dist)
+        hop = np.where(shorter, best, hop)
+    return dist, hop
+
+
+def _potentials(weight: IntArray) -> IntArray:
+    """Node potentials with ``pi[y] <= pi[x] + weight[x, y]`` on every edge: the cheapest
+    path into each node from a virtual source joined to all by 0 (Bellman-Ford)."""
+    pi = np.zeros(len(weight), dtype=np.int64)
+    for _ in range(len(weight)):
+        value, _best = _relax(weight.T, pi)
+        if not (value < pi).any():
+            break
+        pi = np.minimum(pi, value)
+    return pi
 
 
 def _solve(matrix: FloatArray, slot_stop: IntArray, n_v: int) -> IntArray:
