@@ -296,3 +296,43 @@ def test_a_failed_rebuild_keeps_the_state_whole_and_refuses_calls_until_rebuilt(
     state = svc.state()
     store.close()
     assert restarted_state(grid, db)[0] == state
+
+
+def test_position_events_do_not_wait_for_the_services_lock(grid: Zone,
+                                                           tmp_path: Path) -> None:
+    # with group commit a position event takes the events' lock only: it is answered
+    # while an epoch part (here: a thread holding the service's lock) runs; a booking waits
+    db = sqlite_url(tmp_path / "svc")
+    store = Store(db)
+    svc = Service(grid, grid_scenario(), store, commit="group")
+    svc.advance(T0 + 30.0)
+    held, release = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with svc.lock:
+            held.set()
+            release.wait(30)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    assert held.wait(30)
+    booked: dict[str, Any] = {}
+    booker = threading.Thread(target=lambda: booked.update(r=svc.submit(booking(0))))
+    try:
+        for k in range(3):
+            got = svc.event(1, {"type": "position", "t": T0 + k, "lat": 0.0, "lon": 0.5})
+            assert got == (201, {"vehicle": 1, "accepted": k + 1})
+        booker.start()
+        time.sleep(0.2)
+        assert booker.is_alive()  # the booking waits for the service's lock
+        assert not booked
+    finally:
+        release.set()
+        holder.join(30)
+        booker.join(30)
+    assert booked["r"][0] == 201
+    assert [kind for kind, *_ in journal(db)] == ["advance", "event", "event", "event",
+                                                  "request"]
+    state = svc.state()
+    store.close()
+    assert restarted_state(grid, db)[0] == state

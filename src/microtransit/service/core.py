@@ -21,7 +21,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -235,6 +235,83 @@ def twin_options(scenario: Scenario, lookahead: str | None, acknowledge: str) ->
     return lookahead
 
 
+#: How many decision times' plan ends a service keeps (:class:`PlanEnds`): the clock's
+#: next decision, and a few for rides booked ahead.
+PLAN_ENDS_KEPT = 4
+
+
+def _plan_inputs(v: Any, t_dec: float, reroute: bool) -> tuple[Any, ...]:
+    """What a vehicle's plan end at decision time ``t_dec`` is computed from
+    (:meth:`Engine._planning_state`, then its plan timed): equal inputs, the same end.
+    A vehicle on a leg: the leg (the object: a new leg is a new one, and kept here it is
+    not collected), and ``t_dec`` if it is re-routed from where it is then; one at a
+    stop: the stop and when it can leave; and the plan."""
+    if v.drive is not None:
+        return (v.drive, t_dec if reroute else None, tuple(v.plan))
+    return (None, v.stop, max(v.free_at, t_dec), tuple(v.plan))
+
+
+def _same_inputs(a: tuple[Any, ...], b: tuple[Any, ...]) -> bool:
+    return a[0] is b[0] and a[1:] == b[1:]
+
+
+@dataclass
+class PlanEnds:
+    """Each vehicle's plan end as planned at decision time ``t_dec``, for the bookings'
+    quotes (:meth:`Service._quote`): when it ends (``end_t``), the travel times from
+    where it ends (``rows``), and what each was computed from (``inputs``, of
+    :func:`_plan_inputs`), so that after a change, or for another decision time, only
+    the vehicles whose inputs differ are timed again; ``times`` is the engine's
+    travel-time table they used."""
+
+    t_dec: float
+    end_t: FloatArray
+    rows: FloatArray
+    inputs: list[tuple[Any, ...]]
+    times: FloatArray
+
+    @classmethod
+    def of(cls, eng: Engine, t_dec: float) -> PlanEnds:
+        """Every vehicle timed."""
+        n = len(eng.vehicles)
+        ends = cls(t_dec, np.empty(n), np.empty((n, eng.times.shape[1])),
+                   [_plan_inputs(v, t_dec, eng.reroute) for v in eng.vehicles], eng.times)
+        for k, v in enumerate(eng.vehicles):
+            ends._time(eng, k, v)
+        return ends
+
+    def copy(self, t_dec: float) -> PlanEnds:
+        """A copy, to be brought to ``t_dec`` by :meth:`refresh`."""
+        return PlanEnds(t_dec, self.end_t.copy(), self.rows.copy(), list(self.inputs),
+                        self.times)
+
+    def refresh(self, eng: Engine) -> int:
+        """Bring these ends to the engine's vehicles now (in place): only the vehicles
+        whose inputs differ are timed again; returns how many were."""
+        if len(self.inputs) != len(eng.vehicles) or self.times is not eng.times:
+            fresh = PlanEnds.of(eng, self.t_dec)
+            self.end_t, self.rows, self.inputs, self.times = (
+                fresh.end_t, fresh.rows, fresh.inputs, fresh.times)
+            return len(eng.vehicles)
+        changed = 0
+        for k, v in enumerate(eng.vehicles):
+            now = _plan_inputs(v, self.t_dec, eng.reroute)
+            if not _same_inputs(now, self.inputs[k]):
+                self.inputs[k] = now
+                self._time(eng, k, v)
+                changed += 1
+        return changed
+
+    def _time(self, eng: Engine, k: int, v: Any) -> None:
+        st, _ = eng._planning_state(v, self.t_dec)
+        end_stop, self.end_t[k] = st.origin_stop, st.t_ready
+        if st.plan:
+            ev = evaluate_route(st, st.plan, eng.requests, eng.times, eng.params)
+            end_stop, self.end_t[k] = eng.requests.stop_of(st.plan[-1]), ev.end_s
+        self.rows[k] = (st.origin_times if end_stop < 0 and st.origin_times is not None
+                        else eng.times[end_stop])
+
+
 class Service:
     """The dispatcher of one zone and fleet behind the API, durable in ``store``.
 
@@ -310,7 +387,10 @@ class Service:
         # whole clock advance, whose decisions are made outside ``lock``
         self.lock = threading.RLock()
         self.epoch_lock = threading.Lock()
-        self.journal = Journal(store, self.lock, self._rebuild_or_refuse)
+        # ``events_lock`` guards the vehicles' events: taken inside ``lock`` by every
+        # input and rebuild, and alone by a position event (with group commit)
+        self.events_lock = threading.RLock()
+        self.journal = Journal(store, self._exclusive, self._rebuild_or_refuse)
         # why every call is refused (503) until a rebuild from the store succeeds, and
         # when to try it again; and whether the service is stopping (:meth:`close`)
         self._refusal: str | None = None
@@ -321,7 +401,11 @@ class Service:
         self._times_cache: dict[int, list[tuple[Visit, float]]] | None = None
         # where each vehicle's plan ends, per decision time, for the bookings' quotes:
         # valid until the engine's vehicles change (an epoch part, a cancellation)
-        self._plan_ends: dict[float, tuple[FloatArray, FloatArray]] = {}
+        # each kept until its vehicle changes: checked when ``_ends_dirty`` says something
+        # may have (an epoch part, a cancellation, a report the vehicle model acts on)
+        self._plan_ends: dict[float, PlanEnds] = {}
+        self._ends_dirty = False
+        self._ends_checked: set[float] = set()  # decision times checked since a change
         self._dispatcher = dispatcher or make_dispatcher(scenario)
         self._rebalancer = rebalancer or make_rebalancer(scenario)
         self.decider: DecisionProcess | None = None
@@ -360,17 +444,24 @@ class Service:
                 store.set_meta(key, value)
 
     # ----- state ------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _exclusive(self) -> Iterator[None]:
+        """Both locks: nothing is applied meanwhile, position events included."""
+        with self.lock, self.events_lock:
+            yield
+
     def _rebuild(self) -> None:
         """A fresh engine, with every journalled input applied again in order: all or
         nothing (if the store cannot be read, or an input not applied, the state is the
         one before and the error raised)."""
-        before = {name: getattr(self, name) for name in _STATE if hasattr(self, name)}
-        try:
-            self._replay()
-        except BaseException:
-            for name, value in before.items():
-                setattr(self, name, value)
-            raise
+        with self._exclusive():
+            before = {name: getattr(self, name) for name in _STATE if hasattr(self, name)}
+            try:
+                self._replay()
+            except BaseException:
+                for name, value in before.items():
+                    setattr(self, name, value)
+                raise
 
     def _replay(self) -> None:
         """:meth:`_rebuild`'s work."""
@@ -442,14 +533,14 @@ class Service:
                 self._add_to_engine(n, body)
             return {"id": n}
         if kind == "advance":
-            self._plan_ends = {}
+            self._ends_dirty = True
             ran = self._run_epochs(self.engine, float(body["to"]))
             self.now = max(self.now, float(body["to"]))
             return {"epochs": ran}
         if kind == "event":
             vid = int(body["vehicle"])
             if body["type"] in TWIN_EVENTS:
-                self._plan_ends = {}  # what the vehicle model does changes
+                self._ends_dirty = True  # what the vehicle model does changes
             if body["type"] == "no_show":
                 self.engine.report_no_show(int(body["request"]))
             elif body["type"] == "acknowledged":
@@ -458,7 +549,7 @@ class Service:
             return {}
         if kind == "cancel":
             n, t = int(body["request"]), float(body["t"])
-            self._plan_ends = {}
+            self._ends_dirty = True
             self.engine.cancel_request(n, t)
             self.riders[n].t_cancel = t
             return {}
@@ -628,32 +719,76 @@ class Service:
     def _quote(self, pickup: int, t_req: float) -> float:
         """A pickup time to promise: the earliest any vehicle could be at ``pickup`` after
         finishing its current plan, no earlier than the first decision after ``t_req``."""
-        eng = self.engine
-        epoch_s = self.scenario.dispatch.epoch_s
-        t_dec = eng.service_start_s + math.floor((t_req - eng.service_start_s) / epoch_s
-                                                 + 1) * epoch_s
-        ends = self._plan_ends.get(t_dec)
-        if ends is None:
-            ends = self._plan_ends[t_dec] = self._ends_at(t_dec)
-        end_t, rows = ends
+        t_dec = self._decision_time(t_req)
+        end_t, rows = self._ends_at(t_dec)
         return float(np.min(np.maximum(end_t, t_dec) + rows[:, pickup]))
+
+    def _decision_time(self, t_req: float) -> float:
+        """The first decision after ``t_req``."""
+        start, epoch_s = self.engine.service_start_s, self.scenario.dispatch.epoch_s
+        return start + math.floor((t_req - start) / epoch_s + 1) * epoch_s
 
     def _ends_at(self, t_dec: float) -> tuple[FloatArray, FloatArray]:
         """Each vehicle's plan as planned at ``t_dec``: when it ends, and the travel times
         from where it ends (one row a vehicle). The same for every booking until the
-        vehicles change, so a booking costs a column of it, not a pass over the fleet."""
-        eng = self.engine
-        end_t = np.empty(len(eng.vehicles))
-        rows = np.empty((len(eng.vehicles), eng.times.shape[1]))
-        for k, v in enumerate(eng.vehicles):
-            st, _ = eng._planning_state(v, t_dec)
-            end_stop, end_t[k] = st.origin_stop, st.t_ready
-            if st.plan:
-                ev = evaluate_route(st, st.plan, eng.requests, eng.times, eng.params)
-                end_stop, end_t[k] = eng.requests.stop_of(st.plan[-1]), ev.end_s
-            rows[k] = (st.origin_times if end_stop < 0 and st.origin_times is not None
-                       else eng.times[end_stop])
-        return end_t, rows
+        vehicles change, so a booking costs a column of it, not a pass over the fleet;
+        after a change (or for a new decision time) only the vehicles whose inputs
+        differ are timed again (:class:`PlanEnds`), and during a clock advance the
+        advance does that outside the lock (:meth:`_refresh_plan_ends`)."""
+        if self._ends_dirty:
+            self._ends_dirty = False
+            self._ends_checked = set()
+        ends = self._plan_ends.get(t_dec)
+        if ends is None or t_dec not in self._ends_checked:
+            ends = self._ends_from(t_dec)
+            if ends is None:
+                ends = PlanEnds.of(self.engine, t_dec)
+            else:
+                ends.refresh(self.engine)
+            self._keep_ends(ends)
+        return ends.end_t, ends.rows
+
+    def _ends_from(self, t_dec: float) -> PlanEnds | None:
+        """What :meth:`PlanEnds.refresh` brings to ``t_dec`` (under the lock): the ends
+        kept for it, or a copy of the most recently used, or None (none kept)."""
+        ends = self._plan_ends.get(t_dec)
+        if ends is None and self._plan_ends:
+            ends = next(reversed(self._plan_ends.values())).copy(t_dec)
+        return ends
+
+    def _keep_ends(self, ends: PlanEnds) -> None:
+        """Keep ``ends`` as checked against the vehicles now, the most recently used
+        (under the lock)."""
+        self._plan_ends.pop(ends.t_dec, None)
+        if len(self._plan_ends) >= PLAN_ENDS_KEPT:  # the least recently used goes
+            self._ends_checked.discard(self._plan_ends.pop(next(iter(self._plan_ends))).t_dec)
+        self._plan_ends[ends.t_dec] = ends
+        self._ends_checked.add(ends.t_dec)
+
+    def _refresh_plan_ends(self, engine: Engine) -> None:
+        """During a clock advance, between its parts (the vehicles do not change
+        meanwhile: ``epoch_lock`` is held, and a decision reads them only): bring the plan
+        ends of the clock's next decision up to date outside the lock, so the next
+        booking finds them checked instead of timing the fleet under the lock."""
+        with self.lock:
+            if self.engine is not engine or self.stopping:
+                return
+            t_dec = self._decision_time(self.now)
+            if not self._ends_dirty and t_dec in self._ends_checked:
+                return
+            ends = self._ends_from(t_dec)
+            if ends is not None and ends is self._plan_ends.get(t_dec):
+                ends = ends.copy(t_dec)  # bookings may read the one kept meanwhile
+        if ends is None:
+            ends = PlanEnds.of(engine, t_dec)
+        else:
+            ends.refresh(engine)
+        with self.lock:
+            if self.engine is engine:
+                if self._ends_dirty:  # (what was checked before is not any more)
+                    self._ends_dirty = False
+                    self._ends_checked = set()
+                self._keep_ends(ends)
 
     def rider_of(self, n: int) -> str | None:
         """The user id request ``n`` was booked as (None: no such request); the token
@@ -878,22 +1013,40 @@ class Service:
         # a report the vehicle model acts on waits for an advance under way (it changes
         # what the next epoch does), as a cancellation does
         twin = body.get("type") in TWIN_EVENTS
+        if body.get("type") == "position" and self.commit == "group":
+            return self._position(vid, body, idem_key)
         with self.epoch_lock if twin else contextlib.nullcontext():
-            with self.lock:
+            with self.lock, self.events_lock:
                 self._usable()
-                self._vehicle(vid)
-                done = self._idempotent(f"event:{vid}", idem_key, body)
-                if isinstance(done, tuple):
-                    return done
-                point: str | None = None  # the same event, its commit under way
-                if done is None:
-                    entry = self._check_event(vid, body)
-                    self._apply("event", entry)
-                    reply = {"vehicle": vid, "accepted": len(self.vehicle_events[vid])}
-                    done = self._commit("event", entry, 201, reply, None if idem_key is None
-                                        else f"event:{vid}:{idem_key}", body)
-                    point = "committed"
-            return self._committed(done, point)
+                done, point = self._take_event(vid, body, idem_key)
+            return done if isinstance(done, tuple) else self._committed(done, point)
+
+    def _position(self, vid: int, body: dict[str, Any], idem_key: str | None,
+                  ) -> tuple[int, dict[str, Any]]:
+        """A ``position`` event with group commit: checked, applied and queued holding the
+        events' lock only, not the service's, so it never waits for an epoch's part or a
+        booking (it reads nothing of the engine: the clock and the vehicle's events)."""
+        self.check_usable()
+        with self.events_lock:  # (a rebuild holds it: no position is half applied then)
+            if self._refusal is not None or self.stopping:
+                raise ServiceError(503, self._refusal or "the service is stopping")
+            done, point = self._take_event(vid, body, idem_key)
+        return done if isinstance(done, tuple) else self._committed(done, point)
+
+    def _take_event(self, vid: int, body: dict[str, Any], idem_key: str | None,
+                    ) -> tuple[tuple[int, dict[str, Any]] | Pending, str | None]:
+        """:meth:`event` under the locks: the reply stored already for its idempotency
+        key, or the input journalled (or the same one queued), with the kill point of
+        its reply."""
+        self._vehicle(vid)
+        done = self._idempotent(f"event:{vid}", idem_key, body)
+        if done is not None:  # stored already, or the same event with its commit under way
+            return done, None
+        entry = self._check_event(vid, body)
+        self._apply("event", entry)
+        reply = {"vehicle": vid, "accepted": len(self.vehicle_events[vid])}
+        return self._commit("event", entry, 201, reply, None if idem_key is None
+                            else f"event:{vid}:{idem_key}", body), "committed"
 
     def _check_event(self, vid: int, body: dict[str, Any]) -> dict[str, Any]:
         """The journal entry of a vehicle event, or the error naming what is wrong."""
@@ -912,7 +1065,8 @@ class Service:
             raise ServiceError(409, f"out of order: the vehicle reported {events[-1]['t']:g} s "
                                "already", field="t")
         entry: dict[str, Any] = {"vehicle": vid, "type": kind, "t": float(t)}
-        at = self._reported_stop(vid)
+        # the stop it reported arriving at (a pass over its events: not for positions)
+        at = None if kind == "position" else self._reported_stop(vid)
         if kind in ("arrived", "departed"):
             stop = body.get("stop")
             if not isinstance(stop, str) or stop not in self.zone.stop_index:
@@ -1049,7 +1203,7 @@ class Service:
                 # committed before its epochs run (a failed commit rebuilds the state)
                 self._committed(journalled, "advance")
                 try:
-                    ran = self._run_epochs(engine, to)
+                    ran = self._run_epochs(engine, to, live=True)
                 except Exception as exc:  # a decision not stored or not made, or stopping
                     failed = exc
             finally:
@@ -1079,9 +1233,11 @@ class Service:
             self._rebuild_or_refuse()
         self._usable()
 
-    def _run_epochs(self, engine: Engine, to: float) -> int:
+    def _run_epochs(self, engine: Engine, to: float, *, live: bool = False) -> int:
         """Simulate every epoch of ``engine`` that starts before ``to`` (the clock), each
-        decision made outside the lock; returns how many ran.
+        decision made outside the lock; returns how many ran. ``live`` (a clock advance,
+        not a replay): the bookings' plan ends are brought up to date outside the lock
+        while each decision is made, and at the end (:meth:`_refresh_plan_ends`).
 
         With ``lookahead = "none"`` the vehicle model stays behind the clock: under the
         paper's plan latency an epoch (which moves the vehicles to its end, then decides)
@@ -1096,7 +1252,7 @@ class Service:
         elif self.lookahead == "none":
             with self.lock:
                 if engine.epoch and engine.t_epoch < to:
-                    self._plan_ends = {}
+                    self._ends_dirty = True
                     engine.complete_moves()
                     if engine.finished:
                         return ran
@@ -1106,24 +1262,42 @@ class Service:
                     return ran
                 if self.stopping:  # the advance is stored: a restart completes it
                     raise ServiceError(503, "the service is stopping")
-                if engine.t_epoch >= until:
-                    return ran
-                parts = engine.epoch_parts()
-                self._plan_ends = {}  # the vehicles move and take new plans
-                try:
-                    decision = next(parts)
-                except StopIteration:  # an epoch with nothing to decide
-                    ran += 1
-                    continue
+                done = engine.t_epoch >= until
+                if not done:
+                    parts = engine.epoch_parts()
+                    self._ends_dirty = True  # the vehicles move and take new plans
+                    try:
+                        decision = next(parts)
+                    except StopIteration:  # an epoch with nothing to decide
+                        ran += 1
+                        continue
+            if done:
+                if live and ran:
+                    self._refresh_plan_ends(engine)
+                return ran
             while True:
-                made = decision.make()  # the dispatcher's or rebalancer's, unlocked
+                made = self._make(decision, engine, live=live)
                 with self.lock:
-                    self._plan_ends = {}
+                    self._ends_dirty = True
                     try:
                         decision = parts.send(made)
                     except StopIteration:
                         break
             ran += 1
+
+    def _make(self, decision: Any, engine: Engine, *, live: bool) -> Any:
+        """``decision`` made (the dispatcher's or the rebalancer's, outside the lock);
+        ``live``: meanwhile, in a thread of its own, the bookings' plan ends brought up
+        to date (the vehicles do not change until the decision is applied)."""
+        if not live:
+            return decision.make()
+        refresh = threading.Thread(target=self._refresh_plan_ends, args=(engine,),
+                                   name="plan-ends")
+        refresh.start()
+        try:
+            return decision.make()
+        finally:
+            refresh.join()
 
     def _open(self) -> int:
         """Requests booked and not yet dropped off."""

@@ -45,8 +45,10 @@ def _serve(conn: Connection, scenario: Scenario, nice: int) -> None:
     from microtransit.control.registry import make_rebalancer
     from microtransit.sim.run import make_dispatcher
 
-    # Ctrl-C reaches the whole process group: the service ends this process itself
+    # Ctrl-C, or a SIGTERM to the whole process group, is the service's to act on: it
+    # ends this process itself (docs/service.md "Reliability", stopping)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if nice:
         os.nice(nice)
     dispatcher = make_dispatcher(scenario)
@@ -67,9 +69,14 @@ def _serve(conn: Connection, scenario: Scenario, nice: int) -> None:
                 answer = rebalancer.rebalance(**kwargs)
             else:
                 raise MicrotransitError(f"unknown decision call {kind!r}")
-            conn.send((True, answer))
         except Exception as exc:  # the service decides what to do with it
-            conn.send((False, f"{type(exc).__name__}: {exc}"))
+            ok, answer = False, f"{type(exc).__name__}: {exc}"
+        else:
+            ok = True
+        try:
+            conn.send((ok, answer))
+        except OSError:  # the service is gone, or stopped meanwhile
+            return
 
 
 class DecisionProcess:
@@ -90,6 +97,7 @@ class DecisionProcess:
         self._lock = threading.Lock()
         self.ready = False  # the child has built its dispatcher and rebalancer
         self.closed = False  # ended by close(): a call that fails is not made here
+        self._owed = 0  # answers of calls sent without waiting (send), not read yet
 
     def wait_ready(self, timeout_s: float = 600.0) -> bool:
         """Wait until the child has built its dispatcher and rebalancer (its start takes
@@ -114,20 +122,40 @@ class DecisionProcess:
 
     def call(self, kind: str, **kwargs: Any) -> Any:
         """One call in the child; raises :class:`MicrotransitError` if it failed there
-        or the child is gone."""
+        (or a call :meth:`send` sent before it did) or the child is gone."""
+        failed = None
         with self._lock:
-            if self.closed:
-                raise MicrotransitError("the decision process was ended")
-            if not self._await_ready(600.0):
-                raise MicrotransitError("the decision process did not start")
+            self._send(kind, kwargs)
             try:
-                self._conn.send((kind, kwargs))
-                ok, answer = self._conn.recv()
+                while self._owed:  # the answers of the calls sent before, then this one's
+                    ok, answer = self._conn.recv()
+                    self._owed -= 1
+                    if not ok and failed is None:
+                        failed = answer
             except (EOFError, OSError) as exc:
+                self._owed = 0
                 raise MicrotransitError(f"the decision process is gone ({exc})") from exc
-        if not ok:
-            raise MicrotransitError(f"the decision process failed: {answer}")
+        if failed is not None:
+            raise MicrotransitError(f"the decision process failed: {failed}")
         return answer
+
+    def send(self, kind: str, **kwargs: Any) -> None:
+        """A call in the child whose answer is not waited for (``prepare``: its copy of
+        the day, sent under the service's lock): the next :meth:`call` reads it first,
+        and fails if it failed."""
+        with self._lock:
+            self._send(kind, kwargs)
+
+    def _send(self, kind: str, kwargs: dict[str, Any]) -> None:
+        if self.closed:
+            raise MicrotransitError("the decision process was ended")
+        if not self._await_ready(600.0):
+            raise MicrotransitError("the decision process did not start")
+        try:
+            self._conn.send((kind, kwargs))
+        except OSError as exc:
+            raise MicrotransitError(f"the decision process is gone ({exc})") from exc
+        self._owed += 1
 
     def dispatcher(self, inner: Dispatcher) -> RemoteDispatcher:
         """The dispatcher's stand-in; ``inner``: the same one here, for when the child
@@ -178,8 +206,8 @@ class RemoteDispatcher:
         if self._local:
             self.inner.prepare(day)
             return
-        try:
-            self.worker.call("prepare", day=day)
+        try:  # not waited for: the next decision reads its answer first
+            self.worker.send("prepare", day=day)
         except MicrotransitError:
             if self.worker.closed:  # the service is stopping
                 raise

@@ -7,7 +7,7 @@ the commit is made under the lock, so calls are serialized through the store's c
 (a PostgreSQL round trip and WAL flush, an fsync on SQLite). With ``commit = "group"``
 the call leaves the lock first and waits: the first waiter finding no commit under way
 becomes the leader and commits every input queued so far in one transaction, in the
-order the service applied them (the queue is filled under the service's lock), while
+order the service applied them (the queue is filled under the service's locks), while
 the next calls queue behind it; each call is answered once the commit holding its input
 has returned. So the journal's order is the order of application, and a restart, which
 re-applies the journal in order, rebuilds the same state.
@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from typing import Any
 
@@ -60,17 +61,18 @@ class Journal:
     ----------
     store
         Where the inputs are committed (:meth:`Store.append_many`).
-    lock
-        The service's lock: :meth:`add` is called under it; a failed commit takes it to
-        fail what was applied after and to ``rebuild``.
+    exclusive
+        The service's locks (a context manager): every :meth:`add` is called under one
+        of them; a failed commit takes them all to fail what was applied after and to
+        ``rebuild``.
     rebuild
         Rebuilds the service's state from the store (called under ``lock``).
     """
 
-    def __init__(self, store: Store, lock: threading.RLock,
+    def __init__(self, store: Store, exclusive: Callable[[], AbstractContextManager[Any]],
                  rebuild: Callable[[], None]) -> None:
         self.store = store
-        self.lock = lock
+        self.exclusive = exclusive
         self.rebuild = rebuild
         self._cv = threading.Condition(threading.Lock())
         self._queue: list[Pending] = []
@@ -143,7 +145,7 @@ class Journal:
     def _fail(self, batch: list[Pending], exc: BaseException) -> None:
         """Fail ``batch`` and everything queued after it, then rebuild the state."""
         logger.exception("store: journal write failed; rebuilding the state from it")
-        with self.lock:  # nothing is applied meanwhile
+        with self.exclusive():  # nothing is applied meanwhile
             with self._cv:
                 failed = batch + self._queue
                 self._queue = []
