@@ -9,9 +9,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.optimize import linear_sum_assignment
 
 from microtransit.control import allocate, relocate
-from microtransit.control.relocation import assignment_cost, nearest
+from microtransit.control.relocation import (
+    _lexicographic_costs,
+    _lexicographically_smallest,
+    assignment_cost,
+    nearest,
+)
 
 from .helpers import bad_argument
 
@@ -75,6 +81,91 @@ def test_tie_breaking_relocation_equals_brute_force(instance):
     assert assignment_cost(rho, assign) == cost
     assert int(np.sum(assign != current)) == changed
     assert tuple(assign.tolist()) == lexmin  # the documented deterministic rule, exactly
+
+
+def fix_and_resolve(rho, lower, upper, current):
+    """Step 3 the slow way: fix one row at a time to its lowest stop and re-solve the
+    whole assignment, keeping a fix only when the optimal value is unchanged."""
+    cost = _lexicographic_costs(np.asarray(rho, dtype=np.float64), current, 1e-3)
+    n_v, n_s = cost.shape
+    best = _fixed_optimum(cost, lower, upper, [])
+    fixed: list[int] = []
+    for _ in range(n_v):
+        for j in range(n_s):
+            if _fixed_optimum(cost, lower, upper, [*fixed, j]) == best:
+                fixed.append(j)
+                break
+    return np.array(fixed)
+
+
+def _fixed_optimum(cost, lower, upper, fixed):
+    """The least total of ``cost`` with rows ``0..len(fixed)-1`` at ``fixed``, or None."""
+    n_s = cost.shape[1]
+    counts = np.bincount(fixed, minlength=n_s) if fixed else np.zeros(n_s, dtype=np.int64)
+    if np.any(counts > upper):
+        return None
+    lo, up = np.maximum(lower - counts, 0), upper - counts
+    rest = cost[len(fixed):]
+    if not lo.sum() <= len(rest) <= up.sum():
+        return None
+    head = int(sum(cost[i, s] for i, s in enumerate(fixed)))
+    if len(rest) == 0:
+        return head
+    slot_stop = np.repeat(np.arange(n_s), up)
+    rank = np.arange(len(slot_stop)) - np.repeat(np.cumsum(up) - up, up)
+    full = np.zeros((len(slot_stop), len(slot_stop)))
+    full[: len(rest)] = rest[:, slot_stop]
+    full[len(rest):] = np.where(rank < lo[slot_stop], np.inf, 0.0)
+    try:
+        rows, cols = linear_sum_assignment(full)
+    except ValueError:
+        return None
+    return head + int(full[rows[: len(rest)], cols[: len(rest)]].sum())
+
+
+@st.composite
+def crowded_instances(draw):
+    """Up to 40 vehicles on a few origins (equal rows) and small integer times: many optima."""
+    n_v = draw(st.integers(2, 40))
+    n_s = draw(st.integers(1, 6))
+    n_origins = draw(st.integers(1, 4))
+    times = np.array(draw(st.lists(st.integers(0, 3), min_size=n_origins * n_s,
+                                   max_size=n_origins * n_s))).reshape(n_origins, n_s)
+    origin = np.array(draw(st.lists(st.integers(0, n_origins - 1), min_size=n_v,
+                                    max_size=n_v)))
+    rho = times[origin].astype(np.float64)
+    if draw(st.booleans()):  # Model 4 with the ratio model's ties
+        alloc = allocate(draw(st.lists(st.integers(0, 4), min_size=n_s, max_size=n_s)), n_v)
+        lower, upper = alloc.base, alloc.upper
+    else:  # Model 3 with a given zeta
+        zeta = draw(st.lists(st.integers(0, n_s - 1), min_size=n_v, max_size=n_v))
+        lower = upper = np.bincount(zeta, minlength=n_s)
+    current = np.array(draw(st.lists(st.integers(-1, n_s - 1), min_size=n_v, max_size=n_v)))
+    return rho, lower, upper, current
+
+
+@settings(max_examples=200, deadline=None)
+@given(crowded_instances())
+def test_lexicographic_step_equals_fixing_and_resolving(instance):
+    rho, lower, upper, current = instance
+    assign = relocate(rho, lower, upper, current=current)
+    np.testing.assert_array_equal(assign, fix_and_resolve(rho, lower, upper, current))
+
+
+@settings(max_examples=200, deadline=None)
+@given(integer_instances())
+def test_lexicographic_step_from_every_optimum(instance):
+    """Step 3 reaches the smallest optimum from whichever optimum the assignment gave."""
+    rho, lower, upper, current = instance
+    cost = _lexicographic_costs(rho, current, 1e-3)
+    n_v, n_s = rho.shape
+    feasible = [a for a in itertools.product(range(n_s), repeat=n_v)
+                if np.all((c := np.bincount(a, minlength=n_s)) >= lower) and np.all(c <= upper)]
+    total = {a: int(cost[np.arange(n_v), a].sum()) for a in feasible}
+    optima = sorted(a for a in feasible if total[a] == min(total.values()))
+    for start in optima:
+        got = _lexicographically_smallest(cost, np.array(start), lower, upper)
+        assert tuple(got.tolist()) == optima[0]
 
 
 @settings(max_examples=100, deadline=None)

@@ -19,8 +19,15 @@ Equal-cost optima are resolved deterministically, by a lexicographic objective:
    vehicle 0 takes the lowest-indexed stop it can in some optimum, then vehicle 1, ...
 
 Steps 1-2 are one assignment with integer costs ``time * (K + 1) + changed``, which
-float64 represents and sums exactly below 2**53; step 3 fixes one row at a time and
-re-solves, keeping a fix only when the optimal value is unchanged.
+float64 represents and sums exactly below 2**53. Step 3 walks the rows in order and moves
+row ``i`` to the lowest stop ``j`` that some optimum with rows ``0..i-1`` fixed gives it.
+Two optima differ by cycles of zero cost in the residual graph, so that is the lowest ``j``
+for which the exchange "``i`` goes to ``j``, the displaced vehicles (rows after ``i``) move
+on stop to stop, until ``i``'s old stop is restored or the counts' slack absorbs the
+change" costs nothing. It is found by a shortest path on a graph of the idle stops (plus
+one node for the counts' slack), in integer arithmetic, so each row costs a few small
+array operations instead of re-solving the assignment (docs/rebalancing.md,
+"Equal-cost assignments").
 """
 
 from __future__ import annotations
@@ -104,22 +111,7 @@ def relocate(
     full[n_v:] = np.where(mandatory, np.inf, 0.0)
 
     assign = _solve(full, slot_stop, n_v)
-    best = _value(cost, assign)
-    for i in range(n_v):  # step 3: lexicographically smallest optimum
-        for j in range(int(assign[i])):
-            if up[j] == 0:
-                continue
-            trial = full.copy()
-            trial[i, slot_stop != j] = np.inf
-            try:
-                candidate = _solve(trial, slot_stop, n_v)
-            except ValueError:  # no assignment with vehicle i at stop j
-                continue
-            if _value(cost, candidate) == best:
-                assign = candidate
-                break
-        full[i, slot_stop != assign[i]] = np.inf  # fix row i for the rows after it
-    return assign
+    return _lexicographically_smallest(cost, assign, lo, up)
 
 
 def nearest(
@@ -198,6 +190,113 @@ def _one_vehicle(times: list[float], lo: list[int], up: list[int], current: IntA
             if best < 0 or cost < best_cost:
                 best, best_cost = s, cost
     return np.array([best], dtype=np.int64)
+
+
+_INF = 2**60  # "no edge": two of them still add up inside int64
+
+
+def _lexicographically_smallest(
+    cost: IntArray, assign: IntArray, lower: IntArray, upper: IntArray
+) -> IntArray:
+    """Step 3: from the optimum ``assign``, the lexicographically smallest optimum.
+
+    Row ``i``, now at stop ``a``, can take stop ``j`` in an optimum keeping rows
+    ``0..i-1`` iff ``cost[i, j] - cost[i, a] + d(j, a) == 0``, where ``d`` is the shortest
+    path from ``j`` to ``a`` in the residual graph of the rows after ``i``
+    (:func:`_stop_graph`). The assignment is optimal, so no cycle is negative and the sum
+    is never below zero; at zero, the cycle is applied.
+
+    Only rows with a tie can move: with potentials ``pi`` of the stop graph (the stops'
+    dual prices), every optimum sends row ``r`` to a stop minimizing ``cost[r] - pi``
+    (complementary slackness; the potentials stay valid as zero-cost cycles are applied),
+    so a row whose lowest such stop is its own is skipped without a path search.
+    """
+    n_v, n_s = cost.shape
+    assign = assign.copy()
+    counts = np.bincount(assign, minlength=n_s)
+    # extra[r, k]: what moving row r from its stop to stop k adds to the total
+    extra = cost - cost[np.arange(n_v), assign][:, None]
+    pi = _potentials(_stop_graph(extra, assign, counts, lower, upper))
+    reduced = cost - pi[None, :n_s]
+    lowest_optimal = (reduced == reduced.min(axis=1, keepdims=True)).argmax(axis=1).tolist()
+    slack = n_s
+    for i in range(n_v):
+        a = int(assign[i])
+        if lowest_optimal[i] >= a:
+            continue
+        later = slice(i + 1, None)
+        dist, hop = _paths_to(_stop_graph(extra[later], assign[later], counts, lower, upper), a)
+        zero = np.flatnonzero(extra[i, :a] + dist[:a] == 0)
+        if len(zero) == 0:
+            continue
+        j = int(zero[0])
+        # apply the cycle i: a -> j, then j ->...-> a along the hops
+        moved = [(i, j)]
+        node = j
+        while node != a:
+            nxt = int(hop[node])
+            if node != slack and nxt != slack:
+                there = i + 1 + np.flatnonzero(assign[later] == node)
+                moved.append((int(there[np.argmin(extra[there, nxt])]), nxt))
+            node = nxt
+        for r, k in moved:
+            assign[r] = k
+            extra[r] = cost[r] - cost[r, k]
+        counts = np.bincount(assign, minlength=n_s)
+    return assign
+
+
+def _stop_graph(
+    extra: IntArray, assign: IntArray, counts: IntArray, lower: IntArray, upper: IntArray
+) -> IntArray:
+    """The residual graph of an assignment on the idle stops plus a slack node (last):
+    ``s -> k`` moves one of the given rows from ``s`` to ``k`` (the least ``extra`` among
+    them), ``s -> slack`` keeps one more vehicle at ``s`` (room below ``upper``), ``slack ->
+    k`` lets ``k`` lose one (above ``lower``); ``_INF`` where there is no edge."""
+    n_s = len(counts)
+    weight = np.full((n_s + 1, n_s + 1), _INF, dtype=np.int64)
+    np.minimum.at(weight[:n_s, :n_s], assign, extra)
+    np.fill_diagonal(weight, _INF)
+    weight[:n_s, n_s] = np.where(counts < upper, 0, _INF)
+    weight[n_s, :n_s] = np.where(counts > lower, 0, _INF)
+    return weight
+
+
+def _relax(weight: IntArray, dist: IntArray) -> tuple[IntArray, IntArray]:
+    """Per node, the best ``weight[x, y] + dist[y]`` and its ``y``, over existing edges and
+    reached nodes only (a negative edge into an unreached node is no path)."""
+    via = np.where((weight < _INF) & (dist < _INF)[None, :], weight + dist[None, :], _INF)
+    best = via.argmin(axis=1)
+    return via[np.arange(len(dist)), best], best
+
+
+def _paths_to(weight: IntArray, target: int) -> tuple[IntArray, IntArray]:
+    """Bellman-Ford towards ``target``: the cheapest path's cost from each node, and its
+    next node (``_INF`` and -1 when there is none). No cycle may be negative."""
+    n = len(weight)
+    dist = np.full(n, _INF, dtype=np.int64)
+    dist[target] = 0
+    hop = np.full(n, -1, dtype=np.int64)
+    for _ in range(n - 1):
+        value, best = _relax(weight, dist)
+        shorter = value < dist
+        if not shorter.any():
+            break
+        dist = np.where(shorter, value, dist)
+        hop = np.where(shorter, best, hop)
+    return dist, hop
+
+
+def _potentials(weight: IntArray) -> IntArray:
+    """Node potentials with ``pi[y] <= pi[x] + weight[x, y]`` on every edge: the cheapest
+    path into each node from a virtual source joined to all by 0 (Bellman-Ford)."""
+    pi = np.zeros(len(weight), dtype=np.int64)
+    for _ in range(len(weight)):
+        value, _best = _relax(weight.T, pi)
+        if not (value < pi).any():
+            break
+        pi = np.minimum(pi, value)
+    return pi
 
 
 def _solve(matrix: FloatArray, slot_stop: IntArray, n_v: int) -> IntArray:
