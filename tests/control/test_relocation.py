@@ -240,7 +240,7 @@ def test_no_vehicles():
         (np.array([[1.0, -1.0], [1.0, 1.0]]), [1, 1], [1, 1], None),
         (np.ones((2, 2)), [1, 1], [1, 1], [0, 2]),  # current outside the idle stops
         (np.ones(2), [1, 1], [1, 1], None),
-        # one vehicle (its own path, docs in relocation._one_vehicle): the same refusals
+        # one vehicle (its own path, docs in relocation._few_vehicles): the same refusals
         (np.array([[1.0, np.nan]]), [0, 0], [1, 1], None),
         (np.array([[1.0, -0.5]]), [0, 0], [1, 1], None),
         (np.array([[1.0, 2.0]]), [0, 0], [1, 1], [2]),
@@ -304,3 +304,28 @@ def test_one_vehicle_at_the_millisecond_resolution(data):
     got = relocate(rho, lower, upper, current=current)
     assert got.dtype == np.int64
     assert got.tolist() == [want]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.data())
+def test_two_vehicles_at_the_millisecond_resolution(data):
+    # the two-vehicle path (relocation._few_vehicles) against enumeration over the general
+    # rule's integer costs (_lexicographic_costs): rounding, current targets, bounds
+    n_s = data.draw(st.integers(1, 5))
+    values = [0.0, 0.0005, 0.0015, 0.0025, 12.3456, 12.3465, 900.0, 900.0004]
+    rho = np.array([data.draw(st.lists(st.sampled_from(values), min_size=n_s, max_size=n_s))
+                    for _ in range(2)])
+    upper = np.array(data.draw(st.lists(st.integers(0, 2), min_size=n_s, max_size=n_s)))
+    while upper.sum() < 2:
+        upper[data.draw(st.integers(0, n_s - 1))] += 1
+    lower = np.minimum(upper, data.draw(st.lists(st.integers(0, 1), min_size=n_s,
+                                                 max_size=n_s)))
+    while lower.sum() > 2:
+        lower[np.flatnonzero(lower)[0]] -= 1
+    current = data.draw(st.one_of(st.none(), st.lists(st.integers(-1, n_s - 1), min_size=2,
+                                                       max_size=2).map(np.array)))
+    cost = _lexicographic_costs(rho, current, 1e-3)
+    feasible = [a for a in itertools.product(range(n_s), repeat=2)
+                if np.all((c := np.bincount(a, minlength=n_s)) >= lower) and np.all(c <= upper)]
+    want = min(feasible, key=lambda a: (int(cost[0, a[0]] + cost[1, a[1]]), a))
+    assert relocate(rho, lower, upper, current=current).tolist() == list(want)

@@ -93,8 +93,8 @@ def relocate(
         raise ValueError(
             f"{n_v} vehicles cannot meet stop counts between {sum(lo_list)} and {sum(up_list)}"
         )
-    if n_v == 1:  # most epochs move one vehicle: the assignment is a choice of one stop
-        return _one_vehicle(R[0].tolist(), lo_list, up_list, current, resolution_s)
+    if 1 <= n_v <= 2:  # most epochs move one or two vehicles: a few choices of stops
+        return _few_vehicles(R.tolist(), lo_list, up_list, current, resolution_s)
     if not np.isfinite(R).all() or (R < 0).any():
         raise ValueError("travel times must be finite and non-negative")
     if n_v == 0:
@@ -158,38 +158,67 @@ def _lexicographic_costs(
     return ticks.astype(np.int64) * weight + changed
 
 
-def _one_vehicle(times: list[float], lo: list[int], up: list[int], current: IntArray | None,
-                 resolution_s: float) -> IntArray:
-    """What the assignment and its step 3 give for a single vehicle (``times``: its row of
-    ``rho``), with :func:`relocate`'s checks and :func:`_lexicographic_costs`' costs, in
-    Python (a few idle stops): the stop it must fill (a lower bound of 1) if any, else
-    the cheapest stop with room, the lowest index among equal costs.
-    tests/control/test_relocation.py checks it against the general path."""
-    if not all(math.isfinite(x) and x >= 0 for x in times):
+def _few_vehicles(rows: list[list[float]], lo: list[int], up: list[int],
+                  current: IntArray | None, resolution_s: float) -> IntArray:
+    """What the assignment and its step 3 give for one or two vehicles (``rows``: their
+    rows of ``rho``), with :func:`relocate`'s checks and :func:`_lexicographic_costs`'
+    costs, in Python (a few idle stops). One vehicle takes the stop it must fill (a lower
+    bound of 1) if any, else the cheapest stop with room; two try every pair of stops
+    within the bounds. The lowest indices win among equal costs.
+    tests/control/test_relocation.py checks both against the general rule."""
+    if not all(math.isfinite(x) and x >= 0 for row in rows for x in row):
         raise ValueError("travel times must be finite and non-negative")
     if not resolution_s > 0:
         raise ValueError("resolution_s must be positive")
-    n_s = len(times)
-    cur = -1
+    n_v, n_s = len(rows), len(rows[0])
+    cur = [-1] * n_v
     if current is not None:
         c = np.asarray(current, dtype=np.int64)
-        if c.shape != (1,) or not -1 <= int(c[0]) < n_s:
+        if c.shape != (n_v,) or not all(-1 <= x < n_s for x in c.tolist()):
             raise ValueError("current must give, per vehicle, an idle-stop index or -1")
-        cur = int(c[0])
-    # round half to even, as np.rint: ticks of resolution_s, weight K + 1 = 2
-    ticks = [round(x / resolution_s) for x in times]
-    if float(max(ticks)) * 2 * 1 + 1 >= _EXACT:
+        cur = c.tolist()
+    # round half to even, as np.rint: ticks of resolution_s, weighted by K + 1
+    ticks = [[round(x / resolution_s) for x in row] for row in rows]
+    weight = n_v + 1
+    if float(max(max(row) for row in ticks)) * weight * n_v + n_v >= _EXACT:
         raise ValueError("travel times too large for exact comparison at this resolution")
+    if n_v == 1:
+        return np.array([_one_stop(ticks[0], cur[0], lo, up)], dtype=np.int64)
+    return np.array(_two_stops(ticks, cur, lo, up), dtype=np.int64)
+
+
+def _one_stop(ticks: list[int], cur: int, lo: list[int], up: list[int]) -> int:
+    """One vehicle's stop: the one it must fill, else the cheapest with room."""
     for s, a in enumerate(lo):
         if a > 0:
-            return np.array([s], dtype=np.int64)
+            return s
     best, best_cost = -1, 0
     for s, b in enumerate(up):
         if b > 0:
-            cost = ticks[s] * 2 + (0 if s == cur else 1)
+            cost = ticks[s] * 2 + (s != cur)
             if best < 0 or cost < best_cost:
                 best, best_cost = s, cost
-    return np.array([best], dtype=np.int64)
+    return best
+
+
+def _two_stops(ticks: list[list[int]], cur: list[int], lo: list[int],
+               up: list[int]) -> tuple[int, int]:
+    """Two vehicles' stops: the cheapest pair within the bounds, the first in order."""
+    (t0, t1), (c0, c1) = ticks, cur
+    must = [s for s, a in enumerate(lo) if a > 0]
+    pair, pair_cost = (-1, -1), 0
+    for s0 in range(len(t0)):
+        for s1 in range(len(t1)):
+            if s0 == s1:
+                if up[s0] < 2 or any(s != s0 for s in must):
+                    continue
+            elif up[s0] < 1 or up[s1] < 1 or lo[s0] > 1 or lo[s1] > 1 or any(
+                    s not in (s0, s1) for s in must):
+                continue
+            cost = (t0[s0] + t1[s1]) * 3 + (s0 != c0) + (s1 != c1)
+            if pair[0] < 0 or cost < pair_cost:
+                pair, pair_cost = (s0, s1), cost
+    return pair
 
 
 _INF = 2**60  # "no edge": two of them still add up inside int64
