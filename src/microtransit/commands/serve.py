@@ -93,6 +93,7 @@ def register(app: typer.Typer) -> None:
         """
         if ctx.invoked_subcommand is not None:
             return
+        import gc
         import signal
         import sys
         import threading
@@ -162,6 +163,11 @@ def register(app: typer.Typer) -> None:
             # handler then ends the command through the clean-up below, exit code 0
             previous = signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
             server = _stopping_server_class()(served, svc, signalled)
+            # what start-up built (the zone, its tables, the state replayed) lives all day:
+            # kept out of the collector's full passes, each of which stopped every call
+            # for 250 ms at the load target (docs/service.md "Load")
+            gc.collect()
+            gc.freeze()
             try:
                 server.run()
             except KeyboardInterrupt:  # SIGINT, raised again the same way
