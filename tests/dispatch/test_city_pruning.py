@@ -385,3 +385,106 @@ def test_insertion_vehicles_per_request_reaches_both_dispatchers():
         d = make_dispatcher(Scenario(dispatcher=name, dispatch=params))  # type: ignore[arg-type]
         assert d.params.insertion_vehicles_per_request == 8  # type: ignore[attr-defined]
     assert DispatchParams().insertion_vehicles_per_request == 0  # off: exact
+
+
+def _random_route(rng: random.Random, T, weights, times):  # type: ignore[no-untyped-def]
+    """A random feasible route of one to four requests and one request more to insert
+    (the last), or None when the route drawn is infeasible."""
+    k = rng.randint(1, 4)
+    trips = []
+    for _n in range(k + 1):
+        a = rng.randrange(9)
+        b = rng.choice([s for s in range(9) if s != a])
+        trips.append((a, b, rng.randint(1, 2), float(rng.choice(times))))
+    visits = [Visit(n, pickup) for n in range(k) for pickup in (True, False)]
+    rng.shuffle(visits)
+    for n in range(k):  # each pickup before its drop-off
+        at = [i for i, v in enumerate(visits) if v.request == n]
+        visits[at[0]], visits[at[1]] = Visit(n, True), Visit(n, False)
+    params = weighted(rng.choice(weights), capacity=rng.randint(2, 6),
+                      ride_slack_s=rng.choice([100.0, 600.0]))
+    req = make_requests(T, trips, params)
+    v = VehicleState(0, rng.randrange(9), 100.0)
+    codes = encode_all(visits)
+    vc = RouteContext(req, T, params, [v]).vehicle(v)
+    if vc.run(codes) is None:
+        return None
+    return req, params, v, codes, k
+
+
+@pytest.mark.parametrize(("metric", "waits"), [("grid", False), ("plane", False),
+                                               ("grid", True), ("plane", True)])
+def test_dropoff_bound_holds_and_is_attained(metric: str, waits: bool) -> None:
+    """The drop-off bound of ``_scan_from`` (docs/dispatch.md "Sixth round"), computed here
+    from its definition by stepping the new route: with the pickup at ``i`` and no pickup
+    from ``i`` on waiting, every feasible insertion whose drop-off comes at ``j`` or later
+    adds at least it (brute force over all insertions of 1,500 seeded routes), and some
+    attain it (an overstated term would break the inequality somewhere)."""
+    T = T3 if metric == "grid" else PLANE
+    weights = WAIT_FIRST if waits else WEIGHTS
+    times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
+    rng = random.Random(6)
+    checked = attained = 0
+    for _ in range(1500):
+        drawn = _random_route(rng, T, weights, times)
+        if drawn is None:
+            continue
+        req, params, v, codes, n = drawn
+        vc = RouteContext(req, T, params, [v]).vehicle(v)
+        base = vc.run(codes)
+        assert base is not None
+        states = vc.prefix_states(codes)
+        tail = vc._tail(codes, states)
+        everything = vc.insertions(codes, n)
+        ww, wr = vc.ctx.ww, vc.ctx.wr
+        for i in range(len(codes) + 1):
+            st_ = vc.step(states[i], 2 * n)
+            if st_ is None or not tail[0][i]:
+                continue
+            t_pick = st_[1]
+            for j in range(i + 1, len(codes) + 1):
+                st_ = vc.step(st_, codes[j - 1])
+                if st_ is None:
+                    break
+                late = max(st_[1] - states[j][1], 0.0)
+                npick = sum(1 for c in codes[j:] if not c & 1)
+                bound = (st_[4] - states[j][4] + wr * (st_[1] - t_pick)
+                         + late * ww * npick)
+                later = [c - base for c, i2, j2 in everything if i2 == i and j2 >= j]
+                for added in later:
+                    assert added >= bound - 1e-6
+                checked += bool(later)
+                attained += any(abs(a - bound) < 1e-6 for a in later)
+    assert checked > 300
+    assert attained > 20
+
+
+@pytest.mark.parametrize(("metric", "waits"), [("grid", False), ("plane", True)])
+def test_cheapest_insertion_with_the_dropoff_bound_on_long_routes(metric: str,
+                                                                   waits: bool) -> None:
+    """``cheapest_insertion(codes, n, beat)`` (which stops drop-off positions by the bound
+    above) is the first of all insertions whenever that adds at most ``beat``, else None
+    or another of them, for beats below, at and above the cheapest, on 1,500 seeded
+    routes."""
+    T = T3 if metric == "grid" else PLANE
+    weights = WAIT_FIRST if waits else WEIGHTS
+    times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
+    rng = random.Random(9)
+    for _ in range(1500):
+        drawn = _random_route(rng, T, weights, times)
+        if drawn is None:
+            continue
+        req, params, v, codes, n = drawn
+        full_vc = RouteContext(req, T, params, [v]).vehicle(v)
+        base = full_vc.run(codes)
+        assert base is not None
+        full = full_vc.insertions(codes, n)
+        if not full:
+            continue
+        for beat in (full[0][0] - base + d for d in (-30.0, -1e-7, 0.0, 1e-7, 30.0, 1e9)):
+            vc = RouteContext(req, T, params, [v]).vehicle(v)  # a fresh memo
+            got = vc.cheapest_insertion(codes, n, beat)
+            if full[0][0] - base <= beat:
+                assert got == full[0]
+            else:
+                assert got is None or got in full

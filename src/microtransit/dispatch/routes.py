@@ -55,9 +55,9 @@ Insertions = list[tuple[float, int, int]]  # (cost, pickup position, drop-off po
 State = tuple[int, float, float, int, float, dict[int, float]]
 # per suffix start of a route: no waits, drop-offs picked up before it, delay cost per
 # second, the hop into it, the base pickup times of those drop-offs, the delay its
-# promised pickups allow (see _tail)
+# promised pickups allow, and the wait cost of a second's delay to its pickups (see _tail)
 TailTables = tuple[list[bool], list[list[tuple[float, int]]], list[float], list[float],
-                   list[float], list[float]]
+                   list[float], list[float], list[float]]
 
 
 def encode(visit: Visit) -> int:
@@ -573,12 +573,13 @@ class VehicleContext:
         states = self.prefix_states(codes)
         if len(states) < len(codes) + 1:
             return None
-        out = self._scan_insertions(codes, n, states, beat, keep=1, bounds=bounds)
+        out = self._scan_insertions(codes, n, states, beat, keep=1, bounds=bounds,
+                                    dropoff_bound=True)
         return out[0] if out else None
 
     def _scan_insertions(self, codes: Codes, n: int, states: list[State],
                          beat: float = math.inf, keep: int | None = None,
-                         bounds: Sequence[float] | None = None,
+                         bounds: Sequence[float] | None = None, dropoff_bound: bool = False,
                          ) -> list[tuple[float, int, int]]:
         """:meth:`insertions` of ``n`` into a feasible route with prefix ``states``: each
         pickup position ``i``, then each drop-off position ``j`` along the way.
@@ -587,7 +588,12 @@ class VehicleContext:
         among those that add at most ``beat``: a pickup position whose lower bound
         (:meth:`_pickup_bounds`) exceeds ``beat``, or the ``keep``-th cheapest cost found
         so far, by more than 1e-6 is not scanned, since none of its insertions can be
-        among them (see :meth:`cheapest_insertion`).
+        among them (see :meth:`cheapest_insertion`). With ``dropoff_bound`` too, a pickup
+        position's drop-off positions stop where a lower bound on what every later one
+        adds exceeds that limit (:meth:`_scan_from`); the insertions it leaves out add
+        more than ``beat`` or than the ``keep``-th cheapest, so the result is the same,
+        but for which of those costlier insertions it holds when fewer than ``keep`` add
+        at most ``beat`` (``cheapest_insertion``'s "None or a costlier one").
         """
         L = len(codes)
         # the base route's suffixes, for the shifted-suffix shortcut (not when the route
@@ -608,7 +614,8 @@ class VehicleContext:
             st = step(states[i], p)
             if st is None:
                 continue
-            self._scan_from(codes, n, states, tail, i, st, out)
+            self._scan_from(codes, n, states, tail, i, st, out,
+                            limit if dropoff_bound else math.inf)
             if keep is not None and len(out) >= keep:
                 out.sort()
                 del out[keep:]
@@ -618,9 +625,22 @@ class VehicleContext:
 
     def _scan_from(  # noqa: C901 (the hottest loop, inlined on purpose)
             self, codes: Codes, n: int, states: list[State], tail: TailTables | None,
-                   i: int, st: State, out: list[tuple[float, int, int]]) -> None:
+                   i: int, st: State, out: list[tuple[float, int, int]],
+                   beat: float = math.inf) -> None:
         """Append to ``out`` every feasible insertion of ``n`` with its pickup at position
-        ``i`` (``st``: the state right after that pickup), drop-off position by position."""
+        ``i`` (``st``: the state right after that pickup), drop-off position by position;
+        with a finite ``beat``, only up to the drop-off position from which every
+        insertion provably adds more than ``beat`` to the route's cost.
+
+        That bound, for the drop-off positions from ``j`` on, when no pickup from ``i``
+        on waits for its request time: the new route's cost up to ``codes[j - 1]``
+        (which holds the pickup) less the base route's, plus the new request's ride so
+        far (it is dropped off no earlier), plus the delay ``D`` it already has at
+        ``codes[j - 1]`` times the wait weight of each later pickup. The rest of the
+        new route visits the base route's rest and one stop more from the same stop:
+        by the triangle inequality it drives no less, every later visit is delayed by at
+        least ``D`` (no waits absorb it), so each later pickup waits ``D`` longer, and
+        no ride shrinks (a ride's drop-off is delayed at least as much as its pickup)."""
         ctx = self.ctx
         T, stop_of, limit, pax, treq = ctx.T, ctx.stop_of, ctx.limit, ctx.pax, ctx.treq
         over, dwell, ww, wr, wd = OVER, ctx.dwell, ctx.ww, ctx.wr, ctx.wd
@@ -635,7 +655,15 @@ class VehicleContext:
         # this is the hottest loop of the dispatcher)
         stop, arr, free, load, cost, pt = st
         t_pick = arr
+        # the drop-off bound holds when no pickup from i on waits (see above)
+        bounded = beat != math.inf and tail is not None and tail[0][i]
+        wait_shift = tail[6] if tail is not None else []
         for j in range(i, L + 1):
+            if bounded and j > i:
+                late = arr - states[j][1]  # the delay at codes[j - 1]
+                if (cost - states[j][4] + wr * (arr - t_pick)
+                        + (late * wait_shift[j] if late > 0.0 else 0.0)) > beat:
+                    break
             # drop-off right here (at the same stop: within the current dwell), then
             # the rest of the base route
             h_d = 0.0 if sd == stop else T[stop][sd]
@@ -805,9 +833,10 @@ class VehicleContext:
         for its request time; the (arrival, request) of its drop-offs whose pickup comes
         before ``j`` (or is on board); the cost of delaying the suffix by one second
         (``wait_weight`` per pickup, ``ride_weight`` per such drop-off); the base route's
-        hop into ``codes[j]``; and the sum of those drop-offs' pickup times in the base
-        route (an insertion that moves such a pickup changes that ride); and the delay
-        the suffix's promised pickups allow (+inf without promises). Memoized."""
+        hop into ``codes[j]``; the sum of those drop-offs' pickup times in the base
+        route (an insertion that moves such a pickup changes that ride); the delay
+        the suffix's promised pickups allow (+inf without promises); and the cost of
+        delaying its pickups alone by one second (``wait_weight`` per pickup). Memoized."""
         hit = self._tails.get(codes)
         if hit is not None:
             return hit
@@ -838,6 +867,7 @@ class VehicleContext:
                 for j in range(picked_at.get(m, -1) + 1, k + 1):
                     drops[j].append((a_k, m))
         shift = [ctx.ww * npick[j] + ctx.wr * len(drops[j]) for j in range(L + 1)]
+        wait_shift = [ctx.ww * k for k in npick]
         base_pt = states[L][5]
         picked = [sum(base_pt[m] for _a, m in drops[j]) for j in range(L + 1)]
         # the most the suffix from j may be delayed before a promised pickup is late
@@ -848,7 +878,7 @@ class VehicleContext:
                 c = codes[k]
                 slack[k] = slack[k + 1] if c & 1 else min(
                     slack[k + 1], latest[c >> 1] - states[k + 1][1])
-        out = (nowait, drops, shift, hops, picked, slack)
+        out = (nowait, drops, shift, hops, picked, slack, wait_shift)
         self._tails[codes] = out
         return out
 
