@@ -182,13 +182,13 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
     result: a vehicle is skipped only when it cannot beat or tie the best insertion).
     """
     best: tuple[float, int, int, int] | None = None
-    positions: np.ndarray | None = None  # route_bounds' rows, in the order of ``ranked``
+    rows = route_bounds if table is not None else None  # the vehicles' position bounds
     if table is not None:
-        best, ranked, positions = _ranked(table, n, skip, cutoff, empty, nearest, allowed,
-                                          route_bounds)
+        best, ranked = _ranked(table, n, skip, cutoff, empty, nearest, allowed,
+                               route_bounds)
     else:
         ranked = sorted((cost_bound(vc, n), k) for k, vc in enumerate(vcs))
-    for rank, (lb, k) in enumerate(ranked):
+    for lb, k in ranked:
         # the same float slack as between equal costs: a bound is exact arithmetic's
         if lb > cutoff + 1e-6 or (best is not None and lb > best[0] + 1e-6):
             break
@@ -197,8 +197,7 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
             continue
         # positions that cannot beat the best so far (or the cutoff) are not scanned
         beat = min(best[0] if best is not None else math.inf, cutoff)
-        pos = (None if positions is None
-               else positions[rank, :len(plans[k]) + 1].tolist())
+        pos = None if rows is None else rows.row(n, k, len(plans[k]) + 1)
         ins = vcs[k].cheapest_insertion(plans[k], n, beat, pos)
         if ins is not None:
             c, i, j = ins
@@ -211,13 +210,12 @@ def best_insertion(vcs: Sequence[VehicleContext], plans: Sequence[Codes],
 def _ranked(table: ReachTable, n: int, skip: int, cutoff: float, empty: np.ndarray | None,
             nearest: int | None, allowed: np.ndarray | None,
             route_bounds: InsertionBounds | None,
-            ) -> tuple[tuple[float, int, int, int] | None, list[tuple[float, int]],
-                       np.ndarray | None]:
+            ) -> tuple[tuple[float, int, int, int] | None, list[tuple[float, int]]]:
     """:func:`best_insertion`'s start with ``table``: the cheapest insertion into an empty
-    route (or None), the other vehicles to try as ``(bound, position)`` in the order to
-    try them, and their ``route_bounds`` rows in that order (None without)."""
+    route (or None), and the other vehicles to try as ``(bound, position)`` in the order
+    to try them (with ``route_bounds``, only those whose bound lets them beat or tie the
+    cutoff and that insertion: the loop would stop at the first of the others)."""
     best: tuple[float, int, int, int] | None = None
-    positions: np.ndarray | None = None
     bounds = table.cost(n)
     # without ``nearest`` the vehicles are ranked by route_bounds alone: no sort here
     by_bound = route_bounds is None or nearest is not None
@@ -246,12 +244,13 @@ def _ranked(table: ReachTable, n: int, skip: int, cutoff: float, empty: np.ndarr
         # and past the best so far)
         reach = min(cutoff, best[0]) if best is not None else cutoff
         order = order[ranks <= reach + 1e-6]
-        positions = route_bounds.bounds(n, order)
-        ranks = positions.min(axis=1)
+        ranks = route_bounds.vehicle_bounds(n, order)
+        near = ranks <= reach + 1e-6
+        order, ranks = order[near], ranks[near]
         by = np.argsort(ranks, kind="stable")
-        order, ranks, positions = order[by], ranks[by], positions[by]
+        order, ranks = order[by], ranks[by]
     ranked = list(zip(ranks.tolist(), order.tolist(), strict=True))
-    return best, ranked, positions
+    return best, ranked
 
 
 def reassign_pass(vcs: Sequence[VehicleContext], plans: list[Codes],

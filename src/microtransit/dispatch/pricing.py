@@ -176,6 +176,11 @@ class InsertionBounds:
         self.plans = list(plans)
         self.stale = np.ones(k, dtype=bool)
         self.length = np.zeros(k, dtype=np.int64)  # positions filled (0: infeasible)
+        # per pickup stop, the request-time-free part of the bounds (vehicle_bounds)
+        self.version = np.zeros(k, dtype=np.int64)  # bumped whenever a route changes
+        self.earliest = min((vc.t_ready for vc in vcs), default=math.inf)
+        self._by_stop: dict[int, _StopBounds] = {}
+        self._asked: tuple[int, _StopBounds | None, dict[int, np.ndarray]] | None = None
 
     def _alloc(self, width: int) -> None:
         k, old = len(self.vcs), self.data.shape[2]
@@ -192,6 +197,7 @@ class InsertionBounds:
         """Take the route ``codes`` of vehicle ``vcs[pos]``."""
         self.plans[pos] = codes
         self.stale[pos] = True
+        self.version[pos] += 1
 
     def _build(self, pos: int) -> None:
         self.stale[pos] = False
@@ -252,6 +258,101 @@ class InsertionBounds:
         bound += np.maximum(delta, 0.0) * shift
         bound += pad
         return bound
+
+    def vehicle_bounds(self, n: int, vehicles: np.ndarray) -> np.ndarray:
+        """The bound of request ``n`` for each vehicle at positions ``vehicles`` (the
+        smallest of its position bounds, :meth:`row`), inf for an infeasible route.
+
+        When ``n`` was requested no later than every vehicle is ready (every request
+        the simulator hands over but prebooked ones), a pickup never waits for it, so
+        a bound is a part that depends on the route and the pickup stop alone, less
+        ``wait_weight`` times the request time, plus the request's direct ride and a
+        dwell: that part is kept per pickup stop and recomputed only for the vehicles
+        whose route changed since (:meth:`update`). A request of a later time takes
+        :meth:`bounds`. Both are the scan's own bounds (:meth:`bounds` bit for bit; the
+        kept part to within float rounding, some 1e-11 s, well inside the 1e-6 s slack
+        of every comparison with a bound), and a vehicle's bound here is the smallest
+        of its :meth:`row` exactly (the same operations, which round monotonically).
+        """
+        ctx = self.table._ctx
+        sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
+        if not tr <= self.earliest:
+            rows = self.bounds(n, vehicles)
+            self._asked = (n, None, dict(zip(vehicles.tolist(), rows, strict=True)))
+            return rows.min(axis=1) if len(vehicles) else np.zeros(0)
+        cache = self._by_stop.get(sp)
+        if cache is None:
+            cache = self._by_stop[sp] = _StopBounds(len(self.vcs), self.data.shape[2])
+        need = vehicles[cache.seen[vehicles] != self.version[vehicles]]
+        if len(need):
+            self._fill(cache, sp, need)
+        self._asked = (n, cache, {})
+        ride_lb = ctx.wr * (0.0 if sp == sd else ctx.T[sp][sd] + ctx.dwell)
+        return (cache.least[vehicles] - ctx.ww * tr) + ride_lb
+
+    def row(self, n: int, pos: int, length: int) -> list[float]:
+        """The first ``length`` position bounds of request ``n`` for vehicle ``pos``, as
+        the last :meth:`vehicle_bounds` (which asked for ``n`` and that vehicle) found
+        them."""
+        asked = self._asked
+        if asked is None or asked[0] != n:
+            raise ValueError(f"row({n}, ...) without vehicle_bounds({n}, ...) first")
+        _n, cache, rows = asked
+        if cache is None:
+            return rows[pos][:length].tolist()
+        ctx = self.table._ctx
+        sp, sd = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1]
+        ride_lb = ctx.wr * (0.0 if sp == sd else ctx.T[sp][sd] + ctx.dwell)
+        return ((cache.part[pos, :length] - ctx.ww * ctx.treq[n])
+                + ride_lb).tolist()
+
+    def _fill(self, cache: _StopBounds, sp: int, vehicles: np.ndarray) -> None:
+        """Recompute ``cache``'s part of the bounds at pickup stop ``sp`` for
+        ``vehicles``: :meth:`bounds` without the request's time and ride (every pickup
+        time is at least the vehicle's ``t_ready``, so never raised to the request's)."""
+        for pos in vehicles[self.stale[vehicles]].tolist():
+            self._build(pos)
+        width = max(int(self.length[vehicles].max()), 1)
+        arr, free, hop_in, arr_next, shift, pad = self.data[:, vehicles, :width]
+        stop, next_stop = self.stops[:, vehicles, :width]
+        ctx = self.table._ctx
+        T = ctx.T_array
+        at_p = stop == sp
+        h_p = T[:, sp][stop]
+        h_p[:, 0] = self.table.hops[vehicles, sp]  # the first state is the origin
+        h_p[at_p] = 0.0
+        t_p = np.where(at_p, arr, free + h_p)
+        part = ctx.ww * t_p
+        next_at_p = next_stop == sp
+        h_b = T[sp][next_stop]
+        h_b[next_at_p] = 0.0
+        detour = h_p + h_b - hop_in  # -inf at the end, as in bounds()
+        part += ctx.wd * np.maximum(detour, 0.0)
+        delta = np.where(next_at_p, t_p, t_p + ctx.dwell + h_b) - arr_next
+        part += np.maximum(delta, 0.0) * shift
+        part += pad
+        if width > cache.part.shape[1]:
+            cache.widen(max(width, self.data.shape[2]))
+        cache.part[vehicles, :width] = part
+        cache.part[vehicles, width:] = math.inf
+        cache.least[vehicles] = part.min(axis=1)
+        cache.seen[vehicles] = self.version[vehicles]
+
+
+class _StopBounds:
+    """One pickup stop's part of :class:`InsertionBounds`' bounds: per vehicle and pickup
+    position, the bound less the request's terms (``part``), its smallest (``least``),
+    and the route version it was computed for (``seen``; -1: not yet)."""
+
+    def __init__(self, vehicles: int, width: int) -> None:
+        self.part = np.full((vehicles, max(width, 1)), math.inf)
+        self.least = np.full(vehicles, math.inf)
+        self.seen = np.full(vehicles, -1, dtype=np.int64)
+
+    def widen(self, width: int) -> None:
+        part = np.full((self.part.shape[0], width), math.inf)
+        part[:, :self.part.shape[1]] = self.part
+        self.part = part
 
 
 def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,

@@ -588,9 +588,11 @@ class VehicleContext:
         among those that add at most ``beat``: a pickup position whose lower bound
         (:meth:`_pickup_bounds`) exceeds ``beat``, or the ``keep``-th cheapest cost found
         so far, by more than 1e-6 is not scanned, since none of its insertions can be
-        among them (see :meth:`cheapest_insertion`). With ``dropoff_bound`` too, a pickup
-        position's drop-off positions stop where a lower bound on what every later one
-        adds exceeds that limit (:meth:`_scan_from`); the insertions it leaves out add
+        among them (see :meth:`cheapest_insertion`). With ``dropoff_bound`` too, the pickup
+        positions are tried by increasing bound (so the limit falls sooner; which are
+        found does not depend on the order but for those above the final limit), and a
+        pickup position's drop-off positions stop where a lower bound on what every later
+        one adds exceeds that limit (:meth:`_scan_from`); the insertions it leaves out add
         more than ``beat`` or than the ``keep``-th cheapest, so the result is the same,
         but for which of those costlier insertions it holds when fewer than ``keep`` add
         at most ``beat`` (``cheapest_insertion``'s "None or a costlier one").
@@ -608,8 +610,14 @@ class VehicleContext:
         elif bounds is None:
             bounds = self._pickup_bounds(states, n, codes, tail)
         limit = beat + 1e-6  # the bound is exact arithmetic's: float ties are kept
-        for i in range(L + 1):
+        positions: Iterable[int] = range(L + 1)
+        if dropoff_bound and bounds is not None:
+            # the most promising pickup positions first: the limit falls sooner
+            positions = sorted(positions, key=bounds.__getitem__)
+        for i in positions:
             if bounds is not None and bounds[i] > limit:
+                if dropoff_bound:
+                    break  # the later positions' bounds are larger still
                 continue
             st = step(states[i], p)
             if st is None:
