@@ -5,6 +5,7 @@ trying every vehicle chooses, on small fleets checked by brute force."""
 
 from __future__ import annotations
 
+import dataclasses
 import random
 
 import numpy as np
@@ -193,6 +194,46 @@ def test_insertion_bounds_are_the_scans_position_bounds_bit_for_bit(case):  # ty
                 want = vc._pickup_bounds(states, n, codes, vc._tail(codes, states))
                 assert rows[k, :len(want)].tolist() == want
                 assert np.isinf(rows[k, len(want):]).all()
+
+
+@settings(max_examples=120, deadline=None)
+@given(fleets(), st.booleans())
+def test_vehicle_bounds_per_pickup_stop_are_the_scans(case, later):  # type: ignore[no-untyped-def]
+    """``vehicle_bounds`` and ``row`` (the part kept per pickup stop, recomputed after
+    ``update``) are the scan's position bounds to within float rounding, and a vehicle's
+    bound is its row's smallest exactly; asked in an order that reuses and refreshes the
+    kept parts. With ``later``, every request is dated after the vehicles are ready, so
+    the exact ``bounds`` are used: then bit for bit."""
+    params, req, vehicles, pending = case
+    if later:
+        req = dataclasses.replace(req, t_request=np.asarray(req.t_request) + 1000.0)
+    vcs = [RouteContext(req, T3, params, vehicles).vehicle(v) for v in vehicles]
+    table = ReachTable(vcs)
+    plans = [vc.keep for vc in vcs]
+    bounds = InsertionBounds(vcs, plans, table)
+    longer, _costs, _assigned = greedy_insertion(vcs, pending, table=table)
+    everyone = np.arange(len(vcs))
+    for stage in (plans, longer, plans):
+        for k, codes in enumerate(stage):
+            if k % 2 == 0 or stage is not plans:  # some routes change, some do not
+                bounds.update(k, codes)
+        for n in [*range(len(req)), *reversed(range(len(req)))]:
+            least = bounds.vehicle_bounds(n, everyone)
+            for k, (vc, codes) in enumerate(zip(vcs, bounds.plans, strict=True)):
+                states = vc.prefix_states(codes)
+                feasible = len(states) == len(codes) + 1
+                row = bounds.row(n, k, len(codes) + 1)
+                assert least[k] == min(row)
+                if not feasible:
+                    assert np.isinf(row).all()
+                    continue
+                if 2 * n in codes or 2 * n + 1 in codes:
+                    continue
+                want = vc._pickup_bounds(states, n, codes, vc._tail(codes, states))
+                if later:
+                    assert row == want
+                else:
+                    assert row == pytest.approx(want, rel=1e-12, abs=1e-9)
 
 
 #: 9 stops at random points, seconds = metres at 10 m/s: detours of every size (on the grid
