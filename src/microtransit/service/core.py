@@ -81,7 +81,7 @@ REBUILD_RETRY_S = 1.0
 STOP_WAIT_S = 60.0
 #: What a rebuild from the store replaces, all or nothing (:meth:`Service._rebuild`).
 _STATE = ("engine", "now", "_plan_ends", "_advancing", "_held", "riders", "by_request_id",
-          "vehicle_events", "restored")
+          "vehicle_events", "_reports", "_at_stop", "restored")
 
 
 def kill_point(point: str) -> None:
@@ -481,6 +481,11 @@ class Service:
         self.riders: list[Rider] = []
         self.by_request_id: dict[str, int] = {}
         self.vehicle_events: list[list[dict[str, Any]]] = [[] for _ in range(self.scenario.fleet)]
+        # read from them by every check and view, kept as they come (a pass over a day's
+        # events, thousands a vehicle, under the lock, would not be): each vehicle's
+        # reports by request (type -> time), and the stop it arrived at and has not left
+        self._reports: list[dict[int, dict[str, float]]] = [{} for _ in range(self.scenario.fleet)]
+        self._at_stop: list[str | None] = [None] * self.scenario.fleet
         inputs = self.store.inputs()
         for inp in inputs:
             self._apply(inp.kind, inp.body)
@@ -546,6 +551,10 @@ class Service:
             elif body["type"] == "acknowledged":
                 self.engine.acknowledge_work(vid, float(body["t"]))
             self.vehicle_events[vid].append(body)
+            if "request" in body:
+                self._reports[vid].setdefault(int(body["request"]), {})[body["type"]] = body["t"]
+            elif body["type"] in ("arrived", "departed"):
+                self._at_stop[vid] = body["stop"] if body["type"] == "arrived" else None
             return {}
         if kind == "cancel":
             n, t = int(body["request"]), float(body["t"])
@@ -835,8 +844,7 @@ class Service:
             view["quoted_pickup_s"] = float(log.quoted[n])
             view["promised_pickup_by_s"] = float(by[n]) if by is not None else None
         if vid >= 0:
-            view["reported"] = {e["type"]: e["t"] for e in self.vehicle_events[vid]
-                                if e.get("request") == n}
+            view["reported"] = dict(self._reports[vid].get(n, {}))
         return view
 
     def _cancelled(self, n: int, t_pick: float) -> bool:
@@ -1065,8 +1073,7 @@ class Service:
             raise ServiceError(409, f"out of order: the vehicle reported {events[-1]['t']:g} s "
                                "already", field="t")
         entry: dict[str, Any] = {"vehicle": vid, "type": kind, "t": float(t)}
-        # the stop it reported arriving at (a pass over its events: not for positions)
-        at = None if kind == "position" else self._reported_stop(vid)
+        at = self._at_stop[vid]  # the stop it reported arriving at and has not left
         if kind in ("arrived", "departed"):
             stop = body.get("stop")
             if not isinstance(stop, str) or stop not in self.zone.stop_index:
@@ -1100,25 +1107,25 @@ class Service:
         if at != stop:
             raise ServiceError(409, f"{kind.replace('_', ' ')} before arriving at {stop}",
                                field="type")
-        reported = {(e["type"], e.get("request")) for e in self.vehicle_events[vid]}
-        if (kind, n) in reported:
+        reported = self._reports[vid].get(n, {})  # this request's, by type
+        if kind in reported:
             raise ServiceError(409, f"request {n} reported {kind} already", field="request")
         if kind == "no_show":
             self._check_no_show(n, t, reported)
-        elif not pickup and ("picked_up", n) not in reported:
+        elif not pickup and "picked_up" not in reported:
             raise ServiceError(409, f"request {n} dropped off before it was picked up",
                                field="request")
-        elif pickup and ("no_show", n) in reported:
+        elif pickup and "no_show" in reported:
             raise ServiceError(409, f"request {n} was reported not there", field="request")
         return n
 
-    def _check_no_show(self, n: int, t: float, reported: set[Any]) -> None:
+    def _check_no_show(self, n: int, t: float, reported: dict[str, float]) -> None:
         """A ``no_show`` report of request ``n`` (its vehicle at its pickup stop):
         refused when the rider was picked up, is not due yet, or when the vehicle model has
         played the pickup already (it runs ahead of the clock: docs/service.md
         "Lookahead")."""
         eng = self.engine
-        if ("picked_up", n) in reported:
+        if "picked_up" in reported:
             raise ServiceError(409, f"request {n} was reported picked up", field="request")
         t_req = float(eng.requests.t_request[n])
         if t < t_req:
@@ -1152,15 +1159,6 @@ class Service:
             raise ServiceError(409, f"{t:g} s is before the work was given "
                                f"({v.awaiting[0]:g} s)", field="t")
         return version
-
-    def _reported_stop(self, vid: int) -> str | None:
-        """The stop the vehicle last reported arriving at and has not left, or None."""
-        for e in reversed(self.vehicle_events[vid]):
-            if e["type"] == "arrived":
-                return str(e["stop"])
-            if e["type"] == "departed":
-                return None
-        return None
 
     # ----- clock ------------------------------------------------------------------------
     def advance(self, to: Any, *, wall: bool = False) -> tuple[int, dict[str, Any]]:
