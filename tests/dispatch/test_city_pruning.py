@@ -6,6 +6,7 @@ trying every vehicle chooses, on small fleets checked by brute force."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import random
 
 import numpy as np
@@ -16,6 +17,7 @@ from hypothesis import strategies as st
 from microtransit.config import DispatchParams
 from microtransit.dispatch.cg import worth_moving
 from microtransit.dispatch.insertion import greedy_insertion
+from microtransit.dispatch.places import OVER
 from microtransit.dispatch.pricing import (
     InsertionBounds,
     ReachTable,
@@ -232,8 +234,12 @@ def test_vehicle_bounds_per_pickup_stop_are_the_scans(case, later):  # type: ign
                 want = vc._pickup_bounds(states, n, codes, vc._tail(codes, states))
                 if later:
                     assert row == want
-                else:
-                    assert row == pytest.approx(want, rel=1e-12, abs=1e-9)
+                    continue
+                # +inf where the rider does not fit: exactly where the scan's pickup fails
+                fits = [not (state[3] + vc.ctx.pax[n]) & OVER for state in states]
+                assert [math.isinf(b) for b in row] == [not f for f in fits]
+                assert [b for b, f in zip(row, fits, strict=True) if f] == pytest.approx(
+                    [b for b, f in zip(want, fits, strict=True) if f], rel=1e-12, abs=1e-9)
 
 
 #: 9 stops at random points, seconds = metres at 10 m/s: detours of every size (on the grid

@@ -159,9 +159,10 @@ class InsertionBounds:
     #: where a later pickup waits (and at the end), and ``pad`` is +inf past the end
     FIELDS = (("arr", 0.0), ("free", 0.0), ("hop_in", math.inf), ("arr_next", 0.0),
               ("shift", 0.0), ("pad", math.inf))
-    #: the per-position stop fields (ints): the state's stop, and the stop of the visit
-    #: that follows (0 at and past the route's end, where the terms above neutralize it)
-    STOPS = (("stop", 0), ("next_stop", 0))
+    #: the per-position int fields: the state's stop, the stop of the visit that follows
+    #: (0 at and past the route's end, where the terms above neutralize it), and the
+    #: state's packed load (places.py; :meth:`vehicle_bounds` rules out a full vehicle)
+    STOPS = (("stop", 0), ("next_stop", 0), ("load", 0))
 
     def __init__(self, vcs: Sequence[VehicleContext], plans: Sequence[Codes],
                  table: ReachTable) -> None:
@@ -179,7 +180,7 @@ class InsertionBounds:
         # per pickup stop, the request-time-free part of the bounds (vehicle_bounds)
         self.version = np.zeros(k, dtype=np.int64)  # bumped whenever a route changes
         self.earliest = min((vc.t_ready for vc in vcs), default=math.inf)
-        self._by_stop: dict[int, _StopBounds] = {}
+        self._by_stop: dict[tuple[int, int], _StopBounds] = {}
         self._asked: tuple[int, _StopBounds | None, dict[int, np.ndarray]] | None = None
 
     def _alloc(self, width: int) -> None:
@@ -223,6 +224,7 @@ class InsertionBounds:
         out[5, :n] = 0.0
         stops[0, :n] = stop
         stops[1, :last] = next_stop[:last]
+        stops[2, :n] = [state[3] for state in self.vcs[pos].prefix_states(self.plans[pos])[:n]]
         self.length[pos] = n
 
     def bounds(self, n: int, vehicles: np.ndarray) -> np.ndarray:
@@ -235,7 +237,7 @@ class InsertionBounds:
         length = self.length[vehicles]
         width = max(int(length.max()) if len(vehicles) else 1, 1)
         arr, free, hop_in, arr_next, shift, pad = self.data[:, vehicles, :width]
-        stop, next_stop = self.stops[:, vehicles, :width]
+        stop, next_stop = self.stops[:2, vehicles, :width]
         ctx = self.table._ctx
         T = ctx.T_array
         sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
@@ -267,12 +269,14 @@ class InsertionBounds:
         the simulator hands over but prebooked ones), a pickup never waits for it, so
         a bound is a part that depends on the route and the pickup stop alone, less
         ``wait_weight`` times the request time, plus the request's direct ride and a
-        dwell: that part is kept per pickup stop and recomputed only for the vehicles
-        whose route changed since (:meth:`update`). A request of a later time takes
-        :meth:`bounds`. Both are the scan's own bounds (:meth:`bounds` bit for bit; the
-        kept part to within float rounding, some 1e-11 s, well inside the 1e-6 s slack
-        of every comparison with a bound), and a vehicle's bound here is the smallest
-        of its :meth:`row` exactly (the same operations, which round monotonically).
+        dwell: that part is kept per pickup stop and rider's places, and recomputed only
+        for the vehicles whose route changed since (:meth:`update`); it is +inf at the
+        positions where the rider does not fit (the scan's pickup there is infeasible:
+        the same test). A request of a later time takes :meth:`bounds`. Both are the
+        scan's own bounds (:meth:`bounds` bit for bit; the kept part to within float
+        rounding, some 1e-11 s, well inside the 1e-6 s slack of every comparison with a
+        bound), and a vehicle's bound here is the smallest of its :meth:`row` exactly
+        (the same operations, which round monotonically).
         """
         ctx = self.table._ctx
         sp, sd, tr = ctx.stop_of[2 * n], ctx.stop_of[2 * n + 1], ctx.treq[n]
@@ -280,12 +284,13 @@ class InsertionBounds:
             rows = self.bounds(n, vehicles)
             self._asked = (n, None, dict(zip(vehicles.tolist(), rows, strict=True)))
             return rows.min(axis=1) if len(vehicles) else np.zeros(0)
-        cache = self._by_stop.get(sp)
+        key = (sp, ctx.pax[n])
+        cache = self._by_stop.get(key)
         if cache is None:
-            cache = self._by_stop[sp] = _StopBounds(len(self.vcs), self.data.shape[2])
+            cache = self._by_stop[key] = _StopBounds(len(self.vcs), self.data.shape[2])
         need = vehicles[cache.seen[vehicles] != self.version[vehicles]]
         if len(need):
-            self._fill(cache, sp, need)
+            self._fill(cache, sp, ctx.pax[n], need)
         self._asked = (n, cache, {})
         ride_lb = ctx.wr * (0.0 if sp == sd else ctx.T[sp][sd] + ctx.dwell)
         return (cache.least[vehicles] - ctx.ww * tr) + ride_lb
@@ -306,15 +311,16 @@ class InsertionBounds:
         return ((cache.part[pos, :length] - ctx.ww * ctx.treq[n])
                 + ride_lb).tolist()
 
-    def _fill(self, cache: _StopBounds, sp: int, vehicles: np.ndarray) -> None:
-        """Recompute ``cache``'s part of the bounds at pickup stop ``sp`` for
-        ``vehicles``: :meth:`bounds` without the request's time and ride (every pickup
-        time is at least the vehicle's ``t_ready``, so never raised to the request's)."""
+    def _fill(self, cache: _StopBounds, sp: int, places: int, vehicles: np.ndarray) -> None:
+        """Recompute ``cache``'s part of the bounds at pickup stop ``sp`` for a rider
+        taking ``places`` (packed) for ``vehicles``: :meth:`bounds` without the request's
+        time and ride (every pickup time is at least the vehicle's ``t_ready``, so never
+        raised to the request's), +inf where the rider does not fit."""
         for pos in vehicles[self.stale[vehicles]].tolist():
             self._build(pos)
         width = max(int(self.length[vehicles].max()), 1)
         arr, free, hop_in, arr_next, shift, pad = self.data[:, vehicles, :width]
-        stop, next_stop = self.stops[:, vehicles, :width]
+        stop, next_stop, load = self.stops[:, vehicles, :width]
         ctx = self.table._ctx
         T = ctx.T_array
         at_p = stop == sp
@@ -331,6 +337,7 @@ class InsertionBounds:
         delta = np.where(next_at_p, t_p, t_p + ctx.dwell + h_b) - arr_next
         part += np.maximum(delta, 0.0) * shift
         part += pad
+        part[((load + places) & OVER) != 0] = math.inf  # the pickup's own load test
         if width > cache.part.shape[1]:
             cache.widen(max(width, self.data.shape[2]))
         cache.part[vehicles, :width] = part
