@@ -50,3 +50,16 @@ def test_replay_equals_run(open_service, grid, tmp_path, sfl, preset, sparse) ->
     svc = client.app.state.service
     reported = [e for evs in svc.vehicle_events for e in evs if "request" in e]
     assert len(reported) == 2 * len(run.trips)
+    # what the checks and views read is kept as the events came: the same as a pass over
+    # every vehicle's events (arrived / departed, and each request's reports in order)
+    for vid, events in enumerate(svc.vehicle_events):
+        by_request: dict[int, dict[str, float]] = {}
+        at = None
+        for e in events:
+            if "request" in e:
+                by_request.setdefault(e["request"], {})[e["type"]] = e["t"]
+            elif e["type"] in ("arrived", "departed"):
+                at = e["stop"] if e["type"] == "arrived" else None
+        assert svc._reports[vid] == by_request
+        assert svc._at_stop[vid] == at
+    assert any(svc._reports)
