@@ -13,7 +13,13 @@ from hypothesis import strategies as st
 
 from microtransit.config import PricingParams
 from microtransit.dispatch.master import Column
-from microtransit.dispatch.pricing import _new_columns, _search
+from microtransit.dispatch.pricing import (
+    CandidateScores,
+    _new_columns,
+    _search,
+    candidates,
+    price_vehicle,
+)
 from microtransit.dispatch.routes import Codes, VehicleContext, encode_all
 
 from .helpers import make_requests
@@ -211,3 +217,30 @@ def test_position_bounds_from_route_rows_bit_for_bit(case, a, b, w, mid_leg):  #
     for n in {c >> 1 for c in codes}:
         assert vc._pickup_bounds(states, n, codes, None) == reference_pickup_bounds(
             vc, states, n, codes, None)
+
+
+@settings(max_examples=100, deadline=None)
+@given(fleets(), st.lists(st.lists(st.floats(-50.0, 900.0), min_size=6, max_size=6),
+                          min_size=1, max_size=4),
+       st.integers(1, 6), st.sampled_from([1e-6, 0.0, 0.5]))
+def test_candidate_scores_kept_across_rounds(case, rounds, k, eps):  # type: ignore[no-untyped-def]
+    """A vehicle's :class:`CandidateScores`, kept over several pricing rounds (other duals
+    each round), give every round the candidates and the columns that fresh scores give:
+    the same requests in the same order, the same routes (also for another route than
+    the one the scores were made for)."""
+    _params, req, _vehicles, pending = case
+    opts = dataclasses.replace(PricingParams(), candidates=k, eps=eps)
+    pool = sorted(frozenset(pending) | {n for vc in _contexts(case) for n in vc.movable})
+    for pos, (vc, vc_ref) in enumerate(zip(_contexts(case), _contexts(case), strict=True)):
+        kept = CandidateScores(vc, vc.keep)
+        keep_cost = vc_ref.run(vc_ref.keep)
+        bases = [] if keep_cost is None else [(keep_cost, vc.keep)]
+        for duals in rounds:
+            pi = {n: duals[n % len(duals)] for n in range(len(req))}
+            for route in (vc.keep, ()):
+                assert candidates(vc, route, pool, pi, k, eps, kept) == candidates(
+                    vc_ref, route, pool, pi, k, eps)
+            got = price_vehicle(vc, bases, pool, pi, 0.0, case[0], opts, set(), None, None,
+                                kept)
+            assert got == price_vehicle(vc_ref, bases, pool, pi, 0.0, case[0], opts, set())
+            assert all(c.vid == pos for c in got)

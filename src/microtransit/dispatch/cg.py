@@ -35,6 +35,7 @@ from microtransit.dispatch.master import (
     penalty,
 )
 from microtransit.dispatch.pricing import (
+    CandidateScores,
     PricingMemo,
     ReachTable,
     pools,
@@ -394,6 +395,9 @@ class ColumnGenerationDispatcher:
         for c in master.columns:
             known[c.vid].add(c.codes)
         memo: PricingMemo = {}
+        # each vehicle's candidate scores (cost bounds, proximity): the same every round
+        scores = {v.vid: CandidateScores(vc, vc.keep) for v, vc in zip(vehicles, vcs,
+                                                                      strict=True)}
         pi: dict[int, float] = {}
         mu: dict[int, float] = {}
         rows_sorted = sorted(rows)
@@ -413,7 +417,7 @@ class ColumnGenerationDispatcher:
                     continue
                 vbases = bases[v.vid] + sorted(used[v.vid])
                 new += price_vehicle(vc, vbases, rows_sorted, pi, mu[v.vid], P, opts,
-                                     known[v.vid], memo, vpool)
+                                     known[v.vid], memo, vpool, scores[v.vid])
                 if self.clock() >= deadline:
                     break
             if not new:

@@ -378,8 +378,44 @@ def pools(vcs: Sequence[VehicleContext], pending: Sequence[int], k: int | None,
     return out
 
 
+class CandidateScores:
+    """What :func:`candidates` computes of each request for one vehicle and one route that
+    does not depend on the duals: its :func:`cost_bound`, and the travel time to its pickup
+    from the nearest stop of the route (or the origin). Column generation keeps one per
+    vehicle for an epoch, since every pricing round ranks requests for the same route (the
+    vehicle's current plan, its first base); each value is computed once, when first asked,
+    by the same operations as before, so the ranking is the same."""
+
+    def __init__(self, vc: VehicleContext, route: Codes) -> None:
+        self.vc = vc
+        self.route = route
+        self.bound: dict[int, float] = {}  # request -> cost_bound(vc, request)
+        self.near: dict[int, float] = {}  # request -> seconds to its pickup, from the nearest
+        self._stops: list[int] | None = None
+
+    def for_route(self, route: Codes) -> CandidateScores:
+        """These scores if they are ``route``'s, else new ones for it."""
+        if route is self.route or route == self.route:
+            return self
+        return CandidateScores(self.vc, route)
+
+    def nearest(self, n: int) -> float:
+        """Seconds to the pickup of ``n`` from the nearest stop of the route or the origin."""
+        vc = self.vc
+        T, stop_of = vc.ctx.T, vc.ctx.stop_of
+        if self._stops is None:
+            self._stops = sorted({stop_of[c] for c in self.route})
+        p = stop_of[2 * n]
+        near = vc.hop(vc.origin, p)
+        for s in self._stops:
+            if T[s][p] < near:
+                near = T[s][p]
+        self.near[n] = near
+        return near
+
+
 def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Mapping[int, float],
-               k: int, eps: float) -> list[int]:
+               k: int, eps: float, scores: CandidateScores | None = None) -> list[int]:
     """Pending requests worth inserting, best first: dual value minus the travel time from
     the nearest stop of the route (or the origin) to the pickup.
 
@@ -388,21 +424,24 @@ def candidates(vc: VehicleContext, route: Codes, pending: Sequence[int], pi: Map
     is feasible: removing a request delays no one, by the triangle inequality), so when
     ``pi_n`` does not exceed that bound, the route without ``n`` has a reduced cost at
     least as low: dropping ``n`` loses no negative column (``pi_n <= 0`` is the special
-    case of a request the vehicle reaches at once, under the paper's cost)."""
-    T, stop_of = vc.ctx.T, vc.ctx.stop_of
-    stops: list[int] | None = None
+    case of a request the vehicle reaches at once, under the paper's cost). ``scores``:
+    the vehicle's :class:`CandidateScores` of ``route`` so far (filled here)."""
+    scores = CandidateScores(vc, route) if scores is None else scores.for_route(route)
+    bound, near = scores.bound, scores.near
     scored = []
     for n in pending:
-        if pi[n] <= eps or pi[n] - cost_bound(vc, n) <= eps:
+        pi_n = pi[n]
+        if pi_n <= eps:
             continue
-        if stops is None:  # only for a vehicle with a candidate
-            stops = sorted({stop_of[c] for c in route})
-        p = stop_of[2 * n]
-        near = vc.hop(vc.origin, p)
-        for s in stops:
-            if T[s][p] < near:
-                near = T[s][p]
-        scored.append((-(pi[n] - near), n))
+        b = bound.get(n)
+        if b is None:
+            b = bound[n] = cost_bound(vc, n)
+        if pi_n - b <= eps:
+            continue
+        d = near.get(n)
+        if d is None:
+            d = scores.nearest(n)
+        scored.append((-(pi_n - d), n))
     scored.sort()
     return [n for _, n in scored[:k]]
 
@@ -424,6 +463,7 @@ def price_vehicle(
     known: set[Codes],
     memo: PricingMemo | None = None,
     pool: Sequence[int] | None = None,
+    scores: CandidateScores | None = None,
 ) -> list[Column]:
     """Up to ``columns_per_vehicle`` new routes of negative reduced cost, most negative first.
 
@@ -432,10 +472,13 @@ def price_vehicle(
     candidates, their duals and ``mu``) equal the vehicle's previous search is not run
     again: its negative routes are reused, minus those now in the master. The result is
     the same as searching again, because ``known`` only filters the output. ``pool``
-    (default ``pending``) are the requests this vehicle may add.
+    (default ``pending``) are the requests this vehicle may add; ``scores``, the vehicle's
+    :class:`CandidateScores` of its first base so far (the same answer, sooner).
     """
-    cands = candidates(vc, bases[0][1] if bases else (), pending if pool is None else pool,
-                       pi, opts.candidates, opts.eps)
+    route = bases[0][1] if bases else ()
+    scores = CandidateScores(vc, route) if scores is None else scores.for_route(route)
+    cands = candidates(vc, route, pending if pool is None else pool, pi, opts.candidates,
+                       opts.eps, scores)
     if not cands:  # only base routes, and every base is in the master already
         return []
     pend = frozenset(pending)
@@ -457,7 +500,8 @@ def price_vehicle(
         out = _new_columns(vc.vid, hit[1], hit[2], known, opts.columns_per_vehicle)
         if out is not None:
             return out
-    negative, complete_to = _search(vc, frontier, seen, cands, pi, mu, params, opts, known)
+    negative, complete_to = _search(vc, frontier, seen, cands, pi, mu, params, opts, known,
+                                    scores.bound)
     if memo is not None:
         memo[vc.vid] = (key, negative, complete_to)
     out = _new_columns(vc.vid, negative, complete_to, known, opts.columns_per_vehicle)
@@ -484,7 +528,7 @@ def _new_columns(vid: int, negative: list[Priced], complete_to: float, known: se
 def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[int, ...]]],
             seen: set[Codes], cands: list[int], pi: Mapping[int, float], mu: float,
             params: DispatchParams, opts: PricingParams, known: set[Codes] | None = None,
-            ) -> tuple[list[Priced], float]:
+            bounds: Mapping[int, float] | None = None) -> tuple[list[Priced], float]:
     """The beam search: the routes of reduced cost below ``-eps`` it meets, best first
     (ties by visit sequence), and the reduced cost up to which that list is complete.
 
@@ -501,11 +545,16 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
     (:meth:`~microtransit.dispatch.routes.VehicleContext.cheapest_insertions_within`).
     The list then holds every route of the unpruned search up to the output's final
     cutoff (``inf`` when it never bound), so its first ``columns_per_vehicle`` not in
-    ``known`` are the unpruned search's (tests/dispatch/test_pricing_pruning.py)."""
+    ``known`` are the unpruned search's (tests/dispatch/test_pricing_pruning.py).
+    ``bounds``: :func:`cost_bound` of the candidates, when the caller has them."""
     found: list[Priced] = []
     keep, width, eps, ncols = opts.positions, opts.beam_width, opts.eps, opts.columns_per_vehicle
     best = _Smallest(ncols)  # reduced costs of the new routes (not in ``known``)
-    bound = {n: cost_bound(vc, n) for n in cands}
+    bound = ({n: cost_bound(vc, n) for n in cands} if bounds is None
+             else {n: bounds[n] for n in cands})
+    # the candidates with their duals and bounds, looked up once (the same floats)
+    scored = [(n, pi[n], bound[n]) for n in cands]
+    within = vc.cheapest_insertions_within
     for depth in range(opts.max_insertions):
         last = depth == opts.max_insertions - 1  # then the beam is not needed
         children = []
@@ -513,7 +562,7 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
         stale = True  # the cutoffs change only when a child is pushed
         cutoff = math.inf
         for rc0, codes, _cost, reqs in frontier:
-            for n in cands:
+            for n, pi_n, bound_n in scored:
                 if n in reqs:
                     continue
                 if stale:  # the output's cutoff, then the beam's (none at the last depth)
@@ -522,11 +571,11 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
                         cutoff = max(cutoff, top.kth(math.inf))
                     stale = False
                 # what the insertion may add for a child to matter (round-off slack)
-                beat = cutoff - rc0 + pi[n] + _SLACK
-                if bound[n] > beat:
+                beat = cutoff - rc0 + pi_n + _SLACK
+                if bound_n > beat:
                     continue
                 # only the keep cheapest positions are used: the others are not scanned
-                found_n = vc.cheapest_insertions_within(codes, n, keep, beat)
+                found_n = within(codes, n, keep, beat)
                 if not found_n:  # most pairs: then no child, nothing more to compute
                     continue
                 p, d = 2 * n, 2 * n + 1
