@@ -21,7 +21,7 @@ import numpy as np
 from microtransit.config import DispatchParams, PricingParams
 from microtransit.dispatch.master import Column
 from microtransit.dispatch.places import OVER
-from microtransit.dispatch.routes import RIDE_TOL_S, Codes, VehicleContext
+from microtransit.dispatch.routes import RIDE_TOL_S, Codes, Insertions, VehicleContext
 
 
 def reach_bound(vc: VehicleContext, n: int) -> float:
@@ -392,6 +392,9 @@ class CandidateScores:
         self.bound: dict[int, float] = {}  # request -> cost_bound(vc, request)
         self.near: dict[int, float] = {}  # request -> seconds to its pickup, from the nearest
         self._stops: list[int] | None = None
+        # the beam search's scans so far, per route and request: the largest beat asked
+        # and what the route's evaluator returned for it (see _search)
+        self.scans: dict[Codes, dict[int, tuple[float, Insertions]]] = {}
 
     def for_route(self, route: Codes) -> CandidateScores:
         """These scores if they are ``route``'s, else new ones for it."""
@@ -501,7 +504,7 @@ def price_vehicle(
         if out is not None:
             return out
     negative, complete_to = _search(vc, frontier, seen, cands, pi, mu, params, opts, known,
-                                    scores.bound)
+                                    scores.bound, scores.scans)
     if memo is not None:
         memo[vc.vid] = (key, negative, complete_to)
     out = _new_columns(vc.vid, negative, complete_to, known, opts.columns_per_vehicle)
@@ -525,10 +528,13 @@ def _new_columns(vid: int, negative: list[Priced], complete_to: float, known: se
     return out if complete_to == math.inf else None
 
 
-def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[int, ...]]],
-            seen: set[Codes], cands: list[int], pi: Mapping[int, float], mu: float,
-            params: DispatchParams, opts: PricingParams, known: set[Codes] | None = None,
-            bounds: Mapping[int, float] | None = None) -> tuple[list[Priced], float]:
+def _search(  # noqa: C901 (pricing's hot loop, inlined on purpose)
+        vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[int, ...]]],
+        seen: set[Codes], cands: list[int], pi: Mapping[int, float], mu: float,
+        params: DispatchParams, opts: PricingParams, known: set[Codes] | None = None,
+        bounds: Mapping[int, float] | None = None,
+        scans: dict[Codes, dict[int, tuple[float, Insertions]]] | None = None,
+) -> tuple[list[Priced], float]:
     """The beam search: the routes of reduced cost below ``-eps`` it meets, best first
     (ties by visit sequence), and the reduced cost up to which that list is complete.
 
@@ -546,7 +552,10 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
     The list then holds every route of the unpruned search up to the output's final
     cutoff (``inf`` when it never bound), so its first ``columns_per_vehicle`` not in
     ``known`` are the unpruned search's (tests/dispatch/test_pricing_pruning.py).
-    ``bounds``: :func:`cost_bound` of the candidates, when the caller has them."""
+    ``bounds``: :func:`cost_bound` of the candidates, when the caller has them. ``scans``:
+    per route and request, the largest beat the vehicle's evaluator was asked so far in
+    the epoch and its answer (filled here): a pair asked again with no larger beat takes
+    that answer without the call, which is what the evaluator's own memo returns."""
     found: list[Priced] = []
     keep, width, eps, ncols = opts.positions, opts.beam_width, opts.eps, opts.columns_per_vehicle
     best = _Smallest(ncols)  # reduced costs of the new routes (not in ``known``)
@@ -555,6 +564,8 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
     # the candidates with their duals and bounds, looked up once (the same floats)
     scored = [(n, pi[n], bound[n]) for n in cands]
     within = vc.cheapest_insertions_within
+    if scans is None:
+        scans = {}
     for depth in range(opts.max_insertions):
         last = depth == opts.max_insertions - 1  # then the beam is not needed
         children = []
@@ -562,6 +573,9 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
         stale = True  # the cutoffs change only when a child is pushed
         cutoff = math.inf
         for rc0, codes, _cost, reqs in frontier:
+            asked = scans.get(codes)
+            if asked is None:
+                asked = scans[codes] = {}
             for n, pi_n, bound_n in scored:
                 if n in reqs:
                     continue
@@ -575,7 +589,12 @@ def _search(vc: VehicleContext, frontier: list[tuple[float, Codes, float, tuple[
                 if bound_n > beat:
                     continue
                 # only the keep cheapest positions are used: the others are not scanned
-                found_n = within(codes, n, keep, beat)
+                hit = asked.get(n)
+                if hit is not None and hit[0] >= beat:
+                    found_n = hit[1]
+                else:
+                    found_n = within(codes, n, keep, beat)
+                    asked[n] = (beat, found_n)
                 if not found_n:  # most pairs: then no child, nothing more to compute
                     continue
                 p, d = 2 * n, 2 * n + 1
