@@ -463,11 +463,11 @@ def _random_route(rng: random.Random, T, weights, times):  # type: ignore[no-unt
                                                ("grid", True), ("plane", True)])
 def test_dropoff_bound_holds_and_is_attained(metric: str, waits: bool) -> None:
     """The drop-off bound of ``_scan_from`` (docs/dispatch.md, "Sixth round: the insertion
-    dispatcher"), computed here
-    from its definition by stepping the new route: with the pickup at ``i`` and no pickup
-    from ``i`` on waiting, every feasible insertion whose drop-off comes at ``j`` or later
-    adds at least it (brute force over all insertions of 1,500 seeded routes), and some
-    attain it (an overstated term would break the inequality somewhere)."""
+    dispatcher"), computed here from its definition by stepping the new route: with the
+    pickup at ``i`` and no pickup from ``i`` on waiting, every feasible insertion whose
+    drop-off comes at ``j`` or later adds at least it (brute force over all insertions of
+    1,500 seeded routes), and some attain it (an overstated term would break the
+    inequality somewhere)."""
     T = T3 if metric == "grid" else PLANE
     weights = WAIT_FIRST if waits else WEIGHTS
     times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
