@@ -146,8 +146,11 @@ class InsertionBounds:
     exceeds it finds nothing, and need not be asked (the greedy insertion's winner is the
     same). Profiled at 10 times the nyc-midtown demand with 1,000 shuttles, asking
     vehicles that find nothing was 41% of the insertion dispatcher's time
-    (docs/dispatch.md "Third round"). The floats are the scan's own, the same operations in
-    the same order. Rows are padded to the longest route; :meth:`update` a vehicle
+    (docs/dispatch.md "Third round"). :meth:`bounds` gives the scan's own floats, the same
+    operations in the same order; :meth:`vehicle_bounds` and :meth:`row`, which the greedy
+    insertion uses, keep a part of them per pickup stop across requests and rule out the
+    positions where the rider does not fit (docs/dispatch.md "Sixth round: the insertion
+    dispatcher"). Rows are padded to the longest route; :meth:`update` a vehicle
     whenever its route changes. For a request that the route already visits the scan
     uses a weaker bound: such a vehicle must not be skipped by this one.
     """
