@@ -268,26 +268,13 @@ def test_insertion_bounds_hold_on_long_routes(metric: str, waits: bool) -> None:
     rng = random.Random(18)
     attained = 0
     for _ in range(1500):
-        k = rng.randint(1, 4)
-        trips = []
-        for _n in range(k + 1):
-            a = rng.randrange(9)
-            b = rng.choice([s for s in range(9) if s != a])
-            trips.append((a, b, rng.randint(1, 2), float(rng.choice(times))))
-        visits = [Visit(n, pickup) for n in range(k) for pickup in (True, False)]
-        rng.shuffle(visits)
-        for n in range(k):  # each pickup before its drop-off
-            at = [i for i, v in enumerate(visits) if v.request == n]
-            visits[at[0]], visits[at[1]] = Visit(n, True), Visit(n, False)
-        params = weighted(rng.choice(weights), capacity=rng.randint(2, 6),
-                          ride_slack_s=rng.choice([100.0, 600.0]))
-        req = make_requests(T, trips, params)
-        v = VehicleState(0, rng.randrange(9), 100.0)
-        codes = encode_all(visits)
+        drawn = _random_route(rng, T, weights, times)
+        if drawn is None:
+            continue
+        req, params, v, codes, k = drawn
         vc = RouteContext(req, T, params, [v]).vehicle(v)
         base = vc.run(codes)
-        if base is None:
-            continue
+        assert base is not None
         row = InsertionBounds([vc], [codes], ReachTable([vc])).bounds(k, np.arange(1))[0]
         states = vc.prefix_states(codes)
         assert row.tolist() == vc._pickup_bounds(states, k, codes, vc._tail(codes, states))

@@ -61,13 +61,8 @@ def restarted(grid: Zone, db: str) -> dict[str, Any]:
         store.close()
 
 
-def test_close_during_a_decision_in_this_process_waits_then_refuses(
-        grid: Zone, tmp_path: Path) -> None:
-    db = sqlite_url(tmp_path / "svc")
-    store = Store(db)
-    gate = Gate(make_dispatcher(grid_scenario()), t_hold=T0 + 60.0)
-    svc = Service(grid, grid_scenario(), store, dispatcher=gate)
-    fed(svc)
+def advance_in_thread(svc: Service) -> tuple[threading.Thread, dict[str, Any]]:
+    """An advance to ``TO`` started in a thread; its reply or ServiceError lands in the dict."""
     outcome: dict[str, Any] = {}
 
     def advance() -> None:
@@ -78,6 +73,17 @@ def test_close_during_a_decision_in_this_process_waits_then_refuses(
 
     advancing = threading.Thread(target=advance)
     advancing.start()
+    return advancing, outcome
+
+
+def test_close_during_a_decision_in_this_process_waits_then_refuses(
+        grid: Zone, tmp_path: Path) -> None:
+    db = sqlite_url(tmp_path / "svc")
+    store = Store(db)
+    gate = Gate(make_dispatcher(grid_scenario()), t_hold=T0 + 60.0)
+    svc = Service(grid, grid_scenario(), store, dispatcher=gate)
+    fed(svc)
+    advancing, outcome = advance_in_thread(svc)
     assert gate.entered.wait(30)
     t0 = time.monotonic()
     svc.close(wait_s=0.3)  # the decision in this process cannot be ended: waited for
@@ -104,16 +110,7 @@ def test_close_ends_a_decision_under_way_in_the_decision_process(
     child = svc.decider._proc  # type: ignore[union-attr]
     assert child.pid is not None
     os.kill(child.pid, signal.SIGSTOP)  # the next decision never comes back by itself
-    outcome: dict[str, Any] = {}
-
-    def advance() -> None:
-        try:
-            outcome["reply"] = svc.advance(TO)
-        except ServiceError as exc:
-            outcome["error"] = exc
-
-    advancing = threading.Thread(target=advance)
-    advancing.start()
+    advancing, outcome = advance_in_thread(svc)
     deadline = time.monotonic() + 30
     while not svc.decider._lock.locked():  # type: ignore[union-attr]
         assert time.monotonic() < deadline, "the advance never called the decision process"
