@@ -271,10 +271,7 @@ def test_insertion_bounds_hold_on_long_routes(metric: str, waits: bool) -> None:
         drawn = _random_route(rng, T, weights, times)
         if drawn is None:
             continue
-        req, params, v, codes, k = drawn
-        vc = RouteContext(req, T, params, [v]).vehicle(v)
-        base = vc.run(codes)
-        assert base is not None
+        *_, codes, k, vc, base = drawn
         row = InsertionBounds([vc], [codes], ReachTable([vc])).bounds(k, np.arange(1))[0]
         states = vc.prefix_states(codes)
         assert row.tolist() == vc._pickup_bounds(states, k, codes, vc._tail(codes, states))
@@ -423,7 +420,8 @@ def test_insertion_vehicles_per_request_reaches_both_dispatchers():
 
 def _random_route(rng: random.Random, T, weights, times):  # type: ignore[no-untyped-def]
     """A random feasible route of one to four requests and one request more to insert
-    (the last), or None when the route drawn is infeasible."""
+    (the last), with its vehicle's context and the route's cost, or None when the route
+    drawn is infeasible."""
     k = rng.randint(1, 4)
     trips = []
     for _n in range(k + 1):
@@ -441,9 +439,10 @@ def _random_route(rng: random.Random, T, weights, times):  # type: ignore[no-unt
     v = VehicleState(0, rng.randrange(9), 100.0)
     codes = encode_all(visits)
     vc = RouteContext(req, T, params, [v]).vehicle(v)
-    if vc.run(codes) is None:
+    base = vc.run(codes)
+    if base is None:
         return None
-    return req, params, v, codes, k
+    return req, params, v, codes, k, vc, base
 
 
 @pytest.mark.parametrize(("metric", "waits"), [("grid", False), ("plane", False),
@@ -464,10 +463,7 @@ def test_dropoff_bound_holds_and_is_attained(metric: str, waits: bool) -> None:
         drawn = _random_route(rng, T, weights, times)
         if drawn is None:
             continue
-        req, params, v, codes, n = drawn
-        vc = RouteContext(req, T, params, [v]).vehicle(v)
-        base = vc.run(codes)
-        assert base is not None
+        *_, codes, n, vc, base = drawn
         states = vc.prefix_states(codes)
         tail = vc._tail(codes, states)
         everything = vc.insertions(codes, n)
@@ -509,10 +505,7 @@ def test_cheapest_insertion_with_the_dropoff_bound_on_long_routes(metric: str,
         drawn = _random_route(rng, T, weights, times)
         if drawn is None:
             continue
-        req, params, v, codes, n = drawn
-        full_vc = RouteContext(req, T, params, [v]).vehicle(v)
-        base = full_vc.run(codes)
-        assert base is not None
+        req, params, v, codes, n, full_vc, base = drawn
         full = full_vc.insertions(codes, n)
         if not full:
             continue
