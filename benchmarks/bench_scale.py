@@ -14,11 +14,15 @@ nyc-midtown --scale K`` (docs/demand.md; seed ``--demand-seed``), in a fresh pro
 its peak resident memory is its own. ``--minutes M`` keeps the requests of the first ``M``
 minutes and ends service there (the vehicles still deliver everyone on board). Writes
 ``OUT.csv`` and ``OUT.md``: KPIs (mean / p95 wait, mean in-vehicle time, km, km per request,
-the summed epoch objective), the decision time per dispatching epoch (mean, p95, max; wall
-clock, and CPU time, which a shared machine's load inflates much less), the rebalancing
-decision's CPU time per epoch that has one (mean, p95, max), the wall and CPU time of the
-simulation, the peak RSS of the process, and the machine's 1-minute load average at the end
-of the case (2 cores: above 2, other jobs were competing).
+the summed epoch objective, and the day's cost: the objective's weights applied to what
+happened, ``wait_weight`` x every rider's wait + ``ride_weight`` x every ride +
+``drive_weight`` x every second the fleet drove), the decision time per dispatching epoch
+(mean, p95, max; wall clock, and CPU time, which a shared machine's load inflates much
+less), the rebalancing decision's CPU time per epoch that has one (mean, p95, max), the wall
+and CPU time of the simulation, the peak RSS of the process, and the machine's 1-minute load
+average at the end of the case (2 cores: above 2, other jobs were competing). ``--keep DIR``
+also writes each case's trips and legs tables to ``DIR`` (Parquet; never over an existing
+file).
 """
 
 from __future__ import annotations
@@ -42,7 +46,8 @@ CASES: dict[str, tuple[int, int]] = {"1x": (1, 100), "1x50": (1, 50), "3x": (3, 
 START_S = 6 * 3600.0
 COLUMNS = ("case", "scale", "fleet", "sfl", "dispatcher", "minutes", "settings", "requests",
            "wait_mean_s", "wait_p95_s", "ride_mean_s", "km_total", "km_per_request",
-           "objective_sum", "epochs", "decision_mean_s", "decision_p95_s",
+           "objective_sum", "day_cost", "drive_h", "unserved", "epochs", "decision_mean_s",
+           "decision_p95_s",
            "decision_max_s", "decision_cpu_mean_s", "decision_cpu_p95_s", "decision_cpu_max_s",
            "rebalance", "rebalance_cpu_mean_s", "rebalance_cpu_p95_s", "rebalance_cpu_max_s",
            "wall_s", "cpu_s", "peak_rss_mb", "load_avg")
@@ -105,9 +110,25 @@ def _stats(values: list[float] | Any) -> tuple[float, float, float]:
     return float(a.mean()), float(np.percentile(a, 95)), float(a.max())
 
 
+def day_cost(trips: Any, legs: Any, dispatch: Any) -> tuple[float, float, int]:
+    """The objective's weights applied to the day as it happened: ``wait_weight`` x the
+    served riders' waits + ``ride_weight`` x their rides + ``drive_weight`` x the seconds the
+    fleet drove (service and relocation legs: what the day cost, while each epoch's
+    objective counts the plans of that epoch). Returns the cost, the hours driven and the
+    requests not served (whose cost it does not hold)."""
+    served = trips[trips.status == "served"]
+    wait = float((served.t_pickup - served.t_request).sum())
+    ride = float((served.t_dropoff - served.t_pickup).sum())
+    drive = float((legs.t_arrive - legs.t_depart).sum())
+    cost = dispatch.wait_weight * wait + dispatch.ride_weight * ride + dispatch.drive_weight * drive
+    return cost, drive / 3600.0, int(len(trips) - len(served))
+
+
 def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_seed: int,
-            settings: list[str], rebalance: str = "stay") -> dict[str, Any]:
-    """One case in this process; returns its row."""
+            settings: list[str], rebalance: str = "stay",
+            keep: Path | None = None) -> dict[str, Any]:
+    """One case in this process; returns its row (and writes its trips and legs to
+    ``keep``, when given)."""
     import numpy as np
 
     from microtransit.config import Scenario, rebalance_overrides
@@ -141,6 +162,12 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
     solve = e.solve_s.to_numpy(dtype=float)
     busy = np.asarray([c for c, st in zip(timed.cpu_s, timed.status, strict=True)
                        if st != "empty"])
+    cost, drive_h, unserved = day_cost(r.trips, r.legs, scenario.dispatch)
+    if keep is not None:
+        for name, table in (("trips", r.trips), ("legs", r.legs)):
+            path = keep / f"{case}-{sfl}-{dispatcher}-{name}.parquet"
+            with open(path, "xb") as fh:  # "x": never over a file already there
+                table.to_parquet(fh)
     return {
         "case": case, "scale": scale, "fleet": fleet, "sfl": sfl, "dispatcher": dispatcher,
         "minutes": minutes if minutes is not None else 180, "settings": " ".join(settings),
@@ -148,7 +175,8 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
         "wait_mean_s": s["wait_mean_s"], "wait_p95_s": s["wait_p95_s"],
         "ride_mean_s": s["travel_mean_s"], "km_total": s["km_total"],
         "km_per_request": s["km_total"] / max(1, s["requests"]),
-        "objective_sum": float(e["objective"].sum()), "epochs": len(e),
+        "objective_sum": float(e["objective"].sum()), "day_cost": cost, "drive_h": drive_h,
+        "unserved": unserved, "epochs": len(e),
         "decision_mean_s": float(solve.mean()) if len(solve) else 0.0,
         "decision_p95_s": float(np.percentile(solve, 95)) if len(solve) else 0.0,
         "decision_max_s": float(solve.max()) if len(solve) else 0.0,
@@ -167,7 +195,7 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The rows as a Markdown table (times in s, RSS in MB)."""
     head = ("case", "shuttles", "SFL", "dispatcher", "min", "settings", "requests",
-            "wait mean / p95 (s)", "ride mean (s)", "km", "km/req", "objective",
+            "wait mean / p95 (s)", "ride mean (s)", "km", "km/req", "objective", "day cost",
             "decision mean / p95 / max (s)", "decision CPU mean / p95 / max (s)",
             "rebalance", "rebalancing CPU mean / p95 / max (s)", "wall (s)",
             "CPU (s)", "peak RSS (MB)", "load")
@@ -178,6 +206,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             r["settings"] or "-", f"{r['requests']:,}",
             f"{r['wait_mean_s']:.1f} / {r['wait_p95_s']:.1f}", f"{r['ride_mean_s']:.1f}",
             f"{r['km_total']:,.0f}", f"{r['km_per_request']:.3f}", f"{r['objective_sum']:,.0f}",
+            f"{r['day_cost']:,.0f}" if "day_cost" in r else "-",
             f"{r['decision_mean_s']:.3f} / {r['decision_p95_s']:.3f} / "
             f"{r['decision_max_s']:.3f}",
             f"{r['decision_cpu_mean_s']:.3f} / {r['decision_cpu_p95_s']:.3f} / "
@@ -207,13 +236,21 @@ def main() -> None:
     ap.add_argument("--timeout", type=float, default=3600.0, help="per case, seconds")
     ap.add_argument("--out", type=Path, default=Path("bench-scale"),
                     help="writes OUT.csv and OUT.md")
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR",
+                    help="also write each case's trips and legs (Parquet) into DIR")
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:  # a child: one case, its row as JSON on stdout
         row = run_one(args.cases, args.sfl, args.dispatchers, args.minutes, args.demand_seed,
-                      args.settings, args.rebalance)
+                      args.settings, args.rebalance, args.keep)
         print(json.dumps(row))
         return
+    # the table is rewritten after every case, so it must be this run's own file
+    for path in (args.out.with_suffix(".csv"), args.out.with_suffix(".md")):
+        if path.exists():
+            ap.error(f"{path} exists: give another --out")
+    if args.keep is not None and not args.keep.is_dir():
+        ap.error(f"--keep {args.keep}: not a directory")
     rows: list[dict[str, Any]] = []
     for case in args.cases.split(","):
         if case not in CASES:
@@ -223,6 +260,8 @@ def main() -> None:
                 cmd = [sys.executable, __file__, "--one", "--cases", case, "--sfl", sfl,
                        "--dispatchers", dispatcher, "--demand-seed", str(args.demand_seed),
                        "--rebalance", args.rebalance]
+                if args.keep is not None:
+                    cmd += ["--keep", str(args.keep)]
                 if args.minutes is not None:
                     cmd += ["--minutes", str(args.minutes)]
                 for s in args.settings:
