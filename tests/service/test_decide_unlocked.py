@@ -9,9 +9,11 @@ import threading
 import time
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from microtransit.demand.response import scenario_response_times
+from microtransit.service.core import PlanEnds
 from microtransit.sim.engine import Engine
 from microtransit.sim.run import make_dispatcher
 
@@ -93,3 +95,77 @@ def test_calls_are_answered_during_a_decision_and_the_day_is_the_simulators(
     for a, b in zip(served, frames(service_of(again).day_log()), strict=True):
         pd.testing.assert_frame_equal(a, b)
     print(f"answered during the decision in {answered_s * 1000:.0f} ms")
+
+
+def _plan_ends_settled() -> None:
+    """Wait until the advance's plan ends of this part are brought up to date (its
+    thread ``plan-ends`` runs while the decision is made)."""
+    deadline = time.monotonic() + 30
+    while any(t.name == "plan-ends" for t in threading.enumerate()):
+        assert time.monotonic() < deadline, "the plan ends were never brought up to date"
+        time.sleep(0.01)
+
+
+def test_a_booking_during_an_epoch_part_is_taken_without_the_lock_as_if_after_it(
+        open_service, grid, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # while an epoch's part holds the service's lock (here the test holds it), a booking
+    # for the clock's next decision is answered, quoted from the plans as they were
+    # between the epoch's parts, and the engine takes it after the advance: the day is
+    # the simulator's with the request arriving at the clock, and a restart gives it
+    # back. A booking for a later decision time waits for the lock.
+    scenario = grid_scenario()
+    rows = [(1, 14, T0 + 10.0), (5, 10, T0 + 20.0), (6, 9, T0 + 50.0)]
+    gate = Gate(make_dispatcher(scenario), t_hold=T0 + 60)
+    db = f"sqlite:///{tmp_path / 'held.sqlite'}"
+    client = open_service(scenario, db=db, dispatcher=gate, commit="group")
+    for p, d, t in rows:
+        client.post("/v1/clock/advance", json={"to": t})
+        assert book(client, p, d, t).status_code == 201
+    to = T0 + 75.0
+    later = to + 2 * scenario.dispatch.epoch_s
+    advancing = threading.Thread(target=lambda: client.post("/v1/clock/advance",
+                                                            json={"to": to}))
+    advancing.start()
+    assert gate.entered.wait(30)
+    _plan_ends_settled()
+    svc = service_of(client)
+    replies: list[Any] = []
+    waited: list[Any] = []
+    with svc.lock:  # an epoch's part under way
+        ends = PlanEnds.of(svc.engine, svc._decision_time(to))
+        expected = float(np.min(np.maximum(ends.end_t, ends.t_dec) + ends.rows[:, 3]))
+        booking = threading.Thread(target=lambda: replies.extend(
+            book(client, 3, 12, to, key="during") for _ in range(2)))
+        booking.start()
+        booking.join(30)
+        assert not booking.is_alive(), "the booking waited for the service's lock"
+        held = threading.Thread(target=lambda: waited.append(book(client, 2, 13, later)))
+        held.start()
+        held.join(0.5)
+        assert held.is_alive()  # another decision time: it waits for the lock
+        assert svc.engine.n == 3
+    held.join(30)
+    first, again = replies
+    assert first.status_code == again.status_code == 201
+    assert first.json() == again.json()  # the same booking, stored once
+    assert first.json()["id"] == 3
+    assert first.json()["quoted_pickup_s"] == max(expected, to)
+    assert waited[0].status_code == 201
+    assert waited[0].json()["id"] == 4
+    gate.release.set()
+    advancing.join(30)
+    assert [i.body["request_id"] for i in svc.store.inputs() if i.kind == "request"] == [
+        f"r{k}" for k in range(5)]
+    client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
+    assert svc.engine.finished
+    demand = make_demand([*rows, (3, 12, to), (2, 13, later)])
+    whole = Engine(grid, demand, scenario, dispatcher=make_dispatcher(scenario),
+                   response_times=scenario_response_times(scenario)).run()
+    served = frames(svc.day_log())
+    (trips, legs, epochs), (s_trips, s_legs, s_epochs) = frames(whole), served
+    pd.testing.assert_frame_equal(trips, s_trips)
+    pd.testing.assert_frame_equal(legs, s_legs)
+    pd.testing.assert_frame_equal(epochs, s_epochs.iloc[:len(epochs)])
+    again_svc = open_service(scenario, db=db)
+    for a, b in zip(served, frames(service_of(again_svc).day_log()), strict=True):
+        pd.testing.assert_frame_equal(a, b)

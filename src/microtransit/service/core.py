@@ -80,8 +80,8 @@ REBUILD_RETRY_S = 1.0
 #: server's process (one in a decision process is ended at once), seconds.
 STOP_WAIT_S = 60.0
 #: What a rebuild from the store replaces, all or nothing (:meth:`Service._rebuild`).
-_STATE = ("engine", "now", "_plan_ends", "_advancing", "_held", "riders", "by_request_id",
-          "vehicle_events", "_reports", "_at_stop", "restored")
+_STATE = ("engine", "now", "_plan_ends", "_advancing", "_advance_ends", "_held", "riders",
+          "by_request_id", "vehicle_events", "_reports", "_at_stop", "restored")
 
 
 def kill_point(point: str) -> None:
@@ -95,6 +95,11 @@ def kill_point(point: str) -> None:
     _kill_counts[point] = _kill_counts.get(point, 0) + 1
     if _kill_counts[point] >= int(count or 1):
         os.kill(os.getpid(), signal.SIGKILL)
+
+
+class _NeedsLockError(Exception):
+    """A booking during an advance that needs the service's lock after all
+    (:meth:`Service._book_during_advance`)."""
 
 
 class ServiceError(MicrotransitError):
@@ -390,6 +395,10 @@ class Service:
         # ``events_lock`` guards the vehicles' events: taken inside ``lock`` by every
         # input and rebuild, and alone by a position event (with group commit)
         self.events_lock = threading.RLock()
+        # ``bookings_lock`` guards the riders and the bookings held during an advance:
+        # taken inside ``lock`` by every call that changes them or reads them twice, and
+        # alone by a booking while an advance runs (:meth:`_book_during_advance`)
+        self.bookings_lock = threading.RLock()
         self.journal = Journal(store, self._exclusive, self._rebuild_or_refuse)
         # why every call is refused (503) until a rebuild from the store succeeds, and
         # when to try it again; and whether the service is stopping (:meth:`close`)
@@ -398,6 +407,9 @@ class Service:
         self.stopping = False
         self._advancing = False
         self._held: list[dict[str, Any]] = []  # bookings taken while an advance runs
+        # while an advance runs, the plan ends of the clock's next decision as they were
+        # between two of its epochs' parts: what bookings are quoted from meanwhile
+        self._advance_ends: PlanEnds | None = None
         self._times_cache: dict[int, list[tuple[Visit, float]]] | None = None
         # where each vehicle's plan ends, per decision time, for the bookings' quotes:
         # valid until the engine's vehicles change (an epoch part, a cancellation)
@@ -446,8 +458,8 @@ class Service:
     # ----- state ------------------------------------------------------------------------
     @contextlib.contextmanager
     def _exclusive(self) -> Iterator[None]:
-        """Both locks: nothing is applied meanwhile, position events included."""
-        with self.lock, self.events_lock:
+        """Every lock: nothing is applied meanwhile, position events included."""
+        with self.lock, self.bookings_lock, self.events_lock:
             yield
 
     def _rebuild(self) -> None:
@@ -477,6 +489,7 @@ class Service:
         self.now = self.engine.service_start_s
         self._plan_ends = {}
         self._advancing = False  # (a rebuild during an advance completes it)
+        self._advance_ends = None
         self._held = []
         self.riders: list[Rider] = []
         self.by_request_id: dict[str, int] = {}
@@ -648,7 +661,11 @@ class Service:
     def submit(self, body: dict[str, Any], idem_key: str | None = None,
                ) -> tuple[int, dict[str, Any]]:
         """Book a ride (``POST /v1/requests``); returns the HTTP status and the reply."""
-        with self.lock:
+        if self._advancing:
+            during = self._book_during_advance(body, idem_key)
+            if during is not None:
+                return during
+        with self.lock, self.bookings_lock:
             self._usable()
             done = self._idempotent("request", idem_key, body)
             if isinstance(done, tuple):
@@ -660,8 +677,51 @@ class Service:
                 point = None
         return self._committed(done, point)
 
-    def _book(self, body: dict[str, Any], idem_key: str | None) -> Pending:
-        """:meth:`submit`'s booking, checked, applied and journalled (under the lock)."""
+    def _book_during_advance(self, body: dict[str, Any], idem_key: str | None,
+                             ) -> tuple[int, dict[str, Any]] | None:
+        """:meth:`submit` while a clock advance runs, holding the bookings' lock only, not
+        the service's, so the booking never waits for an epoch's part (the engine's own
+        work under the lock); None when it must take the service's lock after all.
+
+        A booking during an advance changes nothing the engine reads: the engine takes it
+        when the advance is over (:meth:`advance`). What it reads of the engine does not
+        change meanwhile, or not so that its checks could differ: the clock and the end
+        of service are fixed, and :meth:`Engine.check_request`'s time limit is the start
+        of the last simulated epoch, which stays before the clock however many of the
+        advance's epochs have run (each starts before the clock). Its quote comes from
+        the plan ends of the clock's next decision that the advance brings up to date
+        between its epochs' parts (:attr:`_advance_ends`); a booking for another decision
+        time takes the lock. So does a booking while the service refuses calls or stops
+        (503 there), with quotes at request (the offer copies the engine), and with
+        ``commit = "each"`` (its commit is made under the lock)."""
+        if self.commit != "group" or quoting(self.scenario.dispatch):
+            return None
+        with self.bookings_lock:
+            # (the advance ends holding this lock: while it is held, the advance runs on)
+            if not self._advancing or self._refusal is not None or self.stopping:
+                return None
+            done = self._idempotent("request", idem_key, body)
+            if isinstance(done, tuple):
+                return done
+            if done is None:
+                ends = self._advance_ends
+                if ends is None:
+                    return None
+                try:
+                    done = self._book(body, idem_key, ends=ends)
+                except _NeedsLockError:
+                    return None
+                point: str | None = "committed"
+            else:  # the same booking, its commit under way: its reply once committed
+                point = None
+        return self._committed(done, point)
+
+    def _book(self, body: dict[str, Any], idem_key: str | None,
+              ends: PlanEnds | None = None) -> Pending:
+        """:meth:`submit`'s booking, checked, applied and journalled (under the lock);
+        ``ends``: quoted from these plan ends (during an advance,
+        :meth:`_book_during_advance`), or :class:`_NeedsLockError` before anything is
+        applied if they are not for the booking's decision time."""
         unknown = sorted(set(body) - {"pickup", "dropoff", "passengers", "t_request",
                                       "pickup_at", "request_id", "user_id"})
         if unknown:
@@ -693,13 +753,15 @@ class Service:
             raise InputError("must be a string", field="user_id")
         self.engine.check_request(pickup=pickup, dropoff=dropoff, passengers=pax,
                                   t_request=t_req, t_booked=t_booked)
+        # a prebooked ride is planned from now on, and picked up no earlier than asked
+        # (quoted before it is applied: the plan ends do not depend on it)
+        quote = max(self._quote(pickup, self.now if t_booked is not None else t_req, ends),
+                    t_req)
         entry: dict[str, Any] = {"pickup": pickup, "dropoff": dropoff, "passengers": pax,
                                  "t_request": t_req, "request_id": rid, "user_id": uid}
         if t_booked is not None:
             entry["t_booked"] = t_booked
         self._apply("request", entry)
-        # a prebooked ride is planned from now on, and picked up no earlier than asked
-        quote = max(self._quote(pickup, self.now if t_booked is not None else t_req), t_req)
         reply = {"id": n, "request_id": rid, "status": "pending", "quoted_pickup_s": quote}
         if quoting(self.scenario.dispatch):
             # the offer the day makes at the ride's first decision (docs/service.md)
@@ -725,11 +787,18 @@ class Service:
                              f"{end:g} s, at most {BOOKING_HORIZON_S:g} s ahead)", field=name)
         return t
 
-    def _quote(self, pickup: int, t_req: float) -> float:
+    def _quote(self, pickup: int, t_req: float, ends: PlanEnds | None = None) -> float:
         """A pickup time to promise: the earliest any vehicle could be at ``pickup`` after
-        finishing its current plan, no earlier than the first decision after ``t_req``."""
+        finishing its current plan, no earlier than the first decision after ``t_req``;
+        ``ends``: from these plan ends (:class:`_NeedsLockError` if they are for another
+        decision time), else from those kept (under the lock)."""
         t_dec = self._decision_time(t_req)
-        end_t, rows = self._ends_at(t_dec)
+        if ends is None:
+            end_t, rows = self._ends_at(t_dec)
+        elif ends.t_dec == t_dec:
+            end_t, rows = ends.end_t, ends.rows
+        else:
+            raise _NeedsLockError
         return float(np.min(np.maximum(end_t, t_dec) + rows[:, pickup]))
 
     def _decision_time(self, t_req: float) -> float:
@@ -784,6 +853,7 @@ class Service:
                 return
             t_dec = self._decision_time(self.now)
             if not self._ends_dirty and t_dec in self._ends_checked:
+                self._publish_ends(self._plan_ends[t_dec])
                 return
             ends = self._ends_from(t_dec)
             if ends is not None and ends is self._plan_ends.get(t_dec):
@@ -798,6 +868,13 @@ class Service:
                     self._ends_dirty = False
                     self._ends_checked = set()
                 self._keep_ends(ends)
+                self._publish_ends(ends)
+
+    def _publish_ends(self, ends: PlanEnds) -> None:
+        """During an advance (under the lock, between its parts), ``ends`` are what
+        bookings are quoted from until the next (:meth:`_book_during_advance`)."""
+        if self._advancing:
+            self._advance_ends = ends
 
     def rider_of(self, n: int) -> str | None:
         """The user id request ``n`` was booked as (None: no such request); the token
@@ -1174,7 +1251,7 @@ class Service:
         when the advance is over, so the journal's order is the engine's.
         """
         with self.epoch_lock:
-            with self.lock:
+            with self.lock, self.bookings_lock:
                 self._usable()
                 if self.clock == "wall" and not wall:
                     raise ServiceError(409, "this service runs on the wall clock "
@@ -1205,8 +1282,9 @@ class Service:
                 except Exception as exc:  # a decision not stored or not made, or stopping
                     failed = exc
             finally:
-                with self.lock:
+                with self.lock, self.bookings_lock:
                     self._advancing = False
+                    self._advance_ends = None
                     held, self._held = self._held, []
                     first = len(self.riders) - len(held)
                     if self.engine is engine:
@@ -1254,6 +1332,8 @@ class Service:
                     engine.complete_moves()
                     if engine.finished:
                         return ran
+        if live:  # the ends bookings are quoted from until the first decision is applied
+            self._refresh_plan_ends(engine)
         while True:
             with self.lock:
                 if self.engine is not engine:  # rebuilt from the store meanwhile
@@ -1321,7 +1401,7 @@ class Service:
     # ----- operator ---------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """``GET /v1/state``: vehicles, plans, open requests and the day's KPIs so far."""
-        with self.lock:
+        with self.lock, self.bookings_lock:
             self._usable(read=True)
             eng = self.engine
             vehicles = []
@@ -1350,7 +1430,7 @@ class Service:
         """``GET /v1/log``: the day's trips, legs, epochs and driver responses so far (as
         ``{"columns", "data", "dtypes"}``), the idle-stop schedule, and whether the day is
         over (every request known dropped off, every vehicle parked)."""
-        with self.lock:
+        with self.lock, self.bookings_lock:
             self._usable(read=True)
             day = self.engine.day_log()
             ids = tuple(r.request_id for r in self.riders)
