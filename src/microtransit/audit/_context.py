@@ -50,7 +50,11 @@ def _row_type(columns: tuple[Any, ...]) -> Any:
 
 def stands_of(g: pd.DataFrame) -> list[Stand]:
     """Each time the vehicle stood at a stop: before its first leg, between legs, after."""
-    rows: list[Any] = records(g)
+    return stands_of_rows(records(g))
+
+
+def stands_of_rows(rows: Sequence[Any]) -> list[Stand]:
+    """:func:`stands_of` from the vehicle's legs in time order as :func:`records`."""
     out = []
     if rows and rows[0].from_stop != "":
         out.append(Stand(rows[0].from_stop, -np.inf, float(rows[0].t_depart)))
@@ -123,9 +127,21 @@ class AuditContext:
                 for v, g in self.legs.groupby("vehicle_id")}
 
     @cached_property
+    def leg_rows(self) -> dict[int, list[Any]]:
+        """Each vehicle's legs in time order as :func:`records` (read once for every rule;
+        the rules only read them)."""
+        return {vid: records(g) for vid, g in self.by_vehicle.items()}
+
+    @cached_property
+    def trip_rows(self) -> list[Any]:
+        """The trips as :func:`records` (read once for every rule; the rules only read
+        them)."""
+        return records(self.trips)
+
+    @cached_property
     def stands(self) -> dict[int, list[Stand]]:
         """Each vehicle's stands at stops (:func:`stands_of`)."""
-        return {vid: stands_of(g) for vid, g in self.by_vehicle.items()}
+        return {vid: stands_of_rows(rows) for vid, rows in self.leg_rows.items()}
 
     @property
     def day_end(self) -> float:

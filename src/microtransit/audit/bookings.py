@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext, records, times_as_demanded
+from microtransit.audit._context import AuditContext, times_as_demanded
 from microtransit.audit.tolerances import TOL
 
 
@@ -18,7 +18,7 @@ def check_bookings(ctx: AuditContext) -> list[str]:
     if "t_booked" not in trips.columns:
         return []
     out = times_as_demanded(trips, demand, "t_booked")
-    rows: list[Any] = records(trips)
+    rows: list[Any] = ctx.trip_rows
     for row in rows:
         rid = str(row.request_id)
         b = float(row.t_booked)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext, records, times_as_demanded
+from microtransit.audit._context import AuditContext, times_as_demanded
 from microtransit.audit.tolerances import TOL
 
 
@@ -18,7 +18,7 @@ def check_cancellations(ctx: AuditContext) -> list[str]:
     if "t_cancel" not in trips.columns:
         return []
     out = times_as_demanded(trips, demand, "t_cancel")
-    rows: list[Any] = records(trips)
+    rows: list[Any] = ctx.trip_rows
     for row in rows:
         rid = str(row.request_id)
         c = float(row.t_cancel)

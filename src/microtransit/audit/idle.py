@@ -124,6 +124,7 @@ def _stop_events(trips: pd.DataFrame) -> dict[int, list[tuple[str, float]]]:
 
 
 def _work_spans(trips: pd.DataFrame, wait_s: float, *, reassigned: bool = False,
+                rows: Sequence[Any] | None = None,
                 ) -> dict[int, list[tuple[str, float, float]]]:
     """Each vehicle's waits at a stop that are work, not idling (docs/operating-rules.md):
     for a prebooked rider, from the assignment to the pickup (a vehicle early for a
@@ -132,11 +133,12 @@ def _work_spans(trips: pd.DataFrame, wait_s: float, *, reassigned: bool = False,
     With ``reassigned`` (the engine re-assigns requests), a vehicle may have waited for a
     booked rider that another vehicle then picked up, which the tables do not record:
     under key -1, for any vehicle, each prebooked rider's stop from its booking to its
-    request time."""
+    request time. ``rows``: ``records(trips)``, when the caller has them."""
     out: dict[int, list[tuple[str, float, float]]] = {}
     if "t_booked" not in trips.columns:
         return out
-    rows: list[Any] = records(trips)
+    if rows is None:
+        rows = records(trips)
     for row in rows:
         if reassigned and np.isfinite(row.t_booked) and row.t_booked < row.t_request:
             out.setdefault(-1, []).append((str(row.pickup_stop), float(row.t_booked),
@@ -200,7 +202,8 @@ def check_idle(ctx: AuditContext) -> list[str]:
     events = _stop_events(trips)
     depots, shifted = _depots(ctx)
     work = _work_spans(trips, ctx.scenario.dispatch.no_show_wait_s,
-                       reassigned=ctx.scenario.engine.reassigns(ctx.scenario.sfl))
+                       reassigned=ctx.scenario.engine.reassigns(ctx.scenario.sfl),
+                       rows=ctx.trip_rows)
     anyone = work.get(-1, [])
     for vid, sv in stands.items():
         for st in sv:

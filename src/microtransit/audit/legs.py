@@ -8,9 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import pandas as pd
-
-from microtransit.audit._context import AuditContext, records
+from microtransit.audit._context import AuditContext
 from microtransit.audit.roads import Cut, PathPiece, Piece, Roads
 from microtransit.audit.tolerances import TOL, TOL_DEG, TOL_M
 
@@ -18,8 +16,8 @@ from microtransit.audit.tolerances import TOL, TOL_DEG, TOL_M
 def check_legs(ctx: AuditContext) -> list[str]:
     """Every vehicle's legs, in time order (rules 5 and 6)."""
     out: list[str] = []
-    for vid, g in ctx.by_vehicle.items():
-        out += _check_vehicle_legs(ctx.roads, vid, g, human=not ctx.scenario.reroute)
+    for vid, legs in ctx.leg_rows.items():
+        out += _check_vehicle_legs(ctx.roads, vid, legs, human=not ctx.scenario.reroute)
     return out
 
 
@@ -103,13 +101,13 @@ def _cut_candidates(roads: Roads, plans: list[list[Piece]], row: Any,
     return found
 
 
-def _check_vehicle_legs(roads: Roads, vid: int, g: pd.DataFrame, *, human: bool) -> list[str]:
+def _check_vehicle_legs(roads: Roads, vid: int, legs: Sequence[Any], *,
+                        human: bool) -> list[str]:
     out: list[str] = []
     z = roads.zone
     prev = None
     # candidate (position, rest of the cut plan) pairs after a cut leg
     after_cut: list[tuple[Cut, list[Piece]]] = []
-    legs: list[Any] = records(g)
     for row in legs:
         where = f"vehicle {vid} leg at {row.t_depart:.1f}"
         out += _leg_continuity(row, prev, where, human=human)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext, records
+from microtransit.audit._context import AuditContext
 from microtransit.audit.tolerances import TOL
 
 
@@ -20,7 +20,7 @@ def check_no_shows(ctx: AuditContext) -> list[str]:
     out = []
     wait = ctx.scenario.dispatch.no_show_wait_s
     absent = dict(zip(demand.request_id, demand.no_show.tolist(), strict=True))
-    rows: list[Any] = records(trips)
+    rows: list[Any] = ctx.trip_rows
     for row in rows:
         rid = str(row.request_id)
         flag = bool(row.no_show)

@@ -5,11 +5,9 @@ Only with ``[[fleet]]`` groups (``fleet = N``: rule 3 checks the seats)."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from microtransit.audit._context import AuditContext, records
+from microtransit.audit._context import AuditContext
 from microtransit.audit.fleet import fleet_specs
 from microtransit.audit.tolerances import TOL
 
@@ -23,7 +21,7 @@ def check_places(ctx: AuditContext) -> list[str]:
     wc = (trips["wheelchair"].to_numpy(dtype=bool) if "wheelchair" in trips
           else np.zeros(len(trips), dtype=bool))
     out = []
-    for vid, g in ctx.by_vehicle.items():
+    for vid, legs in ctx.leg_rows.items():
         if not 0 <= vid < len(specs):
             out.append(f"vehicle {vid} is not in the fleet ({len(specs)} vehicles)")
             continue
@@ -33,7 +31,6 @@ def check_places(ctx: AuditContext) -> list[str]:
         drop = trips["t_dropoff"].to_numpy(dtype=float)[mine]
         pax = trips["passengers"].to_numpy(dtype=np.int64)[mine]
         w = wc[mine].astype(np.int64)
-        legs: list[Any] = records(g)
         for leg in legs:
             on = (pick <= leg.t_depart + TOL) & (drop >= leg.t_arrive - TOL)
             seats, places = int((pax - w)[on].sum()), int(w[on].sum())

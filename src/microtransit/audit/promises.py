@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from microtransit.audit._context import AuditContext, records
+from microtransit.audit._context import AuditContext
 from microtransit.audit.tolerances import RIDE_TOL_S, TOL
 
 
@@ -70,7 +70,7 @@ def check_promises(ctx: AuditContext) -> list[str]:
     status = trips["status"].to_numpy() if "status" in trips.columns \
         else np.full(len(trips), "served")
     unforeseen = _unforeseen_delays(ctx)
-    rows: list[Any] = records(trips)
+    rows: list[Any] = ctx.trip_rows
     for k, row in enumerate(rows):
         rid = row.request_id
         w, g = want[k], got[k]

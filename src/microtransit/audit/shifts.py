@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext, records
+from microtransit.audit._context import AuditContext
 from microtransit.audit.fleet import fleet_specs
 from microtransit.audit.tolerances import TOL
 from microtransit.fleet import VehicleSpec
@@ -24,7 +24,7 @@ def check_shifts(ctx: AuditContext) -> list[str]:
     def inside(sp: VehicleSpec, t: float) -> bool:
         return any(s - TOL <= t <= e + TOL for s, e in sp.shifts)
 
-    rows: list[Any] = records(ctx.trips)
+    rows: list[Any] = ctx.trip_rows
     for row in rows:
         vid = int(row.vehicle_id)
         if not 0 <= vid < len(specs) or not specs[vid].shifts:
@@ -33,10 +33,9 @@ def check_shifts(ctx: AuditContext) -> list[str]:
             if np.isfinite(t) and not inside(specs[vid], float(t)):
                 out.append(f"request {row.request_id}: {what} at {t:.1f} by vehicle {vid} "
                            f"outside its shifts {_shifts_text(specs[vid])}")
-    for vid, g in ctx.by_vehicle.items():
+    for vid, legs in ctx.leg_rows.items():
         if not 0 <= vid < len(specs) or not specs[vid].shifts:
             continue
-        legs: list[Any] = records(g)
         for leg in legs:
             if leg.kind == "service" and not inside(specs[vid], float(leg.t_depart)):
                 out.append(f"vehicle {vid}: service leg at {leg.t_depart:.1f} outside its "

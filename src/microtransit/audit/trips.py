@@ -11,16 +11,16 @@ from typing import Any
 
 import numpy as np
 
-from microtransit.audit._context import AuditContext, records, union_spans
+from microtransit.audit._context import AuditContext, union_spans
 from microtransit.audit.tolerances import RIDE_TOL_S, TOL
 
 
 def check_demand(ctx: AuditContext) -> list[str]:
     """Every request of the demand in ``trips`` exactly once, as it was asked; nothing else."""
-    trips, demand, zone = ctx.trips, ctx.demand, ctx.zone
+    demand, zone = ctx.demand, ctx.zone
     out = []
     rows: dict[str, list[Any]] = {}
-    for row in records(trips):
+    for row in ctx.trip_rows:
         rows.setdefault(str(row.request_id), []).append(row)
     asked = set(demand.request_id)
     for n, rid in enumerate(demand.request_id):
@@ -61,7 +61,7 @@ def check_trips(ctx: AuditContext) -> list[str]:
     out = []
     sc = ctx.scenario
     epoch_s = sc.dispatch.epoch_s
-    rows: list[Any] = records(trips)
+    rows: list[Any] = ctx.trip_rows
     for row in rows:
         rid = row.request_id
         status = getattr(row, "status", "served")
