@@ -167,6 +167,20 @@ def _new_highs() -> object:
     return h
 
 
+def _info(h: object, name: str) -> float:
+    """One value of HiGHS's info after a run (``getInfo()`` builds every one of them)."""
+    status, value = h.getInfoValue(name)  # type: ignore[attr-defined]
+    if status == _hs().HighsStatus.kError:
+        raise SolverError(f"HiGHS has no info {name!r}")
+    return float(value)
+
+
+def _hs() -> Any:
+    import highspy
+
+    return highspy
+
+
 def _release_highs(h: object) -> None:
     """Give a HiGHS object no longer used back for :func:`_new_highs`, cleared."""
     h.clear()  # type: ignore[attr-defined]
@@ -269,13 +283,13 @@ class HighsSolver:
         h.setOptionValue("time_limit", float(h.getRunTime() + max(time_limit_s, 1e-3)))  # type: ignore[attr-defined]
         h.run()  # type: ignore[attr-defined]
         status = h.getModelStatus()  # type: ignore[attr-defined]
-        info = h.getInfo()  # type: ignore[attr-defined]
+        iterations = int(_info(h, "simplex_iteration_count"))
         if status != self._hs.HighsModelStatus.kOptimal:
-            return LPOutcome(False, math.nan, [], [], int(info.simplex_iteration_count),
+            return LPOutcome(False, math.nan, [], [], iterations,
                              h.modelStatusToString(status))  # type: ignore[attr-defined]
         sol = h.getSolution()  # type: ignore[attr-defined]
-        return LPOutcome(True, float(info.objective_function_value), list(sol.col_value),
-                         list(sol.row_dual), int(info.simplex_iteration_count))
+        return LPOutcome(True, float(_info(h, "objective_function_value")),
+                         list(sol.col_value), list(sol.row_dual), iterations)
 
     def solve_mip(self, time_limit_s: float, start: Sequence[float] | None) -> MIPOutcome:
         """Solve the model as a MIP (every column integer) from ``start``.
@@ -366,9 +380,9 @@ class HighsSolver:
             m.setSolution(n, np.arange(n, dtype=np.int32), np.asarray(start, dtype=np.float64))  # type: ignore[attr-defined]
         m.run()  # type: ignore[attr-defined]
         status = m.getModelStatus()  # type: ignore[attr-defined]
-        info = m.getInfo()  # type: ignore[attr-defined]
         text = m.modelStatusToString(status)  # type: ignore[attr-defined]
-        has_sol = int(info.primal_solution_status) == int(hs.SolutionStatus.kSolutionStatusFeasible)
+        has_sol = (int(_info(m, "primal_solution_status"))
+                   == int(hs.SolutionStatus.kSolutionStatusFeasible))
         if status == hs.HighsModelStatus.kOptimal:
             kind = "optimal"
         elif has_sol and status in (hs.HighsModelStatus.kTimeLimit,
@@ -382,7 +396,7 @@ class HighsSolver:
         if values.shape != cost.shape:
             return MIPOutcome("failed", math.nan, None, f"{text}; wrong solution shape"), math.nan
         return (MIPOutcome(kind, float(cost @ values), values.tolist(), text),
-                float(info.objective_function_value))
+                float(_info(m, "objective_function_value")))
 
 
 @dataclass(frozen=True)
@@ -700,8 +714,12 @@ class _PartitionSearch:
         self.full = (1 << n_rows) - 1
         self.nodes_left = node_limit
         self.best = [math.inf, math.inf]  # the best and the second best cost found
+        # the best plus its margin: a node above it is cut (updated with the best)
+        self.limit = self.best[0] + margin(self.best[0])
         self.best_cols: list[int] = []
         self.chosen: list[int] = []
+        # the lower bound on covering the rows a mask leaves, per mask met
+        self.left: dict[int, float] = {}
 
     def run(self, covered: int, value: float, k: int) -> bool:
         """Search below a node; False once the node limit is reached."""
@@ -712,11 +730,12 @@ class _PartitionSearch:
         if covered == self.full:
             if value < best[0]:
                 best[1], best[0] = best[0], value
+                self.limit = value + self.margin(value)
                 self.best_cols = list(self.chosen)
             elif value < best[1]:
                 best[1] = value
             return True
-        order, share, masks = self.order, self.share, self.masks
+        order, masks, lefts = self.order, self.masks, self.left
         while covered >> order[k] & 1:
             k += 1
         for j in self.by_row[order[k]]:
@@ -724,15 +743,10 @@ class _PartitionSearch:
                 continue
             after = covered | masks[j]
             z = value + self.costs[j]
-            # the rows left, lowest first (the same sum, in the same order, as over every
-            # row skipping the covered ones)
-            rest = self.full & ~after
-            left = 0.0
-            while rest:
-                low = rest & -rest
-                left += share[low.bit_length() - 1]
-                rest ^= low
-            if z + left > best[0] + self.margin(best[0]):
+            left = lefts.get(after)
+            if left is None:
+                left = lefts[after] = self._left(after)
+            if z + left > self.limit:
                 continue
             self.chosen.append(j)
             ok = self.run(after, z, k + 1)
@@ -740,3 +754,16 @@ class _PartitionSearch:
             if not ok:
                 return False
         return True
+
+    def _left(self, after: int) -> float:
+        """The lower bound on covering the rows ``after`` leaves: their least costs per row
+        covered, summed lowest row first (the same sum, in the same order, as over every
+        row skipping the covered ones)."""
+        share = self.share
+        rest = self.full & ~after
+        left = 0.0
+        while rest:
+            low = rest & -rest
+            left += share[low.bit_length() - 1]
+            rest ^= low
+        return left
