@@ -187,6 +187,8 @@ class Load:
         self.queued = Recorder()  # from the planned time to the reply (client queue too)
         self.t0 = time.perf_counter()  # the plan's start (set by run_load)
         self.slow: list[tuple[float, float]] = []  # (sent, seconds) of calls over SLOW_S
+        # (sent, seconds, endpoint) of every call but the clock's, to split by advances
+        self.sent: list[tuple[float, float, str]] = []
         self.advances: list[tuple[float, float]] = []  # (sent, answered) of each advance
 
     async def call(self, name: str, path: str, tok: str, body: dict[str, Any],
@@ -208,8 +210,10 @@ class Load:
             t1 = time.perf_counter()
         self.rec.add(name, t1 - t0, status)
         self.queued.add(name, t1 - planned, status)
-        if t1 - t0 > SLOW_S and name != "POST /v1/clock/advance":
-            self.slow.append((t0 - self.t0, t1 - t0))
+        if name != "POST /v1/clock/advance":
+            self.sent.append((t0 - self.t0, t1 - t0, name))
+            if t1 - t0 > SLOW_S:
+                self.slow.append((t0 - self.t0, t1 - t0))
         return r
 
     async def position(self, v: int) -> None:
@@ -286,7 +290,7 @@ async def run_load(url: str, op: str, cars: list[str], riders: list[str], stops:
     return {"rec": load.rec, "queued": load.queued, "wall_s": wall, "acked": load.acked,
             "events_acked": load.events_acked, "epochs_s": load.epochs,
             "late_launches": late, "planned": len(plan), "unanswered": unanswered,
-            "slow": load.slow, "advances": load.advances}
+            "slow": load.slow, "sent": load.sent, "advances": load.advances}
 
 
 def load_share(url: str, op: str, cars: list[str], riders: list[str], stops: list[str],
@@ -322,6 +326,7 @@ def merge_shares(parts: list[dict[str, Any]]) -> dict[str, Any]:
             "planned": sum(p["planned"] for p in parts),
             "unanswered": sum(p["unanswered"] for p in parts),
             "slow": [x for p in parts for x in p["slow"]],
+            "sent": [x for p in parts for x in p["sent"]],
             "advances": [x for p in parts for x in p["advances"]],
             "cpu_s": sum(p["cpu_s"] for p in parts)}
 
@@ -446,6 +451,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "events_lost": lost_events, "events_extra": extra_events,
         "server_cpu_s": server_cpu, "journal_commits": commits,
         "slow_calls": slow_calls(got["slow"], got["advances"], got["wall_s"]),
+        "by_advance": by_advance(got["sent"], got["advances"]),
         "client_cpu_s": got["cpu_s"], "client_processes": args.processes,
         "load_avg_1min": load,
     }
@@ -462,6 +468,30 @@ def slow_calls(slow: list[tuple[float, float]], advances: list[tuple[float, floa
     return {"over_ms": SLOW_S * 1000, "count": len(slow), "during_advance": during,
             "advance_s": sum(b - a for a, b in advances), "per_10s": per_10s,
             "advances": [[round(a, 1), round(b, 1)] for a, b in advances]}
+
+
+def by_advance(sent: list[tuple[float, float, str]], advances: list[tuple[float, float]],
+               ) -> dict[str, dict[str, dict[str, float]]]:
+    """Per endpoint, the latency of the calls sent while an advance (its epoch's
+    decisions and the engine's work between them) was under way, and of the others:
+    count, p50, p99 and max in ms."""
+    spans = sorted(advances)
+    starts = np.asarray([a for a, _ in spans])
+    ends = np.asarray([b for _, b in spans])
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for name in sorted({n for _, _, n in sent}):
+        t = np.asarray([x[0] for x in sent if x[2] == name])
+        ms = np.asarray([x[1] for x in sent if x[2] == name]) * 1000.0
+        k = np.searchsorted(starts, t, side="right") - 1  # the last advance sent before
+        during = (k >= 0) & (t < ends[np.maximum(k, 0)]) if len(spans) else np.zeros(
+            len(t), dtype=bool)
+        out[name] = {}
+        for part, mask in (("during", during), ("outside", ~during)):
+            xs = ms[mask]
+            out[name][part] = ({"count": len(xs), "p50_ms": float(np.percentile(xs, 50)),
+                                "p99_ms": float(np.percentile(xs, 99)),
+                                "max_ms": float(xs.max())} if len(xs) else {"count": 0})
+    return out
 
 
 def markdown(results: list[dict[str, Any]]) -> str:
@@ -512,6 +542,15 @@ def markdown(results: list[dict[str, Any]]) -> str:
                      if r.get("slow_calls") else "")
                   + "load "
                   f"average {r['load_avg_1min']:.1f}.", ""]
+        if r.get("by_advance"):
+            lines += ["| endpoint | sent during an advance: calls, p50 / p99 / max ms "
+                      "| sent outside: calls, p50 / p99 / max ms |", "|---|---|---|"]
+            for name, parts in r["by_advance"].items():
+                cells = [f"{x['count']}, {x['p50_ms']:.1f} / {x['p99_ms']:.1f} / "
+                         f"{x['max_ms']:.1f}" if x["count"] else "0"
+                         for x in (parts["during"], parts["outside"])]
+                lines.append(f"| {name} | {cells[0]} | {cells[1]} |")
+            lines.append("")
     return "\n".join(lines)
 
 
