@@ -262,13 +262,20 @@ class HighsSolver:
         self._check(st, "addCols")
         self.n_cols += n
         if self._masks is not None:
-            ends = [*starts[1:], len(index)] if n else []
-            rows = [{int(r) for r in index[a:b]} for a, b in zip(starts, ends, strict=True)]
-            if any(x != 1.0 for x in value) or any(
-                    not r or len(r) != b - a for r, a, b in zip(rows, starts, ends, strict=True)):
+            if any(x != 1.0 for x in value):
                 self._masks = None  # not a set partitioning column
                 return
-            self._masks += [sum(1 << r for r in rs) for rs in rows]
+            ends = [*starts[1:], len(index)] if n else []
+            masks = []
+            for a, b in zip(starts, ends, strict=True):
+                mask = 0
+                for r in index[a:b]:
+                    mask |= 1 << int(r)
+                if not mask or mask.bit_count() != b - a:
+                    self._masks = None  # an empty column, or a row twice
+                    return
+                masks.append(mask)
+            self._masks += masks
             self._costs += [float(c) for c in cost]
 
     def _check(self, status: object, what: str) -> None:
