@@ -133,6 +133,12 @@ class AuditContext:
         return {vid: records(g) for vid, g in self.by_vehicle.items()}
 
     @cached_property
+    def trips_by_vehicle(self) -> list[tuple[int, pd.DataFrame]]:
+        """``trips.groupby("vehicle_id")`` as (vehicle, its trips), in vehicle order, split
+        once for every rule (the rules only read them)."""
+        return [(int(v), g) for v, g in self.trips.groupby("vehicle_id")]
+
+    @cached_property
     def trip_rows(self) -> list[Any]:
         """The trips as :func:`records` (read once for every rule; the rules only read
         them)."""

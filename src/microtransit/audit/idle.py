@@ -107,11 +107,15 @@ def _idle_set_at(schedule: Sequence[tuple[float, set[int]]], t: float) -> set[in
     return current
 
 
-def _stop_events(trips: pd.DataFrame) -> dict[int, list[tuple[str, float]]]:
+def _stop_events(trips: pd.DataFrame,
+                 by_vehicle: Sequence[tuple[int, pd.DataFrame]] | None = None,
+                 ) -> dict[int, list[tuple[str, float]]]:
     """Each vehicle's pickups, drop-offs and no-shows (it came for a rider who was not
-    there) as ``(stop, t)``, in time order."""
+    there) as ``(stop, t)``, in time order. ``by_vehicle``: ``trips`` split by vehicle
+    (:attr:`AuditContext.trips_by_vehicle`), when the caller has it."""
     out: dict[int, list[tuple[str, float]]] = {}
-    for vid, tv in trips.groupby("vehicle_id"):
+    groups = trips.groupby("vehicle_id") if by_vehicle is None else by_vehicle
+    for vid, tv in groups:
         events = [(str(s), float(t)) for s, t in zip(tv["pickup_stop"], tv["t_pickup"],
                                                      strict=True) if np.isfinite(t)]
         events += [(str(s), float(t)) for s, t in zip(tv["dropoff_stop"], tv["t_dropoff"],
@@ -199,7 +203,7 @@ def check_idle(ctx: AuditContext) -> list[str]:
     zone, trips, stands, day_end = ctx.zone, ctx.trips, ctx.stands, ctx.day_end
     schedule = _idle_schedule(zone, trips, ctx.scenario, ctx.roads)
     out = []
-    events = _stop_events(trips)
+    events = _stop_events(trips, ctx.trips_by_vehicle)
     depots, shifted = _depots(ctx)
     work = _work_spans(trips, ctx.scenario.dispatch.no_show_wait_s,
                        reassigned=ctx.scenario.engine.reassigns(ctx.scenario.sfl),

@@ -104,7 +104,7 @@ class _Legs:
 def check_responses(ctx: AuditContext) -> list[str]:
     """SFL I: every drawn delay in ``D``, drawn for an idle vehicle, and respected before it
     leaves; SFL II-IV: no delay at all."""
-    trips, by_vehicle, stands, responses = ctx.trips, ctx.by_vehicle, ctx.stands, ctx.responses
+    by_vehicle, stands, responses = ctx.by_vehicle, ctx.stands, ctx.responses
     sc = ctx.scenario
     if not sc.response_delay:
         if len(responses):
@@ -117,8 +117,7 @@ def check_responses(ctx: AuditContext) -> list[str]:
     # With re-assignment a request can leave a vehicle unseen by the tables (trips name the
     # last vehicle only), so "assigned and not dropped off" is only evidence of work without it.
     planned = not sc.engine.reassigns(sc.sfl)
-    by_trips = {int(v): _Trips.of(g, planned=planned) for v, g in trips.groupby("vehicle_id")
-                if len(g)}
+    by_trips = {v: _Trips.of(g, planned=planned) for v, g in ctx.trips_by_vehicle if len(g)}
     legs = {vid: _Legs.of(g, stands[vid]) for vid, g in by_vehicle.items()}
     # each draw belongs to the stand the vehicle leaves after responding: the one it stands
     # in, or the one its relocation leg ends in (a driver told of work on the way)

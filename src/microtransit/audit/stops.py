@@ -22,8 +22,7 @@ def check_stops_and_loads(ctx: AuditContext) -> list[str]:
     out: list[str] = []
     capacity = ctx.scenario.dispatch.capacity
     dwell = ctx.dwell_s
-    for vid, tv in trips.groupby("vehicle_id"):
-        vid = int(vid)
+    for vid, tv in ctx.trips_by_vehicle:
         g = by_vehicle.get(vid)
         out += _events_at_stands(vid, tv, stands.get(vid, []), dwell)
         if g is not None:
