@@ -602,7 +602,7 @@ def _search(  # noqa: C901 (pricing's hot loop, inlined on purpose)
                     continue
                 p, d = 2 * n, 2 * n + 1
                 reqs2 = tuple(sorted((*reqs, n)))
-                duals = sum(pi[m] for m in reqs2)
+                duals = sum([pi[m] for m in reqs2])  # the same sum, in the same order
                 for c2, i, j in found_n:
                     rc = c2 - duals - mu
                     if rc > cutoff + _SLACK:  # it cannot matter either (see above)

@@ -533,7 +533,8 @@ class VehicleContext:
         else:
             if states is None:
                 states = self.prefix_states(codes)
-            out = self._scan_insertions(codes, n, states, beat, keep=keep, bounds=bounds)
+            out = self._scan_insertions(codes, n, states, beat, keep=keep, bounds=bounds,
+                                        dropoff_bound=True)
         self._within[key] = (beat, out, bounds)
         return out
 
@@ -849,35 +850,46 @@ class VehicleContext:
         if hit is not None:
             return hit
         ctx = self.ctx
-        T, stop_of, treq = ctx.T, ctx.stop_of, ctx.treq
+        T, stop_of, treq, orow = ctx.T, ctx.stop_of, ctx.treq, self.origin_row
         L = len(codes)
         nowait = [True] * (L + 1)
         npick = [0] * (L + 1)
         hops = [0.0] * (L + 1)
         drops: list[list[tuple[float, int]]] = [[] for _ in range(L + 1)]
-        picked_at = {m: -1 for m in self.onboard}
+        picked_at = dict.fromkeys(self.onboard, -1)
         for k, c in enumerate(codes):
             if not c & 1:
                 picked_at[c >> 1] = k
+        # one backward pass; once a pickup waits, every earlier suffix has a wait too
+        ok, picks = True, 0
         for k in range(L - 1, -1, -1):
             c = codes[k]
-            stop, _arr, free = states[k][0], states[k][1], states[k][2]
+            state = states[k]
+            stop = state[0]
             s = stop_of[c]
-            if s != stop:
-                hops[k] = T[stop][s] if stop >= 0 else self.origin_row[s]
-            travel = states[k][1] if s == stop else free + hops[k]
-            waits = not c & 1 and treq[c >> 1] > travel
-            nowait[k] = nowait[k + 1] and not waits
-            npick[k] = npick[k + 1] + (0 if c & 1 else 1)
             if c & 1:
-                m = c >> 1
-                a_k = states[k + 1][1]
-                for j in range(picked_at.get(m, -1) + 1, k + 1):
-                    drops[j].append((a_k, m))
-        shift = [ctx.ww * npick[j] + ctx.wr * len(drops[j]) for j in range(L + 1)]
-        wait_shift = [ctx.ww * k for k in npick]
+                # one (arrival, request) entry, shared by every suffix start it crosses
+                entry = (states[k + 1][1], c >> 1)
+                for j in range(picked_at.get(c >> 1, -1) + 1, k + 1):
+                    drops[j].append(entry)
+                if s != stop:
+                    hops[k] = T[stop][s] if stop >= 0 else orow[s]
+            else:
+                picks += 1
+                if s != stop:
+                    h = hops[k] = T[stop][s] if stop >= 0 else orow[s]
+                    travel = state[2] + h
+                else:
+                    travel = state[1]
+                if ok and treq[c >> 1] > travel:
+                    ok = False
+            nowait[k] = ok
+            npick[k] = picks
+        ww, wr = ctx.ww, ctx.wr
+        shift = [ww * npick[j] + wr * len(drops[j]) for j in range(L + 1)]
+        wait_shift = [ww * k for k in npick]
         base_pt = states[L][5]
-        picked = [sum(base_pt[m] for _a, m in drops[j]) for j in range(L + 1)]
+        picked = [sum([base_pt[m] for _a, m in dj]) if dj else 0 for dj in drops]
         # the most the suffix from j may be delayed before a promised pickup is late
         slack = [math.inf] * (L + 1)
         if ctx.promised:
