@@ -516,3 +516,47 @@ def test_cheapest_insertion_with_the_dropoff_bound_on_long_routes(metric: str,
                 assert got == full[0]
             else:
                 assert got is None or got in full
+
+
+@pytest.mark.parametrize(("metric", "waits"), [("grid", False), ("plane", True)])
+def test_pricing_scans_with_the_dropoff_bound_on_long_routes(metric: str,
+                                                             waits: bool) -> None:
+    """Pricing's scans stop drop-off positions by the bound above too (docs/dispatch.md
+    "Eighth round"). ``cheapest_insertions(codes, n, keep)`` is exactly the first ``keep``
+    of all insertions; ``cheapest_insertions_within(codes, n, keep, beat)``, asked with
+    beats below, at and above the cheapest few in turn on one memo, holds exactly those
+    of the first ``keep`` that add at most the beat (the others only true insertions),
+    and equals a fresh memo's answer whenever it scans again (also after pairs that no
+    position could meet kept only their least bound), on 1,500 seeded routes."""
+    T = T3 if metric == "grid" else PLANE
+    weights = WAIT_FIRST if waits else WEIGHTS
+    times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
+    rng = random.Random(11)
+    checked = 0
+    for _ in range(1500):
+        drawn = _random_route(rng, T, weights, times)
+        if drawn is None:
+            continue
+        req, params, v, codes, n, full_vc, base = drawn
+        full = full_vc.insertions(codes, n)
+        for keep in (1, 2, 3):
+            vc = RouteContext(req, T, params, [v]).vehicle(v)
+            assert vc.cheapest_insertions(codes, n, keep) == full[:keep]
+        if not full:
+            continue
+        added = sorted({c - base for c, _i, _j in full[:4]})
+        beats = [added[0] - 30.0, added[0] - 1e-7, *added, added[-1] + 30.0, added[0] + 1e-7]
+        for keep in (1, 3):
+            vc = RouteContext(req, T, params, [v]).vehicle(v)  # one memo for all beats
+            largest = -math.inf
+            for beat in beats:
+                got = vc.cheapest_insertions_within(codes, n, keep, beat)
+                want = [x for x in full[:keep] if x[0] - base <= beat]
+                assert [x for x in got if x[0] - base <= beat] == want
+                assert set(got) <= set(full)
+                if beat > largest:  # scanned again: what a fresh memo's scan gives
+                    fresh = RouteContext(req, T, params, [v]).vehicle(v)
+                    assert got == fresh.cheapest_insertions_within(codes, n, keep, beat)
+                    largest = beat
+                checked += 1
+    assert checked > 2000

@@ -60,6 +60,10 @@ TailTables = tuple[list[bool], list[list[tuple[float, int]]], list[float], list[
                    list[float], list[float], list[float]]
 
 
+#: the tail tables of a route that has none (never read: the scan checks ``tail`` first)
+_NO_TAIL: TailTables = ([], [], [], [], [], [], [])
+
+
 def encode(visit: Visit) -> int:
     """The code of ``visit``: ``2 n`` for the pickup of request ``n``, ``2 n + 1`` for
     its drop-off."""
@@ -343,9 +347,10 @@ class VehicleContext:
                                            float]]] = {}
         self._states: dict[Codes, list[State]] = {}
         # cheapest_insertions_within: (the largest beat scanned, what it found, the
-        # route's pickup-position bounds for the request: None if the route is infeasible)
+        # route's pickup-position bounds for the request once a scan needed them, else
+        # None, and the least of them: +inf if the route is infeasible)
         self._within: dict[tuple[Codes, int, int],
-                           tuple[float, Insertions, list[float] | None]] = {}
+                           tuple[float, Insertions, list[float] | None, float]] = {}
 
     def hop(self, stop: int, s: int) -> float:
         """Congested seconds from ``stop`` to stop ``s``; ``stop = -1`` is the vehicle's
@@ -497,7 +502,8 @@ class VehicleContext:
             if states is None:
                 states = self.prefix_states(codes)
             out = self._cheapest[key] = ([] if len(states) < len(codes) + 1
-                                         else self._scan_insertions(codes, n, states, keep=keep))
+                                         else self._scan_insertions(codes, n, states, keep=keep,
+                                                                    dropoff_bound=True))
         return out
 
     def cheapest_insertions_within(self, codes: Codes, n: int, keep: int, beat: float,
@@ -522,20 +528,29 @@ class VehicleContext:
         if part is not None:
             if part[0] >= beat:
                 return part[1]
-            bounds = part[2]  # a larger beat: the same route, the same position bounds
+            # a larger beat: the same route, the same position bounds
+            bounds, least = part[2], part[3]
         else:
             if states is None:
                 states = self.prefix_states(codes)
             bounds = self._position_bounds(codes, n, states)
-        if bounds is None or min(bounds) > beat + 1e-6:
-            # infeasible route, or the scan would skip every pickup position
+            least = math.inf if bounds is None else min(bounds)
+        if least > beat + 1e-6:
+            # infeasible route, or the scan would skip every pickup position: only the
+            # least bound is kept (most pairs end here; a larger beat computes the
+            # bounds again, the same floats)
             out: Insertions = []
+            kept = None
         else:
             if states is None:
                 states = self.prefix_states(codes)
+            if bounds is None:
+                bounds = self._position_bounds(codes, n, states)
+                assert bounds is not None  # a feasible route (its least bound is finite)
             out = self._scan_insertions(codes, n, states, beat, keep=keep, bounds=bounds,
                                         dropoff_bound=True)
-        self._within[key] = (beat, out, bounds)
+            kept = bounds
+        self._within[key] = (beat, out, kept, least)
         return out
 
     def _position_bounds(self, codes: Codes, n: int, states: list[State],
@@ -613,8 +628,10 @@ class VehicleContext:
         limit = beat + 1e-6  # the bound is exact arithmetic's: float ties are kept
         positions: Iterable[int] = range(L + 1)
         if dropoff_bound and bounds is not None:
-            # the most promising pickup positions first: the limit falls sooner
-            positions = sorted(positions, key=bounds.__getitem__)
+            # the most promising pickup positions first: the limit falls sooner (those
+            # above it now would come last and are never scanned: the limit only falls)
+            positions = sorted([k for k in positions if bounds[k] <= limit],
+                               key=bounds.__getitem__)
         for i in positions:
             if bounds is not None and bounds[i] > limit:
                 if dropoff_bound:
@@ -666,7 +683,9 @@ class VehicleContext:
         t_pick = arr
         # the drop-off bound holds when no pickup from i on waits (see above)
         bounded = beat != math.inf and tail is not None and tail[0][i]
-        wait_shift = tail[6] if tail is not None else []
+        # the tail tables' fields, looked up once (none are read without them)
+        nowait, drops, shift, hops, picked_base, slack, wait_shift = (
+            tail if tail is not None else _NO_TAIL)
         for j in range(i, L + 1):
             if bounded and j > i:
                 late = arr - states[j][1]  # the delay at codes[j - 1]
@@ -682,7 +701,7 @@ class VehicleContext:
                 if j == L:
                     if not timed or in_time(sd, a_d + dwell):
                         out.append((cost_d, i, j))
-                elif tail is not None and tail[0][j]:
+                elif tail is not None and nowait[j]:
                     # no pickup of the suffix waits for its request time: the suffix
                     # runs as in the base route, shifted by delta >= 0; the loads are
                     # unchanged, so only the ride times of requests picked up before
@@ -694,11 +713,11 @@ class VehicleContext:
                     same = sd == s_j  # then the drop-off shares codes[j]'s dwell
                     h_j = 0.0 if same else T[sd][s_j]
                     delta = (a_d if same else a_d + dwell + h_j) - states[j + 1][1]
-                    if delta > tail[5][j]:
+                    if delta > slack[j]:
                         pass  # a promised pickup of the suffix would be late
                     elif delta >= 0.0:
                         picked = 0.0  # their pickup times now (moved when after i)
-                        for a_k, m in tail[1][j]:
+                        for a_k, m in drops[j]:
                             q = pt[m]
                             if a_k + delta - q > limit[m]:
                                 break
@@ -707,8 +726,8 @@ class VehicleContext:
                             # the base route's end moves by delta too
                             if not timed or in_time(last_stop, last_free + delta):
                                 out.append((cost_d + base_cost - states[j][4]
-                                            + wd * (h_j - tail[3][j]) + delta * tail[2][j]
-                                            + wr * (tail[4][j] - picked), i, j))
+                                            + wd * (h_j - hops[j]) + delta * shift[j]
+                                            + wr * (picked_base[j] - picked), i, j))
                     else:  # only without the triangle inequality
                         out += rerun(codes, (sd, a_d, a_d + dwell, load - pax[n], cost_d, pt),
                                      i, j)
