@@ -491,8 +491,9 @@ class VehicleContext:
     def cheapest_insertions(self, codes: Codes, n: int, keep: int,
                             states: list[State] | None = None,
                             ) -> list[tuple[float, int, int]]:
-        """``insertions(codes, n)[:keep]``, without scanning the pickup positions that
-        provably cannot hold one of them (:meth:`_scan_insertions`). Memoized."""
+        """``insertions(codes, n)[:keep]``, without scanning the pickup positions, nor
+        the drop-off positions, that provably cannot hold one of them
+        (:meth:`_scan_insertions` with its drop-off bound). Memoized."""
         hit = self._insertions.get((codes, n))
         if hit is not None:
             return hit[:keep]
@@ -512,8 +513,10 @@ class VehicleContext:
         """The insertions of ``cheapest_insertions(codes, n, keep)`` that add at most
         ``beat`` to the route's cost, and possibly some of the others (those that add
         more are not all found): pickup positions whose bound (:meth:`_pickup_bounds`)
-        exceeds ``beat`` are not scanned. Memoized with the largest ``beat`` scanned and
-        the position bounds (the route's, for ``n``): a later call with a larger ``beat``
+        exceeds ``beat`` are not scanned, nor the drop-off positions from which every
+        insertion provably adds more than ``beat`` (:meth:`_scan_from`). Memoized with the
+        largest ``beat`` scanned, the least position bound (the route's, for ``n``) and,
+        once a scan needed them, the position bounds: a later call with a larger ``beat``
         reuses them, and one that no position can meet returns at once."""
         hit = self._insertions.get((codes, n))
         if hit is not None:
@@ -630,8 +633,9 @@ class VehicleContext:
         if dropoff_bound and bounds is not None:
             # the most promising pickup positions first: the limit falls sooner (those
             # above it now would come last and are never scanned: the limit only falls)
-            positions = sorted([k for k in positions if bounds[k] <= limit],
-                               key=bounds.__getitem__)
+            positions = [k for k, b in enumerate(bounds) if b <= limit]
+            if len(positions) > 1:
+                positions.sort(key=bounds.__getitem__)
         for i in positions:
             if bounds is not None and bounds[i] > limit:
                 if dropoff_bound:
@@ -933,9 +937,9 @@ class VehicleContext:
         """
         visits = sorted(self.mandatory)
         found: list[tuple[float, Codes]] = []
-        budget = [node_limit]
+        budget = node_limit  # partial sequences left (closure cells: cheaper than lists)
         picks = {c for c in visits if not c & 1}
-        bound = [math.inf]  # the keep-th cheapest complete cost so far
+        bound = math.inf  # the keep-th cheapest complete cost so far
         best: list[float] = []  # the keep cheapest complete costs so far, sorted
 
         ctx = self.ctx
@@ -952,6 +956,7 @@ class VehicleContext:
         # step() inlined, with one shared pickup-time dict instead of a copy per node
         def dfs(stop: int, arr: float, free: float, load: int, cost: float,
                 seq: list[int], rest: list[int]) -> None:
+            nonlocal budget, bound
             if not rest:
                 if timed and free + (back[stop] if stop >= 0 else back_mid_leg) > end_lim:
                     return
@@ -959,17 +964,17 @@ class VehicleContext:
                 if keep is not None:
                     bisect.insort(best, cost)
                     if len(best) >= keep:
-                        bound[0] = best[keep - 1]
+                        bound = best[keep - 1]
                 return
-            if cost > bound[0]:
+            if cost > bound:
                 return
             for k, c in enumerate(rest):
                 n = c >> 1
                 if c & 1 and (c - 1) in picks and n not in pt:
                     continue  # drop-off before its pickup
-                if budget[0] <= 0:
+                if budget <= 0:
                     return
-                budget[0] -= 1
+                budget -= 1
                 if dead:
                     continue
                 s = stop_of[c]
@@ -999,7 +1004,7 @@ class VehicleContext:
         st0 = self.start
         dfs(st0[0], st0[1], st0[2], st0[3], st0[4], [], visits)
         found.sort()
-        return found, budget[0] > 0
+        return found, budget > 0
 
     def improve(self, codes: Codes) -> tuple[float, Codes] | None:
         """Relocate-move local search on an ordering (for plans too long to enumerate)."""
