@@ -42,7 +42,11 @@ from typing import Any
 #: The cases of the issue's target table: name -> (demand multiple K, shuttles); "1x50" is
 #: the saturated case (the 1x morning with half the fleet).
 CASES: dict[str, tuple[int, int]] = {"1x": (1, 100), "1x50": (1, 50), "3x": (3, 300),
-                                     "10x": (10, 1000)}
+                                     "10x": (10, 1000), "10x-thin": (10, 100)}
+#: Cases whose morning is the K-times one thinned to 1/n of its requests (drawn without
+#: replacement, seeded by ``--thin-seed``): "10x-thin" is 1x demand made the way the 10x
+#: morning is (docs/dispatch.md "Service at scale, measured on equal terms").
+THINNED: dict[str, int] = {"10x-thin": 10}
 START_S = 6 * 3600.0
 COLUMNS = ("case", "scale", "fleet", "sfl", "dispatcher", "minutes", "settings", "requests",
            "wait_mean_s", "wait_p95_s", "ride_mean_s", "km_total", "km_per_request",
@@ -126,7 +130,7 @@ def day_cost(trips: Any, legs: Any, dispatch: Any) -> tuple[float, float, int]:
 
 def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_seed: int,
             settings: list[str], rebalance: str = "stay",
-            keep: Path | None = None) -> dict[str, Any]:
+            keep: Path | None = None, thin_seed: int = 0) -> dict[str, Any]:
     """One case in this process; returns its row (and writes its trips and legs to
     ``keep``, when given)."""
     import numpy as np
@@ -141,6 +145,10 @@ def run_one(case: str, sfl: str, dispatcher: str, minutes: float | None, demand_
     scale, fleet = CASES[case]
     zone = load_zone("nyc-midtown")
     demand = nyc_scaled_morning(zone, scale, seed=demand_seed)
+    if case in THINNED:
+        n_kept = len(demand) // THINNED[case]
+        pick = np.random.default_rng(1000 + thin_seed).choice(len(demand), n_kept, replace=False)
+        demand = demand.select(np.sort(pick))
     end = None
     if minutes is not None:
         end = START_S + minutes * 60.0
@@ -222,12 +230,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cases", default="1x,1x50,3x,10x",
-                    help="comma list of 1x, 1x50, 3x, 10x")
+                    help="comma list of 1x, 1x50, 3x, 10x, 10x-thin (the 10x morning thinned "
+                         "to a tenth, 100 shuttles)")
     ap.add_argument("--dispatchers", default="insertion,cg", help="comma list")
     ap.add_argument("--sfl", default="II,III", help="comma list of SFLs")
     ap.add_argument("--minutes", type=float, default=None,
                     help="simulate only the first M minutes of the morning")
     ap.add_argument("--demand-seed", type=int, default=0)
+    ap.add_argument("--thin-seed", type=int, default=0,
+                    help="which requests a thinned case (10x-thin) keeps")
     ap.add_argument("--rebalance", default="stay", choices=("stay", "paper", "parked-aware", "off"),
                     help="as microtransit run --rebalance (default stay: no repositioning)")
     ap.add_argument("--set", dest="settings", action="append", default=[],
@@ -242,7 +253,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.one:  # a child: one case, its row as JSON on stdout
         row = run_one(args.cases, args.sfl, args.dispatchers, args.minutes, args.demand_seed,
-                      args.settings, args.rebalance, args.keep)
+                      args.settings, args.rebalance, args.keep, args.thin_seed)
         print(json.dumps(row))
         return
     # the table is rewritten after every case, so it must be this run's own file
@@ -259,7 +270,7 @@ def main() -> None:
             for dispatcher in args.dispatchers.split(","):
                 cmd = [sys.executable, __file__, "--one", "--cases", case, "--sfl", sfl,
                        "--dispatchers", dispatcher, "--demand-seed", str(args.demand_seed),
-                       "--rebalance", args.rebalance]
+                       "--rebalance", args.rebalance, "--thin-seed", str(args.thin_seed)]
                 if args.keep is not None:
                     cmd += ["--keep", str(args.keep)]
                 if args.minutes is not None:
