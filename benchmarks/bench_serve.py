@@ -372,6 +372,8 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
            "--burst", "2000", "--decisions", args.decisions, "--commit", args.commit]
     if args.decisions_nice is not None:
         cmd += ["--decisions-nice", str(args.decisions_nice)]
+    if args.switch_interval_ms is not None:
+        cmd += ["--switch-interval-ms", str(args.switch_interval_ms)]
     if db_kind == "sqlite":
         cmd += ["--sqlite-synchronous", args.sqlite_synchronous]
     log_path = work / "serve.log"  # a file: a pipe nobody reads would stall the server
@@ -433,6 +435,7 @@ def measure(db_kind: str, args: argparse.Namespace, work: Path) -> dict[str, Any
         "db": db_kind, "vehicles": args.vehicles, "bookings_per_s": args.bookings,
         "period_s": args.period, "minutes": args.minutes, "dispatcher": args.dispatcher,
         "decisions": args.decisions, "decisions_nice": args.decisions_nice,
+        "switch_interval_ms": args.switch_interval_ms,
         "commit": args.commit,
         "sqlite_synchronous": args.sqlite_synchronous if db_kind == "sqlite" else None,
         "wall_s": got["wall_s"], "endpoints": got["rec"].table(got["wall_s"]),
@@ -566,6 +569,8 @@ def main() -> None:
                     help="serve --decisions: where the epochs are decided")
     ap.add_argument("--decisions-nice", type=int, default=None,
                     help="serve --decisions-nice (default: serve's own)")
+    ap.add_argument("--switch-interval-ms", type=float, default=None,
+                    help="serve --switch-interval-ms (default: serve's own)")
     ap.add_argument("--commit", default="each", choices=("each", "group"),
                     help="serve --commit: each input committed alone, or in groups")
     ap.add_argument("--sqlite-synchronous", default="full", choices=("full", "normal"))

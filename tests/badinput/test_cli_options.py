@@ -132,6 +132,8 @@ OTHER_CASES: dict[str, tuple[tuple[str, ...], str]] = {
     "serve-decisions-nice-too-high": (("serve", "--decisions", "process", "--decisions-nice",
                                        "20", "--dir", "state", "--port", "0"),
                                       "--decisions-nice"),
+    "serve-switch-interval-zero": (("serve", "--switch-interval-ms", "0", "--dir", "state",
+                                    "--port", "0"), "--switch-interval-ms"),
 }
 
 

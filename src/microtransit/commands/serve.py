@@ -82,6 +82,10 @@ def register(app: typer.Typer) -> None:
             "each", help="each (every input committed alone, in turn) | group (the inputs "
             "of concurrent calls committed together in one transaction, each answered "
             "once it is stored)."),
+        switch_interval_ms: float = typer.Option(
+            0.5, min=0.05, max=100.0, help="How long a thread may hold Python's interpreter "
+            "lock before another waiting for it is let in (sys.setswitchinterval), in ms "
+            "(Python's own: 5); shorter, an API call waits less for an epoch's work."),
         ssl_certfile: Path | None = typer.Option(None, help="TLS: the certificate (PEM), "
                                                  "passed to uvicorn."),
         ssl_keyfile: Path | None = typer.Option(None, help="TLS: the private key (PEM), "
@@ -168,6 +172,10 @@ def register(app: typer.Typer) -> None:
             # for 250 ms at the load target (docs/service.md "Load")
             gc.collect()
             gc.freeze()
+            # an API call gives up the interpreter lock at every wait on its socket or the
+            # store, and gets it back only when the thread holding it (an epoch's engine
+            # work) lets go: at most this long each time (docs/service.md "Load")
+            sys.setswitchinterval(switch_interval_ms / 1000.0)
             try:
                 server.run()
             except KeyboardInterrupt:  # SIGINT, raised again the same way
