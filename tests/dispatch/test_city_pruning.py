@@ -262,15 +262,8 @@ def test_insertion_bounds_hold_on_long_routes(metric: str, waits: bool) -> None:
     when no pickup waits for its request time; with prebooked pickups that wait, under the
     weights whose wait weight is at least the ride weight (docs/dispatch.md
     "Approximations")."""
-    T = T3 if metric == "grid" else PLANE
-    weights = WAIT_FIRST if waits else WEIGHTS
-    times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
-    rng = random.Random(18)
     attained = 0
-    for _ in range(1500):
-        drawn = _random_route(rng, T, weights, times)
-        if drawn is None:
-            continue
+    for drawn in _long_routes(metric, waits, seed=18)[1]:
         *_, codes, k, vc, base = drawn
         row = InsertionBounds([vc], [codes], ReachTable([vc])).bounds(k, np.arange(1))[0]
         states = vc.prefix_states(codes)
@@ -418,6 +411,18 @@ def test_insertion_vehicles_per_request_reaches_both_dispatchers():
     assert DispatchParams().insertion_vehicles_per_request == 0  # off: exact
 
 
+def _long_routes(metric: str, waits: bool, seed: int):  # type: ignore[no-untyped-def]
+    """The long-route tests' matrix and the feasible ones of 1,500 seeded random routes
+    (:func:`_random_route`): on the grid or the plane, with pickups that wait for their
+    request times or not."""
+    T = T3 if metric == "grid" else PLANE
+    weights = WAIT_FIRST if waits else WEIGHTS
+    times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
+    rng = random.Random(seed)
+    drawn = [_random_route(rng, T, weights, times) for _ in range(1500)]
+    return T, [d for d in drawn if d is not None]
+
+
 def _random_route(rng: random.Random, T, weights, times):  # type: ignore[no-untyped-def]
     """A random feasible route of one to four requests and one request more to insert
     (the last), with its vehicle's context and the route's cost, or None when the route
@@ -497,15 +502,8 @@ def test_cheapest_insertion_with_the_dropoff_bound_on_long_routes(metric: str,
     above) is the first of all insertions whenever that adds at most ``beat``, else None
     or another of them, for beats below, at and above the cheapest, on 1,500 seeded
     routes."""
-    T = T3 if metric == "grid" else PLANE
-    weights = WAIT_FIRST if waits else WEIGHTS
-    times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
-    rng = random.Random(9)
-    for _ in range(1500):
-        drawn = _random_route(rng, T, weights, times)
-        if drawn is None:
-            continue
-        req, params, v, codes, n, full_vc, base = drawn
+    T, routes = _long_routes(metric, waits, seed=9)
+    for req, params, v, codes, n, full_vc, base in routes:
         full = full_vc.insertions(codes, n)
         if not full:
             continue
@@ -528,16 +526,9 @@ def test_pricing_scans_with_the_dropoff_bound_on_long_routes(metric: str,
     of the first ``keep`` that add at most the beat (the others only true insertions),
     and equals a fresh memo's answer whenever it scans again (also after pairs that no
     position could meet kept only their least bound), on 1,500 seeded routes."""
-    T = T3 if metric == "grid" else PLANE
-    weights = WAIT_FIRST if waits else WEIGHTS
-    times = [0.0, 50.0, 100.0, 300.0, 500.0] if waits else [0.0, 50.0, 100.0]
-    rng = random.Random(11)
+    T, routes = _long_routes(metric, waits, seed=11)
     checked = 0
-    for _ in range(1500):
-        drawn = _random_route(rng, T, weights, times)
-        if drawn is None:
-            continue
-        req, params, v, codes, n, full_vc, base = drawn
+    for req, params, v, codes, n, full_vc, base in routes:
         full = full_vc.insertions(codes, n)
         for keep in (1, 2, 3):
             vc = RouteContext(req, T, params, [v]).vehicle(v)

@@ -48,6 +48,20 @@ def frames(day):  # type: ignore[no-untyped-def]
     return trips, day.log.legs_frame(), day.log.epochs_frame().drop(columns=["solve_s"])
 
 
+def assert_the_simulators_day(svc, grid, scenario, rows):  # type: ignore[no-untyped-def]
+    """The served day's trips and legs equal the simulator's on ``rows`` (each request
+    arriving at its time), and its epochs up to the simulator's last; returns the served
+    frames and the simulator's epoch count (the service's clock may run on past it)."""
+    whole = Engine(grid, make_demand(rows), scenario, dispatcher=make_dispatcher(scenario),
+                   response_times=scenario_response_times(scenario)).run()
+    served = frames(svc.day_log())
+    (trips, legs, epochs), (s_trips, s_legs, s_epochs) = frames(whole), served
+    pd.testing.assert_frame_equal(trips, s_trips)
+    pd.testing.assert_frame_equal(legs, s_legs)
+    pd.testing.assert_frame_equal(epochs, s_epochs.iloc[:len(epochs)])
+    return served, len(epochs)
+
+
 def test_health_and_schema(open_service) -> None:  # type: ignore[no-untyped-def]
     client = open_service()
     r = client.get("/v1/health")
@@ -76,15 +90,9 @@ def test_day_through_the_api_equals_the_engine_and_survives_restart(open_service
     client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
     svc = service_of(client)
     assert svc.engine.finished
-    whole = Engine(grid, make_demand(rows), scenario, dispatcher=make_dispatcher(scenario),
-                   response_times=scenario_response_times(scenario)).run()
-    served = frames(svc.day_log())
-    (trips, legs, epochs), (s_trips, s_legs, s_epochs) = frames(whole), served
-    pd.testing.assert_frame_equal(trips, s_trips)
-    pd.testing.assert_frame_equal(legs, s_legs)
+    served, n_epochs = assert_the_simulators_day(svc, grid, scenario, rows)
     # the service's clock ran on past the end of the day: those epochs decided nothing
-    pd.testing.assert_frame_equal(epochs, s_epochs.iloc[:len(epochs)])
-    assert (s_epochs.iloc[len(epochs):]["status"] == "empty").all()
+    assert (served[2].iloc[n_epochs:]["status"] == "empty").all()
     states = [client.get(f"/v1/requests/{k}").json()["status"] for k in range(len(rows))]
     assert states == ["completed"] * len(rows)
 

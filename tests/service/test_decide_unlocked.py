@@ -12,14 +12,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from microtransit.demand.response import scenario_response_times
 from microtransit.service.core import PlanEnds
-from microtransit.sim.engine import Engine
 from microtransit.sim.run import make_dispatcher
 
-from ..sim.conftest import make_demand
 from .conftest import T0, grid_scenario
-from .test_api import book, frames, service_of
+from .test_api import assert_the_simulators_day, book, frames, service_of
 
 
 class Gate:
@@ -41,16 +38,34 @@ class Gate:
         return self.inner.dispatch(t_epoch=t_epoch, vehicles=vehicles, pending=pending)
 
 
-def test_calls_are_answered_during_a_decision_and_the_day_is_the_simulators(
-        open_service, grid, tmp_path) -> None:  # type: ignore[no-untyped-def]
+def _held_day(tmp_path):  # type: ignore[no-untyped-def]
+    """The held-decision days' scenario, first three requests, gate (holding the decision
+    at T0 + 60) and store."""
     scenario = grid_scenario()
     rows = [(1, 14, T0 + 10.0), (5, 10, T0 + 20.0), (6, 9, T0 + 50.0)]
-    gate = Gate(make_dispatcher(scenario), t_hold=T0 + 60)
-    db = f"sqlite:///{tmp_path / 'held.sqlite'}"
-    client = open_service(scenario, db=db, dispatcher=gate)
+    return (scenario, rows, Gate(make_dispatcher(scenario), t_hold=T0 + 60),
+            f"sqlite:///{tmp_path / 'held.sqlite'}")
+
+
+def _booked(client, rows):  # type: ignore[no-untyped-def]
+    """``client`` once each of ``rows`` is booked at its time."""
     for p, d, t in rows:
         client.post("/v1/clock/advance", json={"to": t})
         assert book(client, p, d, t).status_code == 201
+    return client
+
+
+def _restart_keeps(open_service, scenario, db, served) -> None:  # type: ignore[no-untyped-def]
+    """A service restarted on the store ``db`` has the ``served`` day's frames."""
+    again = open_service(scenario, db=db)
+    for a, b in zip(served, frames(service_of(again).day_log()), strict=True):
+        pd.testing.assert_frame_equal(a, b)
+
+
+def test_calls_are_answered_during_a_decision_and_the_day_is_the_simulators(
+        open_service, grid, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    scenario, rows, gate, db = _held_day(tmp_path)
+    client = _booked(open_service(scenario, db=db, dispatcher=gate), rows)
     to = T0 + 75.0
     reply: dict[str, Any] = {}
     advancing = threading.Thread(target=lambda: reply.update(
@@ -81,19 +96,10 @@ def test_calls_are_answered_during_a_decision_and_the_day_is_the_simulators(
     assert svc.engine.n + len(svc.engine._added) == 4
     client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
     assert svc.engine.finished
-    # the simulator's day: the request booked during the decision arrives at `to`
-    demand = make_demand([*rows, (3, 12, to)])
-    whole = Engine(grid, demand, scenario, dispatcher=make_dispatcher(scenario),
-                   response_times=scenario_response_times(scenario)).run()
-    served = frames(svc.day_log())
-    (trips, legs, epochs), (s_trips, s_legs, s_epochs) = frames(whole), served
-    pd.testing.assert_frame_equal(trips, s_trips)
-    pd.testing.assert_frame_equal(legs, s_legs)
-    pd.testing.assert_frame_equal(epochs, s_epochs.iloc[:len(epochs)])
-    # and a restart rebuilds that state from the journal
-    again = open_service(scenario, db=db)
-    for a, b in zip(served, frames(service_of(again).day_log()), strict=True):
-        pd.testing.assert_frame_equal(a, b)
+    # the simulator's day: the request booked during the decision arrives at `to`; and
+    # a restart rebuilds that state from the journal
+    _restart_keeps(open_service, scenario, db,
+                   assert_the_simulators_day(svc, grid, scenario, [*rows, (3, 12, to)])[0])
     print(f"answered during the decision in {answered_s * 1000:.0f} ms")
 
 
@@ -113,14 +119,8 @@ def test_a_booking_during_an_epoch_part_is_taken_without_the_lock_as_if_after_it
     # between the epoch's parts, and the engine takes it after the advance: the day is
     # the simulator's with the request arriving at the clock, and a restart gives it
     # back. A booking for a later decision time waits for the lock.
-    scenario = grid_scenario()
-    rows = [(1, 14, T0 + 10.0), (5, 10, T0 + 20.0), (6, 9, T0 + 50.0)]
-    gate = Gate(make_dispatcher(scenario), t_hold=T0 + 60)
-    db = f"sqlite:///{tmp_path / 'held.sqlite'}"
-    client = open_service(scenario, db=db, dispatcher=gate, commit="group")
-    for p, d, t in rows:
-        client.post("/v1/clock/advance", json={"to": t})
-        assert book(client, p, d, t).status_code == 201
+    scenario, rows, gate, db = _held_day(tmp_path)
+    client = _booked(open_service(scenario, db=db, dispatcher=gate, commit="group"), rows)
     to = T0 + 75.0
     later = to + 2 * scenario.dispatch.epoch_s
     advancing = threading.Thread(target=lambda: client.post("/v1/clock/advance",
@@ -158,14 +158,5 @@ def test_a_booking_during_an_epoch_part_is_taken_without_the_lock_as_if_after_it
         f"r{k}" for k in range(5)]
     client.post("/v1/clock/advance", json={"to": T0 + 4 * 3600})
     assert svc.engine.finished
-    demand = make_demand([*rows, (3, 12, to), (2, 13, later)])
-    whole = Engine(grid, demand, scenario, dispatcher=make_dispatcher(scenario),
-                   response_times=scenario_response_times(scenario)).run()
-    served = frames(svc.day_log())
-    (trips, legs, epochs), (s_trips, s_legs, s_epochs) = frames(whole), served
-    pd.testing.assert_frame_equal(trips, s_trips)
-    pd.testing.assert_frame_equal(legs, s_legs)
-    pd.testing.assert_frame_equal(epochs, s_epochs.iloc[:len(epochs)])
-    again_svc = open_service(scenario, db=db)
-    for a, b in zip(served, frames(service_of(again_svc).day_log()), strict=True):
-        pd.testing.assert_frame_equal(a, b)
+    _restart_keeps(open_service, scenario, db, assert_the_simulators_day(
+        svc, grid, scenario, [*rows, (3, 12, to), (2, 13, later)])[0])
