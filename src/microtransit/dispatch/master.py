@@ -169,16 +169,12 @@ def _new_highs() -> object:
 
 def _info(h: object, name: str) -> float:
     """One value of HiGHS's info after a run (``getInfo()`` builds every one of them)."""
-    status, value = h.getInfoValue(name)  # type: ignore[attr-defined]
-    if status == _hs().HighsStatus.kError:
-        raise SolverError(f"HiGHS has no info {name!r}")
-    return float(value)
-
-
-def _hs() -> Any:
     import highspy
 
-    return highspy
+    status, value = h.getInfoValue(name)  # type: ignore[attr-defined]
+    if status == highspy.HighsStatus.kError:
+        raise SolverError(f"HiGHS has no info {name!r}")
+    return float(value)
 
 
 def _release_highs(h: object) -> None:
