@@ -83,11 +83,25 @@ class CpuTimed:
         self.inner.prepare(day)
 
     def dispatch(self, **epoch: Any) -> Any:
-        c0 = time.process_time()
+        c0 = time.process_time() + self._workers_cpu()
         result = self.inner.dispatch(**epoch)
-        self.cpu_s.append(time.process_time() - c0)
+        self.cpu_s.append(time.process_time() + self._workers_cpu() - c0)
         self.status.append(result.stats.status)
         return result
+
+    def _workers_cpu(self) -> float:
+        """The CPU seconds of the dispatcher's pricing workers so far, if it has any
+        (``[dispatch.pricing] processes``), from Linux's /proc: their time is the
+        decision's too."""
+        workers = getattr(self.inner, "_workers", None)
+        total = 0.0
+        for proc in getattr(workers, "procs", ()):
+            try:
+                fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except (OSError, IndexError):
+                continue
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        return total
 
 
 class CpuTimedRebalancer:

@@ -213,6 +213,8 @@ def replay(path: Path, out: Path, profile: Path | None, settings: list[str],
     summary = {"epochs": len(busy), "cpu_mean_s": float(busy.mean()),
                "cpu_p95_s": float(np.percentile(busy, 95)), "cpu_max_s": float(busy.max()),
                "cpu_sum_s": float(busy.sum()),
+               # wall: what CPU time misses when the dispatcher has worker processes
+               "wall_sum_s": float(sum(r["wall_s"] for r in rows if r["status"] != "empty")),
                "objective_sum": float(sum(r["objective"] for r in rows
                                           if r["status"] != "empty")),
                "load_avg": os.getloadavg()[0], "settings": settings}

@@ -38,7 +38,8 @@ SERVICE_HOURS: tuple[float, float] = paper.SERVICE_HOURS
 @dataclass(frozen=True)
 class PricingParams:
     """Search limits of the pricing heuristic (``[dispatch.pricing]``), read by
-    :mod:`microtransit.dispatch.pricing` and :mod:`microtransit.dispatch.cg`."""
+    :mod:`microtransit.dispatch.pricing` and :mod:`microtransit.dispatch.cg`, and how many
+    processes share the work (:mod:`microtransit.dispatch.workers`)."""
 
     # new requests a priced route may add (search depth)
     max_insertions: int = setting(3, "int", lo=1, hi=10)
@@ -57,6 +58,9 @@ class PricingParams:
     # a pending request is a pricing candidate of this many vehicles that reach it first
     # (0: all); a heuristic limit for large fleets that never binds on fleets up to 12
     vehicles_per_request: int = setting(12, "int", lo=0, hi=100_000)
+    # processes that share out each epoch's orderings, bases and pricing by vehicle (1:
+    # this one alone, the paper); not a search limit: every count decides the same
+    processes: int = setting(1, "int", lo=1, hi=64)
 
     def __post_init__(self) -> None:
         check_fields(self, "dispatch.pricing")

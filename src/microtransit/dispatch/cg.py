@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -34,19 +35,21 @@ from microtransit.dispatch.master import (
     Selection,
     penalty,
 )
-from microtransit.dispatch.pricing import (
-    CandidateScores,
-    PricingMemo,
-    ReachTable,
-    pools,
-    price_vehicle,
-)
+from microtransit.dispatch.pricing import ReachTable, pools
 from microtransit.dispatch.routes import (
     Codes,
     VehicleContext,
     decode_all,
-    evaluate_route,
     pending_in,
+)
+from microtransit.dispatch.shares import (
+    PRICED_HERE,
+    REMOVAL_BASES,
+    OrderCache,
+    PricingProcesses,
+    RemoteShare,
+    Share,
+    split,
 )
 from microtransit.dispatch.types import (
     DayContext,
@@ -68,15 +71,7 @@ class _Progress:
     keep: dict[int, Column] = field(default_factory=dict)
     best: Selection | None = None
     stats: DispatchStats = field(default_factory=DispatchStats)
-
-
-def _state_key(v: VehicleState) -> tuple[object, ...]:
-    """Everything of a vehicle's state that its route evaluation depends on."""
-    otimes = None if v.origin_times is None else np.asarray(v.origin_times,
-                                                            dtype=np.float64).tobytes()
-    return (v.origin_stop, v.t_ready, v.onboard, v.plan, otimes,
-            tuple(sorted(v.ride_allow.items())), v.seats, v.wheelchair_places, v.end_by,
-            v.end_stop, tuple(sorted(v.pickup_by.items())))
+    theirs: list[RemoteShare] = field(default_factory=list)  # the workers' shares
 
 
 def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] = frozenset(),
@@ -118,40 +113,6 @@ def worth_moving(vcs: Sequence[VehicleContext], keep: set[int] | frozenset[int] 
                 kept.append(n)
         vc.movable = tuple(kept)
     return out
-
-
-def without_movable(vc: VehicleContext, movable: Sequence[int], limit: int | None = None,
-                    ) -> list[tuple[float, Codes]]:
-    """The current plan without each of its movable requests, and without all of them:
-    base routes from which another vehicle can take a request over (feasible ones only;
-    removing a request delays no one, so they usually are). With ``limit``, only the
-    ``limit`` single removals that save the most are kept (a long plan in a saturated
-    fleet may hold a dozen movable requests)."""
-    out: list[tuple[float, Codes]] = []
-    if not movable:
-        return out
-    keep_cost = vc.run(vc.keep)
-    singles: list[tuple[float, Codes]] = []
-    for n in movable:
-        codes = tuple(c for c in vc.keep if c >> 1 != n)
-        cost = vc.run(codes)
-        if cost is not None:
-            singles.append((cost, codes))
-    if limit is not None and len(singles) > limit and keep_cost is not None:
-        singles.sort(key=lambda cc: (cc[0] - keep_cost, cc[1]))  # the largest saving first
-        singles = singles[:limit]
-    out += singles
-    if len(movable) > 1:
-        gone = {c for n in movable for c in (2 * n, 2 * n + 1)}
-        codes = tuple(c for c in vc.keep if c not in gone)
-        cost = vc.run(codes)
-        if cost is not None:
-            out.append((cost, codes))
-    return out
-
-
-#: single-removal bases per vehicle when the pricing pools are limited (see without_movable)
-REMOVAL_BASES = 3
 
 
 def _column(rows: frozenset[int], vid: int, codes: Codes, cost: float) -> Column:
@@ -241,14 +202,35 @@ class ColumnGenerationDispatcher:
         self.last_columns: list[Column] = []
         # a vehicle's mandatory orderings depend only on its state (and the day's requests
         # and times): a vehicle on a long leg keeps the same state for several epochs
-        self._orders: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
+        self._orders: OrderCache = {}
+        self._orders_next: OrderCache = {}
+        # per vehicle id, the seconds its orderings, bases and pricing took last epoch:
+        # what the shares are balanced on
+        self._seconds: dict[int, float] = {}
+        self._workers: PricingProcesses | None = None  # started by the first prepare
+        self._gave_up = False  # the workers failed or were closed: not started again
 
     def prepare(self, day: DayContext) -> None:
         """Take the day (:meth:`Dispatcher.prepare`); forget the previous day's cached
-        mandatory orderings and last duals and columns."""
+        mandatory orderings and last duals and columns. With ``[dispatch.pricing]
+        processes`` above 1, the first call starts the pricing workers, and every call
+        gives them the day."""
         self._day = Day(day)
         self._orders = {}  # orderings computed on another day's requests and times
         self.last_duals, self.last_columns = None, []
+        if self.pricing.processes > 1 and self._workers is None and not self._gave_up:
+            self._workers = PricingProcesses(self.pricing.processes)
+            weakref.finalize(self, self._workers.close)
+        if self._workers is not None:
+            self._workers.prepare(day, self.params)
+
+    def close(self) -> None:
+        """Stop the pricing workers, if any (they also end with this process); the
+        dispatcher then prices in this process."""
+        if self._workers is not None:
+            self._workers.close()
+            self._workers = None
+        self._gave_up = True
 
     def dispatch(
         self,
@@ -276,6 +258,8 @@ class ColumnGenerationDispatcher:
                 result = self._solve(day, t_epoch, list(vehicles), pend, t0, progress)
             except Exception as exc:  # the simulation must go on (docs/design.md §5)
                 log.warning("dispatch at t=%.0f fell back: %s", t_epoch, exc)
+                for rs in progress.theirs:
+                    rs.settle()
                 result = self._fallback(vehicles, progress, f"{type(exc).__name__}: {exc}")
         result.stats.solve_s = self.clock() - t0
         return result
@@ -292,6 +276,10 @@ class ColumnGenerationDispatcher:
         ctx = day.context(P, vehicles)
         pens = _penalties(day.requests, t_epoch, pend, P, stats)
         vcs = [ctx.vehicle(v) for v in vehicles]
+        # the vehicles' shares: the workers begin their orderings while this process
+        # inserts greedily
+        mine, theirs = self._shares(vehicles, vcs, day)
+        progress.theirs = theirs
         table = ReachTable(vcs)  # the epoch's ETA table, for every bound below
         # the greedy insertion solution (with its relocate pass over every movable
         # request): good first columns, and an integer solution the final answer is never
@@ -310,15 +298,24 @@ class ColumnGenerationDispatcher:
                                movable)
         progress.master = master
         rows = frozenset(pend) | frozenset(movable)
-        bases = self._initial_columns(day, vehicles, vcs, master, progress, rows, every)
+        self._initial_columns(vehicles, vcs, master, progress, rows, every, mine, theirs)
         best = _incumbent(master, vehicles, vcs, ins_plans, ins_costs, progress, rows)
 
         budget = P.time_limit_s
         cg_deadline = t0 + max(budget - P.mip_time_limit_s, 0.5 * budget)
         pool = _pricing_pools(vcs, pend, movable, movers, opts.vehicles_per_request or None,
                               table)
-        converged, pi, mu = self._generate_columns(master, vehicles, vcs, bases, pool, rows,
-                                                   cg_deadline, stats)
+        converged, pi, mu = self._generate_columns(master, vehicles, pool, rows, cg_deadline,
+                                                   stats, mine, theirs)
+        self._orders = self._orders_next  # only states seen this epoch can come back
+        spent = mine.seconds()
+        for rs in theirs:
+            spent.update(rs.seconds())
+        self._seconds = {vehicles[k].vid: t for k, t in spent.items()}
+        if self._workers is not None and not self._workers.alive:
+            stats.fallback_reason = f"{PRICED_HERE} ({self._workers.why})"
+            self._workers = None  # recorded once: every later epoch is priced here too
+            self._gave_up = True
         stats.lp_iterations = master.lp_iterations
         stats.columns = len(master.columns)
         self.last_duals = (pi, mu)
@@ -329,102 +326,104 @@ class ColumnGenerationDispatcher:
         stats.status = "optimal" if converged and status == "optimal" else "time_limit"
         return self._result(vehicles, sel, stats)
 
-    def _initial_columns(self, day: Day, vehicles: Sequence[VehicleState],
+    def _shares(self, vehicles: Sequence[VehicleState], vcs: Sequence[VehicleContext],
+                day: Day) -> tuple[Share, list[RemoteShare]]:
+        """The epoch's shares of the vehicles: this process's, and one per live pricing
+        worker (started with the vehicles' states), balanced on the seconds each vehicle
+        took last epoch. Only how long the epoch takes depends on them."""
+        workers = self._workers
+        parts = workers.parts if workers is not None else 1
+        self._orders_next = {}
+        positions = list(range(len(vehicles)))
+        if parts > 1:
+            split_up = split([self._seconds.get(v.vid, 0.0) for v in vehicles], parts)
+        else:
+            split_up = [positions]
+
+        def local(ks: Sequence[int]) -> Share:
+            return Share(day, self.params, {k: vcs[k] for k in ks},
+                         {k: vehicles[k] for k in ks}, self._orders, self._orders_next,
+                         self.clock)
+
+        remote = []
+        if workers is not None:
+            for j, ks in enumerate(split_up[1:]):
+                rs = RemoteShare(workers, j, ks, local)
+                rs.start(vehicles)
+                remote.append(rs)
+        return local(split_up[0]), remote
+
+    def _initial_columns(self, vehicles: Sequence[VehicleState],
                          vcs: Sequence[VehicleContext], master: MasterProblem,
                          progress: _Progress, rows: frozenset[int], every: bool,
-                         ) -> dict[int, list[tuple[float, Codes]]]:
-        """Per vehicle, the base routes of pricing, each also a first column of ``master``:
-        keep the plan, the cheapest orderings of the mandatory visits, and the plan without
-        its movable requests. Records each "keep the plan" column in ``progress.keep``."""
-        opts = self.pricing
-        bases: dict[int, list[tuple[float, Codes]]] = {}
-        orders_next: dict[tuple[object, ...], list[tuple[float, Codes]]] = {}
+                         mine: Share, theirs: Sequence[RemoteShare]) -> None:
+        """Per position, the base routes of pricing, each also a first column of
+        ``master``: keep the plan, the cheapest orderings of the mandatory visits, and the
+        plan without its movable requests (each share computes its own). Records each
+        "keep the plan" column in ``progress.keep``."""
+        removal = None if every else REMOVAL_BASES
+        for rs in theirs:
+            rs.send_bases({k: vcs[k].movable for k in rs.positions}, removal)
+        got = mine.bases({k: vcs[k].movable for k in mine.vcs}, removal)
+        for rs in theirs:
+            got += rs.bases()
+        got.sort(key=lambda g: g[0])
         first: list[Column] = []
-        for v, vc in zip(vehicles, vcs, strict=True):
-            keep_cost = self._keep_cost(day, v, vc)
-            progress.keep[v.vid] = _column(rows, v.vid, vc.keep, keep_cost)
-            okey = _state_key(v)
-            orders = orders_next[okey] = self._mandatory_orderings(vc, okey)
-            vb = [(keep_cost, vc.keep)]
-            vb += [o for o in orders[:opts.ordering_bases] if o[1] != vc.keep]
-            vb += without_movable(vc, vc.movable, None if every else REMOVAL_BASES)
-            bases[v.vid] = vb
+        for k, keep_cost, why, vb in got:
+            v = vehicles[k]
+            if why:
+                log.warning("vehicle %d: current plan infeasible (%s)", v.vid, why)
+            progress.keep[v.vid] = _column(rows, v.vid, vcs[k].keep, keep_cost)
             first += [_column(rows, v.vid, codes, cost) for cost, codes in vb]
         master.add(first)  # one call: the same columns in the same order as vehicle by vehicle
-        self._orders = orders_next  # only states seen this epoch can come back
-        return bases
-
-    def _keep_cost(self, day: Day, v: VehicleState, vc: VehicleContext) -> float:
-        """The cost of keeping the vehicle's plan; an infeasible plan (an inconsistent
-        state) is kept anyway, priced as it is, with a warning."""
-        keep_cost = vc.run(vc.keep)
-        if keep_cost is None:
-            ev = evaluate_route(v, v.plan, day.requests, day.times, self.params)
-            log.warning("vehicle %d: current plan infeasible (%s)", v.vid, ev.reason)
-            keep_cost = ev.cost
-        return keep_cost
-
-    def _mandatory_orderings(self, vc: VehicleContext, okey: tuple[object, ...],
-                             ) -> list[tuple[float, Codes]]:
-        """The cheapest orderings of the vehicle's mandatory visits (cached by state key
-        ``okey`` from the last epoch); when the enumeration hits its node limit, the
-        relocate search's improvement of the plan is added."""
-        orders_hit = self._orders.get(okey)
-        if orders_hit is not None:
-            return orders_hit
-        orders, complete = vc.orderings(self.pricing.ordering_node_limit,
-                                        self.pricing.ordering_bases)
-        if not complete and vc.run(vc.keep) is not None:
-            better = vc.improve(vc.keep)
-            if better is not None:
-                orders = sorted({*orders, better})
-        return orders
 
     def _generate_columns(self, master: MasterProblem, vehicles: Sequence[VehicleState],
-                          vcs: Sequence[VehicleContext],
-                          bases: dict[int, list[tuple[float, Codes]]], pool: list[list[int]],
-                          rows: frozenset[int], deadline: float, stats: DispatchStats,
+                          pool: list[list[int]], rows: frozenset[int], deadline: float,
+                          stats: DispatchStats, mine: Share, theirs: Sequence[RemoteShare],
                           ) -> tuple[bool, dict[int, float], dict[int, float]]:
         """Loop LP -> pricing until no new column, ``max_cg_iterations`` or ``deadline``.
 
-        Each vehicle is priced from its bases and the columns the LP uses. Returns
-        (converged, the last duals of the requests, of the vehicles).
+        Each vehicle is priced by its share, from its bases and the columns the LP uses;
+        the new columns join the master in vehicle order. Returns (converged, the last
+        duals of the requests, of the vehicles).
         """
-        P, opts = self.params, self.pricing
-        known: dict[int, set[Codes]] = {v.vid: set() for v in vehicles}
+        P = self.params
+        pos = {v.vid: k for k, v in enumerate(vehicles)}
+        known: dict[int, set[Codes]] = {k: set() for k in range(len(vehicles))}
         for c in master.columns:
-            known[c.vid].add(c.codes)
-        memo: PricingMemo = {}
-        # each vehicle's candidate scores (cost bounds, proximity): the same every round
-        scores = {v.vid: CandidateScores(vc, vc.keep) for v, vc in zip(vehicles, vcs,
-                                                                      strict=True)}
+            known[pos[c.vid]].add(c.codes)
+        rows_sorted = sorted(rows)
+        pools = dict(enumerate(pool))
+        mine.start_pricing(rows_sorted, pools, known)
+        for rs in theirs:
+            rs.start_pricing(rows_sorted, pools, known)
         pi: dict[int, float] = {}
         mu: dict[int, float] = {}
-        rows_sorted = sorted(rows)
         while True:
             now = self.clock()
             if stats.cg_iterations >= P.max_cg_iterations or now >= deadline:
                 return False, pi, mu
             _obj, pi, mu, values = master.solve_lp(deadline - now)
             stats.cg_iterations += 1
-            new: list[Column] = []
-            used: dict[int, list[tuple[float, Codes]]] = {v.vid: [] for v in vehicles}
+            used: dict[int, list[tuple[float, Codes]]] = {}
             for c, y in zip(master.columns, values, strict=True):
                 if y > 1e-6:
-                    used[c.vid].append((c.cost, c.codes))
-            for v, vc, vpool in zip(vehicles, vcs, pool, strict=True):
-                if not vpool:  # nothing it may add: price_vehicle would find no candidate
-                    continue
-                vbases = bases[v.vid] + sorted(used[v.vid])
-                new += price_vehicle(vc, vbases, rows_sorted, pi, mu[v.vid], P, opts,
-                                     known[v.vid], memo, vpool, scores[v.vid])
-                if self.clock() >= deadline:
-                    break
+                    used.setdefault(pos[c.vid], []).append((c.cost, c.codes))
+            left = max(deadline - self.clock(), 0.0)
+            for rs in theirs:
+                ks = rs.positions
+                rs.send_price(pi, {vehicles[k].vid: mu[vehicles[k].vid] for k in ks},
+                              {k: used[k] for k in ks if k in used}, deadline, left)
+            priced, _cut = mine.price(pi, mu, used, deadline)
+            for rs in theirs:
+                priced += rs.price()[0]
+            priced.sort(key=lambda kc: kc[0])
+            new = [c for _k, cols in priced for c in cols]
             if not new:
                 return True, pi, mu
             master.add(new)
             for c in new:
-                known[c.vid].add(c.codes)
+                known[pos[c.vid]].add(c.codes)
 
     def _final_selection(self, master: MasterProblem, best: Selection, progress: _Progress,
                          end: float) -> tuple[str, Selection]:
