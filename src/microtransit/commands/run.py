@@ -86,7 +86,7 @@ FLAGS = {"zone": "--zone", "fleet": "--fleet", "sfl": "--sfl", "ridership": "--r
          "dispatch.wait_weight": "--wait-weight", "dispatch.ride_weight": "--ride-weight",
          "dispatch.drive_weight": "--drive-weight", "engine.latency": "--latency",
          "engine.reassign": "--reassign", "engine.fleet_start": "--start",
-         "rebalance": "--rebalance"}
+         "dispatch.pricing.processes": "--pricing-processes", "rebalance": "--rebalance"}
 
 
 def register(app: typer.Typer) -> None:
@@ -125,6 +125,10 @@ def register(app: typer.Typer) -> None:
         fleet_start: str | None = typer.Option(
             None, "--start", help="idle-stops (paper) | spread | index: where the fleet "
             "starts the day (see docs/dispatch.md)"),
+        pricing_processes: int | None = typer.Option(
+            None, min=1, help="Processes that share column generation's work per vehicle "
+            "(default 1; the same decisions with any number, sooner with one per core: "
+            "docs/dispatch.md \"Pricing in several processes\")."),
         day: str | None = typer.Option(None, help="A day of the zone's history (YYYY-MM-DD)."),
         requests: Path | None = typer.Option(None, help="A request file (CSV or Parquet)."),
         config: Path | None = typer.Option(None, help="A scenario TOML, e.g. a run's config.toml; "
@@ -149,7 +153,8 @@ def register(app: typer.Typer) -> None:
                  "dispatch.preset": preset, "dispatch.wait_weight": wait_weight,
                  "dispatch.ride_weight": ride_weight, "dispatch.drive_weight": drive_weight,
                  "engine.latency": latency, "engine.reassign": reassign,
-                 "engine.fleet_start": fleet_start}
+                 "engine.fleet_start": fleet_start,
+                 "dispatch.pricing.processes": pricing_processes}
         scenario = apply_options(base, given, rebalance=rebalance, file=config, names=FLAGS)
         check_output_dir(out, "run", force=force)  # before any work
         # a zone spec (.toml) brings its own files: the shared data is not needed
