@@ -77,8 +77,10 @@ def _cpu_s() -> float:
 
 def measure(name: str, grid: list[Any], root: Path, *, workers: int, data: Path | None,
             scheduler: str | None) -> dict[str, Any]:
-    """Run one sweep into ``root`` and return its measurements."""
-    shutil.rmtree(root, ignore_errors=True)
+    """Run one sweep into ``root`` (which must not exist: nothing is removed but what this
+    script made) and return its measurements."""
+    if root.exists():
+        raise SystemExit(f"{root} exists: give --out a new directory (nothing is replaced)")
     ex = make_executor(name, workers=workers, scheduler=scheduler)
     load0 = os.getloadavg()[0]
     cluster0 = _cluster_cpu_s(scheduler) if scheduler else 0.0
@@ -111,6 +113,10 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=1, help="every K-th run of the grid")
     args = ap.parse_args()
     grid = paper_grid(args.seeds)[::args.every]
+    for name in args.executors.split(","):
+        if args.out is not None and (args.out / name).exists():
+            raise SystemExit(f"{args.out / name} exists: give --out a new directory "
+                             "(nothing is replaced)")
     base = args.out or Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     try:
         for name in args.executors.split(","):
@@ -118,7 +124,7 @@ def main() -> None:
                           scheduler=args.scheduler)
             print(json.dumps(row), flush=True)
     finally:
-        if args.out is None:
+        if args.out is None:  # the temporary directory this script made
             shutil.rmtree(base, ignore_errors=True)
 
 
