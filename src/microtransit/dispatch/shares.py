@@ -1,4 +1,4 @@
-"""Column generation's per-vehicle work in worker processes (``[dispatch.pricing] processes``).
+"""Column generation's per-vehicle work, shared out between processes (``[dispatch.pricing] processes``).
 
 Per epoch, the mandatory orderings, the base routes and the pricing of one vehicle depend on
 that vehicle's state, the day and the duals only, never on another vehicle's (the memos of
@@ -29,6 +29,8 @@ from collections.abc import Callable, Mapping, Sequence
 from multiprocessing.connection import Connection
 from typing import Any, Protocol
 
+import numpy as np
+
 from microtransit.config import DispatchParams, PricingParams
 from microtransit.dispatch.master import Column
 from microtransit.dispatch.pricing import CandidateScores, PricingMemo, price_vehicle
@@ -41,7 +43,10 @@ log = logging.getLogger("microtransit")
 #: is the same; only its time differs)
 PRICED_HERE = "pricing processes unavailable, priced in this process"
 
+#: a vehicle's base routes, (cost, codes) each
 Bases = list[tuple[float, Codes]]
+#: a vehicle's mandatory orderings by its state key (:func:`state_key`)
+OrderCache = dict[tuple[object, ...], list[tuple[float, Codes]]]
 
 
 class DayData(Protocol):
@@ -50,15 +55,11 @@ class DayData(Protocol):
     requests: RequestTable
     times: FloatArray
 
-OrderCache = dict[tuple[object, ...], list[tuple[float, Codes]]]
-
 
 # ----- the work of one vehicle, the same in this process and in a worker --------------------
 
 def state_key(v: VehicleState) -> tuple[object, ...]:
     """Everything of a vehicle's state that its route evaluation depends on."""
-    import numpy as np
-
     otimes = None if v.origin_times is None else np.asarray(v.origin_times,
                                                             dtype=np.float64).tobytes()
     return (v.origin_stop, v.t_ready, v.onboard, v.plan, otimes,
