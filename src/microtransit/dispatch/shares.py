@@ -1,4 +1,4 @@
-"""Column generation's per-vehicle work, shared out between processes (``[dispatch.pricing] processes``).
+"""Column generation's per-vehicle work shared out between processes (pricing processes).
 
 Per epoch, the mandatory orderings, the base routes and the pricing of one vehicle depend on
 that vehicle's state, the day and the duals only, never on another vehicle's (the memos of
