@@ -180,6 +180,34 @@ def test_close_stops_the_workers() -> None:
     assert not any(p.is_alive() for p in procs)
 
 
+def test_a_copy_prices_alone_and_leaves_the_workers_their_day() -> None:
+    # the service's quotes decide on a shallow copy of its dispatcher, prepared with a day
+    # of their own (gofs/wait_time.py): the workers must keep the original's
+    import copy
+    import pickle
+
+    params = DispatchParams(pricing=PricingParams(vehicles_per_request=3))
+    requests, times, epochs = _epochs(seed=11, n_epochs=4, n_vehicles=4)
+    one = _decide(params, requests, times, epochs)
+
+    def meddle(k: int, d: ColumnGenerationDispatcher) -> None:
+        if k == 1:
+            dry = copy.copy(d)
+            assert dry._workers is None
+            fewer = dataclasses.replace(requests, t_request=requests.t_request + 5.0)
+            dry.prepare(DayContext(fewer, times, params))
+            assert dry._workers is None
+            t, vehicles, pending = epochs[k]
+            dry.dispatch(t_epoch=t, vehicles=vehicles, pending=pending)
+            assert d._workers is not None
+            assert d._workers.alive
+            restored = pickle.loads(pickle.dumps(d))
+            assert restored._workers is None
+
+    two = _decide(with_processes(params, 2), requests, times, epochs, meddle)
+    assert one == two
+
+
 def test_split_balances_by_weight() -> None:
     # by hand, the heaviest first: 9 -> share 0; 7 -> 1; 5 -> 1 (7 < 9); 4 -> 0 (9 < 12);
     # 1 -> 1 (12 < 13): 13 against 13

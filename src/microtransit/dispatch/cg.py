@@ -224,6 +224,22 @@ class ColumnGenerationDispatcher:
         if self._workers is not None:
             self._workers.prepare(day, self.params)
 
+    def __copy__(self) -> ColumnGenerationDispatcher:
+        """A copy with the same settings and caches that prices in its own process only:
+        the workers stay this dispatcher's, with this dispatcher's day (the service's
+        quotes decide on a dry copy, gofs/wait_time.py)."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._workers, new._gave_up = None, True
+        return new
+
+    def __getstate__(self) -> dict[str, object]:
+        """What pickles: everything but the workers (the copy starts its own when it is
+        prepared)."""
+        state = dict(self.__dict__)
+        state["_workers"] = None
+        return state
+
     def close(self) -> None:
         """Stop the pricing workers, if any (they also end with this process); the
         dispatcher then prices in this process."""
