@@ -83,13 +83,21 @@ def _decide(params: DispatchParams, requests, times, epochs, meddle=None):  # ty
     return out
 
 
+def _alone_and_shared(seed: int, n_epochs: int, n_vehicles: int, meddle=None,  # type: ignore[no-untyped-def]
+                      processes: int = 2):
+    """The epochs of :func:`_epochs` decided by one process, then by ``processes``
+    (``meddle(k, dispatcher)`` before each epoch ``k`` of the second)."""
+    params = DispatchParams(pricing=PricingParams(vehicles_per_request=3))
+    requests, times, epochs = _epochs(seed=seed, n_epochs=n_epochs, n_vehicles=n_vehicles)
+    one = _decide(params, requests, times, epochs)
+    return one, _decide(with_processes(params, processes), requests, times, epochs, meddle)
+
+
 @pytest.mark.parametrize("n", [2, 3])
 def test_epochs_decided_by_n_processes_are_those_of_one(n: int) -> None:
-    params = DispatchParams(pricing=PricingParams(vehicles_per_request=3))
-    requests, times, epochs = _epochs(seed=7, n_epochs=6, n_vehicles=5)
-    one = _decide(params, requests, times, epochs)
+    one, shared = _alone_and_shared(seed=7, n_epochs=6, n_vehicles=5, processes=n)
     assert sum(len(a[1]) for a in one) > 10  # requests were assigned
-    assert one == _decide(with_processes(params, n), requests, times, epochs)
+    assert one == shared
 
 
 def _kill_worker(d: ColumnGenerationDispatcher) -> None:
@@ -102,15 +110,11 @@ def _kill_worker(d: ColumnGenerationDispatcher) -> None:
 
 
 def test_a_worker_gone_between_epochs_leaves_its_share_here() -> None:
-    params = DispatchParams(pricing=PricingParams(vehicles_per_request=3))
-    requests, times, epochs = _epochs(seed=3, n_epochs=5, n_vehicles=4)
-    one = _decide(params, requests, times, epochs)
-
     def meddle(k: int, d: ColumnGenerationDispatcher) -> None:
         if k == 2:
             _kill_worker(d)
 
-    two = _decide(with_processes(params, 2), requests, times, epochs, meddle)
+    one, two = _alone_and_shared(seed=3, n_epochs=5, n_vehicles=4, meddle=meddle)
     reasons = [e[-1] for e in two]
     assert reasons[2].startswith(PRICED_HERE)  # recorded on the epoch it happened, once
     assert [r for k, r in enumerate(reasons) if k != 2] == ["", "", "", ""]
@@ -119,9 +123,6 @@ def test_a_worker_gone_between_epochs_leaves_its_share_here() -> None:
 
 
 def test_a_worker_dying_during_a_pricing_round_leaves_its_share_here(monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    params = DispatchParams(pricing=PricingParams(vehicles_per_request=3))
-    requests, times, epochs = _epochs(seed=5, n_epochs=4, n_vehicles=4)
-    one = _decide(params, requests, times, epochs)
     calls = {"n": 0}
     send_price = shares.RemoteShare.send_price
 
@@ -134,8 +135,8 @@ def test_a_worker_dying_during_a_pricing_round_leaves_its_share_here(monkeypatch
                 proc.join()
         return out
 
-    monkeypatch.setattr(shares.RemoteShare, "send_price", dying)
-    two = _decide(with_processes(params, 2), requests, times, epochs)
+    monkeypatch.setattr(shares.RemoteShare, "send_price", dying)  # one process sends none
+    one, two = _alone_and_shared(seed=5, n_epochs=4, n_vehicles=4)
     assert calls["n"] >= 3
     assert sum(e[-1].startswith(PRICED_HERE) for e in two) == 1
     assert [e[:-1] for e in one] == [e[:-1] for e in two]
@@ -186,16 +187,14 @@ def test_a_copy_prices_alone_and_leaves_the_workers_their_day() -> None:
     import copy
     import pickle
 
-    params = DispatchParams(pricing=PricingParams(vehicles_per_request=3))
-    requests, times, epochs = _epochs(seed=11, n_epochs=4, n_vehicles=4)
-    one = _decide(params, requests, times, epochs)
+    requests, times, epochs = _epochs(seed=11, n_epochs=4, n_vehicles=4)  # as decided below
 
     def meddle(k: int, d: ColumnGenerationDispatcher) -> None:
         if k == 1:
             dry = copy.copy(d)
             assert dry._workers is None
             fewer = dataclasses.replace(requests, t_request=requests.t_request + 5.0)
-            dry.prepare(DayContext(fewer, times, params))
+            dry.prepare(DayContext(fewer, times, d.params))
             assert dry._workers is None
             t, vehicles, pending = epochs[k]
             dry.dispatch(t_epoch=t, vehicles=vehicles, pending=pending)
@@ -204,7 +203,7 @@ def test_a_copy_prices_alone_and_leaves_the_workers_their_day() -> None:
             restored = pickle.loads(pickle.dumps(d))
             assert restored._workers is None
 
-    two = _decide(with_processes(params, 2), requests, times, epochs, meddle)
+    one, two = _alone_and_shared(seed=11, n_epochs=4, n_vehicles=4, meddle=meddle)
     assert one == two
 
 
