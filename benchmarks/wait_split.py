@@ -97,7 +97,9 @@ def parked_at_idle_stops(legs: pd.DataFrame, trips: pd.DataFrame, zone: Any,
     relocation, and the pickups of the ``window_s`` before whose nearest idle stop it is."""
     legs = legs.sort_values(["vehicle_id", "t_depart"], kind="stable")
     index = {stop: i for i, stop in enumerate(zone.stop_id)}
-    nearest = np.argmin(zone.ff_s[:, zone.idle_stops], axis=1)
+    # the rebalancer's own p_n^idle, as a position in the idle-stop list
+    position = {int(stop): k for k, stop in enumerate(zone.idle_stops)}
+    nearest = np.asarray([position[int(s)] for s in zone.nearest_idle])
     idle_ids = [zone.stop_id[i] for i in zone.idle_stops]
     out = []
     for hour in at_h:
@@ -142,6 +144,8 @@ def main() -> None:
                     "hours --parked-at, by idle stop of this zone")
     ap.add_argument("--parked-at", type=float, nargs="*", default=[6.5, 7.0, 7.5, 8.0, 8.5])
     args = ap.parse_args()
+    if args.zone and not args.fleet:
+        ap.error("--zone needs --fleet (the legs are read with the fleet's time shares)")
     if args.fleet and len(args.fleet) != len(args.cases):
         ap.error(f"--fleet gives {len(args.fleet)} sizes for {len(args.cases)} cases")
     print("| case | riders | wait | ride | journey | request to assignment | free "
